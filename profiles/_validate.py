@@ -1,0 +1,61 @@
+"""Input checking shared by the public functions: clear ValueErrors that name the argument."""
+import math
+
+import numpy as np
+
+MODELS = ("dipole", "better_dipole", "qd")
+
+
+def model_name(model, allowed=MODELS):
+    if not isinstance(model, str) or model not in allowed:
+        raise ValueError(f"model: unknown model {model!r}; expected one of {', '.join(allowed)}")
+    return model
+
+
+def nonneg_array(name, value):
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number or array of numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: must be finite (got {value!r})")
+    if np.any(arr < 0):
+        raise ValueError(f"{name}: must be >= 0 (got {value!r})")
+    return arr
+
+
+def positive_array(name, value):
+    arr = nonneg_array(name, value)
+    if np.any(arr <= 0):
+        raise ValueError(f"{name}: must be > 0 (got {value!r})")
+    return arr
+
+
+def eta_value(eta):
+    try:
+        e = float(eta)
+    except (TypeError, ValueError):
+        raise ValueError(f"eta: expected a number, got {eta!r}") from None
+    if not math.isfinite(e) or e <= 0:
+        raise ValueError(f"eta: relative index of refraction must be finite and > 0 (got {eta!r})")
+    return e
+
+
+def g_array(g):
+    try:
+        arr = np.asarray(g, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"g: expected a number, got {g!r}") from None
+    if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) >= 1):
+        raise ValueError(f"g: Henyey-Greenstein anisotropy must be finite and in (-1, 1) (got {g!r})")
+    return arr
+
+
+def tolerance_value(tolerance):
+    try:
+        t = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
+    if not (1e-8 <= t <= 0.5):
+        raise ValueError(f"tolerance: must be in [1e-8, 0.5] (got {tolerance!r})")
+    return t

@@ -1,0 +1,74 @@
+"""Artist input -> physical coefficients: invert a model's total diffuse reflectance.
+
+The artist gives a scatter colour (the total diffuse reflectance per channel, what a flat, thick
+slab of the material looks like under uniform light) and a scatter radius (the mean free path
+1/sigma_t'). Every profile here obeys similarity scaling, so the total depends on the reduced
+albedo alpha' and eta only; the inversion solves R_model(alpha') = albedo per channel by bisection
+(R is monotone in alpha', which the tests check), then sigma_t' = 1/radius.
+"""
+import warnings
+
+import numpy as np
+
+from . import _validate as V
+from . import models as M
+from . import single as S
+from .validity import ValidityWarning
+
+_BISECTION_STEPS = 64           # alpha' to 2^-64: far below the 1e-4 the contract asks in albedo
+
+
+def _total_of_alpha(model, alpha, eta, include_single):
+    """Total reflectance in optical units (sigma_t' = 1) as a function of reduced albedo."""
+    sa, ssp = 1.0 - alpha, alpha
+    if model == "qd":
+        total = M.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
+    else:
+        total = M.PROFILE[model][2](sa, ssp, eta)
+    if include_single:
+        total = total + S.single_total(sa, ssp, 0.0, eta)
+    return total
+
+
+def albedo_from_alpha(model, alpha, eta, include_single=False):
+    """Forward map: total diffuse reflectance for reduced albedo ``alpha`` (array), eta."""
+    V.model_name(model)
+    alpha = V.nonneg_array("alpha", alpha)
+    if np.any(alpha > 1):
+        raise ValueError("alpha: reduced albedo must be in [0, 1]")
+    return _total_of_alpha(model, alpha, V.eta_value(eta), include_single)
+
+
+def invert(model, albedo, radius, eta, include_single=False):
+    """(sigma_a, sigma_s_prime) whose model total (plus single scattering if asked) equals ``albedo``.
+
+    albedo: total diffuse reflectance per channel in [0, 1]; radius: mean free path 1/sigma_t' (> 0,
+    in scene units). Albedos above what the model can reach at alpha' = 1 are clamped to alpha' = 1
+    with a ValidityWarning (only QD's 1e-6 shortfall and single-scattering totals reach that).
+    """
+    model = V.model_name(model)
+    albedo = V.nonneg_array("albedo", albedo)
+    if np.any(albedo > 1.0):
+        raise ValueError(f"albedo: scatter colour must be in [0, 1] (got {albedo.tolist()})")
+    radius = V.positive_array("radius", radius)
+    eta = V.eta_value(eta)
+    albedo, radius = np.broadcast_arrays(albedo, radius)
+    target = albedo.ravel()
+    lo = np.zeros_like(target)
+    hi = np.ones_like(target)
+    top = _total_of_alpha(model, hi, eta, include_single)
+    for _ in range(_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        above = _total_of_alpha(model, mid, eta, include_single) >= target
+        hi = np.where(above, mid, hi)
+        lo = np.where(above, lo, mid)
+    alpha = 0.5 * (lo + hi)
+    alpha = np.where(target <= 0.0, 0.0, alpha)
+    unreachable = target > top + 1e-12
+    if np.any(unreachable):
+        warnings.warn(f"invert({model}): albedo {target[unreachable].tolist()} is above the model's maximum "
+                      f"{float(np.min(top)):.6f}; using reduced albedo 1", ValidityWarning, stacklevel=2)
+        alpha = np.where(unreachable, 1.0, alpha)
+    alpha = alpha.reshape(albedo.shape)
+    sigma_t = 1.0 / radius
+    return (1.0 - alpha) * sigma_t, alpha * sigma_t
