@@ -1,0 +1,137 @@
+"""Operators ``bpy.ops.swiss_sss.*``: thin wrappers over ``swiss_sss_addon.api``."""
+import json
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, StringProperty
+
+_preset_items_cache = []
+
+
+def preset_items(self, context):
+    """Enum items of every preset; kept alive in a module list (Blender needs the strings to stay)."""
+    from ..swiss_sss_addon import api
+    items = [('NONE', "Keep Settings", "Keep the material's current S(wi)SS settings")]
+    items += [(key, preset["label"], preset["description"]) for key, preset in api.preset_catalogue().items()]
+    _preset_items_cache[:] = items
+    return _preset_items_cache
+
+
+def _material(context):
+    material = getattr(context, "material", None)
+    if material is None and getattr(context, "object", None) is not None:
+        material = context.object.active_material
+    return material
+
+
+class SWISS_SSS_OT_setup_material(bpy.types.Operator):
+    """Create or convert the active material to S(wi)SS; the existing nodes are kept"""
+
+    bl_idname = "swiss_sss.setup_material"
+    bl_label = "Set Up S(wi)SS Material"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    preset: EnumProperty(name="Preset", items=preset_items, description="Settings to start from")
+    allow_shared: BoolProperty(name="Allow Shared Material", default=False,
+                               description="Convert a material even when several objects use it")
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "object", None) is not None or getattr(context, "material", None) is not None
+
+    def execute(self, context):
+        from ..swiss_sss_addon import api
+        target = context.object if getattr(context, "object", None) is not None else context.material
+        try:
+            material = api.setup_material(target, preset=None if self.preset == 'NONE' else self.preset,
+                                          allow_shared=self.allow_shared, context=context)
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self.report({'INFO'}, "S(wi)SS set up on material {!r}".format(material.name))
+        return {'FINISHED'}
+
+
+class SWISS_SSS_OT_apply_preset(bpy.types.Operator):
+    """Replace the material's S(wi)SS settings by a preset"""
+
+    bl_idname = "swiss_sss.apply_preset"
+    bl_label = "Apply S(wi)SS Preset"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    preset: EnumProperty(name="Preset", items=preset_items)
+
+    @classmethod
+    def poll(cls, context):
+        return _material(context) is not None
+
+    def execute(self, context):
+        from ..swiss_sss_addon import api
+        if self.preset == 'NONE':
+            return {'CANCELLED'}
+        try:
+            api.apply_preset(_material(context), self.preset, context.scene)
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+
+
+class SWISS_SSS_OT_configure(bpy.types.Operator):
+    """Edit S(wi)SS settings from a JSON object, e.g. {"sss1": {"weight": 0.5}} (scripts and farms)"""
+
+    bl_idname = "swiss_sss.configure"
+    bl_label = "Configure S(wi)SS"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    settings: StringProperty(name="Settings", description="JSON object of settings to change")
+
+    @classmethod
+    def poll(cls, context):
+        return _material(context) is not None
+
+    def execute(self, context):
+        from ..swiss_sss_addon import api
+        try:
+            changes = json.loads(self.settings or "{}")
+        except ValueError as error:
+            self.report({'ERROR'}, "settings is not valid JSON: {}".format(error))
+            return {'CANCELLED'}
+        if not isinstance(changes, dict):
+            self.report({'ERROR'}, "settings must be a JSON object")
+            return {'CANCELLED'}
+        try:
+            api.configure(_material(context), changes)
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        return {'FINISHED'}
+
+
+class SWISS_SSS_OT_bake_profiles(bpy.types.Operator):
+    """Bake the profile lookup tables of every layer into packed float images (only stale ones)"""
+
+    bl_idname = "swiss_sss.bake_profiles"
+    bl_label = "Bake Profiles"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    force: BoolProperty(name="Force", default=False, description="Rebake tables that are up to date too")
+
+    @classmethod
+    def poll(cls, context):
+        material = _material(context)
+        return material is not None and material.swiss_sss.enabled
+
+    def execute(self, context):
+        from ..swiss_sss_addon import api
+        try:
+            result = api.bake_profiles(_material(context), force=self.force)
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        baked = [key for key, what in result.items() if what == "baked"]
+        self.report({'INFO'}, "baked {}".format(", ".join(baked)) if baked else "profiles are up to date")
+        return {'FINISHED'}
+
+
+CLASSES = (SWISS_SSS_OT_setup_material, SWISS_SSS_OT_apply_preset, SWISS_SSS_OT_configure,
+           SWISS_SSS_OT_bake_profiles)

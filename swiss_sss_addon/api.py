@@ -1,0 +1,497 @@
+"""The Python API of S(wi)SS: plain functions that the operators wrap (DESIGN.md §4).
+
+    from bl_ext.<repo>.swiss_sss.swiss_sss_addon import api
+    material = api.setup_material(obj, preset="skin")
+    api.configure(material, {"sss1": {"weight": 0.6}})
+    api.bake_profiles(material)
+
+Every function validates everything before it touches Blender data and raises ``SwissSSSError``
+(a ValueError) with a clear message; then nothing has changed.
+"""
+import contextlib
+import math
+
+import bpy
+import numpy as np
+
+from . import compat, nodes, presets, state, validation
+
+LAYER_KEYS = validation.LAYERS
+LUT_IMAGE_PROPERTY = {"sss1": "lut_sss1", "sss1_single": "lut_sss1_single", "sss2": "lut_sss2", "sss3": "lut_sss3"}
+LUT_ROWS = 2  # row 0: Rd(r_k) RGB in 1/unit²; row 1: cumulative energy ∫_0^{r_k} 2πr Rd dr RGB
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+class SwissSSSError(ValueError):
+    """A request S(wi)SS refuses; the message says why. Nothing was changed."""
+
+
+_suspended = 0
+
+
+@contextlib.contextmanager
+def _updates_suspended():
+    """Batch edits: property update callbacks do nothing until the block ends."""
+    global _suspended
+    _suspended += 1
+    try:
+        yield
+    finally:
+        _suspended -= 1
+
+
+def _physics():
+    """The bpy-free physics package (``profiles``), or a clear error while it is missing."""
+    try:
+        from .. import profiles
+    except ImportError as error:
+        raise SwissSSSError("the physics package (profiles/) is not available: {}".format(error))
+    missing = [name for name in ("invert", "bake_lut", "validity") if not hasattr(profiles, name)]
+    if missing:
+        raise SwissSSSError("the physics package (profiles/) lacks {}".format(", ".join(missing)))
+    return profiles
+
+
+def measured_table():
+    """profiles.presets.MEASURED when the physics package has it, else {}."""
+    try:
+        from ..profiles import presets as measured
+        return dict(measured.MEASURED)
+    except (ImportError, AttributeError):
+        return {}
+
+
+def preset_catalogue():
+    """{key: preset} of every preset (artist looks first, then measured materials)."""
+    return presets.all_presets(measured_table())
+
+
+# -- settings <-> plain data -------------------------------------------------------------------
+
+def _read_group(group, template):
+    out = {}
+    for key, default in template.items():
+        value = getattr(group, key)
+        if isinstance(default, dict):
+            out[key] = _read_group(value, default)
+        elif isinstance(default, tuple):
+            out[key] = tuple(float(v) for v in value)
+        else:
+            out[key] = value
+    return out
+
+
+def _write_group(group, values):
+    for key, value in values.items():
+        if isinstance(value, dict):
+            _write_group(getattr(group, key), value)
+        else:
+            setattr(group, key, value)
+
+
+def read_settings(material):
+    """material.swiss_sss as a plain nested dict (the shape of validation.DEFAULTS)."""
+    return _read_group(material.swiss_sss, validation.DEFAULTS)
+
+
+def _check_editable(material):
+    if material is None:
+        raise SwissSSSError("no material: select an object with a material, or pass one")
+    if compat.is_linked_data(material):
+        raise SwissSSSError("material {!r} is linked from library {!r} and is read-only; make it local "
+                            "or add a library override first".format(material.name, material.library.filepath))
+
+
+def _checked(material, changes):
+    try:
+        settings = validation.merged(read_settings(material), changes)
+    except ValueError as error:
+        raise SwissSSSError("material {!r}: {}".format(material.name, error))
+    errors = validation.validate(settings)
+    if errors:
+        raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
+    return settings
+
+
+def configure(material, changes):
+    """Edit settings from a nested dict, e.g. {"sss1": {"weight": 0.5}}; validated first."""
+    _check_editable(material)
+    settings = _checked(material, changes)
+    with _updates_suspended():
+        _write_group(material.swiss_sss, settings)
+    sync(material)
+    return settings
+
+
+def preset_settings(name, scene=None):
+    """Full settings dict of a preset, lengths converted to the scene's units."""
+    catalogue = preset_catalogue()
+    if name not in catalogue:
+        raise SwissSSSError("unknown preset {!r}; choose one of {}".format(name, ", ".join(catalogue)))
+    scene = scene or bpy.context.scene
+    metres_per_unit = scene.unit_settings.scale_length if scene is not None else 1.0
+    scaled = presets.scale_lengths(catalogue[name]["settings"], metres_per_unit or 1.0)
+    return validation.merged(validation.DEFAULTS, dict(scaled, enabled=True))
+
+
+def apply_preset(material, name, scene=None):
+    """Replace every setting by a preset's (validated first)."""
+    _check_editable(material)
+    return configure(material, preset_settings(name, scene))
+
+
+# -- setup ------------------------------------------------------------------------------------
+
+def objects_using(material):
+    return [ob for ob in bpy.data.objects
+            if any(slot.material == material for slot in getattr(ob, "material_slots", ()))]
+
+
+def group_nodes(material):
+    """The material's S(wi)SS group nodes (ours are marked; a user's copy of the group counts too)."""
+    tree = material.node_tree
+    if tree is None:
+        return []
+    return [n for n in tree.nodes if n.bl_idname == "ShaderNodeGroup" and
+            (n.get(nodes.NODE_MARK) or (n.node_tree is not None and n.node_tree.get(nodes.SIGNATURE_KEY) is not None))]
+
+
+def setup_material(target=None, preset=None, settings=None, allow_shared=False, context=None):
+    """Create or convert a material to S(wi)SS; return it.
+
+    target: an Object (its active material, or a new one when it has none) or a Material;
+    None: the context's object. preset: a preset key (see preset_catalogue). settings: a nested
+    dict applied after the preset. The user's nodes are kept: the group is added beside them and
+    the Material Output's Surface is reconnected to it. A material used by several objects is
+    refused unless allow_shared, a linked (library) material always.
+    """
+    context = context or bpy.context
+    target = target if target is not None else getattr(context, "object", None)
+    obj, material = (target, target.active_material) if isinstance(target, bpy.types.Object) else (None, target)
+    if obj is None and material is None:
+        raise SwissSSSError("nothing to set up: no active object or material")
+    if obj is not None:
+        if obj.type not in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'}:
+            raise SwissSSSError("object {!r} of type {} cannot have a material".format(obj.name, obj.type))
+        if compat.is_linked_data(obj) and material is None:
+            raise SwissSSSError("object {!r} is linked from a library and is read-only".format(obj.name))
+    if material is not None:
+        _check_editable(material)
+        users = objects_using(material)
+        if len(users) > 1 and not allow_shared:
+            raise SwissSSSError("material {!r} is used by {} objects ({}); converting it changes all of them. "
+                                "Make it single-user, or pass allow_shared=True".format(
+                                    material.name, len(users), ", ".join(o.name for o in users[:5])))
+    base = preset_settings(preset, context.scene) if preset else validation.merged(
+        validation.DEFAULTS, {"enabled": True})
+    try:
+        wanted = validation.merged(base, settings or {})
+    except ValueError as error:
+        raise SwissSSSError(str(error))
+    errors = validation.validate(wanted)
+    if errors:
+        raise SwissSSSError("; ".join(errors))
+
+    # Valid: from here on data changes.
+    if material is None:
+        material = bpy.data.materials.new("S(wi)SS")
+        if obj.material_slots:
+            obj.material_slots[obj.active_material_index].material = material
+        else:
+            obj.data.materials.append(material)
+    compat.ensure_node_tree(material)
+    with _updates_suspended():
+        _write_group(material.swiss_sss, wanted)
+    _ensure_group_node(material, nodes.signature(wanted))
+    compat.set_emission_sampling_none(material)
+    sync(material)
+    return material
+
+
+def _ensure_group_node(material, components):
+    tree = compat.ensure_node_tree(material)
+    group = nodes.ensure_group(components)
+    existing = group_nodes(material)
+    node = existing[0] if existing else None
+    if node is None:
+        node = tree.nodes.new("ShaderNodeGroup")
+        node[nodes.NODE_MARK] = True
+        node.name = node.label = "S(wi)SS"
+        node.width = 240.0
+    if node.node_tree is not group:
+        node.node_tree = group
+    output = compat.material_output_node(tree)
+    if output is None:
+        output = tree.nodes.new("ShaderNodeOutputMaterial")
+        output.location = (400.0, 0.0)
+    surface = compat.socket(output.inputs, "Surface")
+    previous = [link for link in surface.links if link.from_node != node]
+    if previous and "swiss_sss_previous_surface" not in node:
+        # Remember what the user had, so that turning S(wi)SS off can give it back.
+        node["swiss_sss_previous_surface"] = [previous[0].from_node.name, previous[0].from_socket.identifier]
+    if not existing:
+        node.location = (output.location.x - 320.0, output.location.y - 260.0)
+    shader = next(s for s in node.outputs if s.name == "Shader")
+    if not any(link.from_node == node for link in surface.links):
+        tree.links.new(shader, surface)
+    return node
+
+
+def restore_previous_surface(material):
+    """Reconnect the Material Output to what fed it before S(wi)SS (when that node still exists)."""
+    tree = material.node_tree
+    for node in group_nodes(material):
+        previous = node.get("swiss_sss_previous_surface")
+        output = compat.material_output_node(tree)
+        if previous and output is not None and previous[0] in tree.nodes:
+            from_node = tree.nodes[previous[0]]
+            tree.links.new(compat.socket(from_node.outputs, previous[1]), compat.socket(output.inputs, "Surface"))
+
+
+# -- live node values ----------------------------------------------------------------------------
+
+def _fallback_preview(settings, layer_key):
+    """Preview parameters before a table is baked: the artist colour and mean free path as they are."""
+    layer = settings[layer_key]
+    if layer["input_mode"] == "ARTIST":
+        return np.array(layer["scatter_color"]), np.array(layer["scatter_radius"]) * layer["radius_scale"]
+    sigma_a, sigma_s_prime = np.array(layer["sigma_a"]), np.array(layer["sigma_s_prime"])
+    sigma_t_prime = np.maximum(sigma_a + sigma_s_prime, 1e-12)
+    albedo = sigma_s_prime / sigma_t_prime
+    try:
+        albedo = np.clip(np.asarray(_physics().rd_total(state.resolved_model(layer["model"]), sigma_a,
+                                                        sigma_s_prime, settings["ior"]), float), 0.0, 1.0)
+    except (SwissSSSError, ValueError, AttributeError):
+        pass
+    return albedo, 1.0 / sigma_t_prime
+
+
+def preview_parameters(material, settings, layer_key):
+    """(albedo (3,), mean free path (3,), source) of a layer's live preview; source 'fit' or 'fallback'."""
+    image = getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[layer_key])
+    if image is not None and image.get("swiss_sss_hash") == state.layer_hash(settings, layer_key) \
+            and "preview_albedo" in image:
+        return np.array(image["preview_albedo"], float), np.array(image["preview_mfp"], float), "fit"
+    albedo, mfp = _fallback_preview(settings, layer_key)
+    return albedo, mfp, "fallback"
+
+
+def _set_input(node, name, value):
+    socket = next((s for s in node.inputs if s.name == name), None)
+    if socket is None:
+        return
+    if isinstance(value, (tuple, list, np.ndarray)):
+        value = tuple(float(v) for v in value)
+        if len(socket.default_value) == 4 and len(value) == 3:
+            value = value + (1.0,)
+    socket.default_value = value
+
+
+def node_values(material, settings=None):
+    """{group input name: value} that the material's group node gets (also used by tests)."""
+    settings = settings or read_settings(material)
+    values = {"Live Preview": 1.0 if settings["live_preview"] else 0.0, "IOR": settings["ior"]}
+    sss1 = settings["sss1"]
+    values.update({"SSS1 Weight": sss1["weight"], "SSS1 Back Weight": sss1["back_weight"],
+                   "SSS1 Single Weight": sss1["single_weight"], "SSS2 Weight": settings["sss2"]["weight"],
+                   "SSS3 Weight": settings["sss3"]["weight"]})
+    components = nodes.signature(settings)
+    for layer_key in nodes.preview_layers(components):
+        albedo, mfp, _ = preview_parameters(material, settings, layer_key)
+        label = nodes.LAYER_LABEL[layer_key]
+        values[label + " Preview Color"] = tuple(np.clip(albedo, 0.0, 1.0))
+        values[label + " Preview Radius"] = tuple(np.maximum(mfp, 0.0) * compat.RANDOM_WALK_RADIUS_PER_MFP)
+    values["Diffuse Color"] = settings["diffuse_color"]
+    values["Diffuse Weight"] = settings["diffuse_weight"]
+    for key, label in (("specular1", "Specular 1"), ("specular2", "Specular 2")):
+        specular = settings[key]
+        values.update({label + " Color": specular["color"], label + " Weight": specular["weight"],
+                       label + " Glossiness": specular["glossiness"], label + " IOR": specular["ior"]})
+    return values
+
+
+def sync(material):
+    """Bring the material's group (structure) and group-node values up to date with its settings."""
+    if material is None or material.node_tree is None or compat.is_linked_data(material):
+        return
+    settings = read_settings(material)
+    if not settings["enabled"]:
+        return
+    found = group_nodes(material)
+    if not found:
+        return
+    components = nodes.signature(settings)
+    if found[0].node_tree is None or found[0].node_tree.get(nodes.SIGNATURE_KEY) != " ".join(components) \
+            or found[0].node_tree.get(nodes.VERSION_KEY) != nodes.GROUP_VERSION:
+        _ensure_group_node(material, components)
+    values = node_values(material, settings)
+    for node in group_nodes(material):
+        for name, value in values.items():
+            _set_input(node, name, value)
+
+
+def settings_changed(material):
+    """Property update callback: live node values (staleness follows from the hashes)."""
+    if _suspended or material is None:
+        return
+    sync(material)
+
+
+# -- profile tables ------------------------------------------------------------------------------
+
+def layer_coefficients(settings, layer_key, physics=None):
+    """(model, sigma_a (3,), sigma_s_prime (3,), eta) of a layer, 1/scene unit."""
+    physics = physics or _physics()
+    layer = settings[layer_key]
+    model = state.resolved_model(layer["model"])
+    eta = settings["ior"]
+    if layer["input_mode"] == "ARTIST":
+        mfp = np.array(layer["scatter_radius"], float) * layer["radius_scale"]
+        try:
+            sigma_a, sigma_s_prime = physics.invert(model, np.array(layer["scatter_color"], float), mfp, eta,
+                                                    include_single=state.includes_single(settings, layer_key))
+        except ValueError as error:
+            raise SwissSSSError("{}: albedo inversion failed: {}".format(layer_key, error))
+    else:
+        sigma_a, sigma_s_prime = np.array(layer["sigma_a"], float), np.array(layer["sigma_s_prime"], float)
+    return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta
+
+
+def layer_state(material, layer_key, settings=None):
+    """state.BAKED / STALE / MISSING / OFF for one layer's table."""
+    settings = settings or read_settings(material)
+    if not state.layer_needed(settings, layer_key):
+        return state.OFF
+    image = getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[layer_key])
+    if image is None:
+        return state.MISSING
+    return state.BAKED if image.get("swiss_sss_hash") == state.layer_hash(settings, layer_key) else state.STALE
+
+
+def lut_image_name(material, table_key):
+    return "SwissSSS LUT {} {}".format(material.name, table_key)
+
+
+def _write_lut_image(material, table_key, lut, digest, model, tolerance, warnings):
+    n = len(lut.r)
+    prop = LUT_IMAGE_PROPERTY[table_key]
+    image = getattr(material.swiss_sss, prop)
+    if image is not None and tuple(image.size) != (n, LUT_ROWS):
+        image.scale(n, LUT_ROWS)
+    if image is None:
+        image = bpy.data.images.new(lut_image_name(material, table_key), n, LUT_ROWS, alpha=True, float_buffer=True)
+        setattr(material.swiss_sss, prop, image)
+    image.colorspace_settings.name = 'Non-Color'
+    pixels = np.ones((LUT_ROWS, n, 4), np.float32)
+    pixels[0, :, :3] = np.clip(np.nan_to_num(lut.values, nan=0.0, posinf=FLOAT32_MAX), 0.0, FLOAT32_MAX)
+    pixels[1, :, :3] = np.clip(np.nan_to_num(lut.cumulative, nan=0.0, posinf=FLOAT32_MAX), 0.0, FLOAT32_MAX)
+    image.pixels.foreach_set(pixels.ravel())
+    image.file_format = 'OPEN_EXR'
+    image.pack()
+    image["swiss_sss_hash"] = digest
+    image["swiss_sss_layout"] = ("row 0: Rd(r_k) RGB, 1/unit^2; row 1: energy within r_k RGB; "
+                                 "r_k = r_max (k/(n-1))^2, k = column")
+    image["r_max"] = float(lut.r_max)
+    image["tolerance"] = float(tolerance)
+    image["model"] = model
+    image["total"] = [float(v) for v in lut.total]
+    image["energy_left_out"] = [float(v) for v in lut.energy_left_out]
+    image["warnings"] = "\n".join(warnings)
+    return image
+
+
+def bake_profiles(material, force=False):
+    """Bake the profile table of every needed layer (and layer 1's single scattering) into packed
+    float images on the material; only stale tables are rebaked unless force. Returns
+    {table key: 'baked' | 'up to date'}.
+    """
+    from ..profiles import preview_fit
+    _check_editable(material)
+    settings = read_settings(material)
+    errors = validation.validate(settings)
+    if errors:
+        raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
+    physics = _physics()
+    tolerance = settings["lut_tolerance"]
+    planned = []
+    for layer_key in LAYER_KEYS:
+        if not state.layer_needed(settings, layer_key):
+            continue
+        digest = state.layer_hash(settings, layer_key)
+        tables = [layer_key] + (["sss1_single"] if state.includes_single(settings, layer_key) else [])
+        fresh = all(getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[t]) is not None and
+                    getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[t]).get("swiss_sss_hash") == digest for t in tables)
+        if fresh and not force:
+            planned.append((layer_key, tables, digest, None))
+            continue
+        # Compute everything before writing anything: a failure leaves the material as it was.
+        model, sigma_a, sigma_s_prime, eta = layer_coefficients(settings, layer_key, physics)
+        try:
+            warnings = list(physics.validity(model, sigma_a, sigma_s_prime, eta))
+            luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance)}
+            if "sss1_single" in tables:
+                luts["sss1_single"] = physics.bake_lut("single", sigma_a, sigma_s_prime, eta, tolerance=tolerance)
+        except ValueError as error:
+            raise SwissSSSError("{}: {}".format(layer_key, error))
+        planned.append((layer_key, tables, digest, (model, warnings, luts)))
+    result = {}
+    for layer_key, tables, digest, baked in planned:
+        if baked is None:
+            result.update({t: "up to date" for t in tables})
+            continue
+        model, warnings, luts = baked
+        for table_key, lut in luts.items():
+            image = _write_lut_image(material, table_key, lut, digest,
+                                     "single" if table_key.endswith("single") else model, tolerance, warnings)
+            if table_key == layer_key:
+                fit = preview_fit.fit_lut(lut)
+                image["preview_albedo"] = [float(v) for v in fit.albedo]
+                image["preview_mfp"] = [float(v) for v in fit.mfp]
+                image["preview_cdf_error"] = [float(v) for v in fit.cdf_error]
+            result[table_key] = "baked"
+    sync(material)
+    return result
+
+
+# -- state for the panel ---------------------------------------------------------------------------
+
+def prepass_state(material, settings=None):
+    """'NONE' (no object has a prepass result), 'DONE' or 'STALE' (made with other tables).
+
+    The prepass writes the attributes named after the AOV contract and stores
+    ``state.prepass_hash(settings)`` on the object as ``swiss_sss_prepass_hash``.
+    """
+    settings = settings or read_settings(material)
+    digest = state.prepass_hash(settings)
+    found = False
+    for ob in objects_using(material):
+        data = getattr(ob, "data", None)
+        attributes = getattr(data, "attributes", None)
+        if attributes is None or not any(name in attributes for name in nodes.SSS_COMPONENTS):
+            continue
+        found = True
+        if ob.get("swiss_sss_prepass_hash") != digest:
+            return "STALE"
+    return "DONE" if found else "NONE"
+
+
+def warnings_for(material, scene):
+    """Short messages for the panel: missing camera, models outside their validity."""
+    messages = []
+    if scene is not None and scene.camera is None:
+        messages.append("No active camera: front/back classification needs one")
+    settings = read_settings(material)
+    for layer_key in LAYER_KEYS:
+        image = getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[layer_key])
+        if state.layer_needed(settings, layer_key) and image is not None and image.get("warnings"):
+            messages.extend("{}: {}".format(layer_key, w) for w in image["warnings"].split("\n") if w)
+    errors = validation.validate(settings)
+    messages.extend(errors)
+    return messages
+
+
+def roughness_of(glossiness):
+    """The documented glossiness → roughness mapping (nodes.glossiness_to_roughness)."""
+    if not (0.0 <= glossiness <= 1.0) or math.isnan(glossiness):
+        raise SwissSSSError("glossiness must be within [0, 1] (got {})".format(glossiness))
+    return nodes.glossiness_to_roughness(glossiness)

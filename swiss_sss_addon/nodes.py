@@ -1,0 +1,349 @@
+"""Generator of the Cycles node group "S(wi)SS" (built from code; no stored .blend).
+
+The group's structure depends only on which components are present (a layer enabled with a
+non-zero weight, a specular with a non-zero weight, ...): components that are off produce no
+nodes. Groups are shared by every material with the same structure, found by the signature and
+version stamped on them; the group with every component is named ``S(wi)SS``. Every number that
+varies per material is a group input, set on the material's group node (``api.sync_node_values``).
+
+Inside, per present component (DESIGN.md §2, §4):
+
+* SSS, exact: an Attribute node (Geometry) reading the prepass result named after the AOV contract
+  (``sss1_front`` … ``sss3_back``, exitance / π), × tint × weight, summed into an Emission. A
+  missing attribute reads as black in Cycles, so before the prepass exists the SSS renders black.
+* SSS, live preview: per layer a Subsurface Scattering node (Random Walk) with the Color and
+  Radius fitted to the layer's baked profile (``profiles.preview_fit``), scaled by the weight.
+  It is used where the group input "Live Preview" is on, and wherever the object has no prepass
+  result yet: the prepass also writes a FLOAT point attribute ``sss_prepass`` = 1, which reads 0
+  where it is missing. (A missing colour attribute's Alpha reads 1 in Cycles, measured on 4.5
+  and 5.3, so the result attributes themselves cannot tell.)
+* Lambert diffuse added to the SSS; then two glossy (GGX) layers mixed over it by Fresnel(IOR) ×
+  weight, specular 2 first, specular 1 on top.
+* One AOV Output node per component with the contract names, inside the group (measured to work
+  on 4.5 and 5.3, see docs/material.md).
+
+Glossiness → roughness (V-Ray Phong glossiness, documented in docs/material.md): V-Ray turns
+glossiness g into a Phong exponent n = (1 − g)^−3.5 − 1; the Beckmann/GGX width matching a Phong
+lobe is α = √(2 / (n + 2)) (Walter et al. 2007, eq. 33 inverse); Cycles' roughness is √α, so
+roughness = (2 / ((1 − g)^−3.5 + 1))^¼: g = 1 gives 0 (mirror), g = 0 gives 1.
+"""
+import bpy
+
+from . import compat
+
+GROUP_VERSION = 1
+GROUP_NAME = "S(wi)SS"
+SIGNATURE_KEY = "swiss_sss_signature"
+VERSION_KEY = "swiss_sss_version"
+NODE_MARK = "swiss_sss_group"
+PREPASS_FLAG = "sss_prepass"  # FLOAT point attribute = 1 where the prepass wrote its results
+
+SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
+ALL_COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular1", "specular2")
+AOV_NAMES = SSS_COMPONENTS + ("sss_combined", "diffuse", "specular1", "specular2")
+
+# Which weight input scales each SSS component, and which layer it belongs to.
+COMPONENT_WEIGHT = {"sss1_front": "SSS1 Weight", "sss1_back": "SSS1 Back Weight",
+                    "sss1_single": "SSS1 Single Weight", "sss2_front": "SSS2 Weight", "sss3_back": "SSS3 Weight"}
+COMPONENT_LAYER = {"sss1_front": "sss1", "sss1_back": "sss1", "sss1_single": "sss1",
+                   "sss2_front": "sss2", "sss3_back": "sss3"}
+SHORT_CODE = {"sss1_front": "1F", "sss1_back": "1B", "sss1_single": "1S", "sss2_front": "2F",
+              "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2"}  # names stop at 63 bytes
+LAYER_LABEL = {"sss1": "SSS1", "sss2": "SSS2", "sss3": "SSS3"}
+
+GLOSSINESS_FLOOR = 1e-4  # 1 − g is clamped here before the −3.5 power: no division by zero at g = 1
+
+
+def glossiness_to_roughness(glossiness):
+    """Cycles roughness of a V-Ray Phong glossiness (see the module docstring); Python mirror."""
+    one_minus = max(1.0 - glossiness, GLOSSINESS_FLOOR)
+    return (2.0 / (one_minus ** -3.5 + 1.0)) ** 0.25
+
+
+def signature(settings):
+    """The present components of a settings dict (validation.DEFAULTS shape), in contract order."""
+    present = []
+    sss1, sss2, sss3 = settings["sss1"], settings["sss2"], settings["sss3"]
+    if sss1["enabled"]:
+        if sss1["weight"] > 0:
+            present.append("sss1_front")
+        if sss1["back_weight"] > 0:
+            present.append("sss1_back")
+        if sss1["single_weight"] > 0:
+            present.append("sss1_single")
+    if sss2["enabled"] and sss2["weight"] > 0:
+        present.append("sss2_front")
+    if sss3["enabled"] and sss3["weight"] > 0:
+        present.append("sss3_back")
+    if settings["diffuse_weight"] > 0:
+        present.append("diffuse")
+    for key in ("specular1", "specular2"):
+        if settings[key]["weight"] > 0:
+            present.append(key)
+    return tuple(present)
+
+
+def group_name(components):
+    if tuple(components) == ALL_COMPONENTS:
+        return GROUP_NAME
+    return "{} ({})".format(GROUP_NAME, " ".join(SHORT_CODE[c] for c in components) or "empty")
+
+
+def preview_layers(components):
+    """Layers that get a live-preview Random Walk node (their front or back part is present)."""
+    layers = []
+    for component in components:
+        layer = COMPONENT_LAYER.get(component)
+        if layer and component != "sss1_single" and layer not in layers:
+            layers.append(layer)
+    return layers
+
+
+def find_group(components):
+    key = " ".join(components)
+    for group in bpy.data.node_groups:
+        if group.bl_idname == "ShaderNodeTree" and group.get(SIGNATURE_KEY) == key and group.library is None:
+            return group
+    return None
+
+
+def ensure_group(components):
+    """The node group for these components: reused when current, rebuilt in place when older."""
+    components = tuple(components)
+    group = find_group(components)
+    if group is not None and group.get(VERSION_KEY) == GROUP_VERSION:
+        return group
+    if group is None:
+        group = bpy.data.node_groups.new(group_name(components), 'ShaderNodeTree')
+    _build(group, components)
+    group[SIGNATURE_KEY] = " ".join(components)
+    group[VERSION_KEY] = GROUP_VERSION
+    return group
+
+
+class _Builder:
+    """Small helper: nodes in columns, links by socket identifier."""
+
+    def __init__(self, tree):
+        self.tree = tree
+        self.column = {}
+
+    def node(self, idname, column, label=None, **properties):
+        node = self.tree.nodes.new(idname)
+        row = self.column.get(column, 0)
+        self.column[column] = row + 1
+        node.location = (column * 220.0, -row * 160.0)
+        if label:
+            node.label = label
+        for name, value in properties.items():
+            setattr(node, name, value)
+        return node
+
+    def link(self, from_socket, to_socket):
+        self.tree.links.new(from_socket, to_socket)
+
+    def math(self, operation, a, b, column, clamp=False):
+        node = self.node("ShaderNodeMath", column, operation=operation, use_clamp=clamp)
+        for index, value in enumerate((a, b)):
+            target = node.inputs[index]
+            if isinstance(value, bpy.types.NodeSocket):
+                self.link(value, target)
+            else:
+                target.default_value = value
+        return node.outputs[0]
+
+    def scale_color(self, color, factor, column):
+        """color × factor (Vector Math Scale keeps the three channels)."""
+        node = self.node("ShaderNodeVectorMath", column, operation='SCALE')
+        self.link(color, compat.socket(node.inputs, "Vector"))
+        scale = compat.socket(node.inputs, "Scale")
+        if isinstance(factor, bpy.types.NodeSocket):
+            self.link(factor, scale)
+        else:
+            scale.default_value = factor
+        return compat.socket(node.outputs, "Vector")
+
+    def multiply_colors(self, a, b, column):
+        node = self.node("ShaderNodeVectorMath", column, operation='MULTIPLY')
+        self.link(a, node.inputs[0])
+        self.link(b, node.inputs[1])
+        return compat.socket(node.outputs, "Vector")
+
+    def add_colors(self, a, b, column):
+        node = self.node("ShaderNodeVectorMath", column, operation='ADD')
+        self.link(a, node.inputs[0])
+        self.link(b, node.inputs[1])
+        return compat.socket(node.outputs, "Vector")
+
+    def add_shaders(self, a, b, column):
+        if a is None:
+            return b
+        if b is None:
+            return a
+        node = self.node("ShaderNodeAddShader", column)
+        self.link(a, node.inputs[0])
+        self.link(b, node.inputs[1])
+        return node.outputs[0]
+
+    def mix_shaders(self, factor, a, b, column):
+        """(1 − factor)·a + factor·b; an unlinked side is no closure, which scales the other."""
+        node = self.node("ShaderNodeMixShader", column)
+        fac = compat.socket(node.inputs, "Fac")
+        if isinstance(factor, bpy.types.NodeSocket):
+            self.link(factor, fac)
+        else:
+            fac.default_value = factor
+        if a is not None:
+            self.link(a, compat.socket(node.inputs, "Shader"))
+        if b is not None:
+            self.link(b, compat.socket(node.inputs, "Shader_001"))
+        return node.outputs[0]
+
+    def aov(self, name, color, column):
+        node = self.node("ShaderNodeOutputAOV", column, label="AOV " + name)
+        node.aov_name = name
+        self.link(color, compat.socket(node.inputs, "Color"))
+
+
+def _inputs(group, components):
+    """Declare the group interface; returns nothing (sockets are read back by name)."""
+    new = compat.new_interface_socket
+    new(group, "Shader", 'OUTPUT', 'NodeSocketShader', description="S(wi)SS surface")
+    for name in AOV_NAMES:
+        if name in components or (name == "sss_combined" and any(c in SSS_COMPONENTS for c in components)):
+            new(group, name, 'OUTPUT', 'NodeSocketColor',
+                description="Component value for the {} AOV (the AOV Output inside writes the same)".format(name))
+
+    def number(name, default, low, high, description, parent=None, subtype=None):
+        item = new(group, name, 'INPUT', 'NodeSocketFloat', parent=parent, description=description)
+        item.default_value, item.min_value, item.max_value = default, low, high
+        if subtype:
+            item.subtype = subtype
+
+    def color(name, default, description, parent=None):
+        item = new(group, name, 'INPUT', 'NodeSocketColor', parent=parent, description=description)
+        item.default_value = tuple(default) + (1.0,)
+
+    number("Live Preview", 0.0, 0.0, 1.0, "1: Cycles' Random Walk fitted per layer; 0: the prepass result "
+           "(objects without a prepass result always use the preview)", subtype='FACTOR')
+    number("IOR", 1.3, 1.0, 2.5, "Index of refraction of the medium")
+    for layer in ("sss1", "sss2", "sss3"):
+        parts = [c for c in components if COMPONENT_LAYER.get(c) == layer]
+        if not parts:
+            continue
+        label = LAYER_LABEL[layer]
+        panel = compat.new_interface_panel(group, label)
+        for component in parts:
+            number(COMPONENT_WEIGHT[component], 1.0, 0.0, 1.0, "Weight of " + component, panel, 'FACTOR')
+        color(label + " Tint", (1.0, 1.0, 1.0), "Multiplies the layer (texture it for variation)", panel)
+        if layer in preview_layers(components):
+            color(label + " Preview Color", (0.8, 0.8, 0.8), "Random Walk albedo fitted to the profile", panel)
+            item = new(group, label + " Preview Radius", 'INPUT', 'NodeSocketVector', parent=panel,
+                       description="Random Walk radius fitted to the profile (Cycles' convention)")
+            item.default_value = (1.0, 1.0, 1.0)
+            item.min_value = 0.0
+    if "diffuse" in components:
+        panel = compat.new_interface_panel(group, "Diffuse")
+        color("Diffuse Color", (0.8, 0.8, 0.8), "Lambert colour", panel)
+        number("Diffuse Weight", 1.0, 0.0, 1.0, "Lambert weight", panel, 'FACTOR')
+    for key, label in (("specular1", "Specular 1"), ("specular2", "Specular 2")):
+        if key not in components:
+            continue
+        panel = compat.new_interface_panel(group, label)
+        color(label + " Color", (1.0, 1.0, 1.0), "Glossy colour", panel)
+        number(label + " Weight", 1.0, 0.0, 1.0, "Glossy weight (× Fresnel)", panel, 'FACTOR')
+        number(label + " Glossiness", 0.7, 0.0, 1.0, "Phong glossiness; roughness = (2/((1−g)^−3.5+1))^¼",
+               panel, 'FACTOR')
+        number(label + " IOR", 1.4, 1.0, 5.0, "Fresnel index of refraction", panel)
+
+
+def _build(group, components):
+    group.nodes.clear()
+    compat.clear_interface(group)
+    _inputs(group, components)
+    b = _Builder(group)
+    group_in = b.node("NodeGroupInput", 0)
+    group_out = b.node("NodeGroupOutput", 9)
+    source = {s.name: s for s in group_in.outputs if s.name}
+
+    def out(name):
+        return next(s for s in group_out.inputs if s.name == name)
+
+    # Exact SSS from the prepass attributes.
+    sss_sum = None
+    for component in (c for c in components if c in SSS_COMPONENTS):
+        attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
+                           attribute_name=component)
+        label = LAYER_LABEL[COMPONENT_LAYER[component]]
+        tinted = b.multiply_colors(compat.socket(attribute.outputs, "Color"), source[label + " Tint"], 2)
+        weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
+        b.aov(component, weighted, 4)
+        b.link(weighted, out(component))
+        sss_sum = weighted if sss_sum is None else b.add_colors(sss_sum, weighted, 4)
+    exact = None
+    if sss_sum is not None:
+        b.aov("sss_combined", sss_sum, 5)
+        b.link(sss_sum, out("sss_combined"))
+        emission = b.node("ShaderNodeEmission", 5, label="SSS (prepass)")
+        b.link(sss_sum, compat.socket(emission.inputs, "Color"))
+        compat.socket(emission.inputs, "Strength").default_value = 1.0
+        exact = emission.outputs[0]
+
+    # Live preview: Cycles' Random Walk per layer, fitted to the layer's profile.
+    preview = None
+    for layer in preview_layers(components):
+        label = LAYER_LABEL[layer]
+        subsurface = b.node("ShaderNodeSubsurfaceScattering", 6, label=label + " preview", falloff='RANDOM_WALK')
+        albedo = b.multiply_colors(source[label + " Preview Color"], source[label + " Tint"], 5)
+        b.link(albedo, compat.socket(subsurface.inputs, "Color"))
+        b.link(source[label + " Preview Radius"], compat.socket(subsurface.inputs, "Radius"))
+        compat.socket(subsurface.inputs, "Scale").default_value = 1.0
+        b.link(source["IOR"], compat.socket(subsurface.inputs, "IOR"))
+        weight = source[COMPONENT_WEIGHT["sss1_front" if layer == "sss1" else
+                                         ("sss2_front" if layer == "sss2" else "sss3_back")]] \
+            if (layer != "sss1" or "sss1_front" in components) else source["SSS1 Back Weight"]
+        scaled = b.mix_shaders(weight, None, subsurface.outputs[0], 7)
+        preview = b.add_shaders(preview, scaled, 7)
+
+    diffuse = None
+    if "diffuse" in components:
+        albedo = b.scale_color(source["Diffuse Color"], source["Diffuse Weight"], 5)
+        b.aov("diffuse", albedo, 6)
+        b.link(albedo, out("diffuse"))
+        lambert = b.node("ShaderNodeBsdfDiffuse", 6, label="Lambert")
+        b.link(albedo, compat.socket(lambert.inputs, "Color"))
+        diffuse = lambert.outputs[0]
+
+    if exact is not None and preview is not None:
+        # Preview where asked, and where the object has no prepass result (the flag reads 0).
+        flag = b.node("ShaderNodeAttribute", 1, label=PREPASS_FLAG, attribute_type='GEOMETRY',
+                      attribute_name=PREPASS_FLAG)
+        missing = b.math('SUBTRACT', 1.0, compat.socket(flag.outputs, "Fac"), 6, clamp=True)
+        use_preview = b.math('MAXIMUM', source["Live Preview"], missing, 7, clamp=True)
+        sss = b.mix_shaders(use_preview, exact, preview, 8)
+    else:
+        sss = exact if exact is not None else preview
+    base = b.add_shaders(sss, diffuse, 8)
+
+    for key, label in (("specular2", "Specular 2"), ("specular1", "Specular 1")):
+        if key not in components:
+            continue
+        one_minus = b.math('SUBTRACT', 1.0, source[label + " Glossiness"], 5)
+        floored = b.math('MAXIMUM', one_minus, GLOSSINESS_FLOOR, 5)
+        phong_plus_two = b.math('ADD', b.math('POWER', floored, -3.5, 6), 1.0, 6)
+        alpha_squared = b.math('DIVIDE', 2.0, phong_plus_two, 7)  # divisor >= 2: no division by zero
+        roughness = b.math('POWER', alpha_squared, 0.25, 7)
+        glossy = b.node("ShaderNodeBsdfGlossy", 8, label=label, distribution='GGX')
+        b.link(source[label + " Color"], compat.socket(glossy.inputs, "Color"))
+        b.link(roughness, compat.socket(glossy.inputs, "Roughness"))
+        fresnel = b.node("ShaderNodeFresnel", 6, label=label + " Fresnel")
+        b.link(source[label + " IOR"], compat.socket(fresnel.inputs, "IOR"))
+        factor = b.math('MULTIPLY', compat.socket(fresnel.outputs, "Fac"), source[label + " Weight"], 7, clamp=True)
+        specular_value = b.scale_color(source[label + " Color"], factor, 8)
+        b.aov(key, specular_value, 8)
+        b.link(specular_value, out(key))
+        base = b.mix_shaders(factor, base, glossy.outputs[0], 9)
+
+    if base is not None:
+        b.link(base, out("Shader"))
+    return group

@@ -1,0 +1,65 @@
+"""What is baked and what is stale: hashes of the inputs that determine each layer's profile table.
+
+A layer's table depends on its model, its medium (artist colour + radius, or coefficients), the
+material IOR, the table tolerance and whether single scattering is split off (layer 1). The hash
+of exactly those inputs is stored on the table's image when it is baked; a layer is stale when the
+current hash differs. Weights, tints and speculars never make a table stale (they only change node
+values). No bpy here: the functions take the settings dict of ``validation``.
+"""
+import hashlib
+import json
+
+LUT_FORMAT_VERSION = 1
+
+BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
+
+
+def resolved_model(model):
+    """profiles model name of a settings model; ``AUTO`` resolves to quantized diffusion for now.
+
+    The lead has not published the error predictor that ``auto`` needs; QD is the most accurate of
+    the three and costs nothing extra at render time once tabulated.
+    """
+    return {"AUTO": "qd", "DIPOLE": "dipole", "BETTER_DIPOLE": "better_dipole", "QD": "qd"}[model]
+
+
+def includes_single(settings, layer_key):
+    return layer_key == "sss1" and settings["sss1"]["single_weight"] > 0
+
+
+def _rounded(values):
+    return [float("{:.9g}".format(float(v))) for v in values]
+
+
+def layer_inputs(settings, layer_key):
+    """The plain inputs that determine a layer's profile tables."""
+    layer = settings[layer_key]
+    inputs = {"format": LUT_FORMAT_VERSION, "model": resolved_model(layer["model"]),
+              "eta": _rounded([settings["ior"]])[0], "tolerance": _rounded([settings["lut_tolerance"]])[0],
+              "single": includes_single(settings, layer_key), "mode": layer["input_mode"]}
+    if layer["input_mode"] == "ARTIST":
+        inputs["albedo"] = _rounded(layer["scatter_color"])
+        inputs["mfp"] = _rounded([r * layer["radius_scale"] for r in layer["scatter_radius"]])
+    else:
+        inputs["sigma_a"] = _rounded(layer["sigma_a"])
+        inputs["sigma_s_prime"] = _rounded(layer["sigma_s_prime"])
+        inputs["g"] = _rounded(layer["g"])
+    return inputs
+
+
+def layer_hash(settings, layer_key):
+    text = json.dumps(layer_inputs(settings, layer_key), sort_keys=True)
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()
+
+
+def layer_needed(settings, layer_key):
+    """A layer needs tables when it is enabled with any non-zero weight."""
+    layer = settings[layer_key]
+    return bool(layer["enabled"]) and (layer["weight"] > 0 or
+                                       (layer_key == "sss1" and (layer["back_weight"] > 0 or layer["single_weight"] > 0)))
+
+
+def prepass_hash(settings):
+    """Hash of every needed layer's table inputs: a prepass made with other tables is stale."""
+    parts = [layer_hash(settings, key) for key in ("sss1", "sss2", "sss3") if layer_needed(settings, key)]
+    return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()

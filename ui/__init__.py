@@ -1,0 +1,171 @@
+"""Properties > Material panel for Cycles, with sub-panels in the order of the paper's interface."""
+import bpy
+
+
+class SWISS_SSS_MT_presets(bpy.types.Menu):
+    bl_idname = "SWISS_SSS_MT_presets"
+    bl_label = "S(wi)SS Presets"
+
+    def draw(self, context):
+        from ..swiss_sss_addon import api
+        layout = self.layout
+        catalogue = api.preset_catalogue()
+        for key, preset in catalogue.items():
+            if key.startswith("measured_"):
+                continue
+            layout.operator("swiss_sss.apply_preset", text=preset["label"]).preset = key
+        measured = [(k, p) for k, p in catalogue.items() if k.startswith("measured_")]
+        if measured:
+            layout.separator()
+            layout.label(text="Measured (Jensen et al. 2001)")
+            for key, preset in measured:
+                layout.operator("swiss_sss.apply_preset", text=preset["label"]).preset = key
+
+
+class _MaterialPanel:
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    bl_context = "material"
+    COMPAT_ENGINES = {'CYCLES'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine in cls.COMPAT_ENGINES and getattr(context, "material", None) is not None
+
+
+class _SubPanel(_MaterialPanel):
+    bl_parent_id = "SWISS_SSS_PT_material"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        return super().poll(context) and context.material.swiss_sss.enabled
+
+
+class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
+    bl_label = "S(wi)SS"
+
+    def draw_header(self, context):
+        self.layout.prop(context.material.swiss_sss, "enabled", text="")
+
+    def draw(self, context):
+        from ..swiss_sss_addon import api, state
+        layout = self.layout
+        material = context.material
+        settings = material.swiss_sss
+        row = layout.row(align=True)
+        row.operator("swiss_sss.setup_material", icon='MATERIAL')
+        row.menu("SWISS_SSS_MT_presets", text="Presets", icon='PRESET')
+        if not settings.enabled:
+            return
+        column = layout.column(align=True)
+        plain = api.read_settings(material)
+        for layer_key in api.LAYER_KEYS:
+            what = api.layer_state(material, layer_key, plain)
+            if what != state.OFF:
+                icon = {'BAKED': 'CHECKMARK', 'STALE': 'ERROR', 'MISSING': 'CANCEL'}[what]
+                column.label(text="{} profile: {}".format(layer_key, what.lower()), icon=icon)
+        prepass = api.prepass_state(material, plain)
+        column.label(text="Prepass: {}".format({"NONE": "not run (live preview)", "DONE": "done",
+                                                "STALE": "stale"}[prepass]),
+                     icon='CHECKMARK' if prepass == "DONE" else 'INFO')
+        for message in api.warnings_for(material, context.scene):
+            column.label(text=message, icon='ERROR')
+        row = layout.row(align=True)
+        row.operator("swiss_sss.bake_profiles", icon='IMAGE_DATA')
+        row.prop(settings, "live_preview", toggle=True)
+
+
+class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
+    bl_label = "General"
+
+    def draw(self, context):
+        settings = context.material.swiss_sss
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(settings, "ior")
+        layout.prop(settings, "illumination_source")
+        row = layout.row()
+        row.enabled = settings.illumination_source == 'MANUAL'
+        row.prop(settings, "illumination_density")
+        layout.prop(settings, "lut_tolerance")
+
+
+def _draw_layer(layout, layer, basic):
+    layout.use_property_split = True
+    layout.active = layer.enabled
+    layout.prop(layer, "model")
+    layout.prop(layer, "input_mode", expand=True)
+    if layer.input_mode == 'ARTIST':
+        layout.prop(layer, "scatter_color")
+        layout.prop(layer, "scatter_radius")
+        layout.prop(layer, "radius_scale")
+    else:
+        layout.prop(layer, "sigma_a")
+        layout.prop(layer, "sigma_s_prime")
+        layout.prop(layer, "g")
+    layout.prop(layer, "weight")
+    if basic:
+        layout.prop(layer, "back_weight")
+        layout.prop(layer, "single_weight")
+
+
+class _LayerPanel(_SubPanel):
+    layer_key = "sss1"
+
+    def draw_header(self, context):
+        self.layout.prop(getattr(context.material.swiss_sss, self.layer_key), "enabled", text="")
+
+    def draw(self, context):
+        _draw_layer(self.layout, getattr(context.material.swiss_sss, self.layer_key), self.layer_key == "sss1")
+
+
+class SWISS_SSS_PT_sss1(_LayerPanel, bpy.types.Panel):
+    bl_label = "Basic Layer (front, back, single)"
+    layer_key = "sss1"
+
+
+class SWISS_SSS_PT_sss2(_LayerPanel, bpy.types.Panel):
+    bl_label = "Second Layer"
+    layer_key = "sss2"
+
+
+class SWISS_SSS_PT_sss3(_LayerPanel, bpy.types.Panel):
+    bl_label = "Back-Scatter Layer"
+    layer_key = "sss3"
+
+
+class SWISS_SSS_PT_diffuse(_SubPanel, bpy.types.Panel):
+    bl_label = "Diffuse"
+
+    def draw(self, context):
+        settings = context.material.swiss_sss
+        self.layout.use_property_split = True
+        self.layout.prop(settings, "diffuse_color")
+        self.layout.prop(settings, "diffuse_weight")
+
+
+class _SpecularPanel(_SubPanel):
+    specular_key = "specular1"
+
+    def draw(self, context):
+        specular = getattr(context.material.swiss_sss, self.specular_key)
+        layout = self.layout
+        layout.use_property_split = True
+        for name in ("color", "weight", "glossiness", "ior"):
+            layout.prop(specular, name)
+
+
+class SWISS_SSS_PT_specular1(_SpecularPanel, bpy.types.Panel):
+    bl_label = "Specular 1"
+    specular_key = "specular1"
+
+
+class SWISS_SSS_PT_specular2(_SpecularPanel, bpy.types.Panel):
+    bl_label = "Specular 2"
+    specular_key = "specular2"
+
+
+CLASSES = (SWISS_SSS_MT_presets, SWISS_SSS_PT_material, SWISS_SSS_PT_general, SWISS_SSS_PT_sss1,
+           SWISS_SSS_PT_sss2, SWISS_SSS_PT_sss3, SWISS_SSS_PT_diffuse, SWISS_SSS_PT_specular1,
+           SWISS_SSS_PT_specular2)
