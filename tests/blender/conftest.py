@@ -81,12 +81,20 @@ def _code_files(callback):
     return [os.path.realpath(code.co_filename)] if code is not None else []
 
 
+def _in_our_sources(path):
+    """True for a file of the checkout itself: not in .venv (Blender's own add-ons live there), not
+    in any other dot-folder, dist/ or an installed package."""
+    relative = os.path.relpath(path, os.path.realpath(REPO_ROOT))
+    parts = relative.split(os.sep)
+    return not (relative.startswith("..") or parts[0].startswith(".") or parts[0] == "dist"
+                or "site-packages" in parts)
+
+
 def is_ours(callback):
     """True for a handler defined in this repository (the extension or a test)."""
-    root = os.path.realpath(REPO_ROOT) + os.sep
     module = getattr(callback, "__module__", "") or ""
     return (module.startswith("bl_ext.") and module.split(".")[2:3] == [EXTENSION_ID]) or any(
-        path.startswith(root) for path in _code_files(callback))
+        _in_our_sources(path) for path in _code_files(callback))
 
 
 def our_handlers():
