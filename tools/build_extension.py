@@ -218,7 +218,7 @@ def build(out_dir, platforms, with_wheels=True, cache_dir=DEFAULT_CACHE, verbose
                                 capture_output=True, text=True)
         if result.returncode != 0 or "Success" not in result.stdout:
             raise SystemExit("validation failed for {}:\n{}{}".format(path, result.stdout, result.stderr))
-        say("{:>10.1f} KiB  {}".format(os.path.getsize(path) / 1024, path))
+        say("{:>8.1f} MiB  {}".format(os.path.getsize(path) / 2**20, path))
     return zips
 
 
