@@ -152,8 +152,7 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance):
                 S.single_total(*args))
     rd, cum, tot = M.PROFILE[model]
     if model == "qd":
-        # QD's quantization is tuned 10x tighter than the LUT so its own error does not use up the budget
-        kw = {"tolerance": 0.1 * tolerance}
+        kw = {"tolerance": tolerance}
         return (lambda r: rd(r, sigma_a, sigma_s_prime, eta, **kw),
                 lambda r: cum(r, sigma_a, sigma_s_prime, eta, **kw), tot(sigma_a, sigma_s_prime, eta, **kw))
     return (lambda r: rd(r, sigma_a, sigma_s_prime, eta), lambda r: cum(r, sigma_a, sigma_s_prime, eta),
@@ -162,17 +161,15 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance):
 
 def _radius_for_energy(cumulative, total, fraction, r_scale):
     """Smallest r (per channel) with cumulative(r) >= fraction * total, by bisection in log r."""
-    lo = np.full(total.shape, 1e-9) * r_scale
-    hi = np.full(total.shape, 1e9) * r_scale
+    lo = np.full(total.shape, 1e-7) * r_scale
+    hi = np.full(total.shape, 1e8) * r_scale          # far beyond any power-law tail at tolerance >= 1e-8
     target = fraction * total
-    for _ in range(80):
+    while np.any(hi / lo > 1.001):                    # r_max to 0.1 %: ~24 steps
         mid = np.sqrt(lo * hi)
         c = np.diagonal(cumulative(mid))             # channel k evaluated at its own radius mid[k]
         inside = c >= target
         hi = np.where(inside, mid, hi)
         lo = np.where(inside, lo, mid)
-        if np.all(hi / lo < 1.0 + 1e-6):
-            break
     return hi
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _validate as V
 from .fresnel import boundary_constants, jensen_A
+from ._jit import HAVE_NUMBA
 from .special import erfcx
 
 FOUR_PI = 4.0 * math.pi
@@ -254,7 +255,7 @@ def qd_table(alpha_arr, eta, tolerance):
     flat = np.atleast_1d(alpha_arr).ravel()
     terms = [qd_gaussians(float(a), float(eta), float(tolerance))[:2] for a in flat]
     k = max(len(v) for v, _ in terms)
-    V_ = np.ones((k, flat.size))
+    V_ = np.full((k, flat.size), 1e300)         # padding: an infinitely wide Gaussian of weight 0
     W_ = np.zeros((k, flat.size))
     for c, (v, w) in enumerate(terms):
         V_[: len(v), c] = v
@@ -275,12 +276,19 @@ def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
     shape = stp.shape
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())                                     # validates r
-    x = (R.reshape(-1, 1) * stp.reshape(1, -1))      # optical radius, (N, C)
+    flat_r = np.ascontiguousarray(R.ravel())
+    stp_c = np.ascontiguousarray(stp.ravel())
+    if HAVE_NUMBA and flat_r.size * V_.shape[0] >= 4096:
+        from ._kernels import qd_rd_kernel
+        out = np.empty((flat_r.size, stp_c.size))
+        qd_rd_kernel(flat_r, stp_c, V_, W_, out)
+        return out.reshape(R.shape + shape)
+    x = flat_r[:, None] * stp_c[None, :]             # optical radius, (N, C)
     out = np.zeros_like(x)
     for k in range(V_.shape[0]):                     # loop over Gaussians keeps memory at N x C
         v = V_[k]
         out += W_[k] * np.exp(-x * x / (2.0 * v)) / (2.0 * math.pi * v)
-    out *= stp.reshape(1, -1) ** 2                    # similarity scaling
+    out *= stp_c[None, :] ** 2                       # similarity scaling
     return out.reshape(R.shape + shape)
 
 

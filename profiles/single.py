@@ -23,11 +23,13 @@ energy and the total follow from the same integral:
 Near r = 0 the profile diverges like 1/r (integrably); values for r below ``R_FLOOR`` / sigma_t are
 the average over that disk, so the function stays finite.
 """
+import functools
 import math
 
 import numpy as np
 
 from . import _validate as V
+from ._jit import HAVE_NUMBA
 from .fresnel import fresnel_reflectance
 
 R_FLOOR = 1e-4          # optical radius below which the disk average is returned
@@ -48,21 +50,31 @@ def _critical_mu(eta):
     return math.sqrt(1.0 - 1.0 / (eta * eta)) if eta > 1.0 else 0.0
 
 
-def _q_nodes(x, eta, g, profile=True):
-    """Quadrature nodes q (shape x.shape + (96,)) and weights h dq for ∫_{q_c}^inf f(q) h(q) dq.
+_LEVELS = 64              # node sets for the scales L = 2^-level, level = round(log2(1 + x))
 
-    For the profile f = e^{-x q}, whose scale 1/x competes with the O(1) scale of h; for the
-    cumulative f = (1 - e^{-x q})/q, which is smooth on the scale of h for every x.
+
+@functools.lru_cache(maxsize=64)
+def _node_table(eta, g):
+    """Quadrature nodes q and weights h(q) dq for ∫_{q_c}^inf f(q) h(q) dq, one row per scale level.
+
+    The map q = q_c + L (u/(1-u))^2 needs L of the order of the scale of the integrand: 1/x for the
+    profile f = e^{-x q} (x = sigma_t r), 1 for the cumulative f = (1 - e^{-x q})/q. Row ``level``
+    uses L = 2^-level; any L within a factor sqrt(2) of the ideal scale integrates to ~1e-9, so the
+    rows are built once per (eta, g) and shared by every radius and channel.
     """
     mu_c = _critical_mu(eta)
     q_c = math.sqrt((1.0 + mu_c) / (1.0 - mu_c))
-    L = 1.0 / (1.0 + x[..., None]) if profile else np.ones(x.shape + (1,))
+    L = 2.0 ** -np.arange(_LEVELS, dtype=np.float64)[:, None]
     s = _U / (1.0 - _U)
     q = q_c + L * s * s
     dq = L * 2.0 * s / (1.0 - _U) ** 2 * _UW
     mu = (q * q - 1.0) / (q * q + 1.0)
-    h = _hg_backward(mu, g[..., None]) * (1.0 - fresnel_reflectance(eta, mu)) * 2.0 * mu / (q * q + 1.0)
-    return q, h * dq, q_c
+    h = _hg_backward(mu, g) * (1.0 - fresnel_reflectance(eta, mu)) * 2.0 * mu / (q * q + 1.0)
+    return np.ascontiguousarray(q), np.ascontiguousarray(h * dq)
+
+
+def _level(x):
+    return np.clip(np.rint(np.log2(1.0 + x)), 0, _LEVELS - 1).astype(np.int64)
 
 
 def _prepare(sigma_a, sigma_s, g, eta):
@@ -77,9 +89,15 @@ def _prepare(sigma_a, sigma_s, g, eta):
 
 
 def _optical_cumulative(x, alpha, g, eta):
-    """Energy within optical radius x (sigma_t = 1)."""
-    q, hw, _ = _q_nodes(x, eta, g, profile=False)
-    return 2.0 * math.pi * alpha * np.sum(hw * -np.expm1(-x[..., None] * q) / q, axis=-1)
+    """Energy within optical radius x (sigma_t = 1), from the level-0 nodes (L = 1) of each g."""
+    x = np.asarray(x, dtype=np.float64)
+    g = np.broadcast_to(g, x.shape)
+    out = np.empty(x.shape)
+    for g_value in np.unique(g):
+        sel = g == g_value
+        q, hw = _node_table(eta, float(g_value))
+        out[sel] = np.sum(hw[0] * -np.expm1(-x[sel][:, None] * q[0]) / q[0], axis=-1)
+    return 2.0 * math.pi * np.broadcast_to(alpha, x.shape) * out
 
 
 def rd_single(r, sigma_a, sigma_s, g, eta):
@@ -92,9 +110,19 @@ def rd_single(r, sigma_a, sigma_s, g, eta):
     x = np.broadcast_to(R * st, r.shape + st.shape)
     a = np.broadcast_to(alpha, x.shape)
     gg = np.broadcast_to(g, x.shape)
-    xs = np.maximum(x, R_FLOOR)
-    q, hw, _ = _q_nodes(xs, eta, gg)
-    value = a * np.sum(np.exp(-xs[..., None] * q) * hw, axis=-1) / xs        # optical units
+    xs = np.ascontiguousarray(np.maximum(x, R_FLOOR))
+    value = np.empty(xs.shape)
+    for g_value in np.unique(gg):
+        q, hw = _node_table(eta, float(g_value))
+        sel = gg == g_value
+        if HAVE_NUMBA and xs.size >= 64:
+            from ._kernels import single_rd_kernel
+            part = np.empty(int(sel.sum()))
+            single_rd_kernel(np.ascontiguousarray(xs[sel]), _level(xs[sel]), q, hw, part)
+        else:
+            lev = _level(xs[sel])
+            part = np.sum(np.exp(-xs[sel][:, None] * q[lev]) * hw[lev], axis=-1)
+        value[sel] = a[sel] * part / xs[sel]                 # optical units
     floor = x < R_FLOOR
     if np.any(floor):
         disk = _optical_cumulative(np.full(x.shape, R_FLOOR), a, gg, eta) / (math.pi * R_FLOOR ** 2)
