@@ -1,0 +1,224 @@
+"""setup_material: fresh scenes, user nodes kept, every preset, and refusals that change nothing."""
+import importlib
+import os
+import re
+import tempfile
+
+import bpy
+import numpy as np
+
+from .conftest import ADDON_MODULE
+
+
+def module(name):
+    return importlib.import_module("{}.swiss_sss_addon.{}".format(ADDON_MODULE, name))
+
+
+def fresh_object(name="Probe"):
+    """A UV sphere without material, active and selected."""
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=0.1)
+    obj = bpy.context.active_object
+    obj.name = name
+    return obj
+
+
+def snapshot(material):
+    """What a refused request must leave alone: settings, nodes and links of a material."""
+    api = module("api")
+    tree = material.node_tree
+    nodes = sorted((n.name, n.bl_idname) for n in tree.nodes) if tree else []
+    links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
+                   for l in tree.links) if tree else []
+    return api.read_settings(material), nodes, links, len(bpy.data.node_groups), len(bpy.data.materials)
+
+
+def render_tiny(scene, samples=4, size=32):
+    """Render a size×size Cycles CPU frame; return its RGBA pixels (H, W, 4) as float32."""
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    settings = scene.render.image_settings
+    settings.file_format = 'OPEN_EXR'
+    settings.color_depth = '32'
+    path = os.path.join(tempfile.mkdtemp(prefix="swiss_render_"), "frame.exr")
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(path, check_existing=False)
+    try:
+        pixels = np.empty(size * size * 4, np.float32)
+        image.pixels.foreach_get(pixels)
+    finally:
+        bpy.data.images.remove(image)
+    return pixels.reshape(size, size, 4)
+
+
+def group_node(material):
+    return module("api").group_nodes(material)[0]
+
+
+def input_values(node):
+    """{socket name: value} of a group node's unlinked inputs, as plain floats/tuples."""
+    values = {}
+    for socket in node.inputs:
+        value = getattr(socket, "default_value", None)
+        if value is None:
+            continue
+        values[socket.name] = tuple(round(float(v), 7) for v in value) if hasattr(value, "__len__") \
+            else round(float(value), 7)
+    return values
+
+
+import pytest  # noqa: E402  (helpers above are shared with the other material and node tests)
+
+
+def assert_refused(operator, message, **properties):
+    """Headless, an operator that reports an ERROR raises RuntimeError carrying the report."""
+    with pytest.raises(RuntimeError, match=message):
+        operator(**properties)
+
+
+@pytest.fixture
+def api(swiss_sss):
+    return module("api")
+
+
+def _surface_source(material):
+    output = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    links = output.inputs["Surface"].links
+    return links[0].from_node if links else None
+
+
+def test_setup_on_a_fresh_scene_creates_and_connects(api):
+    obj = fresh_object()
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        assert bpy.ops.swiss_sss.setup_material(preset="skin") == {'FINISHED'}
+    material = obj.active_material
+    assert material is not None and material.swiss_sss.enabled
+    assert _surface_source(material) == group_node(material)
+    assert material.cycles.emission_sampling == 'NONE'
+    assert material.swiss_sss.sss3.enabled and material.swiss_sss.specular2.weight == pytest.approx(0.3)
+
+
+def test_setup_keeps_the_users_nodes(api):
+    obj = fresh_object()
+    material = bpy.data.materials.new("UserMaterial")
+    obj.data.materials.append(material)
+    tree = module("compat").ensure_node_tree(material)
+    principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    texture = tree.nodes.new("ShaderNodeTexNoise")
+    tree.links.new(texture.outputs["Color"], principled.inputs["Base Color"])
+    before = {(n.name, n.bl_idname) for n in tree.nodes}
+    user_links = {(l.from_node.name, l.to_node.name) for l in tree.links}
+    api.setup_material(obj, preset="marble")
+    after = {(n.name, n.bl_idname) for n in tree.nodes}
+    assert before < after and len(after - before) == 1
+    assert ("Noise Texture", principled.name) in {(l.from_node.name, l.to_node.name) for l in tree.links}
+    assert _surface_source(material) == group_node(material)
+    assert group_node(material)["swiss_sss_previous_surface"][0] == principled.name
+    assert user_links - {(l.from_node.name, l.to_node.name) for l in tree.links} == {(principled.name, "Material Output")}
+    api.restore_previous_surface(material)
+    assert _surface_source(material) == principled
+
+
+def test_every_preset_sets_up_valid_settings(api):
+    validation = module("validation")
+    catalogue = api.preset_catalogue()
+    assert {"skin", "marble", "milk", "ketchup", "apple", "jade", "wax"} <= set(catalogue)
+    assert {"measured_skin1", "measured_marble", "measured_wholemilk"} <= set(catalogue)
+    obj = fresh_object()
+    for key in catalogue:
+        material = api.setup_material(obj, preset=key)
+        settings = api.read_settings(material)
+        assert validation.validate(settings) == [], key
+        assert group_node(material).node_tree is not None, key
+        assert _surface_source(material) == group_node(material), key
+    assert len(api.group_nodes(obj.active_material)) == 1
+
+
+def test_measured_preset_is_converted_to_scene_units(api, swiss_sss):
+    profiles = importlib.import_module(ADDON_MODULE + ".profiles")
+    skin = profiles.presets.MEASURED["skin1"]
+    bpy.context.scene.unit_settings.scale_length = 1.0  # 1 unit = 1 m: coefficients × 1000
+    material = api.setup_material(fresh_object(), preset="measured_skin1")
+    layer = material.swiss_sss.sss1
+    assert layer.input_mode == 'PHYSICAL'
+    assert tuple(layer.sigma_a) == pytest.approx(tuple(1000.0 * v for v in skin["sigma_a"]), rel=1e-6)
+    assert material.swiss_sss.ior == pytest.approx(skin["eta"])
+    bpy.context.scene.unit_settings.scale_length = 0.001  # 1 unit = 1 mm
+    api.apply_preset(material, "measured_skin1")
+    assert tuple(layer.sigma_s_prime) == pytest.approx(tuple(skin["sigma_s_prime"]), rel=1e-6)
+
+
+BAD_SETTINGS = [
+    ({"sss1": {"scatter_radius": (0.0, 1.0, 1.0)}}, "scatter_radius must be > 0"),
+    ({"sss1": {"scatter_radius": (-1.0, 1.0, 1.0)}}, "scatter_radius must be > 0"),
+    ({"sss1": {"radius_scale": 0.0}}, "radius_scale must be a length > 0"),
+    ({"sss1": {"scatter_color": (1.2, 0.5, 0.5)}}, "scatter_color must be within [0, 1]"),
+    ({"diffuse_color": (-0.1, 0.5, 0.5)}, "diffuse_color must be within [0, 1]"),
+    ({"ior": 0.8}, "ior must be within"),
+    ({"ior": 3.5}, "ior must be within"),
+    ({"sss1": {"input_mode": "PHYSICAL", "sigma_a": (-1.0, 0.0, 0.0)}}, "sigma_a must be >= 0"),
+    ({"no_such_setting": 1}, "unknown setting"),
+]
+
+
+@pytest.mark.parametrize("changes, message", BAD_SETTINGS)
+def test_bad_input_is_refused_and_changes_nothing(api, changes, message):
+    material = api.setup_material(fresh_object(), preset="skin")
+    before = snapshot(material)
+    with pytest.raises(api.SwissSSSError, match=re.escape(message)):
+        api.configure(material, changes)
+    assert snapshot(material) == before
+    obj = bpy.context.active_object
+    with bpy.context.temp_override(object=obj, material=material):
+        import json
+        assert_refused(bpy.ops.swiss_sss.configure, re.escape(message), settings=json.dumps(changes))
+    assert snapshot(material) == before
+
+
+def test_bad_input_at_setup_creates_nothing(api):
+    obj = fresh_object()
+    materials = len(bpy.data.materials)
+    with pytest.raises(api.SwissSSSError, match="scatter_radius must be > 0"):
+        api.setup_material(obj, preset="skin", settings={"sss2": {"scatter_radius": (1.0, 0.0, 1.0)}})
+    assert obj.active_material is None and len(bpy.data.materials) == materials
+
+
+def test_material_used_by_several_objects_is_refused(api):
+    first, second = fresh_object("First"), fresh_object("Second")
+    shared = bpy.data.materials.new("Shared")
+    first.data.materials.append(shared)
+    second.data.materials.append(shared)
+    module("compat").ensure_node_tree(shared)
+    before = snapshot(shared)
+    with pytest.raises(api.SwissSSSError, match="used by 2 objects"):
+        api.setup_material(first, preset="skin")
+    with bpy.context.temp_override(object=first, active_object=first):
+        assert_refused(bpy.ops.swiss_sss.setup_material, "used by 2 objects", preset="skin")
+    assert snapshot(shared) == before and not shared.swiss_sss.enabled
+    api.setup_material(first, preset="skin", allow_shared=True)
+    assert shared.swiss_sss.enabled
+
+
+def test_linked_library_material_is_refused(api, tmp_path):
+    library_material = bpy.data.materials.new("LibraryMaterial")
+    library_path = str(tmp_path / "library.blend")
+    bpy.data.libraries.write(library_path, {library_material}, fake_user=True)
+    bpy.data.materials.remove(library_material)
+    with bpy.data.libraries.load(library_path, link=True) as (data_from, data_to):
+        data_to.materials = ["LibraryMaterial"]
+    linked = data_to.materials[0]
+    assert linked.library is not None
+    obj = fresh_object()
+    obj.data.materials.append(linked)
+    before = (len(bpy.data.node_groups), linked.swiss_sss.enabled)
+    with pytest.raises(api.SwissSSSError, match="linked from library .* read-only"):
+        api.setup_material(obj, preset="skin")
+    with pytest.raises(api.SwissSSSError, match="read-only"):
+        api.configure(linked, {"ior": 1.4})
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        assert_refused(bpy.ops.swiss_sss.setup_material, "read-only", preset="skin")
+    assert (len(bpy.data.node_groups), linked.swiss_sss.enabled) == before
