@@ -1,0 +1,140 @@
+"""bake_profiles: packed float LUT images, only stale layers rebaked, save/reload/render."""
+import importlib
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from .conftest import ADDON_MODULE
+from .test_material_setup import fresh_object, group_node, input_values, module, render_tiny
+
+
+@pytest.fixture
+def api(swiss_sss):
+    return module("api")
+
+
+def _lut_pixels(image):
+    pixels = np.empty(image.size[0] * image.size[1] * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(image.size[1], image.size[0], 4)
+
+
+def _lit_scene():
+    """The factory cube replaced by a sphere with our material, a sun and the default camera."""
+    scene = bpy.context.scene
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    obj = fresh_object()
+    obj.scale = (10.0, 10.0, 10.0)
+    bpy.ops.object.light_add(type='SUN', location=(2.0, -2.0, 4.0))
+    bpy.context.active_object.data.energy = 3.0
+    return scene, obj
+
+
+def test_bake_writes_packed_float_tables(api):
+    material = api.setup_material(fresh_object(), preset="skin")
+    result = api.bake_profiles(material)
+    assert result == {"sss1": "baked", "sss1_single": "baked", "sss2": "baked", "sss3": "baked"}
+    profiles = importlib.import_module(ADDON_MODULE + ".profiles")
+    for key, prop in api.LUT_IMAGE_PROPERTY.items():
+        image = getattr(material.swiss_sss, prop)
+        assert image.name == "SwissSSS LUT {} {}".format(material.name, key)
+        assert image.is_float and image.packed_file is not None
+        assert image.colorspace_settings.name == 'Non-Color'
+        assert image.size[1] == api.LUT_ROWS and image["r_max"] > 0
+        pixels = _lut_pixels(image)
+        assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
+        # Row 1 is the cumulative energy: non-decreasing, ending at the energy within r_max.
+        assert np.all(np.diff(pixels[1, :, :3], axis=0) >= -1e-6)
+        np.testing.assert_allclose(pixels[1, -1, :3], np.array(image["total"]) - np.array(image["energy_left_out"]),
+                                   rtol=1e-3, atol=1e-6)
+    assert profiles.MODELS  # the physics package the tables came from
+
+
+def test_only_what_changed_is_rebaked(api):
+    material = api.setup_material(fresh_object(), preset="skin")
+    api.bake_profiles(material)
+    assert set(api.bake_profiles(material).values()) == {"up to date"}
+    material.swiss_sss.sss2.weight = 0.2       # a weight changes node values, not tables
+    material.swiss_sss.specular1.glossiness = 0.1
+    assert set(api.bake_profiles(material).values()) == {"up to date"}
+    material.swiss_sss.sss2.scatter_color = (0.7, 0.3, 0.2)
+    assert api.layer_state(material, "sss2") == "STALE"
+    assert api.layer_state(material, "sss1") == "BAKED"
+    assert api.bake_profiles(material) == {"sss1": "up to date", "sss1_single": "up to date",
+                                           "sss2": "baked", "sss3": "up to date"}
+    assert api.layer_state(material, "sss2") == "BAKED"
+    assert set(api.bake_profiles(material, force=True).values()) == {"baked"}
+
+
+def test_bake_sets_the_fitted_live_preview(api):
+    compat = module("compat")
+    material = api.setup_material(fresh_object(), preset="marble")
+    assert api.preview_parameters(material, api.read_settings(material), "sss1")[2] == "fallback"
+    api.bake_profiles(material)
+    albedo, mfp, source = api.preview_parameters(material, api.read_settings(material), "sss1")
+    assert source == "fit"
+    image = material.swiss_sss.lut_sss1
+    np.testing.assert_allclose(albedo, np.clip(image["total"], 0, 1))
+    values = input_values(group_node(material))
+    np.testing.assert_allclose(values["SSS1 Preview Radius"], mfp * compat.RANDOM_WALK_RADIUS_PER_MFP, rtol=1e-4)  # input_values rounds to 7 digits
+    assert max(image["preview_cdf_error"]) < 0.25
+
+
+def test_bake_refuses_invalid_settings_and_changes_nothing(api):
+    material = api.setup_material(fresh_object(), preset="marble")
+    # Bypass the checked API the way a driver or a careless script could: RNA only clamps at 0.
+    material.swiss_sss.sss1.radius_scale = 0.0
+    with pytest.raises(api.SwissSSSError, match="radius_scale must be a length > 0"):
+        api.bake_profiles(material)
+    assert material.swiss_sss.lut_sss1 is None
+    with bpy.context.temp_override(material=material, object=bpy.context.active_object):
+        with pytest.raises(RuntimeError, match="radius_scale"):
+            bpy.ops.swiss_sss.bake_profiles()
+
+
+def test_operator_bakes(api):
+    obj = fresh_object()
+    material = api.setup_material(obj, preset="ketchup")
+    with bpy.context.temp_override(material=material, object=obj):
+        assert bpy.ops.swiss_sss.bake_profiles() == {'FINISHED'}
+    assert material.swiss_sss.lut_sss1 is not None
+
+
+def test_save_reload_and_render(api, tmp_path):
+    scene, obj = _lit_scene()
+    material = api.setup_material(obj, preset="skin")
+    api.bake_profiles(material)
+    before = {key: _lut_pixels(getattr(material.swiss_sss, prop)).copy()
+              for key, prop in api.LUT_IMAGE_PROPERTY.items()}
+    name = material.name
+    path = str(tmp_path / "swiss.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
+    material = bpy.data.materials[name]
+    for key, prop in api.LUT_IMAGE_PROPERTY.items():
+        image = getattr(material.swiss_sss, prop)
+        assert image is not None and image.packed_file is not None, key
+        np.testing.assert_allclose(_lut_pixels(image), before[key], rtol=1e-6, err_msg=key)
+        assert api.layer_state(material, key if key != "sss1_single" else "sss1") == "BAKED"
+    assert set(api.bake_profiles(material).values()) == {"up to date"}
+    pixels = render_tiny(bpy.context.scene)
+    assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
+    assert pixels[..., :3].max() > 0.01  # the live preview (no prepass yet) renders the lit sphere
+
+
+def test_render_without_prepass_and_with_prepass_flag_is_finite(api):
+    """Black SSS rather than failure: a prepass flag without results gives finite, dark SSS."""
+    scene, obj = _lit_scene()
+    material = api.setup_material(obj, preset="marble")
+    api.configure(material, {"specular1": {"weight": 0.0}})
+    preview = render_tiny(scene)
+    flag = obj.data.attributes.new(module("nodes").PREPASS_FLAG, 'FLOAT', 'POINT')
+    flag.data.foreach_set("value", np.ones(len(flag.data), np.float32))
+    exact = render_tiny(scene)
+    for pixels in (preview, exact):
+        assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
+    centre = slice(12, 20)
+    assert preview[centre, centre, :3].mean() > 4 * exact[centre, centre, :3].mean()
