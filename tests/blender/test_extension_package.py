@@ -6,7 +6,8 @@
     ``bpy.ops.extensions.package_install_files`` and is enabled; the bundled numba and OpenEXR
     load (the venv's copies are hidden, as in a real Blender which ships neither); disabling
     leaves nothing of ours registered, re-enabling brings it all back, twice; the process exits
-    with status 0 (bpy 4.5 hangs at exit while a handler is left, BLENDER_NOTES P1).
+    with status 0 (bpy 4.5 hangs at exit while a handler is left, BLENDER_NOTES P1). The same for
+    the ``--no-wheels`` zip, where numba is absent: the extension must work on its numpy path.
 (c) The manifest's ``paths_exclude_pattern`` keeps development files out of the zip and the
     extension's packages in.
 """
@@ -59,17 +60,29 @@ def host_platform(blender_ext):
 
 
 @pytest.fixture(scope="module")
-def built_zip(host_platform):
+def zip_dir():
+    path = tempfile.mkdtemp(prefix="swiss_sss_zip_")
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def built_zip(host_platform, zip_dir):
     """The zip for this platform with its wheels (cached in dist/wheel_cache after the first run)."""
-    out_dir = tempfile.mkdtemp(prefix="swiss_sss_zip_")
     try:
-        zips = build_extension.build(out_dir, [host_platform], with_wheels=True, verbose=False)
+        zips = build_extension.build(zip_dir, [host_platform], with_wheels=True, verbose=False)
     except subprocess.CalledProcessError as error:
-        shutil.rmtree(out_dir, ignore_errors=True)
         pytest.skip("the wheels could not be downloaded (no network?): {}".format(error))
     assert len(zips) == 1
-    yield zips[0]
-    shutil.rmtree(out_dir, ignore_errors=True)
+    return zips[0]
+
+
+@pytest.fixture(scope="module")
+def numpy_only_zip(zip_dir):
+    """The zip without wheels: one package for every platform, the numpy code path only."""
+    zips = build_extension.build(zip_dir, [], with_wheels=False, verbose=False)
+    assert len(zips) == 1
+    return zips[0]
 
 
 def _zip_manifest(zip_path):
@@ -113,6 +126,16 @@ def test_zip_keeps_development_files_out(built_zip):
                 if name.endswith(".py"):
                     relative = os.path.relpath(os.path.join(directory, name), REPO_ROOT).replace(os.sep, "/")
                     assert relative in names, relative + " is missing from the zip"
+
+
+def test_numpy_only_zip_has_no_wheels_and_no_platforms(numpy_only_zip, blender_ext):
+    result = subprocess.run(
+        [sys.executable, blender_ext.cli_path, "validate", "--valid-tags", blender_ext.tags_path, numpy_only_zip],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and "Success" in result.stdout, result.stdout + result.stderr
+    manifest, names = _zip_manifest(numpy_only_zip)
+    assert "platforms" not in manifest and "wheels" not in manifest and "generated" not in manifest["build"]
+    assert not [n for n in names if n.endswith(".whl")]
 
 
 # Runs in its own process: a fresh Blender user folder, the zip installed as users install it.
@@ -242,7 +265,11 @@ def bundled_modules():
         result["OpenEXR"] = {"ok": False, "error": "{}: {}".format(type(error).__name__, error)}
     try:
         import importlib
+        import numpy as np
         profiles = importlib.import_module(MODULE + ".profiles")
+        values = profiles.rd("dipole", np.array([0.01, 0.1, 1.0]), np.array([0.1, 0.2, 0.4]),
+                             np.array([10.0, 10.0, 10.0]), 1.3)
+        assert values.shape == (3, 3) and np.all(np.isfinite(values)) and np.all(values > 0), values
         result["profiles"] = {"ok": True, "file": profiles.__file__}
     except Exception as error:
         result["profiles"] = {"ok": False, "error": "{}: {}".format(type(error).__name__, error)}
@@ -269,8 +296,10 @@ print("SWISS_SSS_INSTALL_REPORT " + json.dumps(report), flush=True)
 '''
 
 
-@pytest.fixture(scope="module")
-def install_report(built_zip, tmp_path_factory):
+@pytest.fixture(scope="module", params=["bundled_wheels", "numpy_only"])
+def install_report(request, tmp_path_factory):
+    """What the install process saw, for the zip with wheels and for the one without."""
+    zip_path = request.getfixturevalue("built_zip" if request.param == "bundled_wheels" else "numpy_only_zip")
     if not os.path.exists(os.path.join(REPO_ROOT, "swiss_sss_addon", "registration.py")):
         pytest.skip("swiss_sss_addon/registration.py is not in the working tree yet: nothing to register")
     script = tmp_path_factory.mktemp("install") / "install_and_cycle.py"
@@ -279,7 +308,7 @@ def install_report(built_zip, tmp_path_factory):
         env = dict(os.environ, BLENDER_USER_RESOURCES=resources)
         env.pop("PYTHONPATH", None)
         try:
-            result = subprocess.run([sys.executable, str(script), built_zip], env=env, cwd=resources,
+            result = subprocess.run([sys.executable, str(script), zip_path], env=env, cwd=resources,
                                     capture_output=True, text=True, timeout=INSTALL_TIMEOUT_S)
         except subprocess.TimeoutExpired as error:
             pytest.fail("the install process did not finish in {} s (exit hang, P1?)\n{}".format(
@@ -288,6 +317,7 @@ def install_report(built_zip, tmp_path_factory):
     assert lines, "no report from the install process (rc {})\n{}\n{}".format(
         result.returncode, result.stdout[-4000:], result.stderr[-4000:])
     report = json.loads(lines[-1][len(REPORT_MARKER):])
+    report["variant"] = request.param
     report["returncode"] = result.returncode
     report["stderr_tail"] = result.stderr[-4000:]
     return report
@@ -300,8 +330,12 @@ def test_install_from_zip_enables_the_extension(install_report):
 
 
 def test_bundled_wheels_load_inside_blender(install_report):
+    """numba and OpenEXR come from the zip; without them the physics still imports and runs."""
     modules = install_report["modules"]
-    assert modules["profiles"]["ok"], "the physics must import with or without numba: {}".format(modules)
+    assert modules["profiles"]["ok"], "the physics must import and run with or without numba: {}".format(modules)
+    if install_report["variant"] == "numpy_only":
+        assert not modules["numba"]["ok"] and not modules["OpenEXR"]["ok"], modules
+        return
     for name in ("numba", "OpenEXR"):
         if not modules[name]["ok"]:
             pytest.xfail("bundled {} does not load here ({}); the numpy path is used".format(
