@@ -45,9 +45,12 @@ def _outer(r, coef_shape):
     return r.reshape(r.shape + (1,) * len(coef_shape))
 
 
-def _exp_diff(sigma, a, b):
-    """(exp(-sigma a) - exp(-sigma b)) / sigma for b >= a, stable as sigma -> 0 (limit b - a)."""
-    d = b - a
+def _exp_diff(sigma, a, b, d=None):
+    """(exp(-sigma a) - exp(-sigma b)) / sigma for b >= a, stable as sigma -> 0 (limit b - a).
+
+    ``d`` = b - a may be passed when it is known more accurately than the difference of a and b.
+    """
+    d = b - a if d is None else d
     x = sigma * d
     small = x < 1e-8
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -69,11 +72,15 @@ def _flux_point_cumulative(R, z, sigma_tr):
 
 
 def _fluence_dipole_cumulative(R, zr, zv_abs, sigma_tr, D):
-    """∫0^R 2 pi r [phi_real - phi_image] dr for the better dipole, phi = e^{-s rho}/(4 pi D rho)."""
+    """∫0^R 2 pi r [phi_real - phi_image] dr for the better dipole, phi = e^{-s rho}/(4 pi D rho).
+
+    = (1/(2D)) [ (e^{-s zr} - e^{-s zv})/s - (e^{-s rho_r} - e^{-s rho_v})/s ]; both brackets are
+    written as differences known in closed form, so there is no cancellation at R >> zv or s = 0.
+    """
     rho_r = np.sqrt(R * R + zr * zr)
     rho_v = np.sqrt(R * R + zv_abs * zv_abs)
-    # (1/(2D)) [ (e^{-s zr} - e^{-s rho_r})/s - (e^{-s zv} - e^{-s rho_v})/s ]
-    return (_exp_diff(sigma_tr, zr, rho_r) - _exp_diff(sigma_tr, zv_abs, rho_v)) / (2.0 * D)
+    d_rho = (zv_abs * zv_abs - zr * zr) / (rho_r + rho_v)
+    return (_exp_diff(sigma_tr, zr, zv_abs) - _exp_diff(sigma_tr, rho_r, rho_v, d_rho)) / (2.0 * D)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -99,7 +106,7 @@ def dipole_cumulative(r, sigma_a, sigma_s_prime, eta):
     sa, ssp, stp, alpha = coefficients(sigma_a, sigma_s_prime)
     R = _outer(r, stp.shape)
     a, s, zr, zv = _dipole_params(stp, alpha, sa, V.eta_value(eta))
-    return a * (_flux_point_cumulative(R, zr, s) + _flux_point_cumulative(R, zv, s))
+    return np.maximum(a * (_flux_point_cumulative(R, zr, s) + _flux_point_cumulative(R, zv, s)), 0.0)
 
 
 def dipole_total(sigma_a, sigma_s_prime, eta):
@@ -140,9 +147,9 @@ def better_dipole_cumulative(r, sigma_a, sigma_s_prime, eta):
     sa, ssp, stp, alpha = coefficients(sigma_a, sigma_s_prime)
     R = _outer(r, stp.shape)
     w, c_phi, c_e, D, s, zr, zv = _better_params(sa, ssp, stp, alpha, V.eta_value(eta))
-    phi = _fluence_dipole_cumulative(R, zr, zv, s, D)
+    phi = np.maximum(_fluence_dipole_cumulative(R, zr, zv, s, D), 0.0)   # rounding at R -> 0
     flux = _flux_point_cumulative(R, zr, s) + _flux_point_cumulative(R, zv, s)
-    return w * (c_phi * phi + c_e * flux)
+    return np.maximum(w * (c_phi * phi + c_e * flux), 0.0)
 
 
 def better_dipole_total(sigma_a, sigma_s_prime, eta):
