@@ -9,7 +9,7 @@
   (BLENDER_NOTES §1c, method C). Yields the add-on module.
 * ``clean_scene`` (every test): loads the factory startup scene before the test, which keeps the
   enabled extension (``read_factory_settings`` would drop it); saves the ``.blend`` of a failed
-  test to ``FAILED_BLEND_DIR``.
+  test to ``FAILED_BLEND_DIR`` (``$SWISS_SSS_FAILED_BLENDS`` or the temp folder, per version).
 * At the end of the session, and again at interpreter exit, any handler whose code lives in this
   repository is removed: bpy 4.5 hangs at exit while a Python handler is registered (P1). Only our
   own handlers are removed; Cycles' must stay.
@@ -56,8 +56,9 @@ def pytest_pycollect_makemodule(module_path, parent):
         return _ModuleWithoutBpy.from_parent(parent, path=module_path)
     return None
 
+# SWISS_SSS_FAILED_BLENDS chooses the folder (e.g. for CI artefacts); one sub-folder per Blender.
 FAILED_BLEND_DIR = os.path.join(
-    tempfile.gettempdir(), "swiss_sss_failed_blends",
+    os.environ.get("SWISS_SSS_FAILED_BLENDS") or os.path.join(tempfile.gettempdir(), "swiss_sss_failed_blends"),
     "bpy-" + ("none" if bpy is None else bpy.app.version_string.split()[0]))
 
 
