@@ -8,8 +8,10 @@ Independent checks:
   alpha), leaves in direction cosine mu (to the outward normal) with pdf 2 pi p_HG(-mu) dmu,
   reaches the surface with probability e^{-z/mu} and escapes with 1 - Fr(eta, mu):
       R_ss = alpha 2 pi int_0^1 p_HG(-mu) (1 - Fr) mu/(1 + mu) dmu      (int_0^inf e^{-z(1+1/mu)} dz),
-  and radially  Rd_ss(r) = alpha int_0^inf e^{-z} p_HG(-mu) e^{-d} (1 - Fr(mu)) mu / d^2 dz,
-  d = sqrt(r^2 + z^2), mu = z/d  (solid angle of the exit area element: mu dA / d^2);
+  per annulus (exit radius r = z s/mu, s = sqrt(1-mu^2), depth integral analytic)
+      W[r0, r1) = alpha 2 pi int p_HG(-mu) (1 - Fr) mu/(1+mu) [e^{-(1+mu) r0/s} - e^{-(1+mu) r1/s}] dmu,
+  cross-checked against the radial form Rd_ss(r) = alpha int e^{-z} p_HG(-mu) e^{-d} (1 - Fr) mu/d^2 dz
+  (d = sqrt(r^2 + z^2), mu = z/d; solid angle of the exit area element mu dA/d^2);
 * the independently measured totals of PHYSICS.md section 8d (loose).
 Tolerances: 4 standard errors (of the MC, combined with the other estimate's own error) plus the
 measured AD discretisation error / quadrature error.

@@ -29,7 +29,6 @@ xoshiro256** stream seeded by splitmix64 from (seed, batch index).  Batches run 
 (numba prange) and their tallies are reduced in a fixed order afterwards, so a result is
 bit-identical for a given (seed, n_photons, n_batches) whatever the number of threads.
 """
-import json
 import os
 
 import numpy as np
