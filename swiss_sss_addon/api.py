@@ -250,28 +250,44 @@ def restore_previous_surface(material):
 
 # -- live node values ----------------------------------------------------------------------------
 
+def _random_walk_fit(total, mean_distance, ior):
+    from ..profiles import preview_fit
+    return preview_fit.fit_moments(np.asarray(total, float), np.asarray(mean_distance, float), ior,
+                                   preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE])
+
+
 def _fallback_preview(settings, layer_key):
-    """Preview parameters before a table is baked: the artist colour and mean free path as they are."""
+    """Preview before a table is baked: the artist colour (calibrated) with the mean free path as is."""
+    from ..profiles import preview_fit
     layer = settings[layer_key]
+    table = preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE]
     if layer["input_mode"] == "ARTIST":
-        return np.array(layer["scatter_color"]), np.array(layer["scatter_radius"]) * layer["radius_scale"]
-    sigma_a, sigma_s_prime = np.array(layer["sigma_a"]), np.array(layer["sigma_s_prime"])
-    sigma_t_prime = np.maximum(sigma_a + sigma_s_prime, 1e-12)
-    albedo = sigma_s_prime / sigma_t_prime
-    try:
-        albedo = np.clip(np.asarray(_physics().rd_total(state.resolved_model(layer["model"]), sigma_a,
-                                                        sigma_s_prime, settings["ior"]), float), 0.0, 1.0)
-    except (SwissSSSError, ValueError, AttributeError):
-        pass
-    return albedo, 1.0 / sigma_t_prime
+        total = np.array(layer["scatter_color"])
+        mfp = np.array(layer["scatter_radius"]) * layer["radius_scale"]
+    else:
+        sigma_a, sigma_s_prime = np.array(layer["sigma_a"]), np.array(layer["sigma_s_prime"])
+        sigma_t_prime = np.maximum(sigma_a + sigma_s_prime, 1e-12)
+        total = sigma_s_prime / sigma_t_prime
+        try:
+            total = np.asarray(_physics().rd_total(state.resolved_model(layer["model"]), sigma_a,
+                                                   sigma_s_prime, settings["ior"]), float)
+        except (SwissSSSError, ValueError, AttributeError):
+            pass
+        mfp = 1.0 / sigma_t_prime
+    return preview_fit.calibrated_albedo(np.clip(total, 0.0, 1.0), settings["ior"], table), mfp
 
 
 def preview_parameters(material, settings, layer_key):
-    """(albedo (3,), mean free path (3,), source) of a layer's live preview; source 'fit' or 'fallback'."""
+    """(albedo (3,), mean free path (3,), source) of a layer's live preview; source 'fit' or 'fallback'.
+
+    'fit': from the baked table's total reflectance and mean scatter distance (profiles.preview_fit),
+    calibrated for this Blender's Random Walk; 'fallback': before the table is baked.
+    """
     image = getattr(material.swiss_sss, LUT_IMAGE_PROPERTY[layer_key])
     if image is not None and image.get("swiss_sss_hash") == state.layer_hash(settings, layer_key) \
-            and "preview_albedo" in image:
-        return np.array(image["preview_albedo"], float), np.array(image["preview_mfp"], float), "fit"
+            and "mean_distance" in image:
+        albedo, mfp, _ = _random_walk_fit(image["total"], image["mean_distance"], settings["ior"])
+        return albedo, np.maximum(mfp, 1e-6 * float(image["r_max"])), "fit"
     albedo, mfp = _fallback_preview(settings, layer_key)
     return albedo, mfp, "fallback"
 
@@ -444,10 +460,11 @@ def bake_profiles(material, force=False):
             image = _write_lut_image(material, table_key, lut, digest,
                                      "single" if table_key.endswith("single") else model, tolerance, warnings)
             if table_key == layer_key:
-                fit = preview_fit.fit_lut(lut)
-                image["preview_albedo"] = [float(v) for v in fit.albedo]
-                image["preview_mfp"] = [float(v) for v in fit.mfp]
+                fit = preview_fit.fit_lut(lut, settings["ior"],
+                                          preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE])
+                image["mean_distance"] = [float(v) for v in fit.mean_distance]
                 image["preview_cdf_error"] = [float(v) for v in fit.cdf_error]
+                image["preview_reflectance_error"] = [float(v) for v in fit.reflectance_error]
             result[table_key] = "baked"
     sync(material)
     return result

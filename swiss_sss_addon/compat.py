@@ -17,6 +17,11 @@ IS_5X = VERSION >= (5, 0, 0)
 RANDOM_WALK_RADIUS_PER_MFP = 1.0 if VERSION >= (5, 3, 0) else 4.0 * math.pi
 
 
+# Which measured Random Walk reflectance table (profiles.preview_fit.CYCLES_RW_REFLECTANCE) applies:
+# measured on 4.5 and 5.3; 5.0-5.2 (multi-bounce random walk since 5.0) use the 5.3 table, unmeasured.
+RANDOM_WALK_TABLE = "5.3" if IS_5X else "4.5"
+
+
 def ensure_node_tree(material):
     """The material's shader node tree; 4.x needs ``use_nodes`` (deprecated on 5.x, always on)."""
     if material.node_tree is None or not IS_5X:

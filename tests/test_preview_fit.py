@@ -75,3 +75,17 @@ def test_fit_to_measured_skin_profiles(model):
     assert np.all(np.isfinite(fit.mfp)) and np.all(fit.mfp > 0)
     print(model, "cdf_error", fit.cdf_error, "mfp mm", fit.mfp, "albedo", fit.albedo)
     assert np.all(fit.cdf_error < 0.25)
+
+
+@pytest.mark.parametrize("version", sorted(preview_fit.CYCLES_RW_REFLECTANCE))
+@pytest.mark.parametrize("ior", [1.0, 1.3, 1.7, 2.5])
+def test_calibration_inverts_the_measured_curve(version, ior):
+    table = preview_fit.CYCLES_RW_REFLECTANCE[version]
+    wanted = np.array([0.05, 0.45, 0.85])
+    albedo = preview_fit.calibrated_albedo(wanted, ior, table)
+    np.testing.assert_allclose(preview_fit.rendered_reflectance(albedo, ior, table), wanted, atol=1e-3)
+    assert np.all(albedo >= wanted)  # Cycles reflects less than its Color: the fit asks for more
+    ceiling = preview_fit.calibrated_albedo(np.array([0.99, 0.99, 0.99]), ior, table)
+    assert np.all(ceiling <= 1.0)
+    _, _, error = preview_fit.fit_moments(np.array([0.99, 0.5, 0.1]), np.ones(3), ior, table)
+    assert -0.11 < error[0] < -0.08 and abs(error[1]) < 1e-3 and abs(error[2]) < 1e-3

@@ -76,7 +76,10 @@ def test_bake_sets_the_fitted_live_preview(api):
     albedo, mfp, source = api.preview_parameters(material, api.read_settings(material), "sss1")
     assert source == "fit"
     image = material.swiss_sss.lut_sss1
-    np.testing.assert_allclose(albedo, np.clip(image["total"], 0, 1))
+    preview_fit = importlib.import_module(ADDON_MODULE + ".profiles.preview_fit")
+    table = preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE]
+    rendered = preview_fit.rendered_reflectance(albedo, material.swiss_sss.ior, table)
+    np.testing.assert_allclose(rendered, np.minimum(image["total"], 0.89), atol=2e-3)
     values = input_values(group_node(material))
     np.testing.assert_allclose(values["SSS1 Preview Radius"], mfp * compat.RANDOM_WALK_RADIUS_PER_MFP, rtol=1e-4)  # input_values rounds to 7 digits
     assert max(image["preview_cdf_error"]) < 0.25
