@@ -49,8 +49,7 @@ def _slab_scene(width):
 
 
 def _world(scene, strength):
-    if scene.world.node_tree is None or not scene.world.use_nodes:  # 4.5; 5.x worlds always have nodes
-        scene.world.use_nodes = True
+    module("compat").ensure_node_tree(scene.world)  # use_nodes on 4.5; deprecated (always on) on 5.x
     background = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
     background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     background.inputs["Strength"].default_value = strength
