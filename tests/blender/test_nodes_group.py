@@ -104,3 +104,17 @@ def test_property_edits_update_node_values_live(api, nodes):
     material.swiss_sss.diffuse_weight = 0.5  # a structure change: the group gains a diffuse part
     assert "diffuse" in group_node(material).node_tree[nodes.SIGNATURE_KEY].split()
     assert input_values(group_node(material))["Diffuse Weight"] == pytest.approx(0.5)
+
+
+def test_textures_linked_into_group_sockets_survive_edits(api):
+    material = api.setup_material(fresh_object(), preset="skin", settings={"diffuse_weight": 0.5})
+    tree = material.node_tree
+    node = group_node(material)
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    for socket in ("Diffuse Color", "SSS1 Tint", "Specular 1 Color"):
+        tree.links.new(noise.outputs["Color"], next(s for s in node.inputs if s.name == socket))
+    api.configure(material, {"diffuse_weight": 0.7, "sss1": {"weight": 0.3}})
+    material.swiss_sss.specular1.glossiness = 0.2
+    linked = {l.to_socket.name for l in tree.links if l.from_node == noise}
+    assert linked == {"Diffuse Color", "SSS1 Tint", "Specular 1 Color"}
+    assert input_values(group_node(material))["Diffuse Weight"] == pytest.approx(0.7)
