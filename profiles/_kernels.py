@@ -40,3 +40,17 @@ def single_rd_kernel(x, level, q, hw, out):
         for i in range(q.shape[1]):
             acc += math.exp(-x[j] * q[lv, i]) * hw[lv, i]
         out[j] = acc
+
+
+@njit
+def qd_cumulative_kernel(r, stp, v, w, out):
+    """out[j, c] = sum_k W[k, c] (1 - exp(-(stp_c r_j)^2 / (2 v[k, c]))): QD energy within r_j."""
+    for j in range(r.shape[0]):
+        for c in range(stp.shape[0]):
+            x = r[j] * stp[c]
+            x2 = x * x
+            acc = 0.0
+            for k in range(v.shape[0]):
+                if w[k, c] != 0.0:
+                    acc += w[k, c] * -math.expm1(-x2 / (2.0 * v[k, c]))
+            out[j, c] = acc

@@ -152,9 +152,9 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance):
                 S.single_total(*args))
     rd, cum, tot = M.PROFILE[model]
     if model == "qd":
-        kw = {"tolerance": tolerance}
-        return (lambda r: rd(r, sigma_a, sigma_s_prime, eta, **kw),
-                lambda r: cum(r, sigma_a, sigma_s_prime, eta, **kw), tot(sigma_a, sigma_s_prime, eta, **kw))
+        stp, V_, W_ = M._qd_setup(sigma_a, sigma_s_prime, eta, tolerance)     # Gaussians built once
+        return (lambda r: M.qd_rd_table(r, stp, V_, W_), lambda r: M.qd_cumulative_table(r, stp, V_, W_),
+                W_.sum(axis=0))
     return (lambda r: rd(r, sigma_a, sigma_s_prime, eta), lambda r: cum(r, sigma_a, sigma_s_prime, eta),
             tot(sigma_a, sigma_s_prime, eta))
 

@@ -278,37 +278,52 @@ def _qd_setup(sigma_a, sigma_s_prime, eta, tolerance):
     return stp, V_, W_
 
 
-def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
-    stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
-    shape = stp.shape
-    R = np.asarray(r, dtype=np.float64)
-    _outer(R, ())                                     # validates r
-    flat_r = np.ascontiguousarray(R.ravel())
+def qd_rd_table(r, stp, V_, W_):
+    """QD profile from precomputed Gaussians (see :func:`qd_table`), r (N,) -> (N, C)."""
+    flat_r = np.ascontiguousarray(np.asarray(r, dtype=np.float64).ravel())
     stp_c = np.ascontiguousarray(stp.ravel())
     if HAVE_NUMBA and flat_r.size * V_.shape[0] >= 4096:
         from ._kernels import qd_rd_kernel
         out = np.empty((flat_r.size, stp_c.size))
         qd_rd_kernel(flat_r, stp_c, V_, W_, out)
-        return out.reshape(R.shape + shape)
+        return out
     x = flat_r[:, None] * stp_c[None, :]             # optical radius, (N, C)
     out = np.zeros_like(x)
     for k in range(V_.shape[0]):                     # loop over Gaussians keeps memory at N x C
         v = V_[k]
         out += W_[k] * np.exp(-x * x / (2.0 * v)) / (2.0 * math.pi * v)
     out *= stp_c[None, :] ** 2                       # similarity scaling
-    return out.reshape(R.shape + shape)
+    return out
+
+
+def qd_cumulative_table(r, stp, V_, W_):
+    """QD energy within r from precomputed Gaussians, r (N,) -> (N, C)."""
+    flat_r = np.ascontiguousarray(np.asarray(r, dtype=np.float64).ravel())
+    stp_c = np.ascontiguousarray(stp.ravel())
+    if HAVE_NUMBA:
+        from ._kernels import qd_cumulative_kernel
+        out = np.empty((flat_r.size, stp_c.size))
+        qd_cumulative_kernel(flat_r, stp_c, V_, W_, out)
+        return out
+    x = flat_r[:, None] * stp_c[None, :]
+    out = np.zeros_like(x)
+    for k in range(V_.shape[0]):
+        out += W_[k] * -np.expm1(-x * x / (2.0 * V_[k]))
+    return out
+
+
+def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
+    stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
+    R = np.asarray(r, dtype=np.float64)
+    _outer(R, ())                                     # validates r
+    return qd_rd_table(R, stp, V_, W_).reshape(R.shape + stp.shape)
 
 
 def qd_cumulative(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
-    shape = stp.shape
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())
-    x = (R.reshape(-1, 1) * stp.reshape(1, -1))
-    out = np.zeros_like(x)
-    for k in range(V_.shape[0]):
-        out += W_[k] * -np.expm1(-x * x / (2.0 * V_[k]))
-    return out.reshape(R.shape + shape)
+    return qd_cumulative_table(R, stp, V_, W_).reshape(R.shape + stp.shape)
 
 
 def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3):

@@ -125,8 +125,8 @@ def rd_single(r, sigma_a, sigma_s, g, eta):
         value[sel] = a[sel] * part / xs[sel]                 # optical units
     floor = x < R_FLOOR
     if np.any(floor):
-        disk = _optical_cumulative(np.full(x.shape, R_FLOOR), a, gg, eta) / (math.pi * R_FLOOR ** 2)
-        value = np.where(floor, disk, value)
+        disk = _optical_cumulative(np.full(int(floor.sum()), R_FLOOR), a[floor], gg[floor], eta)
+        value[floor] = disk / (math.pi * R_FLOOR ** 2)
     return value * np.broadcast_to(st * st, x.shape)
 
 

@@ -1,0 +1,44 @@
+"""Comparison metrics between a model profile and the Monte Carlo reference (annulus averages)."""
+import numpy as np
+
+R_RANGE = (0.05, 30.0)      # mfp: where diffusion profiles are compared (PHYSICS.md §8a, §10)
+
+
+def mc_annulus_energy(case):
+    """Energy per annulus (single + multiple) of an MC case: Rd_i * pi (r_{i+1}^2 - r_i^2)."""
+    e = case["edges"]
+    area = np.pi * (e[1:] ** 2 - e[:-1] ** 2)
+    return (case["rd_single"] + case["rd_multiple"]) * area, area
+
+
+def model_annulus_energy(profiles, model, case, include_single=True, tolerance=1e-3):
+    """Exact annulus energies of ``model`` (+ exact single scattering) from closed-form cumulatives."""
+    alpha, eta, g = case["albedo"], case["eta"], case["g"]
+    sa, ssp = 1.0 - alpha, alpha                       # sigma_t' = 1 (g = 0: sigma_s = sigma_s')
+    e = case["edges"]
+    if model == "qd":
+        cum = profiles.models.qd_cumulative(e, sa, ssp, eta, tolerance=tolerance)
+    else:
+        cum = profiles.rd_cumulative(model, e, sa, ssp, eta)
+    if include_single:
+        sigma_s = ssp / (1.0 - g)
+        cum = cum + profiles.single_cumulative(e, 1.0 - sigma_s if sigma_s <= 1 else 0.0, sigma_s, g, eta) \
+            if g == 0.0 else cum + profiles.single_cumulative(e, sa, sigma_s, g, eta)
+    return np.diff(cum)
+
+
+def shape_error(model_energy, mc_energy, edges, r_range=R_RANGE):
+    """Energy-weighted mean |model/MC - 1| of the unit-energy-normalised profiles over r_range.
+
+    With p = energy fractions over the annuli inside r_range this is sum |p_model - p_mc|.
+    """
+    inside = (edges[:-1] >= r_range[0] * 0.999) & (edges[1:] <= r_range[1] * 1.001)
+    pm = model_energy[inside] / model_energy[inside].sum()
+    pc = mc_energy[inside] / mc_energy[inside].sum()
+    return float(np.sum(np.abs(pm - pc)))
+
+
+def absolute_error(model_energy, mc_energy, edges, r_range=R_RANGE):
+    """Energy-weighted mean |model/MC - 1| without normalisation (includes the total's error)."""
+    inside = (edges[:-1] >= r_range[0] * 0.999) & (edges[1:] <= r_range[1] * 1.001)
+    return float(np.sum(np.abs(model_energy[inside] - mc_energy[inside])) / mc_energy[inside].sum())
