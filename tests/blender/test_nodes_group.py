@@ -118,3 +118,8 @@ def test_textures_linked_into_group_sockets_survive_edits(api):
     linked = {l.to_socket.name for l in tree.links if l.from_node == noise}
     assert linked == {"Diffuse Color", "SSS1 Tint", "Specular 1 Color"}
     assert input_values(group_node(material))["Diffuse Weight"] == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("glossiness, roughness", [(0.9, 0.159), (0.8, 0.291), (0.7, 0.413), (0.5, 0.635)])
+def test_glossiness_mapping_documented_values(nodes, glossiness, roughness):
+    assert nodes.glossiness_to_roughness(glossiness) == pytest.approx(roughness, abs=5e-4)
