@@ -1,0 +1,68 @@
+"""The ``auto`` model: the cheapest model whose predicted error is under a tolerance.
+
+Predicted error = energy-weighted shape error of the model (+ exact single scattering) against the
+project's Monte Carlo, measured on a grid of reduced albedo x eta (tools/gen_auto_table.py prints
+this table from tests/data; tests/test_profiles_auto.py checks they still agree), interpolated in
+log(1 - alpha') and eta, the worst channel counting. Cost order is the LUT bake time (render-time
+cost is the same for all models: one LUT lookup): dipole, better_dipole, qd.
+"""
+import numpy as np
+
+from . import _validate as V
+
+ALBEDOS = (0.3, 0.5, 0.7, 0.9, 0.99, 0.999)
+ETAS = (1.0, 1.3, 1.5)
+SHAPE_ERROR = {
+    'dipole': (
+        (0.283, 0.254, 0.216, 0.16, 0.116, 0.111),
+        (0.478, 0.381, 0.288, 0.202, 0.136, 0.11),
+        (0.602, 0.484, 0.361, 0.291, 0.234, 0.187),
+    ),
+    'better_dipole': (
+        (0.105, 0.155, 0.18, 0.17, 0.132, 0.126),
+        (0.145, 0.18, 0.178, 0.138, 0.092, 0.081),
+        (0.167, 0.202, 0.181, 0.123, 0.067, 0.051),
+    ),
+    'qd': (
+        (0.02, 0.022, 0.017, 0.034, 0.078, 0.089),
+        (0.04, 0.017, 0.027, 0.06, 0.061, 0.061),
+        (0.057, 0.029, 0.032, 0.074, 0.049, 0.045),
+    ),
+}
+COST_ORDER = ("dipole", "better_dipole", "qd")
+
+
+def predicted_error(model, sigma_a, sigma_s_prime, eta):
+    """Predicted shape error per channel (interpolated MC comparison), shape of the coefficients."""
+    V.model_name(model)
+    sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
+    ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
+    sa, ssp = np.broadcast_arrays(sa, ssp)
+    eta = V.eta_value(eta)
+    stp = sa + ssp
+    alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 1.0)
+    x_grid = np.log10(1.0 - np.array(ALBEDOS))
+    x = np.log10(np.clip(1.0 - alpha, 1.0 - ALBEDOS[-1], 1.0 - ALBEDOS[0]))
+    grid = np.array(SHAPE_ERROR[model])
+    per_eta = np.array([np.interp(-x, -x_grid, row) for row in grid])     # (n_eta, C)
+    e = min(max(eta, ETAS[0]), ETAS[-1])
+    out = np.array([np.interp(e, ETAS, per_eta[:, c]) for c in range(per_eta.shape[1])])
+    return out.reshape(sa.shape)
+
+
+def choose_model(sigma_a, sigma_s_prime, eta, tolerance=0.10):
+    """(model, predicted worst-channel error): the cheapest model predicted within ``tolerance``.
+
+    When none is (low albedo, eta far from the measured range), the most accurate one, qd.
+    """
+    tolerance = float(tolerance)
+    if not np.isfinite(tolerance) or tolerance <= 0:
+        raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
+    best = None
+    for model in COST_ORDER:
+        err = float(np.max(predicted_error(model, sigma_a, sigma_s_prime, eta)))
+        if err <= tolerance:
+            return model, err
+        if best is None or err < best[1]:
+            best = (model, err)
+    return best
