@@ -56,6 +56,7 @@ def pytest_pycollect_makemodule(module_path, parent):
         return _ModuleWithoutBpy.from_parent(parent, path=module_path)
     return None
 
+
 # SWISS_SSS_FAILED_BLENDS chooses the folder (e.g. for CI artefacts); one sub-folder per Blender.
 FAILED_BLEND_DIR = os.path.join(
     os.environ.get("SWISS_SSS_FAILED_BLENDS") or os.path.join(tempfile.gettempdir(), "swiss_sss_failed_blends"),
