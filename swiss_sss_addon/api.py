@@ -10,6 +10,7 @@ Every function validates everything before it touches Blender data and raises ``
 """
 import contextlib
 import math
+import warnings as _python_warnings
 
 import bpy
 import numpy as np
@@ -331,15 +332,25 @@ def sync(material):
     if material is None or material.node_tree is None or compat.is_linked_data(material):
         return
     settings = read_settings(material)
-    if not settings["enabled"]:
-        return
     found = group_nodes(material)
     if not found:
+        return
+    if not settings["enabled"]:
+        # Switched off: give the Material Output back to what fed it before (when it still exists).
+        output = compat.material_output_node(material.node_tree)
+        if output is not None and any(link.from_node == found[0] for link in compat.socket(output.inputs, "Surface").links):
+            restore_previous_surface(material)
         return
     components = nodes.signature(settings)
     if found[0].node_tree is None or found[0].node_tree.get(nodes.SIGNATURE_KEY) != " ".join(components) \
             or found[0].node_tree.get(nodes.VERSION_KEY) != nodes.GROUP_VERSION:
         _ensure_group_node(material, components)
+    output = compat.material_output_node(material.node_tree)
+    if output is not None:
+        surface = compat.socket(output.inputs, "Surface")
+        node = group_nodes(material)[0]
+        if not any(link.from_node == node for link in surface.links):
+            material.node_tree.links.new(next(s for s in node.outputs if s.name == "Shader"), surface)
     values = node_values(material, settings)
     for node in group_nodes(material):
         for name, value in values.items():
@@ -444,9 +455,13 @@ def bake_profiles(material, force=False):
         model, sigma_a, sigma_s_prime, eta = layer_coefficients(settings, layer_key, physics)
         try:
             warnings = list(physics.validity(model, sigma_a, sigma_s_prime, eta))
-            luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance)}
-            if "sss1_single" in tables:
-                luts["sss1_single"] = physics.bake_lut("single", sigma_a, sigma_s_prime, eta, tolerance=tolerance)
+            with _python_warnings.catch_warnings():
+                # The same validity messages are stored on the image and shown in the panel.
+                _python_warnings.simplefilter("ignore", getattr(physics, "ValidityWarning", Warning))
+                luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance)}
+                if "sss1_single" in tables:
+                    luts["sss1_single"] = physics.bake_lut("single", sigma_a, sigma_s_prime, eta,
+                                                           tolerance=tolerance)
         except ValueError as error:
             raise SwissSSSError("{}: {}".format(layer_key, error))
         planned.append((layer_key, tables, digest, (model, warnings, luts)))

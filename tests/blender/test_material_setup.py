@@ -222,3 +222,17 @@ def test_linked_library_material_is_refused(api, tmp_path):
     with bpy.context.temp_override(object=obj, active_object=obj):
         assert_refused(bpy.ops.swiss_sss.setup_material, "read-only", preset="skin")
     assert (len(bpy.data.node_groups), linked.swiss_sss.enabled) == before
+
+
+def test_switching_off_gives_the_output_back_and_on_takes_it_again(api):
+    obj = fresh_object()
+    material = bpy.data.materials.new("UserMaterial")
+    obj.data.materials.append(material)
+    tree = module("compat").ensure_node_tree(material)
+    principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    api.setup_material(obj, preset="wax")
+    material.swiss_sss.enabled = False
+    assert _surface_source(material) == principled
+    assert len(api.group_nodes(material)) == 1  # kept for later, never deleted
+    material.swiss_sss.enabled = True
+    assert _surface_source(material) == group_node(material)
