@@ -460,8 +460,11 @@ def bake_profiles(material, force=False):
                 _python_warnings.simplefilter("ignore", getattr(physics, "ValidityWarning", Warning))
                 luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance)}
                 if "sss1_single" in tables:
+                    # Physical input carries g per channel (σs = σs′/(1 − g)); artist input has g = 0.
+                    g = np.array(settings[layer_key]["g"], float) \
+                        if settings[layer_key]["input_mode"] == "PHYSICAL" else 0.0
                     luts["sss1_single"] = physics.bake_lut("single", sigma_a, sigma_s_prime, eta,
-                                                           tolerance=tolerance)
+                                                           tolerance=tolerance, g=g)
         except ValueError as error:
             raise SwissSSSError("{}: {}".format(layer_key, error))
         planned.append((layer_key, tables, digest, (model, warnings, luts)))

@@ -2,6 +2,9 @@
 import bpy
 
 
+LATER_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
+
+
 class SWISS_SSS_MT_presets(bpy.types.Menu):
     bl_idname = "SWISS_SSS_MT_presets"
     bl_label = "S(wi)SS Presets"
@@ -74,6 +77,12 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("swiss_sss.bake_profiles", icon='IMAGE_DATA')
         row.prop(settings, "live_preview", toggle=True)
+        # The later operators of DESIGN.md §4 appear as soon as they are registered.
+        later = [name for name in LATER_OPERATORS if name in dir(bpy.ops.swiss_sss)]
+        if later:
+            row = layout.row(align=True)
+            for name in later:
+                row.operator("swiss_sss." + name)
 
 
 class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):

@@ -141,3 +141,15 @@ def test_render_without_prepass_and_with_prepass_flag_is_finite(api):
         assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
     centre = slice(12, 20)
     assert preview[centre, centre, :3].mean() > 4 * exact[centre, centre, :3].mean()
+
+
+def test_single_scattering_uses_the_physical_anisotropy(api):
+    obj = fresh_object()
+    material = api.setup_material(obj, preset="measured_skin1", settings={"sss1": {"single_weight": 0.2}})
+    api.bake_profiles(material)
+    isotropic = np.array(material.swiss_sss.lut_sss1_single["total"])
+    material.swiss_sss.sss1.g = (0.8, 0.8, 0.8)
+    assert api.layer_state(material, "sss1") == "STALE"
+    assert api.bake_profiles(material)["sss1_single"] == "baked"
+    forward = np.array(material.swiss_sss.lut_sss1_single["total"])
+    assert np.all(forward < isotropic)  # forward scattering sends less light straight back
