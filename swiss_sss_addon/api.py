@@ -270,7 +270,8 @@ def _fallback_preview(settings, layer_key):
         sigma_t_prime = np.maximum(sigma_a + sigma_s_prime, 1e-12)
         total = sigma_s_prime / sigma_t_prime
         try:
-            total = np.asarray(_physics().rd_total(state.resolved_model(layer["model"]), sigma_a,
+            model = state.model_key(layer["model"])
+            total = np.asarray(_physics().rd_total("qd" if model == "auto" else model, sigma_a,
                                                    sigma_s_prime, settings["ior"]), float)
         except (SwissSSSError, ValueError, AttributeError):
             pass
@@ -367,20 +368,35 @@ def settings_changed(material):
 # -- profile tables ------------------------------------------------------------------------------
 
 def layer_coefficients(settings, layer_key, physics=None):
-    """(model, sigma_a (3,), sigma_s_prime (3,), eta) of a layer, 1/scene unit."""
+    """(model, sigma_a (3,), sigma_s_prime (3,), eta) of a layer, 1/scene unit.
+
+    ``AUTO`` asks profiles.choose_model for the cheapest model within ``auto_tolerance``; with
+    artist input the colour is first inverted with QD (the most accurate model) to find the medium,
+    then again with the chosen model so that the chosen model reproduces the artist's colour.
+    """
     physics = physics or _physics()
     layer = settings[layer_key]
-    model = state.resolved_model(layer["model"])
+    model = state.model_key(layer["model"])
     eta = settings["ior"]
-    if layer["input_mode"] == "ARTIST":
+    single = state.includes_single(settings, layer_key)
+
+    def inverted(with_model):
         mfp = np.array(layer["scatter_radius"], float) * layer["radius_scale"]
         try:
-            sigma_a, sigma_s_prime = physics.invert(model, np.array(layer["scatter_color"], float), mfp, eta,
-                                                    include_single=state.includes_single(settings, layer_key))
+            return physics.invert(with_model, np.array(layer["scatter_color"], float), mfp, eta,
+                                  include_single=single)
         except ValueError as error:
             raise SwissSSSError("{}: albedo inversion failed: {}".format(layer_key, error))
+
+    if layer["input_mode"] == "ARTIST":
+        sigma_a, sigma_s_prime = inverted("qd" if model == "auto" else model)
     else:
         sigma_a, sigma_s_prime = np.array(layer["sigma_a"], float), np.array(layer["sigma_s_prime"], float)
+    if model == "auto":
+        chooser = getattr(physics, "choose_model", None)
+        model = chooser(sigma_a, sigma_s_prime, eta, tolerance=settings["auto_tolerance"])[0] if chooser else "qd"
+        if layer["input_mode"] == "ARTIST" and model != "qd":
+            sigma_a, sigma_s_prime = inverted(model)
     return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta
 
 
@@ -404,7 +420,11 @@ def _write_lut_image(material, table_key, lut, digest, model, tolerance, warning
     prop = LUT_IMAGE_PROPERTY[table_key]
     image = getattr(material.swiss_sss, prop)
     if image is not None and tuple(image.size) != (n, LUT_ROWS):
-        image.scale(n, LUT_ROWS)
+        # Image.scale() does not resize a packed image's buffer: replace the datablock instead.
+        setattr(material.swiss_sss, prop, None)
+        if image.users == 0:
+            bpy.data.images.remove(image)
+        image = None
     if image is None:
         image = bpy.data.images.new(lut_image_name(material, table_key), n, LUT_ROWS, alpha=True, float_buffer=True)
         setattr(material.swiss_sss, prop, image)

@@ -19,8 +19,8 @@ def _changed(self, context):
 
 
 MODEL_ITEMS = (
-    ('AUTO', "Auto", "The cheapest model whose predicted error is under the tolerance "
-                     "(for now: quantized diffusion, which the lookup table makes free at render time)"),
+    ('AUTO', "Auto", "The cheapest model whose predicted profile error is under the Auto Tolerance "
+                     "(profiles.choose_model; quantized diffusion when none is)"),
     ('DIPOLE', "Classical Dipole", "Jensen et al. 2001"),
     ('BETTER_DIPOLE', "Better Dipole", "d'Eon 2012"),
     ('QD', "Quantized Diffusion", "d'Eon & Irving 2011"),
@@ -107,6 +107,10 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
     lut_tolerance: FloatProperty(
         name="Profile Tolerance", min=1e-6, max=0.1, default=validation.DEFAULTS["lut_tolerance"],
         precision=6, update=_changed, description="Energy fraction the profile tables may leave out")
+    auto_tolerance: FloatProperty(
+        name="Auto Tolerance", min=1e-3, max=1.0, default=validation.DEFAULTS["auto_tolerance"], subtype='FACTOR',
+        update=_changed, description="Largest predicted profile shape error (against Monte Carlo) "
+                                     "that the Auto model accepts for its cheapest model")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

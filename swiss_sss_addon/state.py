@@ -9,18 +9,14 @@ values). No bpy here: the functions take the settings dict of ``validation``.
 import hashlib
 import json
 
-LUT_FORMAT_VERSION = 1
+LUT_FORMAT_VERSION = 2
 
 BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
 
 
-def resolved_model(model):
-    """profiles model name of a settings model; ``AUTO`` resolves to quantized diffusion for now.
-
-    The lead has not published the error predictor that ``auto`` needs; QD is the most accurate of
-    the three and costs nothing extra at render time once tabulated.
-    """
-    return {"AUTO": "qd", "DIPOLE": "dipole", "BETTER_DIPOLE": "better_dipole", "QD": "qd"}[model]
+def model_key(model):
+    """profiles model name of a settings model; ``AUTO`` stays "auto" (chosen at bake time)."""
+    return {"AUTO": "auto", "DIPOLE": "dipole", "BETTER_DIPOLE": "better_dipole", "QD": "qd"}[model]
 
 
 def includes_single(settings, layer_key):
@@ -34,7 +30,7 @@ def _rounded(values):
 def layer_inputs(settings, layer_key):
     """The plain inputs that determine a layer's profile tables."""
     layer = settings[layer_key]
-    inputs = {"format": LUT_FORMAT_VERSION, "model": resolved_model(layer["model"]),
+    inputs = {"format": LUT_FORMAT_VERSION, "model": model_key(layer["model"]),
               "eta": _rounded([settings["ior"]])[0], "tolerance": _rounded([settings["lut_tolerance"]])[0],
               "single": includes_single(settings, layer_key), "mode": layer["input_mode"]}
     if layer["input_mode"] == "ARTIST":
@@ -44,6 +40,8 @@ def layer_inputs(settings, layer_key):
         inputs["sigma_a"] = _rounded(layer["sigma_a"])
         inputs["sigma_s_prime"] = _rounded(layer["sigma_s_prime"])
         inputs["g"] = _rounded(layer["g"])
+    if inputs["model"] == "auto":
+        inputs["auto_tolerance"] = _rounded([settings["auto_tolerance"]])[0]
     return inputs
 
 

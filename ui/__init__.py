@@ -98,6 +98,7 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         row.enabled = settings.illumination_source == 'MANUAL'
         row.prop(settings, "illumination_density")
         layout.prop(settings, "lut_tolerance")
+        layout.prop(settings, "auto_tolerance")
 
 
 def _draw_layer(layout, layer, basic):

@@ -153,3 +153,37 @@ def test_single_scattering_uses_the_physical_anisotropy(api):
     assert api.bake_profiles(material)["sss1_single"] == "baked"
     forward = np.array(material.swiss_sss.lut_sss1_single["total"])
     assert np.all(forward < isotropic)  # forward scattering sends less light straight back
+
+
+def test_auto_model_is_chosen_at_bake_time(api):
+    profiles = importlib.import_module(ADDON_MODULE + ".profiles")
+    material = api.setup_material(fresh_object(), preset="measured_marble")
+    assert material.swiss_sss.sss1.model == 'AUTO'
+    api.bake_profiles(material)
+    skin = api.read_settings(material)["sss1"]
+    expected = profiles.choose_model(np.array(skin["sigma_a"]), np.array(skin["sigma_s_prime"]),
+                                     material.swiss_sss.ior, tolerance=material.swiss_sss.auto_tolerance)[0]
+    assert material.swiss_sss.lut_sss1["model"] == expected
+    material.swiss_sss.auto_tolerance = 0.001  # nothing is that good: the most accurate model
+    assert api.layer_state(material, "sss1") == "STALE"
+    api.bake_profiles(material)
+    assert material.swiss_sss.lut_sss1["model"] == "qd"
+
+
+def test_auto_with_artist_input_reproduces_the_colour(api):
+    material = api.setup_material(fresh_object(), preset="marble")
+    api.bake_profiles(material)
+    np.testing.assert_allclose(material.swiss_sss.lut_sss1["total"], material.swiss_sss.sss1.scatter_color,
+                               rtol=2e-3)
+
+
+def test_rebake_with_another_table_size_replaces_the_image(api):
+    material = api.setup_material(fresh_object(), preset="marble")
+    api.bake_profiles(material)
+    width = material.swiss_sss.lut_sss1.size[0]
+    material.swiss_sss.lut_tolerance = 1e-5  # a tighter tolerance needs a longer table
+    api.bake_profiles(material)
+    image = material.swiss_sss.lut_sss1
+    assert image.size[0] != width and image.name == api.lut_image_name(material, "sss1")
+    assert sum(i.name.startswith("SwissSSS LUT") for i in bpy.data.images) == 1
+    assert np.all(np.isfinite(_lut_pixels(image)))
