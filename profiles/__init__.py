@@ -37,19 +37,30 @@ __all__ = [
 ]
 
 
-def rd(model, r, sigma_a, sigma_s_prime, eta):
-    """Multiple-scattering radial diffuse reflectance of ``model`` (1/length^2), shape r.shape + C."""
-    return _PROFILE[_validate.model_name(model)][0](r, sigma_a, sigma_s_prime, eta)
+def _options(model, near_source):
+    model = _validate.model_name(model)
+    return model, ({"near_source": True} if _validate.near_source_flag(model, near_source) else {})
 
 
-def rd_cumulative(model, r, sigma_a, sigma_s_prime, eta):
+def rd(model, r, sigma_a, sigma_s_prime, eta, near_source=False):
+    """Multiple-scattering radial diffuse reflectance of ``model`` (1/length^2), shape r.shape + C.
+
+    near_source=True (qd only) applies the kappa correction of photon beam diffusion (near_source.py).
+    """
+    model, kw = _options(model, near_source)
+    return _PROFILE[model][0](r, sigma_a, sigma_s_prime, eta, **kw)
+
+
+def rd_cumulative(model, r, sigma_a, sigma_s_prime, eta, near_source=False):
     """Energy within radius r, ∫0^r 2 pi r' Rd dr' (exact closed forms), shape r.shape + C."""
-    return _PROFILE[_validate.model_name(model)][1](r, sigma_a, sigma_s_prime, eta)
+    model, kw = _options(model, near_source)
+    return _PROFILE[model][1](r, sigma_a, sigma_s_prime, eta, **kw)
 
 
-def rd_total(model, sigma_a, sigma_s_prime, eta):
+def rd_total(model, sigma_a, sigma_s_prime, eta, near_source=False):
     """Total multiple-scattering diffuse reflectance ∫ 2 pi r Rd dr (per unit entered power)."""
-    return _PROFILE[_validate.model_name(model)][2](sigma_a, sigma_s_prime, eta)
+    model, kw = _options(model, near_source)
+    return _PROFILE[model][2](sigma_a, sigma_s_prime, eta, **kw)
 
 
 def rd_single_total(sigma_a, sigma_s, g, eta):

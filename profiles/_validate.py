@@ -59,3 +59,11 @@ def tolerance_value(tolerance):
     if not (1e-8 <= t <= 0.5):
         raise ValueError(f"tolerance: must be in [1e-8, 0.5] (got {tolerance!r})")
     return t
+
+
+def near_source_flag(model, near_source):
+    if not isinstance(near_source, (bool, np.bool_)):
+        raise ValueError(f"near_source: expected True or False, got {near_source!r}")
+    if near_source and model != "qd":
+        raise ValueError(f"near_source: the near-source correction applies to model 'qd' only, not {model!r}")
+    return bool(near_source)

@@ -18,11 +18,15 @@ from .validity import ValidityWarning
 _BISECTION_STEPS = 64           # alpha' to 2^-64: far below the 1e-4 the contract asks in albedo
 
 
-def _total_of_alpha(model, alpha, eta, include_single):
+def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=False):
     """Total reflectance in optical units (sigma_t' = 1) as a function of reduced albedo."""
     sa, ssp = 1.0 - alpha, alpha
     if model == "qd":
         total = M.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
+        if near_source:
+            from . import near_source as NS
+            total = total - (np.array([NS.removed_total(float(a), eta) for a in np.ravel(alpha)]).reshape(
+                np.shape(alpha)) if exact else NS.removed_total_interpolated(alpha, eta))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:
@@ -39,7 +43,7 @@ def albedo_from_alpha(model, alpha, eta, include_single=False):
     return _total_of_alpha(model, alpha, V.eta_value(eta), include_single)
 
 
-def invert(model, albedo, radius, eta, include_single=False):
+def invert(model, albedo, radius, eta, include_single=False, near_source=False):
     """(sigma_a, sigma_s_prime) whose model total (plus single scattering if asked) equals ``albedo``.
 
     albedo: total diffuse reflectance per channel in [0, 1]; radius: mean free path 1/sigma_t' (> 0,
@@ -47,6 +51,7 @@ def invert(model, albedo, radius, eta, include_single=False):
     with a ValidityWarning (only QD's 1e-6 shortfall and single-scattering totals reach that).
     """
     model = V.model_name(model)
+    V.near_source_flag(model, near_source)
     albedo = V.nonneg_array("albedo", albedo)
     if np.any(albedo > 1.0):
         raise ValueError(f"albedo: scatter colour must be in [0, 1] (got {albedo.tolist()})")
@@ -56,13 +61,25 @@ def invert(model, albedo, radius, eta, include_single=False):
     target = albedo.ravel()
     lo = np.zeros_like(target)
     hi = np.ones_like(target)
-    top = _total_of_alpha(model, hi, eta, include_single)
+    top = _total_of_alpha(model, hi, eta, include_single, near_source, exact=True)
     for _ in range(_BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
-        above = _total_of_alpha(model, mid, eta, include_single) >= target
+        above = _total_of_alpha(model, mid, eta, include_single, near_source) >= target
         hi = np.where(above, mid, hi)
         lo = np.where(above, lo, mid)
     alpha = 0.5 * (lo + hi)
+    if near_source and model == "qd":
+        # the bisection ran on the interpolated correction; polish with the exact one (secant steps)
+        a0, f0 = alpha, _total_of_alpha(model, alpha, eta, include_single, True, exact=True) - target
+        a1 = np.clip(alpha - 1e-4, 0.0, 1.0)
+        f1 = _total_of_alpha(model, a1, eta, include_single, True, exact=True) - target
+        for _ in range(3):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                step = np.where(f1 != f0, f1 * (a1 - a0) / (f1 - f0), 0.0)
+            a0, f0 = a1, f1
+            a1 = np.clip(a1 - step, 0.0, 1.0)
+            f1 = _total_of_alpha(model, a1, eta, include_single, True, exact=True) - target
+        alpha = np.where(np.abs(f1) < np.abs(f0), a1, a0)
     alpha = np.where(target <= 0.0, 0.0, alpha)
     unreachable = target > top + 1e-12
     if np.any(unreachable):

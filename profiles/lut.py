@@ -142,7 +142,7 @@ def lut_eval_into(values, r_max, r, out):
 
 # --------------------------------------------------------------------------------------------------
 
-def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance):
+def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance, near_source=False):
     """(rd(r), cumulative(r), total) closures for one model, r of shape (N,) -> (N, C)."""
     if model == "single":
         g = V.g_array(g)
@@ -153,8 +153,14 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance):
     rd, cum, tot = M.PROFILE[model]
     if model == "qd":
         stp, V_, W_ = M._qd_setup(sigma_a, sigma_s_prime, eta, tolerance)     # Gaussians built once
-        return (lambda r: M.qd_rd_table(r, stp, V_, W_), lambda r: M.qd_cumulative_table(r, stp, V_, W_),
-                W_.sum(axis=0))
+        if not near_source:
+            return (lambda r: M.qd_rd_table(r, stp, V_, W_), lambda r: M.qd_cumulative_table(r, stp, V_, W_),
+                    W_.sum(axis=0))
+        alpha = M.coefficients(sigma_a, sigma_s_prime)[3]
+        return (lambda r: M._qd_corrected(M.qd_rd_table(r, stp, V_, W_), stp, alpha, eta, r, False, tolerance),
+                lambda r: M._qd_corrected(M.qd_cumulative_table(r, stp, V_, W_), stp, alpha, eta, r, True,
+                                          tolerance),
+                M.qd_total(sigma_a, sigma_s_prime, eta, tolerance=tolerance, near_source=True))
     return (lambda r: rd(r, sigma_a, sigma_s_prime, eta), lambda r: cum(r, sigma_a, sigma_s_prime, eta),
             tot(sigma_a, sigma_s_prime, eta))
 
@@ -173,15 +179,17 @@ def _radius_for_energy(cumulative, total, fraction, r_scale):
     return hi
 
 
-def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=None):
+def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=None, near_source=False):
     """Bake a per-channel LUT of ``model``'s Rd(r) (see module docstring).
 
     model: one of MODELS, or ``"single"`` for single scattering (then sigma_s = sigma_s' / (1 - g)).
     sigma_a, sigma_s_prime: per-channel coefficients (1/length), shape (C,) or scalar.
     tolerance: energy left out and interpolation error, each relative to the channel's total.
     r_limit: optional cap on r_max (the geometry scale); energy beyond it is reported as left out.
+    near_source: qd only, the kappa near-source correction (near_source.py).
     """
     model = V.model_name(model, V.MODELS + ("single",))
+    near_source = V.near_source_flag(model, near_source)
     sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
     ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
     sa, ssp = np.broadcast_arrays(sa, ssp)
@@ -195,7 +203,7 @@ def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=
     for msg in messages:
         warnings.warn(f"bake_lut({model}): {msg}", ValidityWarning, stacklevel=2)
 
-    rd, cumulative, total = _profile_functions(model, sa, ssp, eta, g, tolerance)
+    rd, cumulative, total = _profile_functions(model, sa, ssp, eta, g, tolerance, near_source)
     total = np.asarray(total, dtype=np.float64)
     stp = sa + ssp
     scale = 1.0 / max(float(np.min(stp[stp > 0])) if np.any(stp > 0) else 1.0, 1e-300)
@@ -236,6 +244,6 @@ def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=
     cum_nodes = np.maximum.accumulate(cum_nodes, axis=0)
     left_out = np.maximum(total - cum_nodes[-1], 0.0)
     params = {"sigma_a": sa.tolist(), "sigma_s_prime": ssp.tolist(), "eta": eta, "g": float(np.mean(g)),
-              "r_limit": r_limit}
+              "r_limit": r_limit, "near_source": near_source}
     return LUT(model, r_max, np.maximum(values, 0.0), cum_nodes, total, left_out, tolerance, rel_err,
                params, messages)

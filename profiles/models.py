@@ -312,23 +312,58 @@ def qd_cumulative_table(r, stp, V_, W_):
     return out
 
 
-def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
+def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance):
+    """Light the kappa correction removes: profile (scaled) or cumulative energy, per channel."""
+    from . import near_source as NS
+    flat_r = np.asarray(R, dtype=np.float64).ravel()
+    out = np.zeros((flat_r.size, stp.size))
+    for c, (st, a) in enumerate(zip(stp.ravel(), alpha.ravel())):
+        if st <= 0 or a <= 0:
+            continue
+        x = flat_r * st
+        if cumulative:
+            out[:, c] = NS.removed_cumulative(x, float(a), eta, tolerance)
+        else:
+            out[:, c] = NS.removed_fraction(x, float(a), eta)      # a fraction: the caller multiplies
+    return out
+
+
+def _qd_corrected(values, stp, alpha, eta, R, cumulative, tolerance):
+    if cumulative:
+        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance), 0.0)
+    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance))
+
+
+def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())                                     # validates r
-    return qd_rd_table(R, stp, V_, W_).reshape(R.shape + stp.shape)
+    out = qd_rd_table(R, stp, V_, W_)
+    if near_source:
+        alpha = coefficients(sigma_a, sigma_s_prime)[3]
+        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, False, tolerance)
+    return out.reshape(R.shape + stp.shape)
 
 
-def qd_cumulative(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3):
+def qd_cumulative(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())
-    return qd_cumulative_table(R, stp, V_, W_).reshape(R.shape + stp.shape)
+    out = qd_cumulative_table(R, stp, V_, W_)
+    if near_source:
+        alpha = coefficients(sigma_a, sigma_s_prime)[3]
+        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, True, tolerance)
+    return out.reshape(R.shape + stp.shape)
 
 
-def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3):
+def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
-    return W_.sum(axis=0).reshape(stp.shape)
+    total = W_.sum(axis=0)
+    if near_source:
+        from . import near_source as NS
+        alpha = coefficients(sigma_a, sigma_s_prime)[3].ravel()
+        total = total - np.array([NS.removed_total(float(a), V.eta_value(eta), tolerance) for a in alpha])
+    return np.maximum(total, 0.0).reshape(stp.shape)
 
 
 PROFILE = {

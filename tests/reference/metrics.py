@@ -11,13 +11,13 @@ def mc_annulus_energy(case):
     return (case["rd_single"] + case["rd_multiple"]) * area, area
 
 
-def model_annulus_energy(profiles, model, case, include_single=True, tolerance=1e-3):
+def model_annulus_energy(profiles, model, case, include_single=True, tolerance=1e-3, near_source=False):
     """Exact annulus energies of ``model`` (+ exact single scattering) from closed-form cumulatives."""
     alpha, eta, g = case["albedo"], case["eta"], case["g"]
     sa, ssp = 1.0 - alpha, alpha                       # sigma_t' = 1 (g = 0: sigma_s = sigma_s')
     e = case["edges"]
     if model == "qd":
-        cum = profiles.models.qd_cumulative(e, sa, ssp, eta, tolerance=tolerance)
+        cum = profiles.models.qd_cumulative(e, sa, ssp, eta, tolerance=tolerance, near_source=near_source)
     else:
         cum = profiles.rd_cumulative(model, e, sa, ssp, eta)
     if include_single:

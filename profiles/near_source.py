@@ -1,0 +1,170 @@
+"""Near-source correction for quantized diffusion (kappa of Habel, Christensen & Jarosz 2013).
+
+The extended-source diffusion profile overestimates light that leaves close to where it entered
+from shallow depths (PHYSICS.md §4.7, §8d: QD and PBD without kappa are 4-5x too high at
+r = 0.025/sigma_t'). Photon beam diffusion multiplies each depth's dipole by
+kappa = 1 - exp(-2 sigma_t' (d_r + z)) (pbrt-v3 ``BeamDiffusionMS``). QD integrates the depths
+analytically, so the correction is applied as the fraction of each radius' light that kappa
+removes from the continuous extended source:
+
+    R_QD,kappa(r) = R_QD(r) (1 - f(x)),   f(x) = Delta(x) / R_ext(x)  in [0, 1),  x = sigma_t' r,
+    R_ext(x) = alpha' ∫0^inf Q(z) [C_phi phi(z, x) + C_E E(z, x)] dz,
+    Delta(x) = alpha' ∫0^inf Q(z) e^{-2 (d_r + z)} [C_phi phi(z, x) + C_E E(z, x)] dz,
+
+where phi, E are the better-dipole fluence and flux of a unit source at depth z (image at
+z + 2 z_b). Where QD equals the continuous source (x >~ 0.05) this is exactly R_ext - Delta; near
+the source it stays non-negative where QD's first time bin has flattened the 1/r peak. Both
+z-integrals use z = x sinh(t), which takes out the 1/d^2 peak at z ~ x. The energy removed,
+∫ 2 pi r f R_QD dr, is integrated numerically on a sqrt grid (trapezoid in u = sqrt(x / X_MAX)
+of a smooth integrand) and cached per (alpha', eta, QD tolerance). Optical units (sigma_t' = 1).
+
+Measured against the Monte Carlo (tools/bench_profiles.py): the median shape error over the
+Jensen materials falls from 5.9 % (QD) to 2.6 % (extended source with kappa), and the absolute
+error from 9.6 % to 4.9 %.
+"""
+import functools
+import math
+
+import numpy as np
+
+from ._jit import HAVE_NUMBA, njit
+from .fresnel import boundary_constants
+
+X_MAX = 30.0                 # e^{-2 x} < 1e-26 beyond: Delta is zero there to double precision
+X_FLOOR = 1e-4               # below, Delta is evaluated at X_FLOOR (the clamp keeps R >= 0 anyway)
+Z_MAX = 15.0                 # e^{-3 z} < 3e-20 beyond
+_T, _TW = np.polynomial.legendre.leggauss(32)       # Delta to ~1e-13 (checked against scipy quad)
+_T = 0.5 * (_T + 1.0)
+_TW = 0.5 * _TW
+_N_CUM = 1025
+
+
+def _params(alpha, eta):
+    c_phi, c_e, A = boundary_constants(eta)
+    sa = 1.0 - alpha
+    D = (2.0 * sa + alpha) / 3.0
+    return c_phi, c_e, D, math.sqrt(sa / D), 2.0 * A * D
+
+
+@njit
+def _delta_kernel(x, alpha, c_phi, c_e, D, s, zb, t, tw, z_max, out, ext):
+    four_pi = 4.0 * math.pi
+    for j in range(x.shape[0]):
+        xj = x[j]
+        T = math.asinh(z_max / xj)
+        acc = 0.0
+        acc_ext = 0.0
+        for i in range(t.shape[0]):
+            tt = T * t[i]
+            z = xj * math.sinh(tt)
+            dz = xj * math.cosh(tt) * T * tw[i]
+            d1 = math.sqrt(xj * xj + z * z)
+            zv = z + 2.0 * zb
+            d2 = math.sqrt(xj * xj + zv * zv)
+            e1 = math.exp(-s * d1)
+            e2 = math.exp(-s * d2)
+            phi = (e1 / d1 - e2 / d2) / (four_pi * D)
+            flux = (z * (1.0 + s * d1) * e1 / (d1 * d1 * d1) + zv * (1.0 + s * d2) * e2 / (d2 * d2 * d2)) / four_pi
+            term = alpha * math.exp(-z) * (c_phi * phi + c_e * flux) * dz
+            acc_ext += term
+            acc += term * math.exp(-2.0 * (d1 + z))
+        out[j] = alpha * acc
+        ext[j] = alpha * acc_ext
+
+
+def _delta_numpy(x, alpha, c_phi, c_e, D, s, zb):
+    """(Delta, R_ext) at optical radii x (numpy mirror of _delta_kernel)."""
+    T = np.arcsinh(Z_MAX / x)[:, None]
+    tt = T * _T[None, :]
+    z = x[:, None] * np.sinh(tt)
+    dz = x[:, None] * np.cosh(tt) * T * _TW[None, :]
+    d1 = np.sqrt(x[:, None] ** 2 + z * z)
+    zv = z + 2.0 * zb
+    d2 = np.sqrt(x[:, None] ** 2 + zv * zv)
+    e1, e2 = np.exp(-s * d1), np.exp(-s * d2)
+    phi = (e1 / d1 - e2 / d2) / (4.0 * math.pi * D)
+    flux = (z * (1.0 + s * d1) * e1 / d1 ** 3 + zv * (1.0 + s * d2) * e2 / d2 ** 3) / (4.0 * math.pi)
+    term = alpha * np.exp(-z) * (c_phi * phi + c_e * flux) * dz
+    return alpha * np.sum(term * np.exp(-2.0 * (d1 + z)), axis=1), alpha * np.sum(term, axis=1)
+
+
+def _both(x, alpha, eta):
+    x = np.asarray(x, dtype=np.float64)
+    delta_, ext = np.zeros(x.shape), np.zeros(x.shape)
+    if alpha <= 0.0:
+        return delta_, ext
+    inside = x < X_MAX
+    xs = np.ascontiguousarray(np.maximum(x[inside], X_FLOOR))
+    c_phi, c_e, D, s, zb = _params(alpha, eta)
+    if HAVE_NUMBA and xs.size >= 16:
+        d_part, e_part = np.empty(xs.size), np.empty(xs.size)
+        _delta_kernel(xs, alpha, c_phi, c_e, D, s, zb, _T, _TW, Z_MAX, d_part, e_part)
+    else:
+        d_part, e_part = _delta_numpy(xs, alpha, c_phi, c_e, D, s, zb)
+    delta_[inside] = d_part
+    ext[inside] = e_part
+    return delta_, ext
+
+
+def delta(x, alpha, eta):
+    """Delta(x), the light kappa removes from the continuous extended source (optical units)."""
+    return _both(x, alpha, eta)[0]
+
+
+def removed_fraction(x, alpha, eta):
+    """f(x) = Delta / R_ext in [0, 1): the fraction of the profile at x that kappa removes."""
+    d, e = _both(x, alpha, eta)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(e > 0, np.clip(d / np.where(e > 0, e, 1.0), 0.0, 1.0), 0.0)
+
+
+@functools.lru_cache(maxsize=2048)
+def _cumulative_table(alpha, eta, tolerance):
+    """(u grid, energy kappa removes from QD within x = X_MAX u^2, its slope dC/du), one channel."""
+    from .models import qd_gaussians
+    u = np.linspace(0.0, 1.0, _N_CUM)
+    x = X_MAX * u * u
+    v, w, _ = qd_gaussians(alpha, eta, tolerance)
+    r_qd = np.sum(w[None, :] * np.exp(-x[:, None] ** 2 / (2.0 * v[None, :])) / (2.0 * math.pi * v[None, :]), axis=1)
+    removed = removed_fraction(x, alpha, eta) * r_qd
+    integrand = 2.0 * math.pi * x * removed * (2.0 * X_MAX * u)      # 2 pi x R dx/du, smooth in u
+    cum = np.concatenate(([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(u))))
+    return u, cum, integrand
+
+
+def removed_cumulative(x, alpha, eta, tolerance=1e-3):
+    """Energy kappa removes within optical radius x (one channel), cubic Hermite on the cached table."""
+    x = np.asarray(x, dtype=np.float64)
+    if alpha <= 0.0:
+        return np.zeros(x.shape)
+    u_grid, cum, slope = _cumulative_table(float(alpha), float(eta), float(tolerance))
+    n1 = u_grid.size - 1
+    u = np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX) * n1
+    i = np.minimum(u.astype(np.int64), n1 - 1)
+    t = u - i
+    h = 1.0 / n1
+    val = ((2 * t ** 3 - 3 * t ** 2 + 1) * cum[i] + (t ** 3 - 2 * t ** 2 + t) * h * slope[i]
+           + (-2 * t ** 3 + 3 * t ** 2) * cum[i + 1] + (t ** 3 - t ** 2) * h * slope[i + 1])
+    return np.clip(val, np.minimum(cum[i], cum[i + 1]), np.maximum(cum[i], cum[i + 1]))
+
+
+def removed_total(alpha, eta, tolerance=1e-3):
+    """Total energy kappa removes from the QD profile (optical units, one channel)."""
+    if alpha <= 0.0:
+        return 0.0
+    return float(_cumulative_table(float(alpha), float(eta), float(tolerance))[1][-1])
+
+
+@functools.lru_cache(maxsize=64)
+def _total_curve(eta, tolerance):
+    """removed_total on a grid of y = sqrt(1 - alpha') (129 nodes), for fast inversion."""
+    y = np.linspace(0.0, 1.0, 129)
+    values = np.array([removed_total(1.0 - yy * yy, eta, tolerance) for yy in y])
+    return y, values
+
+
+def removed_total_interpolated(alpha, eta, tolerance=1e-3):
+    """removed_total for an array of alpha' by linear interpolation in sqrt(1 - alpha')."""
+    y_grid, values = _total_curve(float(eta), float(tolerance))
+    y = np.sqrt(np.clip(1.0 - np.asarray(alpha, dtype=np.float64), 0.0, 1.0))
+    return np.interp(y, y_grid, values)
