@@ -4,7 +4,8 @@ Predicted error = energy-weighted shape error of the model (+ exact single scatt
 project's Monte Carlo, measured on a grid of reduced albedo x eta (tools/gen_auto_table.py prints
 this table from tests/data; tests/test_profiles_auto.py checks they still agree), interpolated in
 log(1 - alpha') and eta, the worst channel counting. Cost order is the LUT bake time (render-time
-cost is the same for all models: one LUT lookup): dipole, better_dipole, qd.
+cost is the same for all models: one LUT lookup): dipole, better_dipole, qd, qd with the
+near-source correction.
 """
 import numpy as np
 
@@ -28,13 +29,21 @@ SHAPE_ERROR = {
         (0.04, 0.017, 0.027, 0.06, 0.061, 0.061),
         (0.057, 0.029, 0.032, 0.074, 0.049, 0.045),
     ),
+    'qd_near_source': (
+        (0.043, 0.059, 0.056, 0.043, 0.048, 0.053),
+        (0.065, 0.06, 0.038, 0.019, 0.026, 0.029),
+        (0.081, 0.074, 0.036, 0.01, 0.009, 0.014),
+    ),
 }
-COST_ORDER = ("dipole", "better_dipole", "qd")
+# (key, model, near_source) from cheapest to dearest to bake
+CHOICES = (("dipole", "dipole", False), ("better_dipole", "better_dipole", False), ("qd", "qd", False),
+           ("qd_near_source", "qd", True))
 
 
-def predicted_error(model, sigma_a, sigma_s_prime, eta):
+def predicted_error(model, sigma_a, sigma_s_prime, eta, near_source=False):
     """Predicted shape error per channel (interpolated MC comparison), shape of the coefficients."""
     V.model_name(model)
+    key = "qd_near_source" if V.near_source_flag(model, near_source) else model
     sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
     ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
     sa, ssp = np.broadcast_arrays(sa, ssp)
@@ -43,26 +52,28 @@ def predicted_error(model, sigma_a, sigma_s_prime, eta):
     alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 1.0)
     x_grid = np.log10(1.0 - np.array(ALBEDOS))
     x = np.log10(np.clip(1.0 - alpha, 1.0 - ALBEDOS[-1], 1.0 - ALBEDOS[0]))
-    grid = np.array(SHAPE_ERROR[model])
-    per_eta = np.array([np.interp(-x, -x_grid, row) for row in grid])     # (n_eta, C)
+    grid = np.array(SHAPE_ERROR[key])
+    per_eta = np.array([np.interp(-x.ravel(), -x_grid, row) for row in grid])     # (n_eta, C)
     e = min(max(eta, ETAS[0]), ETAS[-1])
     out = np.array([np.interp(e, ETAS, per_eta[:, c]) for c in range(per_eta.shape[1])])
     return out.reshape(sa.shape)
 
 
 def choose_model(sigma_a, sigma_s_prime, eta, tolerance=0.10):
-    """(model, predicted worst-channel error): the cheapest model predicted within ``tolerance``.
-
-    When none is (low albedo, eta far from the measured range), the most accurate one, qd.
+    """(model, near_source, predicted worst-channel error): the cheapest choice predicted within
+    ``tolerance``; when none is (low albedo, eta far from the measured range), the most accurate.
     """
-    tolerance = float(tolerance)
+    try:
+        tolerance = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
     if not np.isfinite(tolerance) or tolerance <= 0:
         raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
     best = None
-    for model in COST_ORDER:
-        err = float(np.max(predicted_error(model, sigma_a, sigma_s_prime, eta)))
+    for _, model, near in CHOICES:
+        err = float(np.max(predicted_error(model, sigma_a, sigma_s_prime, eta, near_source=near)))
         if err <= tolerance:
-            return model, err
-        if best is None or err < best[1]:
-            best = (model, err)
+            return model, near, err
+        if best is None or err < best[2]:
+            best = (model, near, err)
     return best

@@ -24,16 +24,18 @@ def table():
     albedos = sorted({round(c["albedo"], 6) for c in cases})
     etas = sorted({round(c["eta"], 6) for c in cases})
     out = {}
-    for model in profiles.MODELS:
+    for key in profiles.MODELS + ("qd_near_source",):
+        model, near = ("qd", True) if key == "qd_near_source" else (key, False)
         grid = []
         for eta in etas:
             row = []
             for a in albedos:
                 c = next(c for c in cases if round(c["albedo"], 6) == a and round(c["eta"], 6) == eta)
                 mc, _ = MT.mc_annulus_energy(c)
-                row.append(round(MT.shape_error(MT.model_annulus_energy(profiles, model, c), mc, c["edges"]), 3))
+                energy = MT.model_annulus_energy(profiles, model, c, near_source=near)
+                row.append(round(MT.shape_error(energy, mc, c["edges"]), 3))
             grid.append(row)
-        out[model] = grid
+        out[key] = grid
     return albedos, etas, out
 
 
