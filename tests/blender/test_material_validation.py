@@ -1,0 +1,83 @@
+"""The plain-data side of the material: defaults, presets, validation and staleness hashes.
+
+These modules are bpy-free (checked in a subprocess with bpy blocked); they sit with the material
+tests because they define what the material's settings are.
+"""
+import os
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import REPO_ROOT
+
+sys.path.insert(0, REPO_ROOT)  # swiss_sss_addon/ as a plain package for the bpy-free modules
+from swiss_sss_addon import presets, state, validation  # noqa: E402
+
+
+def test_the_plain_modules_do_not_import_bpy():
+    code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None; "
+            "sys.path.insert(0, {!r}); "
+            "from swiss_sss_addon import presets, state, validation; "
+            "from profiles import preview_fit; print('ok')").format(REPO_ROOT)
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.stdout.strip() == "ok", result.stderr
+
+
+def test_defaults_are_valid():
+    assert validation.validate(validation.DEFAULTS) == []
+
+
+@pytest.mark.parametrize("key", sorted(presets.ARTIST))
+def test_artist_presets_are_valid_in_any_unit(key):
+    for metres_per_unit in (1.0, 0.01, 0.001):
+        settings = presets.scale_lengths(presets.ARTIST[key]["settings"], metres_per_unit)
+        assert validation.validate(validation.merged(validation.DEFAULTS, settings)) == [], key
+
+
+def test_scale_lengths_converts_mm_to_scene_units():
+    measured = {"x": {"sigma_a": (1.0, 2.0, 3.0), "sigma_s_prime": (10.0, 20.0, 30.0), "eta": 1.3, "unit": "mm"}}
+    preset = presets.measured_presets(measured)["measured_x"]["settings"]
+    in_metres = presets.scale_lengths(preset, 1.0)
+    assert in_metres["sss1"]["sigma_a"] == pytest.approx((1000.0, 2000.0, 3000.0))
+    skin = presets.scale_lengths(presets.ARTIST["skin"]["settings"], 1.0)
+    assert skin["sss1"]["radius_scale"] == pytest.approx(0.5e-3)
+
+
+def test_measured_presets_refuse_other_units():
+    with pytest.raises(ValueError, match="unit"):
+        presets.measured_presets({"x": {"sigma_a": (1, 1, 1), "sigma_s_prime": (1, 1, 1), "eta": 1.3, "unit": "cm"}})
+
+
+def test_merged_rejects_unknown_and_misshapen_keys():
+    with pytest.raises(ValueError, match="unknown setting 'nope'"):
+        validation.merged(validation.DEFAULTS, {"sss1": {"nope": 1}})
+    with pytest.raises(ValueError, match="must be a dict"):
+        validation.merged(validation.DEFAULTS, {"sss1": 3})
+
+
+def test_validation_messages_name_the_setting():
+    settings = validation.merged(validation.DEFAULTS, {
+        "sss2": {"enabled": True, "scatter_radius": (1.0, float("nan"), 1.0)},
+        "specular2": {"glossiness": 1.5}, "sss3": {"enabled": True, "input_mode": "PHYSICAL",
+                                                   "sigma_a": (0, 0, 0), "sigma_s_prime": (0, 1, 1)}})
+    errors = " | ".join(validation.validate(settings))
+    assert "sss2.scatter_radius" in errors and "specular2.glossiness" in errors
+    assert "sss3: sigma_a + sigma_s_prime must be > 0" in errors
+
+
+def test_disabled_layers_are_not_checked():
+    settings = validation.merged(validation.DEFAULTS, {"sss2": {"enabled": False, "scatter_radius": (0, 0, 0)}})
+    assert validation.validate(settings) == []
+
+
+def test_only_profile_inputs_change_the_hash():
+    base = validation.DEFAULTS
+    digest = state.layer_hash(base, "sss1")
+    for harmless in ({"sss1": {"weight": 0.3}}, {"specular1": {"glossiness": 0.1}}, {"diffuse_weight": 0.5},
+                     {"sss1": {"sigma_a": (5.0, 5.0, 5.0)}}):  # physical values while in artist mode
+        assert state.layer_hash(validation.merged(base, harmless), "sss1") == digest, harmless
+    for relevant in ({"ior": 1.4}, {"lut_tolerance": 1e-4}, {"sss1": {"model": "DIPOLE"}},
+                     {"sss1": {"scatter_color": (0.5, 0.8, 0.8)}}, {"sss1": {"radius_scale": 0.002}},
+                     {"sss1": {"single_weight": 0.1}}, {"auto_tolerance": 0.2}):
+        assert state.layer_hash(validation.merged(base, relevant), "sss1") != digest, relevant
