@@ -374,9 +374,8 @@ def test_dataset_structure_and_metadata():
 def test_dataset_reproducible_from_seed():
     """A stored case is reproduced bit-for-bit by simulate() with its stored N and seed."""
     c = [d for d in mc.load_dataset() if d["name"] == "stress_a0.3_eta1.3"][0]
-    # np.geomspace may differ in the last bit between numpy versions: reuse the stored edges
-    np.testing.assert_allclose(c["edges"], mc.default_edges(), rtol=1e-14, atol=0)
+    assert np.array_equal(c["edges"], mc.default_edges())
     r = mc.simulate(c["albedo"], c["eta"], c["g"], n_photons=c["n_photons"], seed=c["seed"],
-                    n_batches=c["n_batches"], edges=c["edges"])
+                    n_batches=c["n_batches"])
     assert np.array_equal(r["rd_multiple"], c["rd_multiple"])
     assert r["total"] == c["total"]

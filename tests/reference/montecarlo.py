@@ -29,6 +29,7 @@ xoshiro256** stream seeded by splitmix64 from (seed, batch index).  Batches run 
 (numba prange) and their tallies are reduced in a fixed order afterwards, so a result is
 bit-identical for a given (seed, n_photons, n_batches) whatever the number of threads.
 """
+import math
 import os
 
 import numpy as np
@@ -47,9 +48,14 @@ RR_SURVIVAL = 0.1
 def default_edges():
     """Annulus edges in mfp: 0, then 61 log-spaced edges from 0.01 to 200 (61 annuli in all).
 
-    Weight beyond 200 mfp goes to a separate overflow tally.
+    Weight beyond 200 mfp goes to a separate overflow tally.  Computed with Python floats
+    (libm pow) rather than np.geomspace, whose last bit differs between numpy 1.26 and 2.x, so
+    the edges -- and hence the tallies -- are bit-identical in both Blender environments.
     """
-    return np.concatenate(([0.0], np.geomspace(0.01, 200.0, 61)))
+    lo, hi, n = math.log10(0.01), math.log10(200.0), 60
+    e = [0.0] + [10.0 ** (lo + (hi - lo) * i / n) for i in range(n + 1)]
+    e[1], e[-1] = 0.01, 200.0
+    return np.array(e, dtype=np.float64)
 
 
 # ---------------------------------------------------------------------------------------------
