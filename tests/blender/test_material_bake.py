@@ -187,3 +187,20 @@ def test_rebake_with_another_table_size_replaces_the_image(api):
     assert image.size[0] != width and image.name == api.lut_image_name(material, "sss1")
     assert sum(i.name.startswith("SwissSSS LUT") for i in bpy.data.images) == 1
     assert np.all(np.isfinite(_lut_pixels(image)))
+
+
+def test_opening_a_file_brings_old_groups_and_values_up_to_date(api, tmp_path):
+    nodes = module("nodes")
+    material = api.setup_material(fresh_object(), preset="marble")
+    api.bake_profiles(material)
+    name = material.name
+    wanted = input_values(group_node(material))["SSS1 Preview Radius"]
+    group = group_node(material).node_tree
+    group[nodes.VERSION_KEY] = 0                          # as if saved by an older extension
+    next(s for s in group_node(material).inputs if s.name == "SSS1 Preview Radius").default_value = (9, 9, 9)
+    path = str(tmp_path / "old.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False)
+    material = bpy.data.materials[name]
+    assert group_node(material).node_tree[nodes.VERSION_KEY] == nodes.GROUP_VERSION
+    assert input_values(group_node(material))["SSS1 Preview Radius"] == pytest.approx(wanted)
