@@ -324,7 +324,7 @@ def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance):
         if cumulative:
             out[:, c] = NS.removed_cumulative(x, float(a), eta, tolerance)
         else:
-            out[:, c] = NS.removed_fraction(x, float(a), eta)      # a fraction: the caller multiplies
+            out[:, c] = NS.removed_fraction_table(x, float(a), eta, tolerance)   # the caller multiplies
     return out
 
 

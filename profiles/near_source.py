@@ -33,10 +33,10 @@ from .fresnel import boundary_constants
 X_MAX = 30.0                 # e^{-2 x} < 1e-26 beyond: Delta is zero there to double precision
 X_FLOOR = 1e-4               # below, Delta is evaluated at X_FLOOR (the clamp keeps R >= 0 anyway)
 Z_MAX = 15.0                 # e^{-3 z} < 3e-20 beyond
-_T, _TW = np.polynomial.legendre.leggauss(32)       # Delta to ~1e-13 (checked against scipy quad)
+_T, _TW = np.polynomial.legendre.leggauss(24)       # Delta to ~1e-9 (checked against scipy quad)
 _T = 0.5 * (_T + 1.0)
 _TW = 0.5 * _TW
-_N_CUM = 1025
+_N_CUM = 513
 
 
 def _params(alpha, eta):
@@ -126,10 +126,19 @@ def _cumulative_table(alpha, eta, tolerance):
     x = X_MAX * u * u
     v, w, _ = qd_gaussians(alpha, eta, tolerance)
     r_qd = np.sum(w[None, :] * np.exp(-x[:, None] ** 2 / (2.0 * v[None, :])) / (2.0 * math.pi * v[None, :]), axis=1)
-    removed = removed_fraction(x, alpha, eta) * r_qd
-    integrand = 2.0 * math.pi * x * removed * (2.0 * X_MAX * u)      # 2 pi x R dx/du, smooth in u
+    fraction = removed_fraction(x, alpha, eta)
+    integrand = 2.0 * math.pi * x * fraction * r_qd * (2.0 * X_MAX * u)      # 2 pi x R dx/du, smooth in u
     cum = np.concatenate(([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(u))))
-    return u, cum, integrand
+    return u, cum, integrand, fraction
+
+
+def removed_fraction_table(x, alpha, eta, tolerance=1e-3):
+    """f(x) interpolated (linearly in sqrt(x)) from the cached table: what the LUT bake uses."""
+    x = np.asarray(x, dtype=np.float64)
+    if alpha <= 0.0:
+        return np.zeros(x.shape)
+    u_grid, _, _, fraction = _cumulative_table(float(alpha), float(eta), float(tolerance))
+    return np.where(x < X_MAX, np.interp(np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX), u_grid, fraction), 0.0)
 
 
 def removed_cumulative(x, alpha, eta, tolerance=1e-3):
@@ -137,7 +146,7 @@ def removed_cumulative(x, alpha, eta, tolerance=1e-3):
     x = np.asarray(x, dtype=np.float64)
     if alpha <= 0.0:
         return np.zeros(x.shape)
-    u_grid, cum, slope = _cumulative_table(float(alpha), float(eta), float(tolerance))
+    u_grid, cum, slope, _ = _cumulative_table(float(alpha), float(eta), float(tolerance))
     n1 = u_grid.size - 1
     u = np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX) * n1
     i = np.minimum(u.astype(np.int64), n1 - 1)

@@ -30,6 +30,7 @@ sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 import profiles                                   # noqa: E402
 from profiles import models as M                  # noqa: E402
+from profiles import near_source as NS            # noqa: E402
 from reference import metrics as MT               # noqa: E402
 from reference.montecarlo import load_dataset     # noqa: E402
 
@@ -53,9 +54,13 @@ def median_time(fn, repeats):
     return float(np.median(times))
 
 
-def bake_material(model, tolerance):
+VARIANTS = (("dipole", "dipole", False), ("better_dipole", "better_dipole", False), ("qd", "qd", False),
+            ("qd_near_source", "qd", True))
+
+
+def bake_material(model, tolerance, near_source=False):
     for sa, ssp in LAYERS:
-        profiles.bake_lut(model, sa, ssp, ETA, tolerance=tolerance)
+        profiles.bake_lut(model, sa, ssp, ETA, tolerance=tolerance, near_source=near_source)
 
 
 def lookup_ns(lut, n=2_000_000):
@@ -65,12 +70,12 @@ def lookup_ns(lut, n=2_000_000):
     return median_time(lambda: profiles.lut_eval_into(lut.values, lut.r_max, r, out), 7) / n * 1e9
 
 
-def lut_errors(model, tolerance, cases):
+def lut_errors(model, tolerance, cases, near_source=False):
     """Shape and absolute errors of LUT (+ exact single scattering) against MC for each case."""
     rows = []
     for c in cases:
         sa, ssp = 1.0 - c["albedo"], c["albedo"]
-        lut = profiles.bake_lut(model, sa, ssp, c["eta"], tolerance=tolerance)
+        lut = profiles.bake_lut(model, sa, ssp, c["eta"], tolerance=tolerance, near_source=near_source)
         e = c["edges"]
         cum = lut.energy_within(e)[:, 0] + profiles.single_cumulative(e, sa, ssp, 0.0, c["eta"])
         me = np.diff(cum)
@@ -152,25 +157,26 @@ def main(argv=None):
         pass
 
     rows, case_rows = [], []
-    for model in profiles.MODELS:
+    for label, model, near in VARIANTS:
         for tol in tolerances:
-            bake_material(model, tol)                    # warm-up (JIT, caches)
-            M.qd_gaussians.cache_clear()
-            bake = median_time(lambda: (M.qd_gaussians.cache_clear(), bake_material(model, tol)), repeats)
-            lut1 = profiles.bake_lut(model, *LAYERS[0], ETA, tolerance=tol)
+            bake_material(model, tol, near)              # warm-up (JIT, caches)
+            clear = NS._cumulative_table.cache_clear
+            bake = median_time(lambda: (M.qd_gaussians.cache_clear(), clear(), bake_material(model, tol, near)),
+                               repeats)
+            lut1 = profiles.bake_lut(model, *LAYERS[0], ETA, tolerance=tol, near_source=near)
             single = median_time(lambda: profiles.bake_lut("single", *LAYERS[0], ETA, tolerance=tol), repeats)
-            errs = lut_errors(model, tol, cases)
+            errs = lut_errors(model, tol, cases, near)
             shape = np.array([e[1] for e in errs])
             absolute = np.array([e[2] for e in errs])
             k = len(M.qd_gaussians(0.9, ETA, tol)[0]) if model == "qd" else 0
-            row = dict(model=model, setting=f"tol={tol:g}", tolerance=tol, qd_gaussians_at_0p9=k,
+            row = dict(model=label, setting=f"tol={tol:g}", tolerance=tol, qd_gaussians_at_0p9=k,
                        lut_nodes_layer1=lut1.n, bake_ms=1e3 * bake, single_ms=1e3 * single,
                        lookup_ns=lookup_ns(lut1), shape_err_median=float(np.median(shape)),
                        shape_err_max=float(shape.max()), abs_err_median=float(np.median(absolute)))
             rows.append(row)
-            case_rows += [dict(model=model, setting=row["setting"], case=n, shape_err=s, abs_err=a, lut_nodes=nn)
-                          for n, s, a, nn in errs]
-            print(f"{model:14s} {row['setting']:10s} bake {row['bake_ms']:7.2f} ms  single {row['single_ms']:6.2f} ms  "
+            case_rows += [dict(model=label, setting=row["setting"], case=n, shape_err=s_, abs_err=a, lut_nodes=nn)
+                          for n, s_, a, nn in errs]
+            print(f"{label:14s} {row['setting']:10s} bake {row['bake_ms']:7.2f} ms  single {row['single_ms']:6.2f} ms  "
                   f"lookup {row['lookup_ns']:5.2f} ns  nodes {lut1.n:5d}  shape err median {row['shape_err_median']:.3f} "
                   f"max {row['shape_err_max']:.3f}  abs {row['abs_err_median']:.3f}", flush=True)
 
@@ -204,6 +210,7 @@ def main(argv=None):
         w = csv.DictWriter(f, fieldnames=list(case_rows[0]))
         w.writeheader()
         w.writerows(case_rows)
+    write_markdown(case_rows, rows, os.path.join(args.out, "shape_errors.md"))
     png = plot(rows, args.out)
     if args.docs:
         import shutil
@@ -211,12 +218,36 @@ def main(argv=None):
     print("wrote", os.path.join(args.out, "profiles.csv"), "and", png)
 
 
+def write_markdown(case_rows, rows, path, setting="tol=0.001"):
+    """Per material and model shape error (LUT at the default tolerance + exact SS) as a Markdown table."""
+    models = [v[0] for v in VARIANTS]
+    names = sorted({r["case"] for r in case_rows})
+    lines = ["| case | " + " | ".join(models) + " |", "|---|" + "---|" * len(models)]
+    for name in names:
+        vals = []
+        for m in models:
+            hit = [r for r in case_rows if r["case"] == name and r["model"] == m and r["setting"] == setting]
+            vals.append(f"{100 * hit[0]['shape_err']:.1f} %" if hit else "-")
+        lines.append(f"| {name.replace('jensen_', '')} | " + " | ".join(vals) + " |")
+    lines.append("")
+    lines.append("| row | setting | bake 3 layers [ms] | single LUT [ms] | lookup [ns] | shape error median / max |")
+    lines.append("|---|---|---|---|---|---|")
+    for r in rows:
+        bake = f"{r['bake_ms']:.1f}" if "bake_ms" in r else "-"
+        single = f"{r['single_ms']:.1f}" if "single_ms" in r else "-"
+        look = f"{r['lookup_ns']:.1f}" if "lookup_ns" in r else "-"
+        lines.append(f"| {r['model']} | {r['setting']} | {bake} | {single} | {look} | "
+                     f"{100 * r['shape_err_median']:.1f} % / {100 * r['shape_err_max']:.1f} % |")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
 def plot(rows, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    colours = {"dipole": "tab:blue", "better_dipole": "tab:orange", "qd": "tab:green"}
+    colours = {"dipole": "tab:blue", "better_dipole": "tab:orange", "qd": "tab:green", "qd_near_source": "tab:red"}
     for model, colour in colours.items():
         sel = [r for r in rows if r["model"] == model]
         for ax, key, label in ((axes[0], "bake_ms", "bake 3 layers x RGB [ms]"),
