@@ -341,17 +341,19 @@ def sync(material):
         output = compat.material_output_node(material.node_tree)
         if output is not None and any(link.from_node == found[0] for link in compat.socket(output.inputs, "Surface").links):
             restore_previous_surface(material)
+            found[0]["swiss_sss_disconnected"] = True
         return
     components = nodes.signature(settings)
     if found[0].node_tree is None or found[0].node_tree.get(nodes.SIGNATURE_KEY) != " ".join(components) \
             or found[0].node_tree.get(nodes.VERSION_KEY) != nodes.GROUP_VERSION:
         _ensure_group_node(material, components)
+    node = group_nodes(material)[0]
     output = compat.material_output_node(material.node_tree)
-    if output is not None:
-        surface = compat.socket(output.inputs, "Surface")
-        node = group_nodes(material)[0]
-        if not any(link.from_node == node for link in surface.links):
-            material.node_tree.links.new(next(s for s in node.outputs if s.name == "Shader"), surface)
+    if output is not None and node.get("swiss_sss_disconnected"):
+        # Switched back on: take the output again (a link the user changed by hand is left alone).
+        material.node_tree.links.new(next(s for s in node.outputs if s.name == "Shader"),
+                                     compat.socket(output.inputs, "Surface"))
+        del node["swiss_sss_disconnected"]
     values = node_values(material, settings)
     for node in group_nodes(material):
         for name, value in values.items():

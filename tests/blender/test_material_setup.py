@@ -236,3 +236,14 @@ def test_switching_off_gives_the_output_back_and_on_takes_it_again(api):
     assert len(api.group_nodes(material)) == 1  # kept for later, never deleted
     material.swiss_sss.enabled = True
     assert _surface_source(material) == group_node(material)
+
+
+def test_a_hand_made_output_link_survives_edits(api):
+    obj = fresh_object()
+    material = api.setup_material(obj, preset="wax")
+    tree = material.node_tree
+    emission = tree.nodes.new("ShaderNodeEmission")
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    tree.links.new(emission.outputs[0], output.inputs["Surface"])
+    material.swiss_sss.sss1.weight = 0.3
+    assert _surface_source(material) == emission
