@@ -251,8 +251,8 @@ def plot(rows, out):
     for model, colour in colours.items():
         sel = [r for r in rows if r["model"] == model]
         for ax, key, label in ((axes[0], "bake_ms", "bake 3 layers x RGB [ms]"),
-                               (axes[1], "lookup_ns", "LUT lookup, one radius -> RGB [ns, 1 core]")):
-            x = [r[key] for r in sel]
+                               (axes[1], "lookup_ns", "1e6 LUT lookups, one radius -> RGB [ms, 1 core]")):
+            x = [r[key] for r in sel]      # ns per lookup == ms per million lookups
             y = [100 * r["shape_err_median"] for r in sel]
             ax.plot(x, y, "o-", color=colour, label=model)
             for r, xi, yi in zip(sel, x, y):
@@ -264,7 +264,7 @@ def plot(rows, out):
             axes[0].axhline(100 * r["shape_err_median"], ls=":", lw=1, color="grey")
             axes[0].annotate(r["model"], (axes[0].get_xlim()[0], 100 * r["shape_err_median"]), fontsize=6)
     axes[0].set_xscale("log")
-    axes[0].set_ylabel("shape error vs Monte Carlo, median over Jensen materials [%]")
+    axes[0].set_ylabel("shape error vs MC, median of Jensen materials [%]", fontsize=8)
     axes[0].legend()
     axes[0].set_title("cost of baking (once per edit)")
     axes[1].set_title("cost at render time (per lookup)")
