@@ -16,6 +16,7 @@ Independent checks:
 Tolerances: 4 standard errors (of the MC, combined with the other estimate's own error) plus the
 measured AD discretisation error / quadrature error.
 """
+import functools
 import math
 import os
 import warnings
@@ -108,6 +109,7 @@ def ad_total(alpha, eta, g, quad_pts):
     return (float(ur1) - rsp) / (1.0 - rsp)
 
 
+@functools.lru_cache(maxsize=None)
 def ad_reference(alpha, eta, g):
     """AD value at 24 points and its discretisation error max |AD(q) - AD(24)|, q = 16, 20
     (the sequence is monotone with shrinking steps for eta != 1, so this bounds AD(24)'s error)."""
@@ -219,9 +221,12 @@ def test_mc_total_vs_adding_doubling_fresh(alpha, eta, g):
 
 
 @needs_data
-def test_dataset_totals_vs_adding_doubling():
+@pytest.mark.parametrize("kind", ["jensen", "stress", "aniso"])
+def test_dataset_totals_vs_adding_doubling(kind):
     bad = []
-    for c in mc.load_dataset():
+    cases = [c for c in mc.load_dataset() if c["kind"] == kind]
+    assert cases
+    for c in cases:
         ad, ad_err = ad_reference(c["albedo"], c["eta"], c["g"])
         assert c["se_total"] <= 0.003 * c["total"], c["name"]
         if abs(c["total"] - ad) > K_SIGMA * c["se_total"] + ad_err:
