@@ -30,7 +30,7 @@ from .validity import ValidityWarning, validity
 MODELS = _validate.MODELS
 
 __all__ = [
-    "MODELS", "rd", "rd_total", "rd_cumulative", "rd_single", "rd_single_total", "single_cumulative",
+    "MODELS", "rd", "rd_total", "reduced_scattering", "rd_cumulative", "rd_single", "rd_single_total", "single_cumulative",
     "invert", "albedo_from_alpha", "choose_model", "predicted_error", "bake_lut", "LUT", "lut_lookup", "lut_eval_into", "validity",
     "ValidityWarning", "fresnel_reflectance", "fresnel_moments", "boundary_constants",
     "diffuse_reflectance", "exit_normalisation", "MEASURED", "presets", "HAVE_NUMBA", "NUMBA_ERROR",
@@ -61,6 +61,12 @@ def rd_total(model, sigma_a, sigma_s_prime, eta, near_source=False):
     """Total multiple-scattering diffuse reflectance ∫ 2 pi r Rd dr (per unit entered power)."""
     model, kw = _options(model, near_source)
     return _PROFILE[model][2](sigma_a, sigma_s_prime, eta, **kw)
+
+
+def reduced_scattering(sigma_s, g):
+    """Physical input: sigma_s' = (1 - g) sigma_s (the similarity relation the diffusion models use)."""
+    sigma_s = _validate.nonneg_array("sigma_s", sigma_s)
+    return (1.0 - _validate.g_array(g)) * sigma_s
 
 
 def rd_single_total(sigma_a, sigma_s, g, eta):
