@@ -1,0 +1,191 @@
+"""Geometry of the illumination-map prepass that needs no Blender (plain numpy; docs/prepass.md).
+
+* sample areas: a vertex carries one third of the area of every triangle around it (degenerate
+  triangles carry 0; loose vertices get 0 and so never contribute);
+* front/back: a sample is *front* when its normal faces the camera (perspective: towards the camera
+  position; orthographic: against the view direction); without a camera everything is front;
+* density: the sample spacing is fine enough for the smallest mean free path of the needed layers
+  (``DEFAULT_SAMPLES_PER_MFP`` per mean free path, or the material's manual density) but no finer
+  than the camera's pixel footprint on the object; the number of subdivision steps of the temporary
+  sample mesh follows from the spacing, capped by a sample budget;
+* energy: a sample whose profile weights over the query points exceed the profile's total (thin or
+  concave parts) is scaled down so that it never gives out more than the profile allows.
+"""
+import math
+
+import numpy as np
+
+DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
+MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
+MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
+FRONT, BACK = 0, 1
+
+
+def triangle_areas(positions, triangles):
+    """Area of each triangle (T,) from (V, 3) positions and (T, 3) vertex indices; finite, >= 0."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if triangles.size == 0:
+        return np.zeros(0)
+    a, b, c = (positions[triangles[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    return np.where(np.isfinite(area), area, 0.0)
+
+
+def vertex_areas(positions, triangles, weights=None):
+    """Area per vertex: a third of each adjacent triangle (``weights`` (T,) masks triangles)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    out = np.zeros(positions.shape[0])
+    if triangles.size == 0:
+        return out
+    area = triangle_areas(positions, triangles)
+    if weights is not None:
+        area = area * np.asarray(weights, dtype=np.float64)
+    for k in range(3):
+        np.add.at(out, triangles[:, k], area / 3.0)
+    return out
+
+
+def mean_edge_length(positions, triangles):
+    """Mean edge length of the triangles (each triangle's three edges; 0 without triangles)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if triangles.size == 0:
+        return 0.0
+    total = 0.0
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        total += np.linalg.norm(positions[triangles[:, i]] - positions[triangles[:, j]], axis=1).sum()
+    value = total / (3 * triangles.shape[0])
+    return float(value) if math.isfinite(value) else 0.0
+
+
+def transform_points(matrix, points):
+    matrix = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def transform_normals(matrix, normals):
+    """Normals to world space with the inverse transpose (keeps outward normals outward under
+    negative scale), renormalised; zero normals stay zero."""
+    matrix = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+    linear = matrix[:3, :3]
+    try:
+        normal_matrix = np.linalg.inv(linear).T
+    except np.linalg.LinAlgError:
+        normal_matrix = linear
+    out = np.asarray(normals, dtype=np.float64).reshape(-1, 3) @ normal_matrix.T
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(length > 0, out / np.where(length > 0, length, 1.0), 0.0)
+
+
+def classify_sides(positions, normals, camera):
+    """(N,) int8, 0 = front / 1 = back relative to ``camera``.
+
+    camera: None (all front) or a dict with "type" ("PERSP"/"PANO" or "ORTHO"), "location" (3,)
+    and "forward" (3,) (the view direction, world space). A sample exactly edge-on is front.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if camera is None:
+        return np.zeros(positions.shape[0], np.int8)
+    if camera["type"] == "ORTHO":
+        towards = -np.asarray(camera["forward"], dtype=np.float64)[None, :]
+    else:
+        towards = np.asarray(camera["location"], dtype=np.float64)[None, :] - positions
+    facing = np.einsum("ij,ij->i", normals, np.broadcast_to(towards, normals.shape))
+    return np.where(facing >= 0.0, FRONT, BACK).astype(np.int8)
+
+
+def pixel_footprint(camera, distance):
+    """World-space width of one pixel at ``distance`` from the camera (the finest detail it sees).
+
+    camera: dict with "type", "fov" (radians, the larger of the two), "ortho_scale" and
+    "resolution" (pixels along the larger side). None: 0 (no lower bound).
+    """
+    if camera is None:
+        return 0.0
+    resolution = max(float(camera.get("resolution", 1.0)), 1.0)
+    if camera["type"] == "ORTHO":
+        return float(camera["ortho_scale"]) / resolution
+    fov = float(camera.get("fov", math.radians(40.0)))
+    return 2.0 * max(float(distance), 0.0) * math.tan(0.5 * min(fov, math.radians(179.0))) / resolution
+
+
+def nearest_distance_to_box(point, corners):
+    """Distance from a point to the axis-aligned box around ``corners`` (0 inside)."""
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 3)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    point = np.asarray(point, dtype=np.float64)
+    gap = np.maximum(np.maximum(lo - point, point - hi), 0.0)
+    return float(np.linalg.norm(gap))
+
+
+def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_MFP):
+    """Target sample spacing.
+
+    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, but never finer than the pixel footprint (detail the
+    camera cannot resolve); MANUAL: mfp_min / density exactly (the override).
+    """
+    mfp_min = float(mfp_min)
+    if not (mfp_min > 0 and math.isfinite(mfp_min)):
+        raise ValueError("mfp_min: the smallest mean free path must be positive and finite")
+    if mode == "MANUAL":
+        if not density > 0:
+            raise ValueError("density: must be > 0 samples per mean free path")
+        return mfp_min / float(density)
+    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, float(footprint) if math.isfinite(footprint) else 0.0)
+
+
+def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, max_steps=MAX_SUBDIVISION_STEPS):
+    """Edge-halving steps so that the mean edge is at most ``spacing``, within the sample budget.
+
+    Returns (steps, capped): capped is True when the budget (or max_steps) stopped refinement early.
+    """
+    if edge_length <= 0 or spacing <= 0 or samples <= 0:
+        return 0, False
+    wanted = max(0, int(math.ceil(math.log2(edge_length / spacing)))) if edge_length > spacing else 0
+    steps = 0
+    while steps < min(wanted, max_steps) and samples * 4 ** (steps + 1) <= max_samples:
+        steps += 1
+    return steps, steps < wanted
+
+
+def energy_scale(weights, total):
+    """Per-sample factor min(1, total / weights): a sample never distributes more than ``total``.
+
+    weights (N, C): the sum of its profile weights over the query points; total (C,).
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    total = np.broadcast_to(np.asarray(total, dtype=np.float64), weights.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(weights > total, total / np.where(weights > 0, weights, 1.0), 1.0)
+    return np.where(np.isfinite(scale), scale, 1.0)
+
+
+def sanitize(values):
+    """Finite, non-negative float32 (NaN -> 0, +inf -> float32 max)."""
+    big = float(np.finfo(np.float32).max)
+    return np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=0.0, posinf=big, neginf=0.0),
+                   0.0, big).astype(np.float32)
+
+
+def edge_response(rd_of_r, r_max, s, n=4000):
+    """Exitance of a lit half-plane (unit B) at signed distance ``s`` from its edge (s > 0 lit):
+    ∫ 2πr Rd(r) f(r, s) dr with f the fraction of the circle of radius r in the lit half-plane.
+
+    rd_of_r: callable (N,) -> (N, C). The reference of the shadow-edge test.
+    """
+    u = (np.arange(n) + 0.5) / n
+    r = r_max * u * u                                   # dense near the source, like the LUTs
+    dr = 2.0 * r_max * u / n
+    values = rd_of_r(r)
+    out = []
+    for distance in np.atleast_1d(s):
+        ratio = np.clip(abs(distance) / np.maximum(r, 1e-300), 0.0, 1.0)
+        inside = np.arccos(ratio) / math.pi                 # fraction on the far side of the edge
+        frac = 1.0 - inside if distance >= 0 else inside
+        frac = np.where(r <= abs(distance), 1.0 if distance >= 0 else 0.0, frac)
+        out.append(np.sum(2.0 * math.pi * (r * frac * dr)[:, None] * values, axis=0))
+    return np.array(out)

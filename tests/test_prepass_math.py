@@ -1,0 +1,104 @@
+"""The prepass's bpy-free geometry: areas, front/back, density choice, energy scaling, edge response."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from swiss_sss_addon import prepass_math as pm
+
+
+def _grid(n, size=1.0):
+    x, y = np.meshgrid(np.linspace(0, size, n), np.linspace(0, size, n))
+    positions = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], axis=1)
+    triangles = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a, b, c, d = j * n + i, j * n + i + 1, (j + 1) * n + i, (j + 1) * n + i + 1
+            triangles += [(a, b, d), (a, d, c)]
+    return positions, np.array(triangles)
+
+
+def test_vertex_areas_sum_to_the_surface_and_degenerate_faces_carry_nothing():
+    positions, triangles = _grid(5, 2.0)
+    areas = pm.vertex_areas(positions, triangles)
+    assert areas.sum() == pytest.approx(4.0)
+    assert areas[0] < areas[6]                         # a corner has fewer triangles than the interior
+    degenerate = np.array([[0, 0, 1], [0, 1, 2]])      # repeated index; collinear (a row of the grid)
+    assert np.all(pm.vertex_areas(positions, degenerate) == 0)
+    loose = np.vstack([positions, [[9.0, 9.0, 9.0]]])
+    assert pm.vertex_areas(loose, triangles)[-1] == 0
+    assert pm.vertex_areas(positions, np.zeros((0, 3), int)).sum() == 0
+    assert pm.mean_edge_length(positions, np.zeros((0, 3), int)) == 0
+
+
+def test_areas_follow_scale_and_negative_scale_keeps_normals_outward():
+    positions, triangles = _grid(3)
+    matrix = np.diag([-2.0, 3.0, 1.0, 1.0])
+    world = pm.transform_points(matrix, positions)
+    assert pm.vertex_areas(world, triangles).sum() == pytest.approx(6.0)
+    sphere_point = np.array([[1.0, 0.0, 0.0]])
+    outward = pm.transform_normals(matrix, sphere_point)
+    assert outward[0, 0] == pytest.approx(-1.0)        # mirrored point (-2, 0, 0), normal still outward
+    assert np.all(pm.transform_normals(matrix, np.zeros((1, 3))) == 0)
+
+
+def test_front_back_for_perspective_orthographic_and_no_camera():
+    positions = np.array([[0.0, 0, 0], [0, 0, 0], [5.0, 0, 0]])
+    normals = np.array([[0.0, 0, 1], [0, 0, -1], [-1.0, 0, 0]])
+    persp = {"type": "PERSP", "location": (0, 0, 10), "forward": (0, 0, -1)}
+    assert pm.classify_sides(positions, normals, persp).tolist() == [0, 1, 0]  # third faces the camera's x
+    ortho = {"type": "ORTHO", "location": (0, 0, 10), "forward": (0, 0, -1)}
+    assert pm.classify_sides(positions, normals, ortho).tolist() == [0, 1, 0]  # edge-on counts as front
+    tilted = {"type": "ORTHO", "location": (0, 0, 10), "forward": (0.6, 0, -0.8)}
+    assert pm.classify_sides(positions, normals, tilted).tolist() == [0, 1, 0]
+    assert pm.classify_sides(positions, normals, None).tolist() == [0, 0, 0]
+
+
+def test_density_is_fine_enough_for_the_mean_free_path_but_not_finer_than_a_pixel():
+    assert pm.choose_spacing(1e-3, 0.0) == pytest.approx(1e-3 / pm.DEFAULT_SAMPLES_PER_MFP)
+    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(5e-3)          # camera cannot see finer
+    assert pm.choose_spacing(1e-3, 5e-3, "MANUAL", 10.0) == pytest.approx(1e-4)  # override wins
+    with pytest.raises(ValueError, match="mfp_min"):
+        pm.choose_spacing(0.0, 1.0)
+    cam = {"type": "PERSP", "fov": math.radians(90), "resolution": 100}
+    assert pm.pixel_footprint(cam, 5.0) == pytest.approx(0.1)
+    assert pm.pixel_footprint({"type": "ORTHO", "ortho_scale": 2.0, "resolution": 200}, 99) == pytest.approx(0.01)
+    assert pm.pixel_footprint(None, 5.0) == 0.0
+    assert pm.nearest_distance_to_box((0, 0, 5), [(-1, -1, -1), (1, 1, 1)]) == pytest.approx(4.0)
+
+
+def test_subdivision_steps_reach_the_spacing_within_the_budget():
+    assert pm.subdivision_steps(1.0, 0.3, 100) == (2, False)           # 1 -> 0.5 -> 0.25
+    assert pm.subdivision_steps(0.1, 0.3, 100) == (0, False)
+    steps, capped = pm.subdivision_steps(1.0, 1e-3, 100, max_samples=10_000)
+    assert steps == 3 and capped                                        # 100 * 4^3 = 6400 <= 10^4
+    assert pm.subdivision_steps(0.0, 0.1, 100) == (0, False)
+
+
+def test_energy_scale_never_lets_a_sample_give_out_more_than_the_total():
+    weights = np.array([[0.5, 1.2, 0.0], [np.inf, 0.1, 0.3]])
+    scale = pm.energy_scale(weights, [0.6, 0.6, 0.6])
+    np.testing.assert_allclose(scale, [[1.0, 0.5, 1.0], [0.0, 1.0, 1.0]])
+    assert np.all(np.isfinite(scale))
+
+
+def test_sanitize_and_edge_response():
+    out = pm.sanitize([np.nan, -1.0, np.inf, 0.5])
+    assert out.dtype == np.float32 and np.all(np.isfinite(out)) and out[0] == 0 and out[1] == 0 and out[3] == 0.5
+    sigma = 2.0
+    rd = lambda r: (sigma ** 2 / (2 * math.pi) * np.exp(-sigma * r))[:, None]   # total 1, exponential
+
+    values = pm.edge_response(rd, 40.0, [-100.0, 0.0, 100.0]).ravel()
+    np.testing.assert_allclose(values, [0.0, 0.5, 1.0], atol=2e-3)
+    left, right = pm.edge_response(rd, 40.0, [-0.3, 0.3]).ravel()
+    assert left + right == pytest.approx(1.0, abs=2e-3)                 # symmetric about the edge
+
+
+def test_prepass_math_imports_without_bpy():
+    code = ("import sys; sys.path.insert(0, {!r}); import swiss_sss_addon.prepass_math as m; "
+            "assert not any(k.split('.')[0] in ('bpy', 'mathutils', 'bmesh') for k in sys.modules); print('ok')").format(ROOT)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "ok", out.stderr
