@@ -369,37 +369,46 @@ def settings_changed(material):
 
 # -- profile tables ------------------------------------------------------------------------------
 
-def layer_coefficients(settings, layer_key, physics=None):
-    """(model, sigma_a (3,), sigma_s_prime (3,), eta) of a layer, 1/scene unit.
+def layer_profile(settings, layer_key, physics=None):
+    """(model, sigma_a (3,), sigma_s_prime (3,), eta, near_source) of a layer, 1/scene unit.
 
-    ``AUTO`` asks profiles.choose_model for the cheapest model within ``auto_tolerance``; with
+    ``AUTO`` asks profiles.choose_model for the cheapest choice within ``auto_tolerance``; with
     artist input the colour is first inverted with QD (the most accurate model) to find the medium,
     then again with the chosen model so that the chosen model reproduces the artist's colour.
+    The near-source correction is used only where state.near_source_allowed says so (basic layer
+    with single scattering, QD or Auto).
     """
     physics = physics or _physics()
     layer = settings[layer_key]
     model = state.model_key(layer["model"])
     eta = settings["ior"]
     single = state.includes_single(settings, layer_key)
+    allowed = state.near_source_allowed(settings, layer_key)
+    near = allowed and model == "qd"
 
-    def inverted(with_model):
+    def inverted(with_model, with_near):
         mfp = np.array(layer["scatter_radius"], float) * layer["radius_scale"]
         try:
             return physics.invert(with_model, np.array(layer["scatter_color"], float), mfp, eta,
-                                  include_single=single)
+                                  include_single=single, near_source=with_near)
         except ValueError as error:
             raise SwissSSSError("{}: albedo inversion failed: {}".format(layer_key, error))
 
     if layer["input_mode"] == "ARTIST":
-        sigma_a, sigma_s_prime = inverted("qd" if model == "auto" else model)
+        sigma_a, sigma_s_prime = inverted("qd" if model == "auto" else model, near)
     else:
         sigma_a, sigma_s_prime = np.array(layer["sigma_a"], float), np.array(layer["sigma_s_prime"], float)
     if model == "auto":
-        chooser = getattr(physics, "choose_model", None)
-        model = chooser(sigma_a, sigma_s_prime, eta, tolerance=settings["auto_tolerance"])[0] if chooser else "qd"
-        if layer["input_mode"] == "ARTIST" and model != "qd":
-            sigma_a, sigma_s_prime = inverted(model)
-    return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta
+        model, near, _ = physics.choose_model(sigma_a, sigma_s_prime, eta, tolerance=settings["auto_tolerance"])
+        near = near and allowed
+        if layer["input_mode"] == "ARTIST" and (model != "qd" or near):
+            sigma_a, sigma_s_prime = inverted(model, near)
+    return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta, near
+
+
+def layer_coefficients(settings, layer_key, physics=None):
+    """(model, sigma_a (3,), sigma_s_prime (3,), eta) of a layer (see layer_profile)."""
+    return layer_profile(settings, layer_key, physics)[:4]
 
 
 def layer_state(material, layer_key, settings=None):
@@ -474,13 +483,14 @@ def bake_profiles(material, force=False):
             planned.append((layer_key, tables, digest, None))
             continue
         # Compute everything before writing anything: a failure leaves the material as it was.
-        model, sigma_a, sigma_s_prime, eta = layer_coefficients(settings, layer_key, physics)
+        model, sigma_a, sigma_s_prime, eta, near = layer_profile(settings, layer_key, physics)
         try:
             warnings = list(physics.validity(model, sigma_a, sigma_s_prime, eta))
             with _python_warnings.catch_warnings():
                 # The same validity messages are stored on the image and shown in the panel.
                 _python_warnings.simplefilter("ignore", getattr(physics, "ValidityWarning", Warning))
-                luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance)}
+                luts = {layer_key: physics.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance,
+                                                    near_source=near)}
                 if "sss1_single" in tables:
                     # Physical input carries g per channel (σs = σs′/(1 − g)); artist input has g = 0.
                     g = np.array(settings[layer_key]["g"], float) \
@@ -489,16 +499,17 @@ def bake_profiles(material, force=False):
                                                            tolerance=tolerance, g=g)
         except ValueError as error:
             raise SwissSSSError("{}: {}".format(layer_key, error))
-        planned.append((layer_key, tables, digest, (model, warnings, luts)))
+        planned.append((layer_key, tables, digest, (model, near, warnings, luts)))
     result = {}
     for layer_key, tables, digest, baked in planned:
         if baked is None:
             result.update({t: "up to date" for t in tables})
             continue
-        model, warnings, luts = baked
+        model, near, warnings, luts = baked
         for table_key, lut in luts.items():
             image = _write_lut_image(material, table_key, lut, digest,
                                      "single" if table_key.endswith("single") else model, tolerance, warnings)
+            image["near_source"] = bool(near and table_key == layer_key)
             if table_key == layer_key:
                 fit = preview_fit.fit_lut(lut, settings["ior"],
                                           preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE])

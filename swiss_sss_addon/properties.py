@@ -111,6 +111,11 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         name="Auto Tolerance", min=1e-3, max=1.0, default=validation.DEFAULTS["auto_tolerance"], subtype='FACTOR',
         update=_changed, description="Largest predicted profile shape error (against Monte Carlo) "
                                      "that the Auto model accepts for its cheapest model")
+    near_source: BoolProperty(
+        name="Near-Source Correction", default=validation.DEFAULTS["near_source"], update=_changed,
+        description="For quantized diffusion on the basic layer with single scattering: apply photon beam "
+                    "diffusion's near-source correction (kappa), which halves the profile error against "
+                    "Monte Carlo (docs/physics.md)")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

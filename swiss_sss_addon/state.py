@@ -42,7 +42,16 @@ def layer_inputs(settings, layer_key):
         inputs["g"] = _rounded(layer["g"])
     if inputs["model"] == "auto":
         inputs["auto_tolerance"] = _rounded([settings["auto_tolerance"]])[0]
+    if near_source_allowed(settings, layer_key):
+        inputs["near_source"] = True
     return inputs
+
+
+def near_source_allowed(settings, layer_key):
+    """The kappa correction pairs with single scattering (as in photon beam diffusion): only the basic
+    layer with single scattering and QD (or Auto, which may choose it) uses it, when switched on."""
+    return (bool(settings.get("near_source", False)) and includes_single(settings, layer_key)
+            and model_key(settings[layer_key]["model"]) in ("qd", "auto"))
 
 
 def layer_hash(settings, layer_key):

@@ -25,7 +25,7 @@ _LAYER_DEFAULTS = {
 
 DEFAULTS = {
     "enabled": True, "ior": 1.3, "illumination_source": "AUTO", "illumination_density": 4.0,
-    "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10,
+    "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10, "near_source": True,
     "sss1": dict(_LAYER_DEFAULTS),
     "sss2": dict(_LAYER_DEFAULTS, enabled=False),
     "sss3": dict(_LAYER_DEFAULTS, enabled=False),
@@ -89,6 +89,8 @@ def validate(settings):
     _check_number(errors, "illumination_density", settings["illumination_density"], 1e-6, 1e6)
     _check_number(errors, "lut_tolerance", settings["lut_tolerance"], 1e-6, 0.1)
     _check_number(errors, "auto_tolerance", settings["auto_tolerance"], 1e-3, 1.0)
+    if not isinstance(settings["near_source"], bool):
+        errors.append("near_source must be True or False (got {!r})".format(settings["near_source"]))
     for key in LAYERS:
         layer = settings[key]
         _check_choice(errors, key + ".model", layer["model"], MODELS)

@@ -99,6 +99,7 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         row.prop(settings, "illumination_density")
         layout.prop(settings, "lut_tolerance")
         layout.prop(settings, "auto_tolerance")
+        layout.prop(settings, "near_source")
 
 
 def _draw_layer(layout, layer, basic):
