@@ -13,7 +13,13 @@ profiles diverge like 1/r and a point evaluation would be wrong by orders of mag
 This module is the contract the prepass codes against. ``method="brute"`` is the exact O(N M)
 reference (numpy, chunked); faster methods share the signature and must agree with it.
 """
+import math
+
 import numpy as np
+
+ERROR_BOUND = 0.05         # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
+AUTO_BRUTE_PAIRS = 4_000_000
+PARALLEL_MIN = 4096
 
 SIDES = {"front": (0,), "back": (1,), "all": (0, 1)}
 FRONT, BACK = 0, 1
@@ -51,6 +57,15 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
 
     positions (N, 3), areas (N,), irradiance (N, 3), sides (N,) 0 = front / 1 = back,
     queries (M, 3), luts {key: profiles.LUT}, outputs [(lut_key, "front" | "back" | "all"), ...].
+
+    method: "brute" (exact O(N M) reference), "tree" (octree, profiles/octree.py) or "auto" (brute
+    while N * M <= AUTO_BRUTE_PAIRS, else tree). Options of the tree:
+      error_bound  (default ERROR_BOUND): a node is replaced by its centroid when
+                   (node radius / distance to its centroid)^2 <= error_bound; 0 gives the exact sum
+      leaf_size    (default octree.LEAF_SIZE) samples per leaf
+      parallel     None (auto: parallel numba for M >= PARALLEL_MIN), True or False
+      use_numba    None (auto: when numba is available), False forces the numpy traversal
+      stats        a dict to receive counts (nodes visited, approximations, sample pairs, tree bytes)
     """
     positions, areas, irradiance, sides, queries = _check(positions, areas, irradiance, sides, queries)
     for key, side in outputs:
@@ -58,9 +73,76 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
             raise ValueError(f"outputs: no LUT named {key!r}")
         if side not in SIDES:
             raise ValueError(f"outputs: side must be front, back or all (got {side!r})")
-    if method != "brute":
+    if method not in ("brute", "tree", "auto"):
         raise ValueError(f"method: unknown gather method {method!r}")
-    return _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk)
+    requested = method
+    if method == "auto":
+        method = "brute" if positions.shape[0] * queries.shape[0] <= AUTO_BRUTE_PAIRS else "tree"
+    if method == "brute":
+        unknown = set(options) - {"stats"}
+        if unknown and requested == "brute":
+            raise ValueError(f"options: {sorted(unknown)} apply to method='tree' only")
+        return _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk)
+    return _tree(positions, areas, irradiance, sides, queries, luts, outputs, **options)
+
+
+def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bound=None, leaf_size=None,
+          parallel=None, use_numba=None, stats=None):
+    from . import octree as T
+    from ._jit import HAVE_NUMBA
+
+    bound = ERROR_BOUND if error_bound is None else float(error_bound)
+    if not (0.0 <= bound < 1.0):
+        raise ValueError("error_bound: expected 0 <= error_bound < 1")
+    leaf_size = T.LEAF_SIZE if leaf_size is None else int(leaf_size)
+    if leaf_size < 1:
+        raise ValueError("leaf_size: expected >= 1")
+    m = queries.shape[0]
+    out = np.zeros((m, len(outputs), 3))
+    if positions.shape[0] == 0 or m == 0 or not outputs:
+        return out
+    keys = list(dict.fromkeys(k for k, _ in outputs))
+    for key in keys:
+        if luts[key].channels != 3:
+            raise ValueError(f"luts: {key!r} has {luts[key].channels} channels, expected 3 (RGB)")
+    tree = T.Octree(positions, areas, irradiance, sides, leaf_size)
+    n_max = max(luts[k].n for k in keys)
+    vals = np.zeros((len(keys), n_max, 3))
+    n1s = np.zeros(len(keys), np.int64)
+    scales = np.zeros(len(keys))
+    disk = np.empty((len(keys), positions.shape[0], 3))
+    B = irradiance[tree.order]
+    for li, key in enumerate(keys):
+        lut = luts[key]
+        vals[li, :lut.n] = lut.values
+        n1s[li] = lut.n - 1
+        scales[li] = (lut.n - 1) / math.sqrt(lut.r_max)           # as profiles.lut_eval_into
+        disk[li] = lut.energy_within(tree.rho) * B                # B_i C(rho_i), as the brute force
+    out_lut = np.array([keys.index(k) for k, _ in outputs], np.int64)
+    out_mask = np.array([sum(1 << s for s in SIDES[side]) for _, side in outputs], np.int64)
+    rfar = np.full(2, -np.inf)
+    for (key, side) in outputs:
+        for sd in SIDES[side]:
+            rfar[sd] = max(rfar[sd], luts[key].r_max)
+    qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
+    counts = np.zeros(3, np.int64)
+    numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
+    args = (tree.first, tree.nchild, tree.start, tree.count, tree.cen, tree.rad, tree.wsum, tree.pos,
+            tree.ba, tree.rho, tree.side, disk, vals, n1s, scales, out_lut, out_mask, rfar, bound)
+    if numba:
+        par = (m >= PARALLEL_MIN) if parallel is None else bool(parallel)
+        if par:
+            T._gather_parallel(queries, qorder, *args, out, counts, 64)
+        else:
+            T._gather_serial(queries, qorder, *args, out, counts)
+    else:
+        T._gather_numpy(queries, qorder, tree, disk, vals, n1s, scales, out_lut, out_mask, rfar, bound, out,
+                        counts)
+    if stats is not None:
+        stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]), sample_pairs=int(counts[2]),
+                     n_nodes=tree.n_nodes, tree_bytes=tree.nbytes() + disk.nbytes + vals.nbytes,
+                     numba=numba, error_bound=bound)
+    return out
 
 
 def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
