@@ -31,6 +31,17 @@ def positive_array(name, value):
     return arr
 
 
+def coefficients(sigma_a, sigma_s_prime):
+    """Validated, broadcast (sigma_a, sigma_s', sigma_t', alpha') arrays; alpha' = 0 where sigma_t' = 0."""
+    sa = nonneg_array("sigma_a", sigma_a)
+    ssp = nonneg_array("sigma_s_prime", sigma_s_prime)
+    sa, ssp = np.broadcast_arrays(sa, ssp)
+    stp = sa + ssp
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 0.0)
+    return sa.astype(np.float64), ssp.astype(np.float64), stp, alpha
+
+
 def eta_value(eta):
     try:
         e = float(eta)

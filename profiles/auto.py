@@ -44,19 +44,15 @@ def predicted_error(model, sigma_a, sigma_s_prime, eta, near_source=False):
     """Predicted shape error per channel (interpolated MC comparison), shape of the coefficients."""
     V.model_name(model)
     key = "qd_near_source" if V.near_source_flag(model, near_source) else model
-    sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
-    ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
-    sa, ssp = np.broadcast_arrays(sa, ssp)
+    sa, ssp, stp, alpha = V.coefficients(np.atleast_1d(sigma_a), np.atleast_1d(sigma_s_prime))
     eta = V.eta_value(eta)
-    stp = sa + ssp
-    alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 1.0)
     x_grid = np.log10(1.0 - np.array(ALBEDOS))
     x = np.log10(np.clip(1.0 - alpha, 1.0 - ALBEDOS[-1], 1.0 - ALBEDOS[0]))
     grid = np.array(SHAPE_ERROR[key])
     per_eta = np.array([np.interp(-x.ravel(), -x_grid, row) for row in grid])     # (n_eta, C)
     e = min(max(eta, ETAS[0]), ETAS[-1])
     out = np.array([np.interp(e, ETAS, per_eta[:, c]) for c in range(per_eta.shape[1])])
-    return out.reshape(sa.shape)
+    return np.where(stp.ravel() > 0, out, 0.0).reshape(sa.shape)     # no medium: nothing to get wrong
 
 
 def choose_model(sigma_a, sigma_s_prime, eta, tolerance=0.10):

@@ -26,15 +26,7 @@ from .special import erfcx
 FOUR_PI = 4.0 * math.pi
 
 
-def coefficients(sigma_a, sigma_s_prime):
-    """Validated, broadcast (sigma_a, sigma_s', sigma_t', alpha') arrays; alpha' = 0 where sigma_t' = 0."""
-    sa = V.nonneg_array("sigma_a", sigma_a)
-    ssp = V.nonneg_array("sigma_s_prime", sigma_s_prime)
-    sa, ssp = np.broadcast_arrays(sa, ssp)
-    stp = sa + ssp
-    with np.errstate(invalid="ignore", divide="ignore"):
-        alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 0.0)
-    return sa.astype(np.float64), ssp.astype(np.float64), stp, alpha
+coefficients = V.coefficients
 
 
 def _outer(r, coef_shape):

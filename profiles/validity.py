@@ -23,12 +23,8 @@ class ValidityWarning(UserWarning):
 def validity(model, sigma_a, sigma_s_prime, eta):
     """List of human-readable reasons why ``model`` is inaccurate for these inputs (empty: valid)."""
     model = V.model_name(model, V.MODELS + ("single",))
-    sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
-    ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
-    sa, ssp = np.broadcast_arrays(sa, ssp)
+    sa, ssp, stp, alpha = V.coefficients(np.atleast_1d(sigma_a), np.atleast_1d(sigma_s_prime))
     eta = V.eta_value(eta)
-    stp = sa + ssp
-    alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 0.0)
     out = []
     empty = np.flatnonzero(stp.ravel() == 0)
     if empty.size:
