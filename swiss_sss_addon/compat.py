@@ -3,6 +3,7 @@
 Callers ask this module, never ``bpy.app.version``.
 """
 import math
+import os
 import warnings
 
 import bpy
@@ -77,3 +78,112 @@ def material_output_node(tree):
         if node.target in {'ALL', 'CYCLES'}:
             return node
     return None
+
+
+# -- render passes and the compositor (BLENDER_NOTES §2, §5; used by passes.py, compositor_templates/) --
+
+# Cycles light passes by their 4.x short names (EXR layer = RLayers socket on 4.x) -> 5.x long names.
+from .exr import PASS_LONG_NAMES  # noqa: E402 (the bpy-free table, shared with the EXR reader)
+
+
+def pass_socket_name(short_name):
+    """The Render Layers output socket of a Cycles pass ('DiffDir' on 4.x, 'Diffuse Direct' on 5.x;
+    the Combined pass is the socket 'Image' on both)."""
+    if short_name == "Combined":
+        return "Image"
+    return PASS_LONG_NAMES.get(short_name, short_name) if IS_5X else short_name
+
+
+def set_multilayer_exr(image_format, color_depth='32'):
+    """Multilayer OpenEXR on an ImageFormatSettings (5.x: the media type must be set first, P3)."""
+    if hasattr(image_format, "media_type"):
+        image_format.media_type = 'MULTI_LAYER_IMAGE'
+    image_format.file_format = 'OPEN_EXR_MULTILAYER'
+    image_format.color_depth = color_depth
+
+
+def set_single_exr(image_format, color_depth='32'):
+    """Single-layer RGBA OpenEXR (the composited beauty)."""
+    if hasattr(image_format, "media_type"):
+        image_format.media_type = 'IMAGE'
+    image_format.file_format = 'OPEN_EXR'
+    image_format.color_mode = 'RGBA'
+    image_format.color_depth = color_depth
+
+
+def scene_compositor_tree(scene, create=True):
+    """The scene's compositing node tree: 4.x ``scene.node_tree`` (use_nodes on), 5.x
+    ``scene.compositing_node_group`` (created when missing). The compositor runs on the CPU
+    (5.x defaults to GPU: EGL/Vulkan errors and slow start headless, P6). None if not create."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        if hasattr(scene.render, "compositor_device"):
+            scene.render.compositor_device = 'CPU'
+        if IS_5X:
+            tree = scene.compositing_node_group
+            if tree is None and create:
+                tree = bpy.data.node_groups.new("Compositing Node Tree", 'CompositorNodeTree')
+                scene.compositing_node_group = tree
+            return tree
+        if not scene.use_nodes:
+            if not create:
+                return scene.node_tree
+            scene.use_nodes = True
+        return scene.node_tree
+
+
+COMPOSITOR_GROUP_NODE = "CompositorNodeGroup"
+COMPOSITOR_RLAYERS_NODE = "CompositorNodeRLayers"
+COMPOSITOR_FILE_OUTPUT_NODE = "CompositorNodeOutputFile"
+
+
+def scene_output_socket(tree):
+    """The input that becomes the scene's composited image: 4.x the Composite node's Image (node
+    created when missing), 5.x the tree's Group Output 'Image' (interface socket and node created
+    when missing). Returns (node, socket)."""
+    if IS_5X:
+        items = [i for i in tree.interface.items_tree if getattr(i, "in_out", None) == 'OUTPUT'
+                 and i.item_type == 'SOCKET']
+        if not any(i.name == "Image" for i in items):
+            tree.interface.new_socket("Image", in_out='OUTPUT', socket_type='NodeSocketColor')
+        node = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput" and n.is_active_output), None)
+        node = node or next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
+        if node is None:
+            node = tree.nodes.new("NodeGroupOutput")
+        return node, next(s for s in node.inputs if s.name == "Image")
+    node = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
+    if node is None:
+        node = tree.nodes.new("CompositorNodeComposite")
+    return node, node.inputs["Image"]
+
+
+def configure_file_output(node, directory, file_name, layer_names):
+    """A File Output node writing one multilayer EXR with these layers (in this order), and
+    returns {layer name: input socket}. 4.x: base_path = directory/file_name, layer_slots; it
+    appends the frame number always. 5.x: directory, file_name, file_output_items; it appends the
+    frame number only for animations (P8)."""
+    set_multilayer_exr(node.format)
+    if IS_5X:
+        node.directory = directory
+        node.file_name = file_name
+        items = node.file_output_items
+        if [i.name for i in items] != list(layer_names):
+            items.clear()
+            for name in layer_names:
+                items.new('RGBA', name)
+    else:
+        node.base_path = os.path.join(directory, file_name)
+        slots = node.layer_slots
+        if [s.name for s in slots] != list(layer_names):
+            slots.clear()
+            for name in layer_names:
+                slots.new(name)
+    sockets = {}
+    for name in layer_names:
+        sockets[name] = next(s for s in node.inputs if s.name == name)
+    return sockets
+
+
+def file_output_directory(node):
+    """Where a File Output node writes (the folder part)."""
+    return node.directory if IS_5X else os.path.dirname(node.base_path)

@@ -9,8 +9,9 @@ import bpy
 
 from . import properties
 from .. import ops, ui
+from ..ops import passes as ops_passes
 
-CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
+CLASSES = properties.CLASSES + ops.CLASSES + ops_passes.CLASSES + ui.CLASSES
 
 
 @bpy.app.handlers.persistent

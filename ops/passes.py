@@ -1,0 +1,55 @@
+"""Operators ``swiss_sss.setup_passes`` and ``swiss_sss.build_compositor``: thin wrappers."""
+import bpy
+from bpy.props import StringProperty
+
+
+class SWISS_SSS_OT_setup_passes(bpy.types.Operator):
+    """Add the S(wi)SS AOVs and the Cycles passes the scene's S(wi)SS materials need (never disables any)"""
+
+    bl_idname = "swiss_sss.setup_passes"
+    bl_label = "Set Up S(wi)SS Passes"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None
+
+    def execute(self, context):
+        from ..swiss_sss_addon import passes
+        report = passes.setup_passes(context.scene)
+        if not report["components"]:
+            self.report({'WARNING'}, "no S(wi)SS material is used in this scene: nothing to set up")
+            return {'FINISHED'}
+        self.report({'INFO'}, "S(wi)SS passes: {} enabled, {} AOVs added".format(
+            len(report["passes_enabled"]), len(report["aovs_added"])))
+        return {'FINISHED'}
+
+
+class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
+    """Build the "S(wi)SS Recombine" compositor group and wire it to the output and a multilayer File Output"""
+
+    bl_idname = "swiss_sss.build_compositor"
+    bl_label = "Build S(wi)SS Compositor"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    file_output_dir: StringProperty(name="Components Folder", subtype='DIR_PATH', default="",
+                                    description="Where the File Output writes the components EXR "
+                                                "(empty: keep the current folder, or //swiss_sss_components)")
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None
+
+    def execute(self, context):
+        from ..compositor_templates import recombine
+        report = recombine.build_compositor(context.scene, view_layer=context.view_layer,
+                                            file_output_dir=self.file_output_dir or None)
+        if report["missing"]:
+            self.report({'WARNING'}, "not rendered, left black: {} (run Set Up S(wi)SS Passes first)".format(
+                ", ".join(report["missing"])))
+        else:
+            self.report({'INFO'}, "compositor group {!r} wired".format(report["group"]))
+        return {'FINISHED'}
+
+
+CLASSES = (SWISS_SSS_OT_setup_passes, SWISS_SSS_OT_build_compositor)

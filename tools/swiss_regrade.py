@@ -1,0 +1,13 @@
+"""Command line of the S(wi)SS EXR regrade tool (no Blender needed): see compositor_templates/regrade.py.
+
+    python tools/swiss_regrade.py render_0001.exr -o graded.exr --weight sss1_back=2
+"""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from compositor_templates import regrade  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(regrade.main())
