@@ -187,3 +187,29 @@ def configure_file_output(node, directory, file_name, layer_names):
 def file_output_directory(node):
     """Where a File Output node writes (the folder part)."""
     return node.directory if IS_5X else os.path.dirname(node.base_path)
+
+
+def set_file_output_directory(node, directory):
+    """Point a File Output node at another folder, keeping its file name."""
+    if IS_5X:
+        node.directory = directory
+    else:
+        node.base_path = os.path.join(directory, os.path.basename(node.base_path))
+
+
+def save_render_result(scene, filepath):
+    """Write the composited Render Result as a single-layer 32-bit RGBA OpenEXR, with the scene's
+    output format restored afterwards (``Image.save_render`` uses the scene's format)."""
+    settings = scene.render.image_settings
+    saved = {name: getattr(settings, name) for name in ("media_type", "file_format", "color_mode", "color_depth")
+             if hasattr(settings, name)}
+    try:
+        set_single_exr(settings)
+        bpy.data.images["Render Result"].save_render(filepath, scene=scene)
+    finally:
+        for name in ("media_type", "file_format", "color_mode", "color_depth"):
+            if name in saved:
+                try:
+                    setattr(settings, name, saved[name])
+                except (TypeError, ValueError):
+                    pass

@@ -9,9 +9,9 @@ import bpy
 
 from . import properties
 from .. import ops, ui
-from ..ops import passes as ops_passes
+from ..ops import passes as ops_passes, render as ops_render
 
-CLASSES = properties.CLASSES + ops.CLASSES + ops_passes.CLASSES + ui.CLASSES
+CLASSES = properties.CLASSES + ops.CLASSES + ops_passes.CLASSES + ops_render.CLASSES + ui.CLASSES
 
 
 @bpy.app.handlers.persistent

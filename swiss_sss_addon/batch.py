@@ -1,0 +1,177 @@
+"""Headless batch rendering: per frame the prepass, then the render (DESIGN.md §4 ``render``).
+
+``render_frames(scene, frames, output_dir)`` is an explicit loop (BLENDER_NOTES §7: handlers of an
+animation render see un-animated data, and ``write_still`` does not expand ``####``):
+
+    for each frame:  skip if its files exist (unless overwrite)
+                     scene.frame_set(frame)        animated lights, cameras, deforming meshes evaluated
+                     prepass (swiss_sss_addon.prepass.bake_prepass) when it exists
+                     render -> <name>_<frame>.exr           multilayer: every pass, AOV and Composite
+                            -> <name>_<frame>_beauty.exr    the composited beauty (RGBA)
+                            -> <name>_<frame>_components.exr  the File Output: every component
+
+Every file is written under a temporary name and renamed when complete, so an interrupted job
+leaves no file that looks finished and a rerun resumes where it stopped. Frames are independent:
+any farm manager can split a range over machines (each runs the same command with its frames).
+"""
+import glob
+import os
+import shutil
+import time
+
+import bpy
+
+from . import compat, passes
+
+PARTIAL = ".partial"
+
+
+class BatchError(RuntimeError):
+    """A batch job that cannot start (bad output folder, bad frames); the message says why."""
+
+
+def frame_paths(output_dir, name, frame):
+    base = os.path.join(output_dir, "{}_{:04d}".format(name, frame))
+    return {"passes": base + ".exr", "beauty": base + "_beauty.exr", "components": base + "_components.exr"}
+
+
+def _default_prepass(log):
+    """The prepass function when the module exists (it may still be in development), else None."""
+    try:
+        from . import prepass
+    except ImportError as error:
+        log("swiss_sss: no prepass available ({}), rendering with existing results".format(error))
+        return None
+    function = getattr(prepass, "bake_prepass", None)
+    if function is None:
+        log("swiss_sss: no prepass available, rendering with existing results")
+        return None
+
+    def run(scene, frame):
+        if not passes.scene_materials(scene):
+            return None
+        return function(context=bpy.context)
+    return run
+
+
+def _file_output_node(scene):
+    from ..compositor_templates import recombine
+    tree = compat.scene_compositor_tree(scene, create=False)
+    if tree is None:
+        return None
+    return next((n for n in tree.nodes if n.get(recombine.NODE_MARK) == "file_output"), None)
+
+
+def _remember(scene):
+    settings = scene.render.image_settings
+    kept = {"filepath": scene.render.filepath, "frame": scene.frame_current,
+            "format": {k: getattr(settings, k) for k in ("media_type", "file_format", "color_depth")
+                       if hasattr(settings, k)},
+            "samples": scene.cycles.samples if hasattr(scene, "cycles") else None}
+
+    def restore():
+        scene.render.filepath = kept["filepath"]
+        for key in ("media_type", "file_format", "color_depth"):
+            if key in kept["format"]:
+                try:
+                    setattr(settings, key, kept["format"][key])
+                except (TypeError, ValueError):
+                    pass
+        if kept["samples"] is not None:
+            scene.cycles.samples = kept["samples"]
+        scene.frame_set(kept["frame"])
+    return restore
+
+
+def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass=True, setup=True,
+                  samples=None, log=print):
+    """Render ``frames`` of ``scene`` into ``output_dir``. ``prepass``: True (the extension's
+    prepass when available), False (none) or a callable(scene, frame). ``setup``: run
+    setup_passes and build_compositor first (both idempotent). Returns
+    {"rendered": [...], "skipped": [...], "failed": {frame: message}, "files": {frame: paths},
+    "seconds": {frame: (prepass, render)}}."""
+    frames = list(frames)
+    if not frames:
+        raise BatchError("no frames to render")
+    output_dir = os.path.abspath(output_dir)
+    try:
+        os.makedirs(output_dir, exist_ok=True)
+    except OSError as error:
+        raise BatchError("output folder {} cannot be created ({})".format(output_dir, error))
+    if not os.access(output_dir, os.W_OK):
+        raise BatchError("output folder {} is not writable".format(output_dir))
+    name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
+    report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
+    if setup:
+        from ..compositor_templates import recombine
+        passes.setup_passes(scene)
+        recombine.build_compositor(scene)
+    if prepass is True:
+        prepass = _default_prepass(log)
+    elif prepass is False:
+        prepass = None
+    file_output = _file_output_node(scene)
+    scratch = os.path.join(output_dir, ".swiss_sss_tmp_{}".format(os.getpid()))
+    restore = _remember(scene)
+    kept_file_output_dir = compat.file_output_directory(file_output) if file_output is not None else None
+    compat.set_multilayer_exr(scene.render.image_settings)
+    if samples is not None:
+        scene.cycles.samples = int(samples)
+    total = len(frames)
+    try:
+        for index, frame in enumerate(frames, 1):
+            paths = frame_paths(output_dir, name, frame)
+            wanted = [k for k in paths if k != "components" or file_output is not None]
+            report["files"][frame] = {k: paths[k] for k in wanted}
+            if not overwrite and all(os.path.isfile(paths[k]) for k in wanted):
+                report["skipped"].append(frame)
+                log("swiss_sss: frame {} [{}/{}] already written, skipped".format(frame, index, total))
+                continue
+            try:
+                seconds = _render_frame(scene, frame, paths, prepass, file_output, scratch, log)
+            except Exception as error:  # one bad frame must not stop the others; reported, exit 1
+                message = "{}: {}".format(type(error).__name__, str(error).strip())
+                report["failed"][frame] = message
+                log("swiss_sss: frame {} [{}/{}] FAILED: {}".format(frame, index, total, message))
+                continue
+            report["rendered"].append(frame)
+            report["seconds"][frame] = seconds
+            log("swiss_sss: frame {} [{}/{}] prepass {:.2f} s, render {:.2f} s -> {}".format(
+                frame, index, total, seconds[0], seconds[1], paths["passes"]))
+    finally:
+        if file_output is not None:
+            compat.set_file_output_directory(file_output, kept_file_output_dir)
+        restore()
+        shutil.rmtree(scratch, ignore_errors=True)
+    log("swiss_sss: done: {} rendered, {} skipped, {} failed".format(
+        len(report["rendered"]), len(report["skipped"]), len(report["failed"])))
+    return report
+
+
+def _render_frame(scene, frame, paths, prepass, file_output, scratch, log):
+    shutil.rmtree(scratch, ignore_errors=True)
+    os.makedirs(scratch)
+    scene.frame_set(frame)
+    start = time.perf_counter()
+    if prepass is not None:
+        prepass(scene, frame)
+    prepass_seconds = time.perf_counter() - start
+    if file_output is not None:
+        compat.set_file_output_directory(file_output, os.path.join(scratch, "components"))
+    temporary = paths["passes"][:-len(".exr")] + PARTIAL + ".exr"
+    scene.render.filepath = temporary
+    start = time.perf_counter()
+    result = bpy.ops.render.render(write_still=True, scene=scene.name)
+    if 'FINISHED' not in result or not os.path.isfile(temporary):
+        raise RuntimeError("the render wrote no file ({})".format(result))
+    render_seconds = time.perf_counter() - start
+    beauty = paths["beauty"][:-len(".exr")] + PARTIAL + ".exr"
+    compat.save_render_result(scene, beauty)
+    if file_output is not None:
+        written = sorted(glob.glob(os.path.join(scratch, "components", "*.exr")))
+        if not written:
+            raise RuntimeError("the compositor's File Output wrote no file")
+        os.replace(written[-1], paths["components"])
+    os.replace(beauty, paths["beauty"])
+    os.replace(temporary, paths["passes"])
+    return prepass_seconds, render_seconds
