@@ -44,16 +44,29 @@ def read_channels(path):
         raise ExrError("{}: no such file".format(path))
     OpenEXR = _openexr()
     try:
+        # The headers first: OpenEXR 3.x's reader silently drops parts whose pixels it cannot read
+        # (a truncated multi-part file comes back with fewer parts, measured), so compare.
+        with OpenEXR.File(path, header_only=True) as exr:
+            expected = [sorted(getattr(c, "name", c) for c in part.header.get("channels", ())) for part in exr.parts]
         with OpenEXR.File(path, separate_channels=True) as exr:
             channels = {}
+            found = []
             for part in exr.parts:
+                found.append(sorted(part.channels))
                 for name, channel in part.channels.items():
+                    if channel.pixels is None:
+                        raise ExrError("{}: channel {} has no pixel data: truncated or corrupt".format(path, name))
                     channels[name] = np.array(channel.pixels, dtype=np.float32)
     except ExrError:
         raise
     except Exception as error:  # OpenEXR raises RuntimeError / ValueError / others on bad data
         raise ExrError("{}: not a readable OpenEXR file ({}: {})".format(
             path, type(error).__name__, str(error).strip() or "no detail"))
+    if found != expected:
+        lost = sorted(set(n for names in expected for n in names) - set(channels))
+        raise ExrError("{}: truncated or corrupt: {} of {} parts and {} channels could not be read{}".format(
+            path, len(expected) - len(found), len(expected), len(lost),
+            " ({}{})".format(", ".join(lost[:4]), ", ..." if len(lost) > 4 else "") if lost else ""))
     if not channels:
         raise ExrError("{}: the EXR has no channels".format(path))
     shapes = {c.shape for c in channels.values()}

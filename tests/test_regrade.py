@@ -126,7 +126,8 @@ def test_corrupt_and_truncated_exr_give_a_clear_error(tmp_path):
     good = str(tmp_path / "good.exr")
     write_blender_exr(good, synthetic_passes(), "5x")
     data = open(good, "rb").read()
-    cases = {"truncated.exr": data[:len(data) // 2], "corrupt.exr": b"\x76\x2f\x31\x01" + bytes(range(256)) * 4,
+    # Cut late, most parts stay readable: OpenEXR's reader then silently drops the broken ones.
+    cases = {"truncated.exr": data[:len(data) // 2], "truncated_tail.exr": data[:len(data) * 9 // 10], "corrupt.exr": b"\x76\x2f\x31\x01" + bytes(range(256)) * 4,
              "text.exr": b"not an exr at all\n", "empty.exr": b""}
     for name, content in cases.items():
         (tmp_path / name).write_bytes(content)
