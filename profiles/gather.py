@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-ERROR_BOUND = 0.05         # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
+ERROR_BOUND = 0.2          # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
 AUTO_BRUTE_PAIRS = 4_000_000
 PARALLEL_MIN = 4096
 
@@ -106,18 +106,7 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
         if luts[key].channels != 3:
             raise ValueError(f"luts: {key!r} has {luts[key].channels} channels, expected 3 (RGB)")
     tree = T.Octree(positions, areas, irradiance, sides, leaf_size)
-    n_max = max(luts[k].n for k in keys)
-    vals = np.zeros((len(keys), n_max, 3))
-    n1s = np.zeros(len(keys), np.int64)
-    scales = np.zeros(len(keys))
-    disk = np.empty((len(keys), positions.shape[0], 3))
-    B = irradiance[tree.order]
-    for li, key in enumerate(keys):
-        lut = luts[key]
-        vals[li, :lut.n] = lut.values
-        n1s[li] = lut.n - 1
-        scales[li] = (lut.n - 1) / math.sqrt(lut.r_max)           # as profiles.lut_eval_into
-        disk[li] = lut.energy_within(tree.rho) * B                # B_i C(rho_i), as the brute force
+    tab, n1s, scales, rmaxs, tots = T.lut_tables([luts[k] for k in keys])
     out_lut = np.array([keys.index(k) for k, _ in outputs], np.int64)
     out_mask = np.array([sum(1 << s for s in SIDES[side]) for _, side in outputs], np.int64)
     rfar = np.full(2, -np.inf)
@@ -127,8 +116,8 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
     qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
     counts = np.zeros(3, np.int64)
     numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
-    args = (tree.first, tree.nchild, tree.start, tree.count, tree.cen, tree.rad, tree.wsum, tree.pos,
-            tree.ba, tree.rho, tree.side, disk, vals, n1s, scales, out_lut, out_mask, rfar, bound)
+    args = (tree.nodei, tree.rows, tree.pos, tree.irr, tree.area, tree.rho, tree.side, tab, n1s, scales, rmaxs,
+            tots, out_lut, out_mask, rfar, bound)
     if numba:
         par = (m >= PARALLEL_MIN) if parallel is None else bool(parallel)
         if par:
@@ -136,11 +125,11 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
         else:
             T._gather_serial(queries, qorder, *args, out, counts)
     else:
-        T._gather_numpy(queries, qorder, tree, disk, vals, n1s, scales, out_lut, out_mask, rfar, bound, out,
-                        counts)
+        T._gather_numpy(queries, qorder, tree, [luts[k] for k in keys], tab, n1s, scales, out_lut, out_mask, rfar,
+                        bound, out, counts)
     if stats is not None:
         stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]), sample_pairs=int(counts[2]),
-                     n_nodes=tree.n_nodes, tree_bytes=tree.nbytes() + disk.nbytes + vals.nbytes,
+                     n_nodes=tree.n_nodes, tree_bytes=tree.nbytes() + tab.nbytes,
                      numba=numba, error_bound=bound)
     return out
 

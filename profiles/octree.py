@@ -28,6 +28,9 @@ from ._jit import HAVE_NUMBA, njit, prange
 MAX_LEVEL = 21          # Morton code: 21 bits per axis
 LEAF_SIZE = 8
 STACK = 512
+# per node and side, node[i, side, :]: centroid (3), radius, sum of B*A (3), covariance about the
+# centroid per unit weight (xx yy zz xy xz yz), per-channel dipole sum B*A (y - c) (3 x 3)
+NODE_C, NODE_R, NODE_W, NODE_S, NODE_D, NODE_F = 0, 3, 4, 7, 13, 22
 
 
 # ------------------------------------------------------------------------------------------ build
@@ -67,24 +70,28 @@ def _gather_ranges(starts, lengths):
 class Octree:
     """Samples sorted by Morton code and per-node, per-side moments (see module docstring).
 
-    Node arrays (n_nodes = len(start)): start, count (sample range in sorted order), first, nchild
-    (children are contiguous, nchild == 0 for a leaf), cen (n, 2, 3), rad (n, 2; -1 where the side
-    holds no energy), wsum (n, 2, 3). Sample arrays in sorted order: pos, ba (B*A), rho, side,
-    and order (sorted index -> input index).
+    nodei (n_nodes, 6) int32: start, count (sample range in sorted order), first child, number of
+    children (children are contiguous; 0 for a leaf), and the row in ``rows`` of the front and of
+    the back side (-1 where that side holds no energy). rows (n_rows, NODE_F) float64: see NODE_*.
+    Sample arrays in sorted order: pos, irr (B), area, rho, side; ``order`` (sorted -> input index)
+    is returned by the constructor's caller-facing attribute only while building.
     """
 
     def __init__(self, positions, areas, irradiance, sides, leaf_size=LEAF_SIZE):
         n = positions.shape[0]
+        if n >= 2 ** 31 - 1:
+            raise ValueError("positions: too many samples for one octree (2^31)")
         lo, size = bounding_cube(positions) if n else (np.zeros(3), 1.0)
         self.lo, self.size = lo, size
         codes = morton(positions, lo, size) if n else np.zeros(0, np.uint64)
         order = np.argsort(codes, kind="stable")
-        self.order = order
         codes = codes[order]
         self.pos = np.ascontiguousarray(positions[order])
-        self.ba = np.ascontiguousarray(irradiance[order] * areas[order, None])      # B_i A_i
-        self.rho = np.sqrt(areas[order] / np.pi)
+        self.irr = np.ascontiguousarray(irradiance[order])
+        self.area = np.ascontiguousarray(areas[order])
+        self.rho = np.sqrt(self.area / np.pi)                 # as the brute force
         self.side = np.ascontiguousarray(sides[order], dtype=np.int8)
+        del order
         self._build(codes, int(leaf_size))
 
     def _build(self, codes, leaf_size):
@@ -102,11 +109,14 @@ class Octree:
             change = np.empty(n, bool)
             change[0] = True
             change[1:] = prefix[1:] != prefix[:-1]
+            del prefix
             seg = np.flatnonzero(change)
+            del change
             seg_len = np.diff(np.append(seg, n))
             par = owner[seg]
             keep = par >= 0
             s, ln, par = seg[keep], seg_len[keep], par[keep]
+            del seg, seg_len
             nch = np.bincount(par - base, minlength=internal.shape[0])
             firsts.append(np.where(nch > 0, next_id + np.cumsum(nch) - nch, 0))
             nchilds.append(nch)
@@ -116,100 +126,213 @@ class Octree:
             base, next_id = next_id, next_id + s.shape[0]
             internal = (ln > leaf_size) if level < MAX_LEVEL else np.zeros(s.shape[0], bool)
             if internal.any():
-                owner = np.full(n, -1, np.int64)
+                owner[:] = -1
                 owner[_gather_ranges(s, ln)] = np.repeat(np.where(internal, ids, -1), ln)
             else:
                 owner = None
         while len(firsts) < len(starts):
             firsts.append(np.zeros(starts[len(firsts)].shape[0], np.int64))
             nchilds.append(np.zeros(starts[len(nchilds)].shape[0], np.int64))
-        self.start = np.concatenate(starts)
-        self.count = np.concatenate(counts)
-        self.first = np.concatenate(firsts)
-        self.nchild = np.concatenate(nchilds)
+        nn = next_id
+        nodei = np.empty((nn, 6), np.int32)
+        nodei[:, 0] = np.concatenate(starts)
+        nodei[:, 1] = np.concatenate(counts)
+        nodei[:, 2] = np.concatenate(firsts)
+        nodei[:, 3] = np.concatenate(nchilds)
+        self.nodei = nodei
         self._moments(starts, counts)
 
-    def _moments(self, starts, counts):
-        nn = self.start.shape[0]
-        self.cen = np.zeros((nn, 2, 3))
-        self.rad = np.full((nn, 2), -1.0)
-        self.wsum = np.zeros((nn, 2, 3))
-        w_all = np.abs(self.ba).sum(axis=1)
+    def _blocks(self, starts, counts, chunk):
+        """(first node id, starts, counts) of node blocks of about `chunk` samples, level by level."""
         base = 0
-        for s, ln in zip(starts, counts):
-            k = s.shape[0]
-            if k == 0:
-                continue
+        for s_lev, ln_lev in zip(starts, counts):
+            ends = np.cumsum(ln_lev)
+            lo = 0
+            while lo < s_lev.shape[0]:
+                hi = int(np.searchsorted(ends, ends[lo] - ln_lev[lo] + chunk, side="right"))
+                hi = max(hi, lo + 1)
+                yield base + lo, s_lev[lo:hi], ln_lev[lo:hi]
+                lo = hi
+            base += s_lev.shape[0]
+
+    def _moments(self, starts, counts, chunk=1 << 16):
+        """Per node and side: centroid, radius, sums of B*A, covariance and per-channel dipole (NODE_*).
+
+        Two passes over node blocks: which sides hold energy (to size ``rows``), then the moments."""
+        nn = self.nodei.shape[0]
+        live = np.zeros((nn, 2), bool)
+        for first_id, s, ln in self._blocks(starts, counts, chunk):
             idx = _gather_ranges(s, ln)
             cut = np.cumsum(ln) - ln
-            pos, side, rho = self.pos[idx], self.side[idx], self.rho[idx]
-            node_of = np.repeat(np.arange(k), ln)
+            w = np.abs(self.irr[idx] * self.area[idx, None]).sum(axis=1)
             for sd in (0, 1):
-                m = side == sd
-                w = np.where(m, w_all[idx], 0.0)
-                wsum = np.add.reduceat(np.where(m[:, None], self.ba[idx], 0.0), cut, axis=0)
-                wt = np.add.reduceat(w, cut)
-                wp = np.add.reduceat(pos * w[:, None], cut, axis=0)
-                has = wt > 0
-                cen = wp / np.where(has, wt, 1.0)[:, None]
-                d = pos - cen[node_of]
-                r = np.where(m, np.sqrt((d * d).sum(axis=1)) + rho, -1.0)
-                rad = np.maximum.reduceat(r, cut)
-                self.cen[base:base + k, sd] = cen
-                self.wsum[base:base + k, sd] = wsum
-                self.rad[base:base + k, sd] = np.where(has, rad, -1.0)
-            base += k
+                live[first_id:first_id + s.shape[0], sd] = np.add.reduceat(
+                    np.where(self.side[idx] == sd, w, 0.0), cut) > 0
+        slot = np.full((nn, 2), -1, np.int64)
+        slot[live] = np.arange(int(live.sum()))
+        self.nodei[:, 4:6] = slot
+        self.rows = np.zeros((int(live.sum()), NODE_F))
+        for first_id, s, ln in self._blocks(starts, counts, chunk):
+            self._moments_block(first_id, s, ln, slot)
+
+    def _moments_block(self, first_id, s, ln, slot):
+        k = s.shape[0]
+        idx = _gather_ranges(s, ln)
+        cut = np.cumsum(ln) - ln
+        pos, side, rho = self.pos[idx], self.side[idx], self.rho[idx]
+        ba = self.irr[idx] * self.area[idx, None]                 # B_i A_i, as the brute force
+        w_all = np.abs(ba).sum(axis=1)
+        node_of = np.repeat(np.arange(k), ln)
+        for sd in (0, 1):
+            rows = slot[first_id:first_id + k, sd]
+            has = rows >= 0
+            if not np.any(has):
+                continue
+            m = side == sd
+            w = np.where(m, w_all, 0.0)
+            bam = np.where(m[:, None], ba, 0.0)
+            wsum = np.add.reduceat(bam, cut, axis=0)
+            wt = np.add.reduceat(w, cut)
+            wt1 = np.where(has, wt, 1.0)
+            cen = np.add.reduceat(pos * w[:, None], cut, axis=0) / wt1[:, None]
+            d = pos - cen[node_of]
+            r = np.where(m, np.sqrt((d * d).sum(axis=1)) + rho, -1.0)
+            rad = np.maximum.reduceat(r, cut)
+            prod = np.stack([d[:, 0] * d[:, 0], d[:, 1] * d[:, 1], d[:, 2] * d[:, 2],
+                             d[:, 0] * d[:, 1], d[:, 0] * d[:, 2], d[:, 1] * d[:, 2]], axis=1)
+            cov = np.add.reduceat(prod * w[:, None], cut, axis=0) / wt1[:, None]
+            dip = np.add.reduceat((bam[:, :, None] * d[:, None, :]).reshape(-1, 9), cut, axis=0)
+            out = np.concatenate([cen, rad[:, None], wsum, cov, dip], axis=1)
+            self.rows[rows[has]] = out[has]
 
     @property
     def n_nodes(self):
-        return self.start.shape[0]
+        return self.nodei.shape[0]
 
     def nbytes(self):
-        arrays = (self.order, self.pos, self.ba, self.rho, self.side, self.start, self.count, self.first,
-                  self.nchild, self.cen, self.rad, self.wsum)
+        arrays = (self.pos, self.irr, self.area, self.rho, self.side, self.nodei, self.rows)
         return int(sum(a.nbytes for a in arrays))
+
+
+def lut_tables(luts):
+    """Per LUT, zero-padded to the longest: tab (L, 4, n_max, 3) = values, dRd/dr, d2Rd/dr2 (central
+    differences in the grid index, then the chain rule; r_k = r_max (k/n1)^2) and the cumulative
+    energy; lut (L, 5) = n1, scale = n1/sqrt(r_max), r_max, and tot (L, 3) the totals."""
+    n_max = max(l.n for l in luts)
+    tab = np.zeros((len(luts), 4, n_max, 3))
+    n1s = np.zeros(len(luts), np.int64)
+    scales = np.zeros(len(luts))
+    rmaxs = np.zeros(len(luts))
+    tots = np.zeros((len(luts), 3))
+    for li, lut in enumerate(luts):
+        v = lut.values
+        n1 = lut.n - 1
+        k = np.arange(1, n1, dtype=np.float64)[:, None]
+        ru = 2.0 * lut.r_max * k / (n1 * n1)
+        ruu = 2.0 * lut.r_max / (n1 * n1)
+        d1 = 0.5 * (v[2:] - v[:-2]) / ru
+        d2 = (v[2:] - 2.0 * v[1:-1] + v[:-2] - d1 * ruu) / (ru * ru)
+        tab[li, 0, :lut.n] = v
+        tab[li, 1, 1:n1] = d1
+        tab[li, 2, 1:n1] = d2
+        tab[li, 1:, 0] = tab[li, 1:, 1]
+        tab[li, 1:, n1] = tab[li, 1:, n1 - 1]
+        tab[li, 3, :lut.n] = lut.cumulative
+        n1s[li] = n1
+        scales[li] = n1 / math.sqrt(lut.r_max)            # as profiles.lut_eval_into
+        rmaxs[li] = lut.r_max
+        tots[li] = lut.total
+    return tab, n1s, scales, rmaxs, tots
 
 
 # -------------------------------------------------------------------------------------- numba path
 
 @njit(inline="always")
-def _lookup_add(vals, n1, scale, li, r, weight, acc, o):
-    """acc[o, :] += Rd_li(r) * weight[:] (same arithmetic as profiles.lut_lookup)."""
+def _energy_within(tab, n1, rmax, tots, li, r, c):
+    """LUT.energy_within(r)[c] (cubic Hermite in sqrt(r), exact slopes; the total beyond r_max)."""
+    if r > rmax:
+        return tots[li, c]
+    rr = min(max(r, 0.0), rmax)
+    u = math.sqrt(rr / rmax) * n1
+    i = min(int(u), n1 - 1)
+    t = u - i
+    k0 = i / n1
+    k1 = (i + 1) / n1
+    g0 = rmax * k0 * k0
+    g1 = rmax * k1 * k1
+    m0 = 2.0 * math.pi * g0 * tab[li, 0, i, c] * (2.0 * math.sqrt(g0 * rmax) / n1)
+    m1 = 2.0 * math.pi * g1 * tab[li, 0, i + 1, c] * (2.0 * math.sqrt(g1 * rmax) / n1)
+    c0 = tab[li, 3, i, c]
+    c1 = tab[li, 3, i + 1, c]
+    t2 = t * t
+    t3 = t2 * t
+    val = ((2 * t3 - 3 * t2 + 1) * c0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * c1
+           + (t3 - t2) * m1)
+    lo = min(c0, c1)
+    hi = max(c0, c1)
+    return min(max(val, lo), hi)
+
+
+@njit(inline="always")
+def _lookup_add(tab, n1, scale, li, r, b, a, acc, o):
+    """acc[o, :] += Rd_li(r) * (b[:] * a) (the arithmetic of profiles.lut_lookup)."""
     u = math.sqrt(r) * scale
     if u >= n1:
         return
     i = int(u)
     f = u - i
     for c in range(3):
-        v = vals[li, i, c] + (vals[li, i + 1, c] - vals[li, i, c]) * f
-        acc[o, c] += v * weight[c]
+        v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
+        acc[o, c] += v * (b[c] * a)
+
+
+@njit(inline="always")
+def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, acc, o):
+    """acc[o, :] += the node's sum by its expansion about the centroid to second order:
+    W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)]."""
+    u = math.sqrt(d) * scale
+    if u >= n1:
+        return
+    i = int(u)
+    f = u - i
+    suu = (nd[7] * ux * ux + nd[8] * uy * uy + nd[9] * uz * uz
+           + 2.0 * (nd[10] * ux * uy + nd[11] * ux * uz + nd[12] * uy * uz))
+    trs = nd[7] + nd[8] + nd[9]
+    for c in range(3):
+        v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
+        g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
+        g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
+        udc = nd[13 + 3 * c] * ux + nd[14 + 3 * c] * uy + nd[15 + 3 * c] * uz
+        val = nd[4 + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu))) - g1 * udc
+        acc[o, c] += val
 
 
 @njit
-def _traverse(x, first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side, disk,
-              vals, n1s, scales, out_lut, out_mask, rfar, bound, acc, stack, smask, stats):
+def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
+              rfar, bound, acc, stack, smask, stats):
     n_out = out_lut.shape[0]
-    top = 0
     stack[0] = 0
     smask[0] = 3
     top = 1
     while top > 0:
         top -= 1
-        node = stack[top]
+        nid = stack[top]
         mask = smask[top]
-        leaf = nchild[node] == 0
+        leaf = nodei[nid, 3] == 0
         stats[0] += 1
         open_mask = 0
         leaf_mask = 0
         for sd in range(2):
             if (mask >> sd) & 1 == 0:
                 continue
-            rs = rad[node, sd]
-            if rs < 0.0:
+            row = nodei[nid, 4 + sd]
+            if row < 0:
                 continue
-            dx = x[0] - cen[node, sd, 0]
-            dy = x[1] - cen[node, sd, 1]
-            dz = x[2] - cen[node, sd, 2]
+            nd = rows[row]
+            rs = nd[3]
+            dx = x[0] - nd[0]
+            dy = x[1] - nd[1]
+            dz = x[2] - nd[2]
             d2 = dx * dx + dy * dy + dz * dz
             d = math.sqrt(d2)
             if d - rs > rfar[sd]:
@@ -218,14 +341,17 @@ def _traverse(x, first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side
                 leaf_mask |= 1 << sd
             elif rs * rs <= bound * d2:
                 stats[1] += 1
+                ux = dx / d
+                uy = dy / d
+                uz = dz / d
                 for o in range(n_out):
                     if (out_mask[o] >> sd) & 1:
                         li = out_lut[o]
-                        _lookup_add(vals, n1s[li], scales[li], li, d, wsum[node, sd], acc, o)
+                        _node_add(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, acc, o)
             else:
                 open_mask |= 1 << sd
         if leaf_mask:
-            for j in range(start[node], start[node] + count[node]):
+            for j in range(nodei[nid, 0], nodei[nid, 0] + nodei[nid, 1]):
                 sd = side[j]
                 if (leaf_mask >> sd) & 1 == 0:
                     continue
@@ -239,36 +365,36 @@ def _traverse(x, first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
                             for c in range(3):
-                                acc[o, c] += disk[li, j, c]
+                                acc[o, c] += _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c) * irr[j, c]
                 else:
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
-                            _lookup_add(vals, n1s[li], scales[li], li, d, ba[j], acc, o)
+                            _lookup_add(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o)
         if open_mask:
-            for k in range(first[node], first[node] + nchild[node]):
+            for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
                 stack[top] = k
                 smask[top] = open_mask
                 top += 1
 
 
 @njit
-def _gather_serial(queries, qidx, first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side, disk,
-                   vals, n1s, scales, out_lut, out_mask, rfar, bound, out, stats):
+def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
+                   out_lut, out_mask, rfar, bound, out, stats):
     stack = np.empty(STACK, np.int64)
     smask = np.empty(STACK, np.int64)
     st = np.zeros(3, np.int64)
     for k in range(qidx.shape[0]):
         q = qidx[k]
-        _traverse(queries[q], first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side, disk,
-                  vals, n1s, scales, out_lut, out_mask, rfar, bound, out[q], stack, smask, st)
+        _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
+                  out_mask, rfar, bound, out[q], stack, smask, st)
     for k in range(3):
         stats[k] += st[k]
 
 
 @njit(parallel=True)
-def _gather_parallel(queries, qidx, first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side, disk,
-                     vals, n1s, scales, out_lut, out_mask, rfar, bound, out, stats, block):
+def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
+                     out_lut, out_mask, rfar, bound, out, stats, block):
     nq = qidx.shape[0]
     nblocks = (nq + block - 1) // block
     st_all = np.zeros((nblocks, 3), np.int64)
@@ -278,8 +404,8 @@ def _gather_parallel(queries, qidx, first, nchild, start, count, cen, rad, wsum,
         st = np.zeros(3, np.int64)
         for k in range(b * block, min(nq, (b + 1) * block)):
             q = qidx[k]
-            _traverse(queries[q], first, nchild, start, count, cen, rad, wsum, pos, ba, rho, side, disk,
-                      vals, n1s, scales, out_lut, out_mask, rfar, bound, out[q], stack, smask, st)
+            _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
+                      out_lut, out_mask, rfar, bound, out[q], stack, smask, st)
         for k in range(3):
             st_all[b, k] = st[k]
     for k in range(3):
@@ -288,65 +414,80 @@ def _gather_parallel(queries, qidx, first, nchild, start, count, cen, rad, wsum,
 
 # -------------------------------------------------------------------------------------- numpy path
 
-def _lookup_np(vals, n1, scale, r):
-    """Rd(r) (k, 3) with the arithmetic of profiles.lut_lookup (zero for u >= n1)."""
+def _lookup_np(tab, n1, scale, r, nrows=1):
+    """Rows of tab (values, d1, d2) at r, each (k, 3), with the arithmetic of profiles.lut_lookup."""
     u = np.sqrt(r) * scale
     ok = u < n1
     i = np.where(ok, u, 0.0).astype(np.int64)
     f = (u - i)[:, None]
-    v = vals[i] + (vals[i + 1] - vals[i]) * f
-    v[~ok] = 0.0
-    return v
+    res = []
+    for t in range(nrows):
+        v = tab[t, i] + (tab[t, i + 1] - tab[t, i]) * f
+        v[~ok] = 0.0
+        res.append(v)
+    return res
 
 
 def _accumulate(acc, q, values):
-    """acc[q] += values (bincount per column: deterministic order within numpy)."""
+    """acc[q] += values, one bincount per channel."""
     nq = acc.shape[0]
     for c in range(values.shape[1]):
         acc[:, c] += np.bincount(q, weights=values[:, c], minlength=nq)
 
 
-def _gather_numpy(queries, qidx, tree, disk, vals, n1s, scales, out_lut, out_mask, rfar, bound, out, stats,
+def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask, rfar, bound, out, stats,
                   chunk=1024):
     n_out = out_lut.shape[0]
+    nodei = tree.nodei
     for q0 in range(0, qidx.shape[0], chunk):
         rows = qidx[q0:q0 + chunk]
         xq = queries[rows]
         nq = xq.shape[0]
         acc = np.zeros((nq, n_out, 3))
         qi = np.arange(nq, dtype=np.int64)
-        node = np.zeros(nq, np.int64)
+        nid = np.zeros(nq, np.int64)
         mask = np.full(nq, 3, np.int64)
         while qi.shape[0]:
             stats[0] += qi.shape[0]
-            leaf = tree.nchild[node] == 0
+            leaf = nodei[nid, 3] == 0
             open_mask = np.zeros(qi.shape[0], np.int64)
             leaf_mask = np.zeros(qi.shape[0], np.int64)
             x = xq[qi]
             for sd in (0, 1):
-                rs = tree.rad[node, sd]
-                c = tree.cen[node, sd]
-                dx = x[:, 0] - c[:, 0]
-                dy = x[:, 1] - c[:, 1]
-                dz = x[:, 2] - c[:, 2]
+                row = nodei[nid, 4 + sd]
+                nd = tree.rows[np.maximum(row, 0)]
+                rs = nd[:, 3]
+                dx = x[:, 0] - nd[:, 0]
+                dy = x[:, 1] - nd[:, 1]
+                dz = x[:, 2] - nd[:, 2]
                 d2 = dx * dx + dy * dy + dz * dz
                 d = np.sqrt(d2)
-                live = (((mask >> sd) & 1) == 1) & (rs >= 0.0) & ~(d - rs > rfar[sd])
+                live = (((mask >> sd) & 1) == 1) & (row >= 0) & ~(d - rs > rfar[sd])
                 leaf_mask |= np.where(live & leaf, 1 << sd, 0)
                 approx = live & ~leaf & (rs * rs <= bound * d2)
                 open_mask |= np.where(live & ~leaf & ~approx, 1 << sd, 0)
                 if np.any(approx):
                     stats[1] += int(approx.sum())
-                    qa, da, wa = qi[approx], d[approx], tree.wsum[node[approx], sd]
+                    qa, da, na = qi[approx], d[approx], nd[approx]
+                    ux, uy, uz = dx[approx] / da, dy[approx] / da, dz[approx] / da
+                    suu = (na[:, 7] * ux * ux + na[:, 8] * uy * uy + na[:, 9] * uz * uz
+                           + 2.0 * (na[:, 10] * ux * uy + na[:, 11] * ux * uz + na[:, 12] * uy * uz))
+                    trs = na[:, 7] + na[:, 8] + na[:, 9]
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
-                            _accumulate(acc[:, o], qa, _lookup_np(vals[li], n1s[li], scales[li], da) * wa)
+                            v, g1, g2 = _lookup_np(tab[li], n1s[li], scales[li], da, nrows=3)
+                            val = np.empty_like(v)
+                            for c in range(3):
+                                udc = na[:, 13 + 3 * c] * ux + na[:, 14 + 3 * c] * uy + na[:, 15 + 3 * c] * uz
+                                val[:, c] = (na[:, 4 + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu)))
+                                             - g1[:, c] * udc)
+                            _accumulate(acc[:, o], qa, val)
             lm = leaf_mask != 0
             if np.any(lm):
-                lq, ln, lmask = qi[lm], node[lm], leaf_mask[lm]
-                cnt = tree.count[ln]
-                j = _gather_ranges(tree.start[ln], cnt)
+                lq, ln, lmask = qi[lm], nid[lm], leaf_mask[lm]
+                cnt = nodei[ln, 1]
+                j = _gather_ranges(nodei[ln, 0], cnt)
                 pq = np.repeat(lq, cnt)
                 pmask = np.repeat(lmask, cnt)
                 sd = tree.side[j].astype(np.int64)
@@ -368,16 +509,18 @@ def _gather_numpy(queries, qidx, tree, disk, vals, n1s, scales, out_lut, out_mas
                     inn = use & inside
                     outs = use & ~inside
                     if np.any(inn):
-                        _accumulate(acc[:, o], pq[inn], disk[li, j[inn]])
+                        ji = j[inn]
+                        _accumulate(acc[:, o], pq[inn], luts[li].energy_within(tree.rho[ji]) * tree.irr[ji])
                     if np.any(outs):
-                        _accumulate(acc[:, o], pq[outs],
-                                    _lookup_np(vals[li], n1s[li], scales[li], d[outs]) * tree.ba[j[outs]])
+                        v, = _lookup_np(tab[li], n1s[li], scales[li], d[outs])
+                        jo = j[outs]
+                        _accumulate(acc[:, o], pq[outs], v * (tree.irr[jo] * tree.area[jo, None]))
             om = open_mask != 0
             if not np.any(om):
                 break
-            oq, on, omask = qi[om], node[om], open_mask[om]
-            nch = tree.nchild[on]
-            node = _gather_ranges(tree.first[on], nch)
+            oq, on, omask = qi[om], nid[om], open_mask[om]
+            nch = nodei[on, 3]
+            nid = _gather_ranges(nodei[on, 2], nch)
             qi = np.repeat(oq, nch)
             mask = np.repeat(omask, nch)
         out[rows] = acc

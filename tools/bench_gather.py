@@ -1,0 +1,234 @@
+"""Benchmark of the hierarchical gather (profiles.gather, method="tree") against the brute force.
+
+Scene: a sphere of radius 100 mm (a head-sized closed surface) with N equal-area samples on a
+Fibonacci lattice, lit by a key light with a sharp shadow edge and a rim light from behind; front/back
+by the side facing a camera on +z; three layers (skin1 QD + its single scattering, a short and a
+long layer from the artist inversion), RGB, outputs sss1 front/back, sss1_single front, sss2 front,
+sss3 back; the queries are the samples themselves (as many shading points as samples).
+
+Error: energy-weighted, per output and channel  sum_q |M_tree - M_brute| / sum_q M_brute  over a
+fixed random subset of queries (the brute force there is exact: samples beyond every r_max and
+outside their footprint contribute exactly zero, so they are left out); the table gives the worst
+output/channel. Memory: peak bytes traced (tracemalloc) during the gather, per sample, without the
+output array (which is the result) and the inputs.
+
+Usage: bench_gather.py [--sizes 10000,100000,1000000] [--sweep] [--docs] [--repeat 3]
+Prints a table and one JSON line; writes out/bench/gather.csv and out/bench/gather.png
+(--docs copies the PNG to docs/figures/gather_speed_accuracy.png).
+"""
+import argparse
+import csv
+import json
+import os
+import shutil
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import profiles  # noqa: E402
+from profiles import gather as G  # noqa: E402
+
+RADIUS = 100.0          # mm
+N_CHECK = 300           # brute-force queries per size
+
+
+def layers():
+    m = profiles.MEASURED["skin1"]
+    sa2, ssp2 = profiles.invert("qd", (0.85, 0.6, 0.5), (0.5, 0.3, 0.2), 1.3)
+    sa3, ssp3 = profiles.invert("qd", (0.6, 0.3, 0.2), (3.0, 2.0, 1.0), 1.3)
+    luts = {"sss1": profiles.bake_lut("qd", m["sigma_a"], m["sigma_s_prime"], 1.3),
+            "sss1_single": profiles.bake_lut("single", m["sigma_a"], m["sigma_s_prime"], 1.3),
+            "sss2": profiles.bake_lut("qd", sa2, ssp2, 1.3),
+            "sss3": profiles.bake_lut("qd", sa3, ssp3, 1.3)}
+    outputs = [("sss1", "front"), ("sss1", "back"), ("sss1_single", "front"), ("sss2", "front"),
+               ("sss3", "back")]
+    return luts, outputs
+
+
+def scene(n):
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5 ** 0.5) * k
+    s = np.sqrt(1.0 - z * z)
+    nrm = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    pos = RADIUS * nrm
+    areas = np.full(n, 4.0 * np.pi * RADIUS ** 2 / n)
+    key = np.array([0.6, 0.3, 0.74])
+    key /= np.linalg.norm(key)
+    rim = np.array([-0.3, 0.2, -0.93])
+    rim /= np.linalg.norm(rim)
+    lit = np.maximum(nrm @ key, 0.0) * (pos[:, 1] < 30.0)           # sharp shadow edge at y = 30 mm
+    irr = (lit[:, None] * np.array([1.0, 0.9, 0.8]) + 0.6 * np.maximum(nrm @ rim, 0.0)[:, None] * np.array([0.8, 0.9, 1.0])
+           + 0.02)
+    sides = (nrm[:, 2] < 0.0).astype(np.int8)                        # camera on +z
+    return pos, areas, irr, sides
+
+
+def brute_subset(pos, areas, irr, sides, qidx, luts, outputs):
+    reach = max(l.r_max for l in luts.values()) + float(np.sqrt(areas.max() / np.pi))
+    out = np.zeros((len(qidx), len(outputs), 3))
+    for k, q in enumerate(qidx):
+        d = np.sqrt(((pos - pos[q]) ** 2).sum(axis=1))
+        near = d <= reach
+        out[k] = G.gather(pos[near], areas[near], irr[near], sides[near], pos[q:q + 1], luts, outputs,
+                          method="brute")[0]
+    return out
+
+
+def error(tree, ref):
+    num = np.abs(tree - ref).sum(axis=0)
+    den = ref.sum(axis=0)
+    rel = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+    return float(rel.max()), float(num.sum() / den.sum())
+
+
+def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, trace=False):
+    times = []
+    st = {}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound,
+                       use_numba=use_numba, stats=st)
+        times.append(time.perf_counter() - t0)
+    peak = None
+    if trace:
+        tracemalloc.start()
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, use_numba=use_numba)
+        peak = tracemalloc.get_traced_memory()[1] - base - res.nbytes
+        tracemalloc.stop()
+    return res, float(np.median(times)), st, peak
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="10000,100000,1000000")
+    ap.add_argument("--bound", type=float, default=G.ERROR_BOUND)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sweep", action="store_true", help="error bound x density sweep and the chart")
+    ap.add_argument("--docs", action="store_true", help="also copy the chart to docs/figures/")
+    ap.add_argument("--numpy", action="store_true", help="also time the numpy fallback (smallest size)")
+    a = ap.parse_args()
+    luts, outputs = layers()
+    rng = np.random.default_rng(7)
+    G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=True)     # compile
+    G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=False)
+    print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}; numba: {profiles.HAVE_NUMBA}")
+    rows = []
+    sizes = [int(s) for s in a.sizes.split(",")]
+    print(f"{'N = M':>9} {'bound':>6} {'time s':>8} {'us/query':>9} {'err max':>8} {'err all':>8} "
+          f"{'B/sample':>9} {'nodes/q':>8} {'pairs/q':>8}")
+    for n in sizes:
+        pos, areas, irr, sides = scene(n)
+        qidx = np.sort(rng.choice(n, size=min(N_CHECK, n), replace=False))
+        ref = brute_subset(pos, areas, irr, sides, qidx, luts, outputs)
+        repeat = a.repeat if n < 1_000_000 else max(1, min(a.repeat, 2))
+        res, t, st, peak = run(pos, areas, irr, sides, luts, outputs, a.bound, repeat, trace=True)
+        e_max, e_all = error(res[qidx], ref)
+        row = {"n": n, "bound": a.bound, "time_s": t, "us_per_query": 1e6 * t / n, "err_max": e_max,
+               "err_all": e_all, "bytes_per_sample": peak / n, "tree_bytes_per_sample": st["tree_bytes"] / n,
+               "nodes_per_query": st["nodes_visited"] / n, "pairs_per_query": st["sample_pairs"] / n,
+               "kind": "size"}
+        rows.append(row)
+        print(f"{n:>9} {a.bound:>6.3g} {t:>8.3f} {row['us_per_query']:>9.2f} {100 * e_max:>7.3f}% "
+              f"{100 * e_all:>7.3f}% {row['bytes_per_sample']:>9.0f} {row['nodes_per_query']:>8.0f} "
+              f"{row['pairs_per_query']:>8.0f}")
+    if len(sizes) > 1:
+        t0, t1 = rows[0]["time_s"], rows[-1]["time_s"]
+        exponent = float(np.log(t1 / t0) / np.log(sizes[-1] / sizes[0]))
+    else:
+        exponent = None
+    numpy_row = None
+    if a.numpy:
+        n = sizes[0]
+        pos, areas, irr, sides = scene(n)
+        r_nb, t_nb, _, _ = run(pos, areas, irr, sides, luts, outputs, a.bound, 1)
+        r_np, t_np, _, _ = run(pos, areas, irr, sides, luts, outputs, a.bound, 1, use_numba=False)
+        numpy_row = {"n": n, "numpy_s": t_np, "numba_s": t_nb,
+                     "max_rel_diff": float(np.abs(r_np - r_nb).max() / np.abs(r_nb).max())}
+        print(f"numpy fallback at N = {n}: {t_np:.2f} s against numba {t_nb:.3f} s "
+              f"({t_np / t_nb:.0f}x), max difference {numpy_row['max_rel_diff']:.1e} of the peak")
+    if a.sweep:
+        sweep(rows, luts, outputs, rng, a.repeat)
+    os.makedirs(os.path.join(ROOT, "out", "bench"), exist_ok=True)
+    path = os.path.join(ROOT, "out", "bench", "gather.csv")
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    if a.sweep:
+        png = chart(rows)
+        if a.docs:
+            dst = os.path.join(ROOT, "docs", "figures", "gather_speed_accuracy.png")
+            shutil.copy(png, dst)
+    size_rows = [r for r in rows if r["kind"] == "size"]
+    print(json.dumps({"sizes": size_rows, "scaling_exponent": exponent, "numpy": numpy_row,
+                      "load_average": os.getloadavg()[0], "cores": os.cpu_count()}))
+
+
+SWEEP_BOUNDS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4)
+SWEEP_SIZES = (20000, 80000)
+
+
+def sweep(rows, luts, outputs, rng, repeat):
+    print("sweep: error bound x density")
+    for n in SWEEP_SIZES:
+        pos, areas, irr, sides = scene(n)
+        qidx = np.sort(rng.choice(n, size=min(N_CHECK, n), replace=False))
+        ref = brute_subset(pos, areas, irr, sides, qidx, luts, outputs)
+        for b in SWEEP_BOUNDS:
+            res, t, st, _ = run(pos, areas, irr, sides, luts, outputs, b, repeat)
+            e_max, e_all = error(res[qidx], ref)
+            rows.append({"n": n, "bound": b, "time_s": t, "us_per_query": 1e6 * t / n, "err_max": e_max,
+                         "err_all": e_all, "bytes_per_sample": None,
+                         "tree_bytes_per_sample": st["tree_bytes"] / n,
+                         "nodes_per_query": st["nodes_visited"] / n, "pairs_per_query": st["sample_pairs"] / n,
+                         "kind": "sweep"})
+            print(f"{n:>9} {b:>6.3g} {t:>8.3f} {1e6 * t / n:>9.2f} {100 * e_max:>7.3f}% {100 * e_all:>7.3f}%")
+
+
+def chart(rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for n in SWEEP_SIZES:
+        sr = [r for r in rows if r["kind"] == "sweep" and r["n"] == n]
+        err = [max(r["err_max"], 1e-7) * 100 for r in sr]
+        ax[0].plot([r["us_per_query"] for r in sr], err, "o-", label=f"N = M = {n:,}")
+        for r, e in zip(sr, err):
+            ax[0].annotate(f"{r['bound']:g}", (r["us_per_query"], e), fontsize=7, xytext=(3, 3),
+                           textcoords="offset points")
+    ax[0].set_xscale("log")
+    ax[0].set_yscale("log")
+    ax[0].axhline(1.0, color="grey", lw=0.8, ls="--")
+    ax[0].set_xlabel("gather time per shading point (us, 2 cores)")
+    ax[0].set_ylabel("worst energy-weighted error vs brute force (%)")
+    ax[0].set_title("error bound sweep (labels: bound)")
+    ax[0].legend(fontsize=8)
+    sz = [r for r in rows if r["kind"] == "size"]
+    if sz:
+        ax[1].plot([r["n"] for r in sz], [r["time_s"] for r in sz], "o-", label=f"tree, bound {sz[0]['bound']:g}")
+        n0, t0 = sz[0]["n"], sz[0]["time_s"]
+        ns = np.array([r["n"] for r in sz], dtype=float)
+        ax[1].plot(ns, t0 * ns / n0, "k:", lw=0.8, label="linear")
+        ax[1].set_xscale("log")
+        ax[1].set_yscale("log")
+        ax[1].set_xlabel("samples = shading points")
+        ax[1].set_ylabel("gather time (s)")
+        ax[1].set_title("scaling (3 layers, RGB, front and back)")
+        ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    path = os.path.join(ROOT, "out", "bench", "gather.png")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+if __name__ == "__main__":
+    main()
