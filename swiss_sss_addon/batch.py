@@ -15,6 +15,7 @@ leaves no file that looks finished and a rerun resumes where it stopped. Frames 
 any farm manager can split a range over machines (each runs the same command with its frames).
 """
 import glob
+import importlib
 import os
 import shutil
 import time
@@ -38,9 +39,9 @@ def frame_paths(output_dir, name, frame):
 def _default_prepass(log):
     """The prepass function when the module exists (it may still be in development), else None."""
     try:
-        from . import prepass
+        prepass = importlib.import_module(__package__ + ".prepass")
     except ImportError as error:
-        log("swiss_sss: no prepass available ({}), rendering with existing results".format(error))
+        log("swiss_sss: no prepass available, rendering with existing results ({})".format(error))
         return None
     function = getattr(prepass, "bake_prepass", None)
     if function is None:

@@ -1,0 +1,175 @@
+"""Batch rendering: the per-frame loop, reruns that skip, the operator and both command lines.
+
+The SSS is written by a stand-in prepass (the contract attributes scaled by the light's evaluated
+energy), so the test needs no particular prepass and checks the loop's contract: frame_set, then
+the prepass on the evaluated frame, then the render. The ``blender -b file -P script -- args``
+path is run in-process (no Blender binary here); ``python -m tools.swiss_render`` in a subprocess.
+"""
+import importlib.util
+import os
+import subprocess
+import sys
+
+import bpy
+import numpy as np
+import pytest
+
+from .conftest import REPO_ROOT
+from .test_compositor_recombine import KNOWN_SSS, extension, three_layer_scene, write_sss_attributes
+from .test_material_setup import module
+
+pytest.importorskip("OpenEXR")
+ENERGIES = {1: 200.0, 2: 600.0, 3: 1000.0}
+
+
+def animated_light_scene():
+    scene, cube = three_layer_scene()
+    light = bpy.data.objects["Light"]
+    for frame in (1, 3):
+        light.data.energy = ENERGIES[frame]
+        light.data.keyframe_insert("energy", frame=frame)
+    for fcurve in light.data.animation_data.action.fcurves if hasattr(light.data.animation_data.action,
+                                                                       "fcurves") else ():
+        for point in fcurve.keyframe_points:
+            point.interpolation = 'LINEAR'
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.frame_set(1)
+    return scene, cube, light
+
+
+def stand_in_prepass(cube, light, seen):
+    def prepass(scene, frame):
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        energy = light.evaluated_get(depsgraph).data.energy
+        seen.append((frame, round(energy, 3)))
+        write_sss_attributes(cube, scale=energy / 1000.0)
+    return prepass
+
+
+def aov_mean(path, name="sss1_front"):
+    _, passes = module("exr").read_passes(path)
+    return float(passes[name][..., :3].mean())
+
+
+def test_three_frames_follow_the_light_and_a_rerun_skips(swiss_sss, tmp_path):
+    batch = module("batch")
+    scene, cube, light = animated_light_scene()
+    seen, lines = [], []
+    out = str(tmp_path / "frames")
+    report = batch.render_frames(scene, [1, 2, 3], out, name="shot", prepass=stand_in_prepass(cube, light, seen),
+                                 log=lines.append)
+    assert report["rendered"] == [1, 2, 3] and not report["failed"]
+    assert [f for f, _ in seen] == [1, 2, 3]
+    energies = [e for _, e in seen]
+    assert energies[0] == pytest.approx(200.0) and energies[2] == pytest.approx(1000.0)
+    assert 200.0 < energies[1] < 1000.0
+    means = [aov_mean(report["files"][f]["passes"]) for f in (1, 2, 3)]
+    assert means[0] < means[1] < means[2]
+    assert means[2] == pytest.approx(means[0] * 5.0, rel=1e-4)  # the AOV is the attribute: linear in energy
+    for frame in (1, 2, 3):
+        for kind, path in report["files"][frame].items():
+            assert os.path.isfile(path), (kind, path)
+        assert "sss1_back" in module("exr").layers_of(module("exr").read_channels(
+            report["files"][frame]["components"]))[""]
+    assert sum("frame" in line and "render" in line for line in lines) == 3
+    assert not [n for n in os.listdir(out) if "partial" in n or n.startswith(".swiss_sss_tmp")]
+    print("batch seconds (prepass, render) per frame:", report["seconds"])
+
+    mtimes = {f: os.path.getmtime(report["files"][f]["passes"]) for f in (1, 2, 3)}
+    again = batch.render_frames(scene, [1, 2, 3], out, name="shot", prepass=stand_in_prepass(cube, light, seen),
+                                log=lines.append)
+    assert again["skipped"] == [1, 2, 3] and again["rendered"] == []
+    assert {f: os.path.getmtime(report["files"][f]["passes"]) for f in (1, 2, 3)} == mtimes
+    os.remove(report["files"][2]["beauty"])  # an interrupted frame is rendered again
+    resumed = batch.render_frames(scene, [1, 2, 3], out, name="shot", prepass=False, log=lines.append)
+    assert resumed["rendered"] == [2] and resumed["skipped"] == [1, 3]
+    assert scene.frame_current == 1
+
+
+def test_default_prepass_hook_reports_when_there_is_none(swiss_sss, monkeypatch):
+    batch = module("batch")
+    lines = []
+    hook = batch._default_prepass(lines.append)
+    try:
+        prepass = module("prepass")
+    except ImportError:
+        prepass = None
+    if prepass is None or not hasattr(prepass, "bake_prepass"):
+        assert hook is None and "no prepass available" in lines[0]
+    else:
+        assert callable(hook) and not lines
+    monkeypatch.setitem(sys.modules, batch.__package__ + ".prepass", None)  # import fails
+    lines.clear()
+    assert batch._default_prepass(lines.append) is None
+    assert "no prepass available, rendering with existing results" in lines[0]
+
+
+def test_operator_renders_one_frame_and_refuses_a_bad_range(swiss_sss, tmp_path):
+    scene, _, _ = animated_light_scene()
+    out = str(tmp_path / "op")
+    assert bpy.ops.swiss_sss.render(output_dir=out, frame_start=2, use_prepass=False) == {'FINISHED'}
+    assert sorted(os.listdir(out)) == ["Scene_0002.exr", "Scene_0002_beauty.exr",
+                                       "Scene_0002_components.exr"]
+    with pytest.raises(RuntimeError, match="bad frame range"):
+        bpy.ops.swiss_sss.render(output_dir=out, frame_start=3, frame_end=1)
+
+
+def _load_script():
+    spec = importlib.util.spec_from_file_location("swiss_render_script", os.path.join(REPO_ROOT, "tools",
+                                                                                       "swiss_render.py"))
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_blender_dash_p_path_in_process(swiss_sss, tmp_path, capsys):
+    """What `blender -b shot.blend -P tools/swiss_render.py -- --out DIR --frames 2` runs: the file
+    is loaded, the extension enabled; the script takes the arguments after `--`."""
+    cli = module("cli")
+    animated_light_scene()
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    out = str(tmp_path / "dash_p")
+    argv = ["blender", "-b", blend, "-P", "tools/swiss_render.py", "--", "--out", out, "--frames", "2",
+            "--no-prepass"]
+    assert cli.argv_from(argv, real_blender=True) == ["--out", out, "--frames", "2", "--no-prepass"]
+    assert cli.argv_from(["blender", "-b", blend, "-P", "x.py"], real_blender=True) == []
+    assert cli.argv_from(["swiss_render.py", blend, "--out", out]) == [blend, "--out", out]
+    script = _load_script()
+    assert script.main(cli.argv_from(argv, real_blender=True)) == 0
+    assert os.path.isfile(os.path.join(out, "shot_0002.exr"))
+    assert script.main(["--out", out, "--frames", "3-1"]) == 2
+    assert "bad frame range" in capsys.readouterr().err
+    with pytest.raises(cli.UsageError, match="bad frame range"):
+        cli.parse_frames("a-b")
+    assert cli.parse_frames("1-3,8, 5") == [1, 2, 3, 5, 8]
+
+
+def _python_m(*args, timeout=240):
+    env = dict(os.environ, BLENDER_USER_RESOURCES=os.environ.get("BLENDER_USER_RESOURCES", ""))
+    return subprocess.run([sys.executable, "-m", "tools.swiss_render"] + list(args), cwd=REPO_ROOT, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_python_m_command_line(swiss_sss, tmp_path):
+    animated_light_scene()
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    out = str(tmp_path / "cli")
+    first = _python_m(blend, "--out", out, "--frames", "1-3", "--no-prepass")
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    assert first.stdout.count("swiss_sss: frame") == 3 and "3 rendered" in first.stdout
+    assert len([n for n in os.listdir(out) if n.endswith(".exr")]) == 9
+    second = _python_m(blend, "--out", out, "--frames", "1-3", "--no-prepass")
+    assert second.returncode == 0 and second.stdout.count("already written, skipped") == 3, second.stdout[-2000:]
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    for args, message in (([blend, "--out", out, "--frames", "5-2"], "bad frame range"),
+                          ([str(tmp_path / "missing.blend"), "--out", out], "no such .blend file"),
+                          ([blend, "--out", str(blocker / "sub")], "not writable")):
+        result = _python_m(*args)
+        assert result.returncode == 2, (args, result.stdout[-1000:], result.stderr[-1000:])
+        error_lines = [line for line in result.stderr.splitlines() if line.startswith("swiss_render: error: ")]
+        assert len(error_lines) == 1 and message in error_lines[0], result.stderr[-1000:]
+        assert "Traceback" not in result.stderr
