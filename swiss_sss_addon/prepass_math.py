@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
+COARSEST_SAMPLES_PER_MFP = 2.0      # Auto never goes coarser (1 sample per mfp biased the slab by -3 %)
 MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
 MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
 FRONT, BACK = 0, 1
@@ -58,6 +59,13 @@ def mean_edge_length(positions, triangles):
         total += np.linalg.norm(positions[triangles[:, i]] - positions[triangles[:, j]], axis=1).sum()
     value = total / (3 * triangles.shape[0])
     return float(value) if math.isfinite(value) else 0.0
+
+
+def sample_spacing(areas):
+    """Typical distance between samples: sqrt(mean area of the samples that carry area)."""
+    areas = np.asarray(areas, dtype=np.float64).ravel()
+    carrying = areas[areas > 0]
+    return float(math.sqrt(carrying.mean())) if carrying.size else 0.0
 
 
 def transform_points(matrix, points):
@@ -125,8 +133,10 @@ def nearest_distance_to_box(point, corners):
 def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_MFP):
     """Target sample spacing.
 
-    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, but never finer than the pixel footprint (detail the
-    camera cannot resolve); MANUAL: mfp_min / density exactly (the override).
+    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, relaxed up to the pixel footprint (detail the camera
+    cannot resolve) but never coarser than mfp_min / COARSEST_SAMPLES_PER_MFP: coarser samples bias
+    the exitance itself, not only its detail (measured on the uniform slab: -0.3 % at mfp/2, -3 %
+    at 1 mfp). MANUAL: mfp_min / density exactly (the override).
     """
     mfp_min = float(mfp_min)
     if not (mfp_min > 0 and math.isfinite(mfp_min)):
@@ -135,7 +145,8 @@ def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_
         if not density > 0:
             raise ValueError("density: must be > 0 samples per mean free path")
         return mfp_min / float(density)
-    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, float(footprint) if math.isfinite(footprint) else 0.0)
+    footprint = float(footprint) if math.isfinite(footprint) else 0.0
+    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, min(footprint, mfp_min / COARSEST_SAMPLES_PER_MFP))
 
 
 def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, max_steps=MAX_SUBDIVISION_STEPS):

@@ -32,6 +32,8 @@ def test_vertex_areas_sum_to_the_surface_and_degenerate_faces_carry_nothing():
     assert pm.vertex_areas(loose, triangles)[-1] == 0
     assert pm.vertex_areas(positions, np.zeros((0, 3), int)).sum() == 0
     assert pm.mean_edge_length(positions, np.zeros((0, 3), int)) == 0
+    assert pm.sample_spacing(pm.vertex_areas(*_grid(11))) == pytest.approx(0.1, rel=0.1)
+    assert pm.sample_spacing(np.zeros(3)) == 0
 
 
 def test_areas_follow_scale_and_negative_scale_keeps_normals_outward():
@@ -59,7 +61,8 @@ def test_front_back_for_perspective_orthographic_and_no_camera():
 
 def test_density_is_fine_enough_for_the_mean_free_path_but_not_finer_than_a_pixel():
     assert pm.choose_spacing(1e-3, 0.0) == pytest.approx(1e-3 / pm.DEFAULT_SAMPLES_PER_MFP)
-    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(5e-3)          # camera cannot see finer
+    assert pm.choose_spacing(1e-3, 3e-4) == pytest.approx(3e-4)          # camera cannot see finer
+    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(5e-4)          # but the energy needs mfp/2
     assert pm.choose_spacing(1e-3, 5e-3, "MANUAL", 10.0) == pytest.approx(1e-4)  # override wins
     with pytest.raises(ValueError, match="mfp_min"):
         pm.choose_spacing(0.0, 1.0)
