@@ -281,8 +281,8 @@ class PrepassJob:
                     getattr(obj, "name", obj)))
             if compat.is_linked_data(obj) or compat.is_linked_data(obj.data):
                 raise SwissSSSError("object {!r} (or its mesh) is linked from a library and read-only".format(obj.name))
-            if obj.name not in self.view_layer.objects:
-                raise SwissSSSError("object {!r} is not in the view layer {!r}".format(obj.name, self.view_layer.name))
+            if self.scene.objects.get(obj.name) is not obj:
+                raise SwissSSSError("object {!r} is not in the scene {!r}".format(obj.name, self.scene.name))
             found = swiss_materials(obj)
             if not found:
                 raise SwissSSSError("object {!r} uses no enabled S(wi)SS material".format(obj.name))
@@ -588,6 +588,8 @@ class PrepassJob:
                 irradiance = power * scale
             jobs.append((key, wanted, irradiance))
         item.info["energy_capped_fraction"] = scale_info
+        # Σ B A: the power entering the object over π c, in the units of Σ V A over its surface.
+        item.info["entering"] = [float(v) for v in (power * item.areas[:, None]).sum(axis=0)]
         count = max(1, len(queries))
         chunks = list(range(0, len(queries), QUERY_CHUNK)) or [0]
         for number, first in enumerate(chunks):

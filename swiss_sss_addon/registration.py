@@ -9,9 +9,10 @@ import bpy
 
 from . import properties
 from .. import ops, ui
-from ..ops import passes as ops_passes, render as ops_render
+from ..ops import passes as ops_passes, prepass as ops_prepass, render as ops_render
 
-CLASSES = properties.CLASSES + ops.CLASSES + ops_passes.CLASSES + ops_render.CLASSES + ui.CLASSES
+CLASSES = (properties.CLASSES + ops.CLASSES + ops_passes.CLASSES + ops_prepass.CLASSES + ops_render.CLASSES
+           + ui.CLASSES)
 
 
 @bpy.app.handlers.persistent

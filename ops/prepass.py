@@ -1,0 +1,115 @@
+"""``bpy.ops.swiss_sss.bake_prepass``: the illumination-map prepass for the current frame.
+
+A thin wrapper over ``swiss_sss_addon.prepass``. From the UI it runs modally, one step per timer
+tick, with the window manager's progress bar and console lines; Esc cancels and leaves the scene as
+it was. Headless (scripts, farms) ``execute`` runs every step at once.
+"""
+import bpy
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
+
+
+class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
+    """Illumination-map prepass for the current frame: samples, Cycles irradiance, front/back, gather"""
+
+    bl_idname = "swiss_sss.bake_prepass"
+    bl_label = "Bake Prepass"
+    bl_options = {'REGISTER'}
+
+    scope: EnumProperty(name="Objects", default='ALL',
+                        items=(('ALL', "All", "Every object of the view layer using an S(wi)SS material"),
+                               ('SELECTED', "Selected", "Only the selected objects using an S(wi)SS material")))
+    samples: IntProperty(name="Bake Samples", default=16, min=1, soft_max=256,
+                         description="Cycles samples of the irradiance bake")
+    use_cache: BoolProperty(name="Use Cache", default=False,
+                            description="Reuse this frame's cached OpenEXR results when their inputs match")
+    cache_dir: StringProperty(name="Cache Folder", subtype='DIR_PATH', default="",
+                              description="Where the per-frame OpenEXR caches go (empty: //swiss_sss_cache)")
+
+    _timer = None
+    _job = None
+    _steps = None
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def _make_job(self, context):
+        from ..swiss_sss_addon import prepass
+        return prepass.PrepassJob(context, selected_only=self.scope == 'SELECTED', samples=self.samples,
+                                  use_cache=self.use_cache, cache_dir=self.cache_dir or None)
+
+    def _finished(self, job):
+        objects = job.report["objects"]
+        for message in job.warnings:
+            self.report({'WARNING'}, message)
+        self.report({'INFO'}, "S(wi)SS prepass: {} object{} done".format(len(objects), "" if len(objects) == 1 else "s"))
+
+    def execute(self, context):
+        from ..swiss_sss_addon import api
+        try:
+            job = self._make_job(context)
+            job.run()
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self._finished(job)
+        return {'FINISHED'}
+
+    def invoke(self, context, event):
+        from ..swiss_sss_addon import api
+        if context.window_manager is None or context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self._make_job(context)
+        except api.SwissSSSError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self._steps = self._job.steps()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        self._timer = wm.event_timer_add(0.05, window=context.window)
+        wm.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+
+    def modal(self, context, event):
+        from ..swiss_sss_addon import api, prepass
+        if event.type == 'ESC':
+            self._steps.close()        # runs the job's cleanup: the scene is as it was
+            self._end(context)
+            self.report({'WARNING'}, "S(wi)SS prepass cancelled; nothing was changed")
+            prepass.log("cancelled by the user")
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        try:
+            fraction, message = next(self._steps)
+        except StopIteration:
+            self._end(context)
+            self._finished(self._job)
+            return {'FINISHED'}
+        except api.SwissSSSError as error:
+            self._end(context)
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        except Exception as error:
+            self._end(context)
+            self.report({'ERROR'}, "S(wi)SS prepass failed: {}".format(error))
+            return {'CANCELLED'}
+        context.window_manager.progress_update(int(100 * fraction))
+        prepass.log("{:3.0f}% {}".format(100 * fraction, message))
+        return {'RUNNING_MODAL'}
+
+    def cancel(self, context):
+        if self._steps is not None:
+            self._steps.close()
+        self._end(context)
+
+
+CLASSES = (SWISS_SSS_OT_bake_prepass,)
