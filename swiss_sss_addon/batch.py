@@ -36,7 +36,7 @@ def frame_paths(output_dir, name, frame):
     return {"passes": base + ".exr", "beauty": base + "_beauty.exr", "components": base + "_components.exr"}
 
 
-def _default_prepass(log):
+def _default_prepass(log, options=None):
     """The prepass function when the module exists (it may still be in development), else None."""
     try:
         prepass = importlib.import_module(__package__ + ".prepass")
@@ -51,7 +51,8 @@ def _default_prepass(log):
     def run(scene, frame):
         if not passes.scene_materials(scene):
             return None
-        return function(context=bpy.context)
+        with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
+            return function(context=bpy.context, **(options or {}))
     return run
 
 
@@ -85,9 +86,10 @@ def _remember(scene):
 
 
 def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass=True, setup=True,
-                  samples=None, log=print):
+                  samples=None, prepass_options=None, log=print):
     """Render ``frames`` of ``scene`` into ``output_dir``. ``prepass``: True (the extension's
-    prepass when available), False (none) or a callable(scene, frame). ``setup``: run
+    prepass when available, called with ``prepass_options`` such as {"samples": 4}), False (none)
+    or a callable(scene, frame). ``setup``: run
     setup_passes and build_compositor first (both idempotent). Returns
     {"rendered": [...], "skipped": [...], "failed": {frame: message}, "files": {frame: paths},
     "seconds": {frame: (prepass, render)}}."""
@@ -108,7 +110,7 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
         passes.setup_passes(scene)
         recombine.build_compositor(scene)
     if prepass is True:
-        prepass = _default_prepass(log)
+        prepass = _default_prepass(log, prepass_options)
     elif prepass is False:
         prepass = None
     file_output = _file_output_node(scene)

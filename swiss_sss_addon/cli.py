@@ -80,7 +80,8 @@ def build_parser():
     parser.add_argument("--no-prepass", action="store_true", help="render with the results already stored")
     parser.add_argument("--no-setup", action="store_true",
                         help="use the file's passes and compositor as they are (no setup_passes/build_compositor)")
-    parser.add_argument("--samples", type=int, help="Cycles samples (default: the file's)")
+    parser.add_argument("--samples", type=int, help="Cycles samples of the render (default: the file's)")
+    parser.add_argument("--prepass-samples", type=int, help="Cycles samples of the prepass bake (default: its own)")
     parser.add_argument("--scene", help="scene name (default: the active scene)")
     parser.add_argument("--name", help="file name prefix (default: the .blend's name)")
     return parser
@@ -101,6 +102,8 @@ def parse_args(argv):
         raise UsageError("no such .blend file: {}".format(args.blend))
     if args.samples is not None and args.samples < 1:
         raise UsageError("--samples must be >= 1 (got {})".format(args.samples))
+    if args.prepass_samples is not None and args.prepass_samples < 1:
+        raise UsageError("--prepass-samples must be >= 1 (got {})".format(args.prepass_samples))
     args.out = check_output_dir(args.out)
     return args
 
@@ -120,6 +123,7 @@ def run(args, log=print):
     name = args.name or os.path.splitext(os.path.basename(bpy.data.filepath or "untitled"))[0]
     report = batch.render_frames(scene, frames, args.out, name=name, overwrite=args.overwrite,
                                  prepass=not args.no_prepass, setup=not args.no_setup, samples=args.samples,
+                                 prepass_options={"samples": args.prepass_samples} if args.prepass_samples else None,
                                  log=log)
     return EXIT_FRAME_FAILED if report["failed"] else EXIT_OK
 

@@ -173,3 +173,27 @@ def test_python_m_command_line(swiss_sss, tmp_path):
         error_lines = [line for line in result.stderr.splitlines() if line.startswith("swiss_render: error: ")]
         assert len(error_lines) == 1 and message in error_lines[0], result.stderr[-1000:]
         assert "Traceback" not in result.stderr
+
+
+def test_real_prepass_runs_per_frame_when_available(swiss_sss, tmp_path):
+    """With the extension's own prepass (skipped while swiss_sss_addon.prepass has no bake_prepass):
+    it writes the SSS per frame, so the SSS follows the animated light."""
+    try:
+        prepass = module("prepass")
+    except ImportError:
+        pytest.skip("swiss_sss_addon.prepass is not there yet")
+    if not hasattr(prepass, "bake_prepass"):
+        pytest.skip("swiss_sss_addon.prepass has no bake_prepass yet")
+    scene, cube, _ = animated_light_scene()
+    for name in list(KNOWN_SSS) + ["sss_prepass"]:  # nothing known in advance: the prepass writes them
+        attribute = cube.data.attributes.get(name)
+        if attribute is not None:
+            cube.data.attributes.remove(attribute)
+    lines = []
+    report = module("batch").render_frames(scene, [1, 3], str(tmp_path), name="real", log=lines.append,
+                                           prepass_options={"samples": 1, "max_samples": 3000})
+    assert report["rendered"] == [1, 3] and not report["failed"], (report["failed"], lines[-5:])
+    assert not any("no prepass available" in line for line in lines)
+    low, high = (aov_mean(report["files"][f]["passes"]) for f in (1, 3))
+    assert 0 < low < high, (low, high)
+    print("real prepass: sss1_front mean {:.4g} -> {:.4g}; seconds {}".format(low, high, report["seconds"]))
