@@ -142,68 +142,87 @@ class Octree:
         self.nodei = nodei
         self._moments(starts, counts)
 
-    def _blocks(self, starts, counts, chunk):
-        """(first node id, starts, counts) of node blocks of about `chunk` samples, level by level."""
-        base = 0
-        for s_lev, ln_lev in zip(starts, counts):
-            ends = np.cumsum(ln_lev)
-            lo = 0
-            while lo < s_lev.shape[0]:
-                hi = int(np.searchsorted(ends, ends[lo] - ln_lev[lo] + chunk, side="right"))
-                hi = max(hi, lo + 1)
-                yield base + lo, s_lev[lo:hi], ln_lev[lo:hi]
-                lo = hi
-            base += s_lev.shape[0]
-
-    def _moments(self, starts, counts, chunk=1 << 16):
+    def _moments(self, starts, counts, chunk=1 << 15):
         """Per node and side: centroid, radius, sums of B*A, covariance and per-channel dipole (NODE_*).
 
-        Two passes over node blocks: which sides hold energy (to size ``rows``), then the moments."""
+        A side of a node is live (gets a row) when it has a sample with B*A != 0 (exact integer
+        prefix counts). Moments are summed level by level over chunks of ``chunk`` samples, so the
+        temporary memory is bounded whatever the size of the top nodes."""
         nn = self.nodei.shape[0]
+        nz = np.abs(self.irr * self.area[:, None]).sum(axis=1) > 0
         live = np.zeros((nn, 2), bool)
-        for first_id, s, ln in self._blocks(starts, counts, chunk):
-            idx = _gather_ranges(s, ln)
-            cut = np.cumsum(ln) - ln
-            w = np.abs(self.irr[idx] * self.area[idx, None]).sum(axis=1)
-            for sd in (0, 1):
-                live[first_id:first_id + s.shape[0], sd] = np.add.reduceat(
-                    np.where(self.side[idx] == sd, w, 0.0), cut) > 0
+        st, ct = self.nodei[:, 0].astype(np.int64), self.nodei[:, 1].astype(np.int64)
+        pre = np.zeros(self.pos.shape[0] + 1, np.int64)
+        for sd in (0, 1):
+            np.cumsum(nz & (self.side == sd), out=pre[1:])
+            live[:, sd] = pre[st + ct] > pre[st]
+        del pre, nz, st, ct
         slot = np.full((nn, 2), -1, np.int64)
         slot[live] = np.arange(int(live.sum()))
         self.nodei[:, 4:6] = slot
         self.rows = np.zeros((int(live.sum()), NODE_F))
-        for first_id, s, ln in self._blocks(starts, counts, chunk):
-            self._moments_block(first_id, s, ln, slot)
+        base = 0
+        for s_lev, ln_lev in zip(starts, counts):
+            for lo in range(0, s_lev.shape[0], chunk // 4):           # bounded accumulators too
+                hi = min(s_lev.shape[0], lo + chunk // 4)
+                self._moments_level(s_lev[lo:hi], ln_lev[lo:hi], slot[base + lo:base + hi], chunk)
+            base += s_lev.shape[0]
 
-    def _moments_block(self, first_id, s, ln, slot):
+    def _chunks(self, s, ln, chunk):
+        """Pieces of the level's samples (node by node, in order) of at most ``chunk`` samples:
+        (local node ids, sample indices, local node id per sample, reduceat cuts)."""
+        off = np.cumsum(ln) - ln
+        total = int(ln.sum())
+        for a in range(0, total, chunk):
+            b = min(total, a + chunk)
+            k0 = int(np.searchsorted(off, a, side="right")) - 1
+            k1 = int(np.searchsorted(off, b, side="left"))
+            nodes = np.arange(k0, k1)
+            cs = np.maximum(off[nodes], a)
+            ce = np.minimum(off[nodes] + ln[nodes], b)
+            lens = ce - cs
+            idx = _gather_ranges(s[nodes] + (cs - off[nodes]), lens)
+            yield nodes, idx, np.repeat(nodes, lens), np.cumsum(lens) - lens
+
+    def _moments_level(self, s, ln, slot, chunk):
         k = s.shape[0]
-        idx = _gather_ranges(s, ln)
-        cut = np.cumsum(ln) - ln
-        pos, side, rho = self.pos[idx], self.side[idx], self.rho[idx]
-        ba = self.irr[idx] * self.area[idx, None]                 # B_i A_i, as the brute force
-        w_all = np.abs(ba).sum(axis=1)
-        node_of = np.repeat(np.arange(k), ln)
+        acc1 = np.zeros((k, 2, 7))                       # sum B*A (3), weight, weight * position (3)
+        for nodes, idx, _, cut in self._chunks(s, ln, chunk):
+            ba = self.irr[idx] * self.area[idx, None]          # B_i A_i, as the brute force
+            w = np.abs(ba).sum(axis=1)
+            for sd in (0, 1):
+                m = self.side[idx] == sd
+                wv = np.where(m, w, 0.0)
+                vals = np.concatenate([np.where(m[:, None], ba, 0.0), wv[:, None], self.pos[idx] * wv[:, None]],
+                                      axis=1)
+                acc1[nodes, sd] += np.add.reduceat(vals, cut, axis=0)
+        wt = acc1[:, :, 3]
+        cen = acc1[:, :, 4:7] / np.where(wt > 0, wt, 1.0)[:, :, None]
+        acc2 = np.zeros((k, 2, 15))                      # weight * covariance (6), dipole (3 x 3)
+        rad = np.full((k, 2), -1.0)
+        for nodes, idx, rep, cut in self._chunks(s, ln, chunk):
+            ba = self.irr[idx] * self.area[idx, None]
+            w = np.abs(ba).sum(axis=1)
+            pos, rho = self.pos[idx], self.rho[idx]
+            for sd in (0, 1):
+                m = self.side[idx] == sd
+                wv = np.where(m, w, 0.0)
+                bam = np.where(m[:, None], ba, 0.0)
+                d = pos - cen[rep, sd]
+                r = np.where(m, np.sqrt((d * d).sum(axis=1)) + rho, -1.0)
+                rad[nodes, sd] = np.maximum(rad[nodes, sd], np.maximum.reduceat(r, cut))
+                vals = np.concatenate([
+                    (d[:, [0, 1, 2, 0, 0, 1]] * d[:, [0, 1, 2, 1, 2, 2]]) * wv[:, None],
+                    (bam[:, :, None] * d[:, None, :]).reshape(-1, 9)], axis=1)
+                acc2[nodes, sd] += np.add.reduceat(vals, cut, axis=0)
         for sd in (0, 1):
-            rows = slot[first_id:first_id + k, sd]
-            has = rows >= 0
+            has = slot[:, sd] >= 0
             if not np.any(has):
                 continue
-            m = side == sd
-            w = np.where(m, w_all, 0.0)
-            bam = np.where(m[:, None], ba, 0.0)
-            wsum = np.add.reduceat(bam, cut, axis=0)
-            wt = np.add.reduceat(w, cut)
-            wt1 = np.where(has, wt, 1.0)
-            cen = np.add.reduceat(pos * w[:, None], cut, axis=0) / wt1[:, None]
-            d = pos - cen[node_of]
-            r = np.where(m, np.sqrt((d * d).sum(axis=1)) + rho, -1.0)
-            rad = np.maximum.reduceat(r, cut)
-            prod = np.stack([d[:, 0] * d[:, 0], d[:, 1] * d[:, 1], d[:, 2] * d[:, 2],
-                             d[:, 0] * d[:, 1], d[:, 0] * d[:, 2], d[:, 1] * d[:, 2]], axis=1)
-            cov = np.add.reduceat(prod * w[:, None], cut, axis=0) / wt1[:, None]
-            dip = np.add.reduceat((bam[:, :, None] * d[:, None, :]).reshape(-1, 9), cut, axis=0)
-            out = np.concatenate([cen, rad[:, None], wsum, cov, dip], axis=1)
-            self.rows[rows[has]] = out[has]
+            out = np.concatenate([cen[:, sd], rad[:, sd, None], acc1[:, sd, 0:3],
+                                  acc2[:, sd, 0:6] / np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None],
+                                  acc2[:, sd, 6:15]], axis=1)
+            self.rows[slot[has, sd]] = out[has]
 
     @property
     def n_nodes(self):
