@@ -108,7 +108,18 @@ def _build_group(group):
                                     (5 * COLUMN, 200 - row * 50.0))
         _output(tree, graded[name], dst[name])
     image = _sum(tree, [graded[c] for c in template.COMPONENTS], 6 * COLUMN, 200)
-    _output(tree, image, dst["Image"])
+    # The Image keeps Combined's alpha (transparent film); components and Check have alpha 1.
+    separate = tree.nodes.new("CompositorNodeSeparateColor")
+    separate.location = (6 * COLUMN, 300)
+    separate.hide = True
+    tree.links.new(src["Combined"], separate.inputs[0])
+    with_alpha = tree.nodes.new("CompositorNodeSetAlpha")
+    with_alpha.location = (7 * COLUMN, 300)
+    with_alpha.hide = True
+    compat.set_alpha_replace(with_alpha)
+    tree.links.new(image, compat.socket(with_alpha.inputs, "Image"))
+    tree.links.new(next(o for o in separate.outputs if o.name == "Alpha"), compat.socket(with_alpha.inputs, "Alpha"))
+    tree.links.new(with_alpha.outputs[0], dst["Image"])
     _output(tree, _vector_math(tree, 'SUBTRACT', image, src["Combined"], (7 * COLUMN, 100)), dst["Check"])
     _output(tree, _sum(tree, [graded[c] for c in template.SSS_COMPONENTS], 6 * COLUMN, -200), dst["sss_combined"])
 

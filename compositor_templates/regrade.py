@@ -64,7 +64,8 @@ def missing_inputs(passes):
 
 
 def regrade(passes, grade=None):
-    """{layer: (H, W, 3) float32}: Image, Combined, Check and the weighted, tinted components."""
+    """{layer: (H, W, 3) float32}: Image (H, W, 4, with Combined's alpha), Combined, Check and the
+    weighted, tinted components."""
     grade = dict(template.default_grade(), **(grade or {}))
     raw = components(passes)
     out = {}
@@ -79,7 +80,8 @@ def regrade(passes, grade=None):
     for name in template.SSS_COMPONENTS:
         sss = out[name] if sss is None else sss + out[name]
     out["sss_combined"] = sss
-    out["Image"] = image
+    alpha = passes["Combined"][..., 3:4] if passes["Combined"].shape[-1] >= 4 else np.ones_like(image[..., :1])
+    out["Image"] = np.concatenate([image, alpha.astype(np.float32)], axis=-1)
     out["Combined"] = combined
     out["Check"] = image - combined
     return out

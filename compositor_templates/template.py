@@ -11,6 +11,8 @@ so the compositor and the tool compute the same thing (docs/compositing.md):
     Image      = Σ weight_i × tint_i × c_i          over every component, rest included
     Check      = Image − Combined                   (0 at unit weights, up to float rounding)
 
+Image carries Combined's alpha; the components and Check have alpha 1.
+
 Why T: the SSS is emission in the beauty, seen through the specular layers (the material mixes the
 glossy layers over it by Fresnel × weight), so Cycles' Emission pass holds Σ AOV_k scaled by the
 transmitted fraction T; the AOVs hold the components before that scaling. T × AOV_k is therefore
@@ -20,7 +22,7 @@ unit weights give Combined back by construction.
 """
 
 GROUP_NAME = "S(wi)SS Recombine"
-TEMPLATE_VERSION = 1
+TEMPLATE_VERSION = 2  # 2: Image carries Combined's alpha
 
 SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
 COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular", "rest")

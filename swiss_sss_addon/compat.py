@@ -213,3 +213,11 @@ def save_render_result(scene, filepath):
                     setattr(settings, name, saved[name])
                 except (TypeError, ValueError):
                     pass
+
+
+def set_alpha_replace(node):
+    """A compositor Set Alpha node in 'replace alpha' mode (4.x: ``mode``; 5.x: the menu input 'Type')."""
+    if hasattr(node, "mode"):
+        node.mode = 'REPLACE_ALPHA'
+    else:
+        socket(node.inputs, "Type").default_value = 'Replace Alpha'

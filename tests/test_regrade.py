@@ -65,14 +65,14 @@ def write_blender_exr(path, passes, style):
 def test_formula_unit_weights_give_combined_and_weights_add_components():
     passes = synthetic_passes()
     unit = regrade.regrade(passes)
-    np.testing.assert_allclose(unit["Image"], passes["Combined"][..., :3], atol=1e-6)
+    np.testing.assert_allclose(unit["Image"], passes["Combined"], atol=1e-6)
     np.testing.assert_allclose(unit["Check"], 0.0, atol=1e-6)
     np.testing.assert_allclose(sum(unit[c] for c in template.SSS_COMPONENTS), passes["Emit"], atol=1e-6)
     np.testing.assert_allclose(unit["rest"], passes["Env"], atol=1e-5)
     assert np.all(unit["sss1_front"][0, 0] == 0)  # sss_combined = 0: no division, component 0
     doubled = regrade.regrade(passes, {"sss1_back": (2.0, (1, 1, 1, 1)), "specular": (1.0, (0.5, 1, 1, 1))})
-    expected = unit["Image"] + unit["sss1_back"] - unit["specular"] * np.array([0.5, 0, 0], np.float32)
-    np.testing.assert_allclose(doubled["Image"], expected, atol=1e-5)
+    expected = unit["Image"][..., :3] + unit["sss1_back"] - unit["specular"] * np.array([0.5, 0, 0], np.float32)
+    np.testing.assert_allclose(doubled["Image"][..., :3], expected, atol=1e-5)
 
 
 @pytest.mark.parametrize("style", ["4x", "5x"])
@@ -89,7 +89,7 @@ def test_both_blender_styles_read_the_same(tmp_path, style):
     written = exr.layers_of(exr.read_channels(out))[""]
     assert set(template.FILE_OUTPUT_LAYERS) <= set(written)
     expected = regrade.regrade(passes, regrade.parse_grade(None, ["sss2_front=3"], ["diffuse=1,0.5,0.25"]))
-    np.testing.assert_array_equal(np.stack([written["Image"][c] for c in "RGB"], -1), expected["Image"])
+    np.testing.assert_array_equal(np.stack([written["Image"][c] for c in "RGBA"], -1), expected["Image"])
 
 
 def test_grade_json_and_command_line_override(tmp_path):

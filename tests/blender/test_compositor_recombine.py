@@ -88,6 +88,7 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
     template = extension("compositor_templates.template")
     regrade = extension("compositor_templates.regrade")
     scene, _ = three_layer_scene()
+    scene.render.film_transparent = True  # the Image must carry Combined's alpha
     assert bpy.ops.swiss_sss.setup_passes() == {'FINISHED'}
     components_dir = os.path.join(str(tmp_path), "components")
     assert bpy.ops.swiss_sss.build_compositor(file_output_dir=components_dir) == {'FINISHED'}
@@ -100,6 +101,8 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
     print("recombination: mean relative error over the object {:.2e}, max abs {:.2e}".format(
         relative.mean(), np.abs(composite - combined).max()))
     assert relative.mean() <= 1e-3
+    np.testing.assert_array_equal(channels["Composite.Combined.A"], channels[layer + ".Combined.A"])
+    assert channels[layer + ".Combined.A"].min() < 0.5  # the sky is transparent
     # The SSS components carry the known attribute values × weight (AOVs), seen through the speculars.
     aov = stack(channels, layer + ".sss1_back")
     np.testing.assert_allclose(aov[16, 16], 0.25 * np.array(KNOWN_SSS["sss1_back"]), atol=1e-6)
@@ -113,7 +116,8 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
         assert np.abs(np.stack([written[name][c] for c in "RGB"], -1)).max() > 0, name
 
     unit = regrade.regrade(passes)
-    regrade_error = np.abs(unit["Image"] - composite).max()
+    regrade_error = np.abs(unit["Image"][..., :3] - composite).max()
+    np.testing.assert_array_equal(unit["Image"][..., 3], channels["Composite.Combined.A"])
     assert regrade_error <= 1e-4
     file_component = np.stack([written["sss1_back"][c] for c in "RGB"], -1)
     np.testing.assert_allclose(unit["sss1_back"], file_component, atol=1e-6)
@@ -131,7 +135,7 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
     assert (aov * transmitted).max() > 0.05
     _, passes2 = module("exr").read_passes(os.path.join(str(tmp_path), "back2.exr"))
     graded = regrade.regrade(passes2, {"sss1_back": (2.0, (1.0, 1.0, 1.0, 1.0))})
-    regrade_error2 = np.abs(graded["Image"] - composite2).max()
+    regrade_error2 = np.abs(graded["Image"][..., :3] - composite2).max()
     print("regrade vs compositor: {:.2e} (unit), {:.2e} (sss1_back x2)".format(regrade_error, regrade_error2))
     assert regrade_error2 <= 1e-4
 
