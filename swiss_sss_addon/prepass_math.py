@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
-COARSEST_SAMPLES_PER_MFP = 2.0      # Auto never goes coarser (1 sample per mfp biased the slab by -3 %)
+COARSEST_SAMPLES_PER_MFP = 3.0      # Auto never goes coarser: coarse samples bias the exitance (below)
 MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
 MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
 FRONT, BACK = 0, 1
@@ -135,8 +135,8 @@ def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_
 
     AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, relaxed up to the pixel footprint (detail the camera
     cannot resolve) but never coarser than mfp_min / COARSEST_SAMPLES_PER_MFP: coarser samples bias
-    the exitance itself, not only its detail (measured on the uniform slab: -0.3 % at mfp/2, -3 %
-    at 1 mfp). MANUAL: mfp_min / density exactly (the override).
+    the exitance itself, not only its detail (measured on the uniform slab, QD, worst channel:
+    -1.1 % at mfp/4, -2.1 % at mfp/2; dipole -0.3 % at mfp/2, -3 % at 1 mfp). MANUAL: mfp_min / density exactly (the override).
     """
     mfp_min = float(mfp_min)
     if not (mfp_min > 0 and math.isfinite(mfp_min)):

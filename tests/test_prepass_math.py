@@ -62,7 +62,8 @@ def test_front_back_for_perspective_orthographic_and_no_camera():
 def test_density_is_fine_enough_for_the_mean_free_path_but_not_finer_than_a_pixel():
     assert pm.choose_spacing(1e-3, 0.0) == pytest.approx(1e-3 / pm.DEFAULT_SAMPLES_PER_MFP)
     assert pm.choose_spacing(1e-3, 3e-4) == pytest.approx(3e-4)          # camera cannot see finer
-    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(5e-4)          # but the energy needs mfp/2
+    assert pm.choose_spacing(1e-3, 1e-5) == pytest.approx(2.5e-4)        # mfp/4 is fine enough
+    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(1e-3 / 3)      # but the energy needs mfp/3
     assert pm.choose_spacing(1e-3, 5e-3, "MANUAL", 10.0) == pytest.approx(1e-4)  # override wins
     with pytest.raises(ValueError, match="mfp_min"):
         pm.choose_spacing(0.0, 1.0)

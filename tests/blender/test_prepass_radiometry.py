@@ -85,7 +85,7 @@ def slab_scene(swiss_sss):
     scene = empty_scene()
     add_camera()
     add_sun()
-    slab = add_slab(0.3, 31)         # 10 mm vertex spacing; the prepass refines its samples to mfp/2
+    slab = add_slab(0.3, 31)         # 10 mm vertex spacing; the prepass refines its samples to <= mfp/3
     return scene, slab
 
 
@@ -120,9 +120,9 @@ def test_shadow_edge_follows_the_half_plane_response(swiss_sss):
     add_camera()
     add_sun()
     slab = add_slab(0.3, 31)
-    # The prepass refines the 32 x 32 grid twice (samples every h = 0.3 / 124 m, one at x = 0): a
+    # The prepass refines the 32 x 32 grid three times (samples every h = 0.3 / 248 m, one at x = 0): a
     # black occluder high above x < h / 2 casts a sharp edge (sun angle 0) half-way between samples.
-    edge = 0.5 * 0.3 / 124
+    edge = 0.5 * 0.3 / 248
     bpy.ops.mesh.primitive_plane_add(size=1.0, location=(edge - 0.5, 0.0, 0.2))
     occluder = bpy.context.active_object
     black = bpy.data.materials.new("Black")

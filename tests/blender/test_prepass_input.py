@@ -1,0 +1,239 @@
+"""Prepass on bad input (clear messages, nothing changed, finite results), the operator, cancel,
+failure, the OpenEXR cache, modifiers, and the node group rendering the results."""
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from .test_material_setup import module
+from .test_prepass_radiometry import (MFP, SUN, add_camera, add_slab, add_sun, attribute, empty_scene, positions,
+                                      rd_total, swiss)
+
+OpenEXR = pytest.importorskip("OpenEXR")
+
+
+def scene_state():
+    """What a failed or cancelled prepass must leave alone."""
+    objects = sorted((o.name, o.hide_render, o.select_get()) for o in bpy.data.objects)
+    attributes = sorted((m.name, a.name) for m in bpy.data.meshes for a in m.attributes)
+    trees = sorted((m.name, len(m.node_tree.nodes), len(m.node_tree.links)) for m in bpy.data.materials if m.node_tree)
+    scene = bpy.context.scene
+    return (objects, attributes, trees, len(bpy.data.meshes), scene.render.engine, scene.cycles.samples,
+            sorted(k for o in bpy.data.objects for k in o.keys()))
+
+
+def lit_slab(cuts=8):
+    empty_scene()
+    add_camera()
+    add_sun()
+    slab = add_slab(0.05, cuts)
+    material = swiss(slab, "DIPOLE")
+    return slab, material
+
+
+def finite_results(obj):
+    values = attribute(obj, "sss1_front")
+    assert np.all(np.isfinite(values)) and np.all(values >= 0)
+    return values
+
+
+def test_mesh_without_faces_is_refused_and_nothing_changes(swiss_sss):
+    prepass, api = module("prepass"), module("api")
+    slab, _material = lit_slab()
+    mesh = bpy.data.meshes.new("Points")
+    mesh.from_pydata([(0, 0, 0), (0.01, 0, 0), (0, 0.01, 0)], [(0, 1)], [])
+    points = bpy.data.objects.new("Points", mesh)
+    bpy.context.scene.collection.objects.link(points)
+    points.data.materials.append(slab.active_material)
+    before = scene_state()
+    with pytest.raises(api.SwissSSSError, match="'Points' has no faces"):
+        prepass.bake_prepass(objects=[slab, points], samples=1, write_cache_files=False)
+    assert scene_state() == before
+
+
+def test_degenerate_and_non_manifold_faces_negative_scale_give_finite_results(swiss_sss):
+    prepass = module("prepass")
+    slab, material = lit_slab(cuts=8)
+    centre = np.argmin(np.linalg.norm(positions(slab), axis=1))
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    reference = finite_results(slab)[centre].copy()
+    # Zero-area, degenerate and non-manifold additions (a fin on an edge, a collapsed quad).
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(slab.data)
+    bm.verts.ensure_lookup_table()
+    a, b = bm.verts[0], bm.verts[1]
+    c = bm.verts.new((a.co.x, a.co.y, a.co.z + 0.01))
+    bm.faces.new((a, b, c))                                       # fin: edge a-b now has 2+ faces
+    d = bm.verts.new(a.co)
+    e = bm.verts.new(a.co)
+    f = bm.verts.new(a.co)
+    bm.faces.new((d, e, f))                                       # zero area
+    g = bm.verts.new((0.3, 0.3, 0.0))
+    h = bm.verts.new((0.31, 0.3, 0.0))
+    k = bm.verts.new((0.32, 0.3, 0.0))
+    bm.faces.new((g, h, k))                                       # collinear
+    bm.to_mesh(slab.data)
+    bm.free()
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    finite_results(slab)
+    slab.scale = (-1.0, 1.0, 1.0)                                 # mirrored: same physics
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    np.testing.assert_allclose(finite_results(slab)[centre], reference, rtol=1e-3)   # octree order differs
+
+
+def test_no_lights_give_zeros_and_no_camera_warns(swiss_sss):
+    prepass = module("prepass")
+    empty_scene()
+    slab = add_slab(0.05, 6)
+    swiss(slab, "QD", back_weight=0.5)
+    report = prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    assert any("no active camera" in w for w in report["warnings"])
+    assert np.all(finite_results(slab) == 0)
+    assert np.all(attribute(slab, "sss1_back") == 0)
+
+
+def test_radius_much_larger_than_the_object_and_a_shared_material(swiss_sss):
+    prepass = module("prepass")
+    empty_scene()
+    add_camera()
+    add_sun()
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.002, location=(-0.1, 0, 0))
+    small = bpy.context.active_object
+    material = swiss(small, "BETTER_DIPOLE", mfp=0.5)            # mean free path 250 x the radius
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.002, location=(0.1, 0, 0))
+    other = bpy.context.active_object
+    other.data.materials.append(material)
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)  # all objects
+    assert set(report["objects"]) == {small.name, other.name}
+    for obj in (small, other):
+        values = finite_results(obj)
+        assert np.all(values.max(0) > 0)
+        info = report["objects"][obj.name]
+        mesh = obj.data
+        assert np.all(values.mean(0) * 4 * math.pi * 0.002 ** 2 <= np.array(info["entering"]) * 1.05)
+
+
+def test_operator_cancel_and_failure_leave_the_scene_as_it_was(swiss_sss, monkeypatch):
+    prepass = module("prepass")
+    slab, _material = lit_slab()
+    assert "bake_prepass" in dir(bpy.ops.swiss_sss)
+    before = scene_state()
+    job = prepass.PrepassJob(objects=[slab], samples=1, write_cache_files=False)
+    steps = job.steps()
+    for _ in range(3):                                             # tables, sampled, baked
+        next(steps)
+    assert any(o.name.startswith(prepass.TEMP_PREFIX) for o in bpy.data.objects)
+    steps.close()                                                  # what Esc does
+    assert scene_state() == before
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("simulated failure in the gather")
+    from importlib import import_module
+    gather = import_module(module("api").__name__.rsplit(".", 2)[0] + ".profiles.gather")
+    monkeypatch.setattr(gather, "gather", broken)
+    with pytest.raises(RuntimeError, match="simulated"):
+        prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    assert scene_state() == before
+    monkeypatch.undo()
+
+    with pytest.raises(RuntimeError, match="no mesh object uses"):
+        empty_scene()
+        bpy.ops.swiss_sss.bake_prepass()
+    slab, _material = lit_slab()
+    assert bpy.ops.swiss_sss.bake_prepass(samples=1) == {'FINISHED'}
+    assert slab.data.attributes[module("nodes").PREPASS_FLAG].data[0].value == 1.0
+    api = module("api")
+    assert api.prepass_state(slab.active_material) == "DONE"
+    api.configure(slab.active_material, {"sss1": {"scatter_color": (0.5, 0.5, 0.5)}})
+    assert api.prepass_state(slab.active_material) == "STALE"
+
+
+def test_cache_round_trip_and_reuse(swiss_sss, tmp_path):
+    prepass = module("prepass")
+    slab, _material = lit_slab()
+    report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path))
+    path = report["objects"][slab.name]["cache"]
+    assert os.path.exists(path) and path.endswith("000001.exr")
+    first = attribute(slab, "sss1_front").copy()
+    cached = prepass.read_cache(path, slab["swiss_sss_prepass_hash"], len(slab.data.vertices))
+    np.testing.assert_array_equal(cached["sss1_front"].astype(np.float32), first)
+    bpy.data.objects["Sun"].data.energy = 0.0                       # a reused cache ignores the change
+    report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
+    assert report["objects"][slab.name].get("from_cache")
+    np.testing.assert_array_equal(attribute(slab, "sss1_front"), first)
+    assert prepass.read_cache(path, "another hash", len(slab.data.vertices)) is None
+
+
+def test_subdivided_object_keeps_its_mesh_and_gets_finite_results(swiss_sss):
+    prepass = module("prepass")
+    empty_scene()
+    add_camera()
+    add_sun()
+    bpy.ops.mesh.primitive_cube_add(size=0.04)
+    cube = bpy.context.active_object
+    cube.modifiers.new("Subdivision", 'SUBSURF').levels = 2
+    swiss(cube, "DIPOLE")
+    before = positions(cube).copy()
+    report = prepass.bake_prepass(objects=[cube], samples=1, write_cache_files=False)
+    assert np.array_equal(positions(cube), before) and len(cube.data.polygons) == 6
+    assert report["objects"][cube.name]["route"] != "vertex"
+    values = finite_results(cube)
+    top = positions(cube)[:, 2] > 0
+    assert np.all(values[top].min(0) > 0)
+    assert any("modifiers change the topology" in w for w in report["warnings"])
+
+
+def test_attribute_name_clash_is_refused(swiss_sss):
+    prepass, api = module("prepass"), module("api")
+    slab, _material = lit_slab()
+    slab.data.attributes.new("sss1_front", 'FLOAT', 'FACE')
+    before = scene_state()
+    with pytest.raises(api.SwissSSSError, match="already has an attribute 'sss1_front'"):
+        prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    assert scene_state() == before
+
+
+def test_numba_unavailable_is_reported_and_results_are_the_same(swiss_sss, monkeypatch):
+    prepass = module("prepass")
+    from importlib import import_module
+    profiles = import_module(module("api").__name__.rsplit(".", 2)[0] + ".profiles")
+    slab, _material = lit_slab()
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False, method="brute")
+    reference = attribute(slab, "sss1_front").copy()
+    monkeypatch.setattr(profiles, "HAVE_NUMBA", False)
+    monkeypatch.setattr(profiles, "NUMBA_ERROR", "simulated")
+    report = prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False, method="brute")
+    assert any("numba is not available" in w for w in report["warnings"])
+    np.testing.assert_allclose(attribute(slab, "sss1_front"), reference, rtol=1e-6)
+
+
+def test_the_node_group_renders_the_results_into_its_aov(swiss_sss, tmp_path):
+    """The slab's sss1_front AOV at the image centre equals E·R_tot/π (docs/prepass.md)."""
+    prepass, nodes = module("prepass"), module("nodes")
+    scene = empty_scene()
+    add_camera((0.0, 0.0, 0.3))
+    add_sun()
+    slab = add_slab(0.3, 31)
+    material = swiss(slab, "QD")
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    for name in nodes.AOV_NAMES:
+        aov = bpy.context.view_layer.aovs.add()
+        aov.name, aov.type = name, 'COLOR'
+    scene.cycles.samples = 1
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = 'MULTI_LAYER_IMAGE'
+    settings.file_format = 'OPEN_EXR_MULTILAYER'
+    settings.color_depth = '32'
+    scene.render.filepath = os.path.join(str(tmp_path), "slab.exr")
+    bpy.ops.render.render(write_still=True)
+    with OpenEXR.File(scene.render.filepath, separate_channels=True) as exr:
+        channels = {n: np.array(c.pixels) for p in exr.parts for n, c in p.channels.items()}
+    got = np.array([channels["ViewLayer.sss1_front.{}".format(c)][16, 16] for c in "RGB"])
+    total, _profiles, _coefficients = rd_total(material)
+    expected = SUN / math.pi * total
+    print("rendered AOV", got, "expected", expected, "error", got / expected - 1)
+    np.testing.assert_allclose(got, expected, rtol=0.02)
