@@ -139,3 +139,12 @@ def test_corrupt_and_truncated_exr_give_a_clear_error(tmp_path):
         assert "swiss_regrade: error:" in result.stderr and name in result.stderr, (name, result.stderr)
         assert "Traceback" not in result.stderr, (name, result.stderr)
     assert not (tmp_path / "out.exr").exists()
+
+
+def test_bpy_free_modules_import_without_bpy():
+    code = ("import sys; sys.modules['bpy'] = None\n"
+            "import compositor_templates, compositor_templates.template, compositor_templates.regrade\n"
+            "import swiss_sss_addon.exr, swiss_sss_addon.cli\n"
+            "print('ok')")
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "ok" in result.stdout, result.stderr
