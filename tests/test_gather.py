@@ -1,0 +1,259 @@
+"""profiles.gather: the octree gather against the brute force, the numpy fallback, physical checks.
+
+Synthetic geometry only (planes, spheres, a thin slab, random and shadowed irradiance), small sizes.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import profiles
+from profiles import gather as G
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def luts():
+    m = profiles.MEASURED["skin1"]                       # mm
+    sa2, ssp2 = profiles.invert("qd", (0.85, 0.6, 0.5), (0.5, 0.3, 0.2), 1.3)
+    sa3, ssp3 = profiles.invert("qd", (0.6, 0.3, 0.2), (3.0, 2.0, 1.0), 1.3)
+    return {"sss1": profiles.bake_lut("qd", m["sigma_a"], m["sigma_s_prime"], 1.3),
+            "sss1_single": profiles.bake_lut("single", m["sigma_a"], m["sigma_s_prime"], 1.3),
+            "sss2": profiles.bake_lut("qd", sa2, ssp2, 1.3),
+            "sss3": profiles.bake_lut("qd", sa3, ssp3, 1.3)}
+
+
+OUTPUTS = [("sss1", "front"), ("sss1", "back"), ("sss1_single", "front"), ("sss2", "front"), ("sss3", "back"),
+           ("sss1", "all")]
+
+
+def sphere(n, radius=30.0, seed=0):
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (1.0 + 5 ** 0.5) * k
+    s = np.sqrt(1.0 - z * z)
+    nrm = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    rng = np.random.default_rng(seed)
+    irr = (np.maximum(nrm @ np.array([0.6, 0.0, 0.8]), 0.0)[:, None] * np.array([1.0, 0.8, 0.6])
+           * (nrm[:, 1] < 0.3)[:, None] + 0.05 + 0.2 * rng.random((n, 3)))          # shadow edge + noise
+    sides = (nrm[:, 2] < 0).astype(np.int8)
+    return radius * nrm, np.full(n, 4 * np.pi * radius ** 2 / n), irr, sides
+
+
+def slab(n_side, width=40.0, thickness=2.0, seed=1):
+    """Two faces of a thin slab: top = front (z = +t/2), bottom = back; random irradiance."""
+    g = (np.arange(n_side) + 0.5) / n_side * width - width / 2
+    x, y = np.meshgrid(g, g, indexing="ij")
+    top = np.stack([x.ravel(), y.ravel(), np.full(x.size, thickness / 2)], axis=1)
+    bot = top * np.array([1.0, 1.0, -1.0])
+    pos = np.concatenate([top, bot])
+    rng = np.random.default_rng(seed)
+    irr = rng.random((pos.shape[0], 3)) * (1.0 + (pos[:, :1] > 0))          # random with a step at x = 0
+    sides = np.concatenate([np.zeros(x.size, np.int8), np.ones(x.size, np.int8)])
+    return pos, np.full(pos.shape[0], (width / n_side) ** 2), irr, sides
+
+
+def energy_error(a, ref):
+    """Worst over outputs and channels of sum |a - ref| / sum ref."""
+    den = ref.sum(axis=0)
+    return float(np.max(np.abs(a - ref).sum(axis=0) / np.where(den > 0, den, 1.0)))
+
+
+def test_bound_zero_is_the_brute_force(luts):
+    pos, areas, irr, sides = sphere(1500)
+    q = pos[::5] * 1.001
+    ref = G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="brute")
+    for numba in (True, False):
+        tree = G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="tree", error_bound=0.0, use_numba=numba)
+        np.testing.assert_allclose(tree, ref, rtol=1e-11, atol=1e-15 * ref.max())
+
+
+def test_queries_on_samples_use_the_own_disk(luts):
+    """Queries exactly on samples (d = 0 < rho): the footprint term, the same in tree and brute force."""
+    pos, areas, irr, sides = sphere(800)
+    ref = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="brute")
+    tree = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", error_bound=0.0)
+    np.testing.assert_allclose(tree, ref, rtol=1e-11, atol=1e-15 * ref.max())
+
+
+@pytest.mark.parametrize("scene", ["sphere", "slab"])
+def test_default_bound_within_one_percent(luts, scene):
+    pos, areas, irr, sides = sphere(6000) if scene == "sphere" else slab(60)
+    rng = np.random.default_rng(3)
+    qi = rng.choice(pos.shape[0], 400, replace=False)
+    ref = G.gather(pos, areas, irr, sides, pos[qi], luts, OUTPUTS, method="brute")
+    tree = G.gather(pos, areas, irr, sides, pos[qi], luts, OUTPUTS, method="tree")
+    assert energy_error(tree, ref) <= 0.01
+    loose = G.gather(pos, areas, irr, sides, pos[qi], luts, OUTPUTS, method="tree", error_bound=0.5)
+    assert energy_error(loose, ref) >= energy_error(tree, ref)          # the bound is what controls it
+
+
+def test_numpy_traversal_same_numbers(luts):
+    pos, areas, irr, sides = slab(30)
+    q = pos[::3] + np.array([0.1, -0.2, 0.0])
+    a = G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="tree", use_numba=True)
+    b = G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="tree", use_numba=False)
+    np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-14 * a.max())
+    s1, s2 = {}, {}
+    G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="tree", use_numba=True, stats=s1)
+    G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, method="tree", use_numba=False, stats=s2)
+    for key in ("nodes_visited", "approximations", "sample_pairs"):     # same tree, same decisions
+        assert s1[key] == s2[key]
+
+
+CODE = """
+import json, numpy as np, profiles
+from profiles import gather as G
+rng = np.random.default_rng(5)
+n = 1200
+pos = rng.normal(size=(n, 3)); pos = 20 * pos / np.linalg.norm(pos, axis=1)[:, None]
+irr = rng.random((n, 3)); sides = (pos[:, 2] < 0).astype(np.int8); areas = np.full(n, 4 * np.pi * 400 / n)
+m = profiles.MEASURED['skin1']
+luts = {'a': profiles.bake_lut('qd', m['sigma_a'], m['sigma_s_prime'], 1.3),
+        's': profiles.bake_lut('single', m['sigma_a'], m['sigma_s_prime'], 1.3)}
+out = G.gather(pos, areas, irr, sides, pos[::4], luts, [('a', 'front'), ('a', 'back'), ('s', 'all')], method='tree')
+print(json.dumps({'numba': profiles.HAVE_NUMBA, 'out': out.tolist()}))
+"""
+
+
+def _run(**env):
+    proc = subprocess.run([sys.executable, "-c", CODE], env=dict(os.environ, PYTHONPATH=ROOT, **env),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_without_numba_same_numbers():
+    off = _run(SWISS_SSS_NO_NUMBA="1")
+    on = _run()
+    assert off["numba"] is False
+    a, b = np.array(on["out"]), np.array(off["out"])
+    np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-14 * a.max())
+
+
+def test_parallel_equals_serial(luts):
+    pos, areas, irr, sides = sphere(3000)
+    a = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", parallel=False)
+    b = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", parallel=True)
+    np.testing.assert_array_equal(a, b)
+
+
+def _plane(spacing, half):
+    g = np.arange(-half, half + spacing / 2, spacing)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    pos = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    return pos, np.full(pos.shape[0], spacing ** 2)
+
+
+def test_uniform_plane_gives_the_lut_total():
+    """A uniformly irradiated plane wider than the profile: M = B (total - energy left out).
+
+    The sample disks do not tile the plane, so the point between samples differs from the sample
+    point; the tolerance is the measured discretisation error of the contract's near field
+    (docs/gather.md) with a margin, at a spacing of 1/20 of the mean free path."""
+    sa, ssp = profiles.invert("qd", (0.8, 0.6, 0.4), (1.0, 1.0, 1.0), 1.3)
+    lut = profiles.bake_lut("qd", sa, ssp, 1.3)
+    spacing = 0.25
+    pos, areas = _plane(spacing, lut.r_max + 1.0)
+    irr = np.ones((pos.shape[0], 3))
+    sides = np.zeros(pos.shape[0], np.int8)
+    q = np.array([[0.0, 0.0, 0.0], [spacing / 2, 0.0, 0.0], [spacing / 2, spacing / 2, 0.0]])
+    expected = lut.total - lut.energy_left_out
+    for method in ("brute", "tree"):
+        m = G.gather(pos, areas, irr, sides, q, {"a": lut}, [("a", "front")], method=method)[:, 0]
+        np.testing.assert_allclose(m / expected, 1.0, atol=PLANE_TOL)
+
+
+PLANE_TOL = 0.02
+
+
+def test_sharp_shadow_edge_halves_the_exitance(luts):
+    """Half-lit plane: on the edge the exitance is half the fully lit value (by symmetry)."""
+    pos, areas = _plane(0.5, 30.0)
+    lit = (pos[:, 0] > 0.25).astype(float)                 # the edge half-way between two sample columns
+    irr = np.stack([lit] * 3, axis=1)
+    sides = np.zeros(pos.shape[0], np.int8)
+    q = np.array([[0.25, 0.25, 0.0], [15.25, 0.25, 0.0]])
+    out = [("sss1", "front"), ("sss1_single", "front")]
+    edge = G.gather(pos, areas, irr, sides, q, luts, out, method="tree")
+    full = G.gather(pos, areas, np.ones_like(irr), sides, q, luts, out, method="tree")
+    np.testing.assert_allclose(edge[0] / full[0], 0.5, atol=0.005)
+    np.testing.assert_allclose(edge[1] / full[1], 1.0, atol=0.005)       # deep in the light: as if fully lit
+
+
+def test_slab_front_back_symmetry(luts):
+    """A slab lit the same on both faces: front output on top = back output at the mirror point."""
+    pos, areas, irr, sides = slab(50, seed=2)
+    irr[sides == 1] = irr[sides == 0]                                      # same light on both faces
+    q = pos[sides == 0][::37]
+    qm = q * np.array([1.0, 1.0, -1.0])
+    out = [("sss1", "front"), ("sss1", "back")]
+    a = G.gather(pos, areas, irr, sides, q, luts, out, method="tree")
+    b = G.gather(pos, areas, irr, sides, qm, luts, out, method="tree")
+    np.testing.assert_allclose(a[:, 0], b[:, 1], rtol=0.01)
+    np.testing.assert_allclose(a[:, 1], b[:, 0], rtol=0.01)
+
+
+def test_sides_are_separate(luts):
+    pos, areas, irr, sides = slab(30)
+    out = [("sss1", "front"), ("sss3", "back")]
+    a = G.gather(pos, areas, irr, sides, pos[::7], luts, out, method="tree")
+    irr2 = irr.copy()
+    irr2[sides == 1] *= 100.0
+    b = G.gather(pos, areas, irr2, sides, pos[::7], luts, out, method="tree")
+    np.testing.assert_array_equal(a[:, 0], b[:, 0])                         # front ignores the back samples
+    np.testing.assert_allclose(b[:, 1], 100.0 * a[:, 1], rtol=1e-9)         # back is linear in its light
+    both = G.gather(pos, areas, irr, sides, pos[::7], luts, [("sss1", "all"), ("sss1", "back")], method="tree")
+    np.testing.assert_allclose(both[:, 0], a[:, 0] + both[:, 1], rtol=1e-9)
+
+
+def test_energy_on_a_closed_sphere(luts):
+    """sum M A <= sum total B A per channel (the profile cannot create energy)."""
+    pos, areas, irr, sides = sphere(5000)
+    for key in ("sss1", "sss1_single", "sss3"):
+        m = G.gather(pos, areas, irr, sides, pos, luts, [(key, "all")], method="tree")[:, 0]
+        out = (m * areas[:, None]).sum(axis=0)
+        inp = luts[key].total * (irr * areas[:, None]).sum(axis=0)
+        assert np.all(out <= inp * 1.0001)
+        assert np.all(out >= 0.8 * inp)          # a 30 mm sphere is flat on the profile's scale
+
+
+def test_auto_and_options(luts):
+    pos, areas, irr, sides = sphere(300)
+    ref = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="brute")
+    np.testing.assert_array_equal(G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="auto"), ref)
+    np.testing.assert_array_equal(G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="auto",
+                                           error_bound=0.1), ref)
+    st = {}
+    G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", stats=st)
+    assert st["n_nodes"] >= 1 and st["tree_bytes"] > 0
+    with pytest.raises(ValueError, match="error_bound"):
+        G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", error_bound=1.0)
+    with pytest.raises(ValueError, match="method"):
+        G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="octree")
+    with pytest.raises(ValueError, match="options"):
+        G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="brute", error_bound=0.1)
+    with pytest.raises(TypeError):
+        G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", bogus=1)
+
+
+def test_degenerate_inputs(luts):
+    out = [("sss1", "front"), ("sss1", "back")]
+    e = np.zeros((0, 3))
+    assert G.gather(e, np.zeros(0), e, np.zeros(0, np.int8), np.ones((4, 3)), luts, out, method="tree").shape == (4, 2, 3)
+    # many samples at one point (deeper than the Morton resolution), zero-area and unlit samples
+    n = 100
+    pos = np.concatenate([np.zeros((60, 3)), np.random.default_rng(0).random((40, 3))])
+    areas = np.concatenate([np.full(60, 0.01), np.zeros(10), np.full(30, 0.02)])
+    irr = np.ones((n, 3))
+    irr[-5:] = 0.0
+    sides = (np.arange(n) % 2).astype(np.int8)
+    q = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.5, 0.5, 0.5]])
+    ref = G.gather(pos, areas, irr, sides, q, luts, out, method="brute")
+    for numba in (True, False):
+        tree = G.gather(pos, areas, irr, sides, q, luts, out, method="tree", error_bound=0.0, use_numba=numba)
+        np.testing.assert_allclose(tree, ref, rtol=1e-11)
