@@ -247,7 +247,7 @@ class PrepassJob:
 
     def __init__(self, context=None, objects=None, selected_only=False, samples=DEFAULT_SAMPLES,
                  use_cache=False, write_cache_files=True, cache_dir=None, albedo="material",
-                 conserve_energy=True, method="auto", max_samples=pm.MAX_SAMPLES):
+                 conserve_energy=True, quadrature=True, method="auto", max_samples=pm.MAX_SAMPLES):
         self.context = context or bpy.context
         self.scene = self.context.scene
         self.view_layer = self.context.view_layer
@@ -255,6 +255,7 @@ class PrepassJob:
         self.use_cache, self.write_cache_files = use_cache, write_cache_files
         self.cache_dir = _cache_dir(cache_dir)
         self.albedo, self.conserve_energy, self.method = albedo, conserve_energy, method
+        self.quadrature = quadrature
         self.max_samples = int(max_samples)
         self.warnings = []
         self.report = {"objects": {}, "warnings": self.warnings, "frame": self.scene.frame_current}
@@ -337,7 +338,9 @@ class PrepassJob:
             depsgraph = self.context.evaluated_depsgraph_get()
             camera = camera_info(self.scene, depsgraph)
             for item in self.items:
+                start = time.perf_counter()
                 self._prepare(item, depsgraph, camera)
+                item.info["sample_s"] = time.perf_counter() - start
                 done += 1
                 yield done / total, "sampled {} ({} samples)".format(item.obj.name, item.info.get("samples", 0))
             pending = [item for item in self.items if item.cached is None]
@@ -353,7 +356,9 @@ class PrepassJob:
                     for fraction in self._gather(item, camera):
                         yield (done + fraction) / total, "gathering {} {:.0%}".format(item.obj.name, fraction)
                 done += 1
+            start = time.perf_counter()
             self._commit()
+            self.report["commit_s"] = time.perf_counter() - start
             self._done = True
             yield 1.0, "done"
         finally:
@@ -583,9 +588,12 @@ class PrepassJob:
                 weights = gather_module.gather(item.positions, item.areas, np.ones((len(item.positions), 3)),
                                                np.zeros(len(item.positions), np.int8), item.positions,
                                                {key: item.luts[key]}, [(key, "all")], method=self.method)[:, 0]
-                scale = pm.energy_scale(weights, item.luts[key].total)
-                scale_info[key] = float(np.mean(scale < 1.0))
+                lattice = pm.lattice_factors(item.luts[key], np.sqrt(item.areas)) if self.quadrature else None
+                scale = pm.energy_scale(weights, item.luts[key].total, lattice)
+                scale_info[key] = float(np.mean(scale < 0.999))
                 irradiance = power * scale
+            elif self.quadrature:
+                irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(item.areas)), 0.2, 1.0)
             jobs.append((key, wanted, irradiance))
         item.info["energy_capped_fraction"] = scale_info
         # Σ B A: the power entering the object over π c, in the units of Σ V A over its surface.

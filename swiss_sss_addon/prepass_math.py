@@ -8,7 +8,9 @@
   (``DEFAULT_SAMPLES_PER_MFP`` per mean free path, or the material's manual density) but no finer
   than the camera's pixel footprint on the object; the number of subdivision steps of the temporary
   sample mesh follows from the spacing, capped by a sample budget;
-* energy: a sample whose profile weights over the query points exceed the profile's total (thin or
+* quadrature: on a flat lattice of samples h apart the gather returns lattice_factor(h) < 1 of the
+  profile's total (point values at the neighbours); each sample's power is divided by it;
+* energy: a sample whose profile weights over the surface exceed the profile's total (thin or
   concave parts) is scaled down so that it never gives out more than the profile allows.
 """
 import math
@@ -16,7 +18,6 @@ import math
 import numpy as np
 
 DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
-COARSEST_SAMPLES_PER_MFP = 3.0      # Auto never goes coarser: coarse samples bias the exitance (below)
 MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
 MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
 FRONT, BACK = 0, 1
@@ -133,10 +134,11 @@ def nearest_distance_to_box(point, corners):
 def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_MFP):
     """Target sample spacing.
 
-    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, relaxed up to the pixel footprint (detail the camera
-    cannot resolve) but never coarser than mfp_min / COARSEST_SAMPLES_PER_MFP: coarser samples bias
-    the exitance itself, not only its detail (measured on the uniform slab, QD, worst channel:
-    -1.1 % at mfp/4, -2.1 % at mfp/2; dipole -0.3 % at mfp/2, -3 % at 1 mfp). MANUAL: mfp_min / density exactly (the override).
+    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, but never finer than the pixel footprint (detail the
+    camera cannot resolve). Coarse samples would bias the exitance itself (point values of a
+    convex profile underestimate each neighbour's cell: -2 % at 1 mfp, up to -10 % at 2-8 mfp on
+    a flat slab); the prepass removes that with ``lattice_factor``. MANUAL: mfp_min / density
+    exactly (the override).
     """
     mfp_min = float(mfp_min)
     if not (mfp_min > 0 and math.isfinite(mfp_min)):
@@ -146,7 +148,7 @@ def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_
             raise ValueError("density: must be > 0 samples per mean free path")
         return mfp_min / float(density)
     footprint = float(footprint) if math.isfinite(footprint) else 0.0
-    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, min(footprint, mfp_min / COARSEST_SAMPLES_PER_MFP))
+    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, footprint)
 
 
 def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, max_steps=MAX_SUBDIVISION_STEPS):
@@ -163,16 +165,43 @@ def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, ma
     return steps, steps < wanted
 
 
-def energy_scale(weights, total):
-    """Per-sample factor min(1, total / weights): a sample never distributes more than ``total``.
+def energy_scale(weights, total, lattice=None):
+    """Per-sample power factor: min(total / weights, 1 / lattice).
 
-    weights (N, C): the sum of its profile weights over the query points; total (C,).
+    weights (N, C): the sum of a sample's profile weights over the surface (the gather's own
+    quadrature); total (C,); lattice (N, C) or None: lattice_factor at the sample's spacing.
+    Without ``lattice``: min(1, total / weights) (the cap only). With it, a flat interior sample
+    (weights = lattice x total) gets 1 / lattice, the quadrature correction, and a sample in a thin
+    part (weights > total) is capped so that it never gives out more than ``total``; a sample at an
+    open border or on a small object is corrected for the quadrature only, never raised beyond.
     """
     weights = np.asarray(weights, dtype=np.float64)
     total = np.broadcast_to(np.asarray(total, dtype=np.float64), weights.shape)
+    limit = np.ones_like(weights) if lattice is None else 1.0 / np.clip(np.asarray(lattice, float), 0.2, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(weights > total, total / np.where(weights > 0, weights, 1.0), 1.0)
+        cap = np.where(weights > 0, total / np.where(weights > 0, weights, 1.0), np.inf)
+    scale = np.minimum(cap, limit)
     return np.where(np.isfinite(scale), scale, 1.0)
+
+
+def lattice_factors(lut, spacings, nodes=24):
+    """lattice_factor at every sample spacing (N,) -> (N, C), interpolated in log h over ``nodes``."""
+    spacings = np.asarray(spacings, dtype=np.float64).ravel()
+    channels = np.asarray(lut.total).shape[-1]
+    out = np.ones((spacings.size, channels))
+    positive = spacings > 0
+    if not np.any(positive):
+        return out
+    lo, hi = spacings[positive].min(), spacings[positive].max()
+    grid = np.geomspace(lo, hi, nodes) if hi > lo * 1.0001 else np.array([lo])
+    table = np.array([lattice_factor(lut, h) for h in grid])
+    if grid.size == 1:
+        out[positive] = table[0]
+        return out
+    x = np.log(spacings[positive])
+    for c in range(channels):
+        out[positive, c] = np.interp(x, np.log(grid), table[:, c])
+    return out
 
 
 def sanitize(values):
@@ -200,3 +229,27 @@ def edge_response(rd_of_r, r_max, s, n=4000):
         frac = np.where(r <= abs(distance), 1.0 if distance >= 0 else 0.0, frac)
         out.append(np.sum(2.0 * math.pi * (r * frac * dr)[:, None] * values, axis=0))
     return np.array(out)
+
+
+def lattice_factor(lut, spacing, max_cells=300):
+    """f(h) (C,): what a flat square lattice of samples h apart gives back of the profile's total,
+    seen from a lattice point: own disk (area h², the exact disk integral) + Rd at every other
+    point × h², over R_tot. < 1 where h is comparable to the profile's width (point values of a
+    convex profile underestimate each neighbour's cell); -> 1 for h -> 0 and for h >> the width.
+    The prepass divides each sample's power by it (docs/prepass.md, "quadrature correction")."""
+    h = float(spacing)
+    total = np.asarray(lut.total, dtype=np.float64)
+    if not (h > 0 and math.isfinite(h)):
+        return np.ones_like(total)
+    cells = int(math.ceil(lut.r_max / h))
+    if cells > max_cells:
+        return np.ones_like(total)          # h < r_max / 300: the discretisation error is negligible
+    k = np.arange(-cells, cells + 1, dtype=np.float64)
+    gx, gy = np.meshgrid(k, k)
+    r = h * np.sqrt(gx ** 2 + gy ** 2).ravel()
+    r = r[r > 0]
+    own = np.asarray(lut.energy_within(np.array([h / math.sqrt(math.pi)])), dtype=np.float64).reshape(-1)
+    neighbours = np.asarray(lut(r), dtype=np.float64).sum(axis=0) * h * h
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(total > 0, (own + neighbours) / np.where(total > 0, total, 1.0), 1.0)
+    return np.where(np.isfinite(f) & (f > 0), f, 1.0)

@@ -63,7 +63,6 @@ def test_density_is_fine_enough_for_the_mean_free_path_but_not_finer_than_a_pixe
     assert pm.choose_spacing(1e-3, 0.0) == pytest.approx(1e-3 / pm.DEFAULT_SAMPLES_PER_MFP)
     assert pm.choose_spacing(1e-3, 3e-4) == pytest.approx(3e-4)          # camera cannot see finer
     assert pm.choose_spacing(1e-3, 1e-5) == pytest.approx(2.5e-4)        # mfp/4 is fine enough
-    assert pm.choose_spacing(1e-3, 5e-3) == pytest.approx(1e-3 / 3)      # but the energy needs mfp/3
     assert pm.choose_spacing(1e-3, 5e-3, "MANUAL", 10.0) == pytest.approx(1e-4)  # override wins
     with pytest.raises(ValueError, match="mfp_min"):
         pm.choose_spacing(0.0, 1.0)
@@ -87,6 +86,32 @@ def test_energy_scale_never_lets_a_sample_give_out_more_than_the_total():
     scale = pm.energy_scale(weights, [0.6, 0.6, 0.6])
     np.testing.assert_allclose(scale, [[1.0, 0.5, 1.0], [0.0, 1.0, 1.0]])
     assert np.all(np.isfinite(scale))
+    lattice = np.full((2, 3), 0.9)            # quadrature: a flat interior gets 1/0.9, no more
+    scale = pm.energy_scale(np.array([[0.54, 0.7, 0.1], [0.3, 0.6, 0.6]]), [0.6, 0.6, 0.6], lattice)
+    np.testing.assert_allclose(scale, [[1 / 0.9, 0.6 / 0.7, 1 / 0.9], [1 / 0.9, 1.0, 1.0]])
+
+
+class _ExpLUT:
+    """A profile with total 1 and an exponential falloff, shaped like profiles.LUT."""
+
+    def __init__(self, sigma):
+        self.sigma, self.total, self.r_max = sigma, np.ones(1), 40.0 / sigma
+
+    def __call__(self, r):
+        return (self.sigma ** 2 / (2 * math.pi) * np.exp(-self.sigma * np.asarray(r)))[:, None]
+
+    def energy_within(self, r):
+        x = self.sigma * np.asarray(r)
+        return (1 - (1 + x) * np.exp(-x))[:, None]
+
+
+def test_lattice_factor_is_one_for_fine_and_coarse_samples_and_below_in_between():
+    lut = _ExpLUT(1.0)
+    assert pm.lattice_factor(lut, 0.01)[0] == pytest.approx(1.0, abs=1e-3)
+    assert pm.lattice_factor(lut, 50.0)[0] == pytest.approx(1.0, abs=1e-3)
+    assert pm.lattice_factor(lut, 2.0)[0] < 0.97
+    f = pm.lattice_factors(lut, np.array([0.0, 0.5, 2.0, 2.0]))
+    assert f[0, 0] == 1.0 and f[2, 0] == pytest.approx(pm.lattice_factor(lut, 2.0)[0], rel=1e-9)
 
 
 def test_sanitize_and_edge_response():

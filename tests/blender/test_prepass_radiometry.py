@@ -85,7 +85,7 @@ def slab_scene(swiss_sss):
     scene = empty_scene()
     add_camera()
     add_sun()
-    slab = add_slab(0.3, 31)         # 10 mm vertex spacing; the prepass refines its samples to <= mfp/3
+    slab = add_slab(0.3, 31)         # 9.7 mm = 1.9 mean free paths; a 32 px camera needs no finer
     return scene, slab
 
 
@@ -120,9 +120,11 @@ def test_shadow_edge_follows_the_half_plane_response(swiss_sss):
     add_camera()
     add_sun()
     slab = add_slab(0.3, 31)
-    # The prepass refines the 32 x 32 grid three times (samples every h = 0.3 / 248 m, one at x = 0): a
-    # black occluder high above x < h / 2 casts a sharp edge (sun angle 0) half-way between samples.
-    edge = 0.5 * 0.3 / 248
+    bpy.context.scene.render.resolution_x = bpy.context.scene.render.resolution_y = 256
+    # A 256 px camera makes the prepass refine the 32 x 32 grid twice (samples every h = 0.3 / 124 m,
+    # one at x = 0): a black occluder high above x < h / 2 casts a sharp edge (sun angle 0) half-way
+    # between samples.
+    edge = 0.5 * 0.3 / 124
     bpy.ops.mesh.primitive_plane_add(size=1.0, location=(edge - 0.5, 0.0, 0.2))
     occluder = bpy.context.active_object
     black = bpy.data.materials.new("Black")
@@ -132,7 +134,8 @@ def test_shadow_edge_follows_the_half_plane_response(swiss_sss):
     bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
     occluder.data.materials.append(black)
     material = swiss(slab, "DIPOLE", albedo=(0.8, 0.8, 0.8))
-    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    report = prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    assert report["objects"]["Slab"]["refinements"] == 2
     co = positions(slab)
     row = np.abs(np.abs(co[:, 1]) - np.abs(co[:, 1]).min()) < 1e-6          # the row nearest y = 0
     x, values = co[row, 0], attribute(slab, "sss1_front")[row]
