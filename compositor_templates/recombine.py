@@ -166,7 +166,7 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     group = ensure_group()
     tree = compat.scene_compositor_tree(scene)
     scene.render.use_compositing = True
-    x = _free_x(tree) if _marked(tree, "recombine") is None else None
+    x = _free_x(tree)  # where new nodes of ours go: right of the user's nodes
 
     render_layers = _marked(tree, "render_layers")
     if render_layers is None:
@@ -199,7 +199,7 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
         node[PREVIOUS_OUTPUT_KEY] = "{}\t{}".format(previous.node.name, previous.identifier)
     if not (previous is not None and previous.node == node and previous.name == "Image"):
         tree.links.new(node.outputs["Image"], out_socket)
-    if out_node.get(NODE_MARK) is None and x is not None and not out_node.get("swiss_sss_placed"):
+    if out_node.get(NODE_MARK) is None and not out_node.get("swiss_sss_placed"):
         out_node.location = (x + 700.0, 200.0)
         out_node["swiss_sss_placed"] = 1
 

@@ -162,3 +162,20 @@ def test_setup_and_build_twice_give_the_same_tree_and_keep_user_nodes(swiss_sss,
     out_node, out_socket = compat.scene_output_socket(tree)
     assert out_socket.links[0].from_node.get("swiss_sss") == "recombine"
     assert sum(1 for n in tree.nodes if n.get("swiss_sss")) == 3
+
+
+def test_deleted_nodes_of_ours_are_rebuilt(swiss_sss, tmp_path):
+    three_layer_scene()
+    scene = bpy.context.scene
+    bpy.ops.swiss_sss.setup_passes()
+    bpy.ops.swiss_sss.build_compositor(file_output_dir=str(tmp_path))
+    first = compositor_snapshot(scene)
+    tree = module("compat").scene_compositor_tree(scene)
+    for role in ("render_layers", "file_output"):
+        tree.nodes.remove(next(n for n in tree.nodes if n.get("swiss_sss") == role))
+    bpy.ops.swiss_sss.build_compositor()
+    nodes, links, inside, groups = compositor_snapshot(scene)
+    assert sorted((n[1], str(n[2])) for n in nodes) == sorted((n[1], str(n[2])) for n in first[0])
+    assert len(links) == len(first[1]) and inside == first[2] and groups == first[3]
+    file_output = next(n for n in tree.nodes if n.get("swiss_sss") == "file_output")
+    assert module("compat").file_output_directory(file_output).startswith("//")  # a new node: the default
