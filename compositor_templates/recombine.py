@@ -43,6 +43,17 @@ def _as_color(tree, vector, location):
     return node.outputs[0]
 
 
+def _constant(tree, value, location):
+    """A constant vector (a Combine XYZ would do; an unlinked Vector Math input is simplest)."""
+    node = tree.nodes.new("ShaderNodeVectorMath")
+    node.operation = 'ADD'
+    node.location = location
+    node.hide = True
+    node.inputs[0].default_value = value
+    node.inputs[1].default_value = (0.0, 0.0, 0.0)
+    return compat.socket(node.outputs, "Vector")
+
+
 def _output(tree, vector, socket):
     location = (socket.node.location.x - 160.0, socket.node.location.y - 40.0 * len(socket.node.inputs[:]))
     tree.links.new(_as_color(tree, vector, location), socket)
@@ -107,6 +118,17 @@ def _build_group(group):
         graded[name] = _vector_math(tree, 'MULTIPLY', scaled, src[template.tint_socket(name)],
                                     (5 * COLUMN, 200 - row * 50.0))
         _output(tree, graded[name], dst[name])
+    # specular1 / specular2: the graded specular split by closure weight (template docstring).
+    share1 = _vector_math(tree, 'DIVIDE', src["specular1"], src["Glossy Color"], (5 * COLUMN, -500))
+    share1 = _vector_math(tree, 'MINIMUM', share1, _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -550)),
+                          (5 * COLUMN + 40, -530))
+    left = _vector_math(tree, 'SUBTRACT', _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -600)), share1,
+                        (5 * COLUMN + 80, -560))
+    share2 = _vector_math(tree, 'DIVIDE', src["specular2"], src["Glossy Color"], (5 * COLUMN, -600))
+    share2 = _vector_math(tree, 'MINIMUM', share2, left, (5 * COLUMN + 120, -600))
+    for name, share, y in (("specular1", share1, -520), ("specular2", share2, -620)):
+        _output(tree, _vector_math(tree, 'MULTIPLY', graded["specular"], share, (6 * COLUMN, y)), dst[name])
+
     image = _sum(tree, [graded[c] for c in template.COMPONENTS], 6 * COLUMN, 200)
     # The Image keeps Combined's alpha (transparent film); components and Check have alpha 1.
     separate = tree.nodes.new("CompositorNodeSeparateColor")

@@ -75,6 +75,12 @@ def regrade(passes, grade=None):
         graded = (raw[name] * np.float32(weight)) * np.asarray(tint[:3], np.float32)
         out[name] = graded
         image = graded if image is None else image + graded
+    shape = passes["Combined"].shape
+    gloss_colour = exr.rgb(passes, "GlossCol", shape)
+    share1 = np.minimum(_safe_divide(exr.rgb(passes, "specular1", shape), gloss_colour), np.float32(1.0))
+    share2 = np.minimum(_safe_divide(exr.rgb(passes, "specular2", shape), gloss_colour), np.float32(1.0) - share1)
+    out["specular1"] = out["specular"] * share1
+    out["specular2"] = out["specular"] * share2
     combined = exr.rgb(passes, "Combined")
     sss = None
     for name in template.SSS_COMPONENTS:
@@ -157,8 +163,7 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
         raise GradeError("the output folder {} does not exist".format(directory))
     layer, passes = exr.read_passes(input_path, view_layer)
     out = regrade(passes, grade)
-    ordered = {name: out[name] for name in ("Image", "Combined") + template.SSS_COMPONENTS
-               + ("sss_combined", "diffuse", "specular", "rest", "Check")}
+    ordered = {name: out[name] for name in template.FILE_OUTPUT_LAYERS}
     exr.write_layers(output_path, ordered)
     return {"view_layer": layer, "missing": missing_inputs(passes), "layers": list(ordered)}
 

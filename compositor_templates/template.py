@@ -13,6 +13,15 @@ so the compositor and the tool compute the same thing (docs/compositing.md):
 
 Image carries Combined's alpha; the components and Check have alpha 1.
 
+specular1 / specular2 (outputs and EXR layers, not separately weighted) split the graded specular
+by closure weight: the glossy colour pass G is the sum of the two layers' closure weights and the
+AOVs hold s1 = colour1·F1·w1 and s2 = colour2·F2·w2, of which the beauty sees s2·(1 − F1·w1), so
+
+    share1 = min(s1 / G, 1)      share2 = min(s2 / G, 1 − share1)     (0 where G = 0)
+
+exact in weight; in light only when both layers receive the same light per unit weight (same
+roughness), otherwise an approximation. Glossy light of other objects stays in ``specular`` only.
+
 Why T: the SSS is emission in the beauty, seen through the specular layers (the material mixes the
 glossy layers over it by Fresnel × weight), so Cycles' Emission pass holds Σ AOV_k scaled by the
 transmitted fraction T; the AOVs hold the components before that scaling. T × AOV_k is therefore
@@ -22,7 +31,7 @@ unit weights give Combined back by construction.
 """
 
 GROUP_NAME = "S(wi)SS Recombine"
-TEMPLATE_VERSION = 2  # 2: Image carries Combined's alpha
+TEMPLATE_VERSION = 3  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs
 
 SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
 COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular", "rest")
@@ -39,6 +48,8 @@ PASS_INPUTS = (
     ("Glossy Direct", "GlossDir", False),
     ("Glossy Indirect", "GlossInd", False),
     ("Glossy Color", "GlossCol", False),
+    ("specular1", "specular1", True),
+    ("specular2", "specular2", True),
 )
 
 # Panels of weights and tints, in interface order.
@@ -53,11 +64,12 @@ PANELS = (
 
 # Group outputs: the recombined image, the check, then every component (weighted and tinted)
 # under its contract name, and sss_combined = the sum of the weighted SSS components.
-OUTPUTS = ("Image", "Check") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "rest")
+OUTPUTS = ("Image", "Check") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "specular1", "specular2",
+                                                  "rest")
 
 # Layers of the File Output's multilayer EXR (the group's outputs plus the raw Combined).
-FILE_OUTPUT_LAYERS = ("Image", "Combined") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "rest",
-                                                                "Check")
+FILE_OUTPUT_LAYERS = ("Image", "Combined") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "specular1",
+                                                                "specular2", "rest", "Check")
 
 WEIGHT_MAX = 100.0
 

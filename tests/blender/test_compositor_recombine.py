@@ -119,8 +119,14 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
     regrade_error = np.abs(unit["Image"][..., :3] - composite).max()
     np.testing.assert_array_equal(unit["Image"][..., 3], channels["Composite.Combined.A"])
     assert regrade_error <= 1e-4
-    file_component = np.stack([written["sss1_back"][c] for c in "RGB"], -1)
-    np.testing.assert_allclose(unit["sss1_back"], file_component, atol=1e-6)
+    layer_of = lambda name: np.stack([written[name][c] for c in "RGB"], -1)  # noqa: E731
+    for name in ("sss1_back", "sss_combined", "diffuse", "specular", "specular1", "specular2", "rest"):
+        np.testing.assert_allclose(unit[name], layer_of(name), atol=1e-6, err_msg=name)
+    # On the cube the two glossy layers share out the specular; elsewhere it is other objects' glossy.
+    split = layer_of("specular1") + layer_of("specular2")
+    assert np.all(split <= layer_of("specular") + 1e-6)
+    np.testing.assert_allclose(split[16, 16], layer_of("specular")[16, 16], rtol=1e-5)
+    assert layer_of("specular1")[16, 16].min() > 0 and layer_of("specular2")[16, 16].min() > 0
 
     group_node = next(n for n in module("compat").scene_compositor_tree(scene).nodes
                       if n.get("swiss_sss") == "recombine")
