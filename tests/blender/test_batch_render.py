@@ -71,6 +71,12 @@ def test_three_frames_follow_the_light_and_a_rerun_skips(swiss_sss, tmp_path):
             assert os.path.isfile(path), (kind, path)
         assert "sss1_back" in module("exr").layers_of(module("exr").read_channels(
             report["files"][frame]["components"]))[""]
+    # The composited beauty is the recombination of the frame's passes (unit weights): the regrade
+    # tool on the multilayer EXR gives it back.
+    _, frame_passes = module("exr").read_passes(report["files"][2]["passes"])
+    beauty = module("exr").read_channels(report["files"][2]["beauty"])
+    regraded = extension("compositor_templates.regrade").regrade(frame_passes)["Image"]
+    np.testing.assert_allclose(np.stack([beauty[c] for c in "RGBA"], -1), regraded, atol=1e-4)
     assert sum("frame" in line and "render" in line for line in lines) == 3
     assert not [n for n in os.listdir(out) if "partial" in n or n.startswith(".swiss_sss_tmp")]
     print("batch seconds (prepass, render) per frame:", report["seconds"])
