@@ -203,3 +203,37 @@ def test_real_prepass_runs_per_frame_when_available(swiss_sss, tmp_path):
     low, high = (aov_mean(report["files"][f]["passes"]) for f in (1, 3))
     assert 0 < low < high, (low, high)
     print("real prepass: sss1_front mean {:.4g} -> {:.4g}; seconds {}".format(low, high, report["seconds"]))
+
+
+def test_a_failing_frame_is_reported_and_the_others_render(swiss_sss, tmp_path):
+    batch = module("batch")
+    scene, cube, light = animated_light_scene()
+    seen = []
+    good = stand_in_prepass(cube, light, seen)
+
+    def flaky(scene, frame):
+        if frame == 2:
+            raise RuntimeError("prepass exploded on purpose")
+        good(scene, frame)
+
+    lines = []
+    report = batch.render_frames(scene, [1, 2, 3], str(tmp_path), name="f", prepass=flaky, log=lines.append)
+    assert report["rendered"] == [1, 3] and list(report["failed"]) == [2]
+    assert "prepass exploded on purpose" in report["failed"][2]
+    assert any("frame 2 [2/3] FAILED" in line for line in lines)
+    assert not os.path.exists(report["files"][2]["passes"])
+    assert not [n for n in os.listdir(str(tmp_path)) if "partial" in n or n.startswith(".swiss_sss_tmp")]
+    before = os.path.getmtime(report["files"][1]["passes"])
+    again = batch.render_frames(scene, [1, 2, 3], str(tmp_path), name="f", prepass=good, overwrite=True,
+                                log=lines.append)
+    assert again["rendered"] == [1, 2, 3] and os.path.getmtime(report["files"][1]["passes"]) >= before
+    with pytest.raises(batch.BatchError, match="no frames"):
+        batch.render_frames(scene, [], str(tmp_path))
+
+
+def test_command_line_exit_status_is_1_when_a_frame_fails(swiss_sss, tmp_path, monkeypatch):
+    cli, batch = module("cli"), module("batch")
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    monkeypatch.setattr(batch, "render_frames", lambda *a, **k: {"failed": {2: "boom"}, "rendered": [1]})
+    assert cli.main([blend, "--out", str(tmp_path / "o"), "--frames", "1-2"]) == cli.EXIT_FRAME_FAILED
