@@ -44,11 +44,14 @@ class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
         from ..compositor_templates import recombine
         report = recombine.build_compositor(context.scene, view_layer=context.view_layer,
                                             file_output_dir=self.file_output_dir or None)
-        if report["missing"]:
-            self.report({'WARNING'}, "not rendered, left black: {} (run Set Up S(wi)SS Passes first)".format(
-                ", ".join(report["missing"])))
+        message = "compositor group {!r} wired".format(report["group"])
+        if "Combined" in report["missing"]:
+            self.report({'WARNING'}, message + "; the view layer renders no Combined pass")
+        elif report["missing"]:
+            self.report({'INFO'}, message + "; not rendered, black: {} (Set Up S(wi)SS Passes adds what the "
+                        "materials use)".format(", ".join(report["missing"])))
         else:
-            self.report({'INFO'}, "compositor group {!r} wired".format(report["group"]))
+            self.report({'INFO'}, message)
         return {'FINISHED'}
 
 

@@ -12,8 +12,6 @@ on the Cycles passes the recombination reads (compositor_templates.template.pass
 
 Idempotent, additive: it never turns a pass off and never removes or retypes a user's AOV.
 """
-import bpy
-
 from . import api, nodes
 from ..compositor_templates import template
 
