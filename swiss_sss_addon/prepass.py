@@ -32,7 +32,7 @@ import time
 import bpy
 import numpy as np
 
-from . import api, compat, nodes, prepass_math as pm, state
+from . import api, compat, nodes, prepass_math as pm, prepass_transfer as transfer, state
 
 OUTPUTS = {"sss1_front": ("sss1", "front"), "sss1_back": ("sss1", "back"), "sss1_single": ("sss1_single", "all"),
            "sss2_front": ("sss2", "front"), "sss3_back": ("sss3", "back")}
@@ -423,9 +423,10 @@ class PrepassJob:
             obj.data.vertices.foreach_get("co", base)
             item.query_index = np.array([tree.find(p)[1] for p in base.reshape(-1, 3)], np.int64) \
                 if base_count else np.zeros(0, np.int64)
-            item.route = "nearest evaluated vertex"
-            self.warn("object {!r}: its modifiers change the topology ({} -> {} vertices); results are stored on "
-                      "the {} base vertices and interpolated by Cycles".format(obj.name, base_count, len(co), base_count))
+            item.route = "geometry nodes transfer"
+            item.evaluated_points = co.copy()
+            self.warn("object {!r}: its modifiers change the topology ({} -> {} vertices); the results reach the "
+                      "render through the '{}' modifier".format(obj.name, base_count, len(co), transfer.MODIFIER_NAME))
         # density
         mfp = smallest_mean_free_path(item.settings)
         distance = pm.nearest_distance_to_box(camera["location"], world) if camera else 0.0
@@ -446,8 +447,7 @@ class PrepassJob:
             bm.to_mesh(mesh)
             bm.free()
             mesh.update()
-        item.info.update({"route": item.route, "queries": int(len(world) if item.query_index is None
-                                                                   else len(item.query_index)),
+        item.info.update({"route": item.route, "queries": int(len(world)),
                           "spacing": float(spacing), "mesh_spacing": float(edge), "refinements": int(steps),
                           "footprint": float(footprint), "mfp_min": float(mfp)})
         co, normals, tris, material_index = _mesh_arrays(mesh)
@@ -464,7 +464,7 @@ class PrepassJob:
             if index < len(mesh.materials):
                 mesh.materials[index] = slot.material
         if self.use_cache:
-            count = len(obj.data.vertices)
+            count = len(item.query_positions)
             item.cached = read_cache(cache_path(self.cache_dir, obj, self.scene.frame_current), item.digest, count)
             if item.cached is not None and not all(c in item.cached for c in item.components):
                 item.cached = None
@@ -571,7 +571,7 @@ class PrepassJob:
     def _gather(self, item, camera):
         from ..profiles import gather as gather_module
         start = time.perf_counter()
-        queries = item.query_positions if item.query_index is None else item.query_positions[item.query_index]
+        queries = item.query_positions
         by_lut = {}
         for component in item.components:
             key, side = OUTPUTS[component]
@@ -620,6 +620,12 @@ class PrepassJob:
             obj, mesh = item.obj, item.obj.data
             results = item.cached if item.cached is not None else item.results
             count = len(mesh.vertices)
+            queried = results
+            if item.query_index is not None:
+                transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
+                results = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+            else:
+                transfer.remove(obj)
             active_name = mesh.color_attributes.active_color_name if mesh.color_attributes.active_color else None
             render_index = mesh.color_attributes.render_color_index
             for component in item.components:
@@ -643,7 +649,7 @@ class PrepassJob:
             if self.write_cache_files and item.cached is None and item.components:
                 path = cache_path(self.cache_dir, obj, frame)
                 try:
-                    write_cache(path, {c: results[c][:count] for c in item.components}, item.digest, frame)
+                    write_cache(path, {c: queried[c] for c in item.components}, item.digest, frame)
                     item.info["cache"] = path
                 except (ImportError, OSError) as error:
                     self.warn("could not write the cache {}: {}".format(path, error))

@@ -152,13 +152,15 @@ def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_
 
 
 def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, max_steps=MAX_SUBDIVISION_STEPS):
-    """Edge-halving steps so that the mean edge is at most ``spacing``, within the sample budget.
+    """Edge-halving steps that bring the sample spacing nearest ``spacing``, within the sample budget.
 
     Returns (steps, capped): capped is True when the budget (or max_steps) stopped refinement early.
     """
     if edge_length <= 0 or spacing <= 0 or samples <= 0:
         return 0, False
-    wanted = max(0, int(math.ceil(math.log2(edge_length / spacing)))) if edge_length > spacing else 0
+    # Nearest power of two: the spacing reached is within a factor sqrt(2) of the target (ceil would
+    # overshoot up to 2x in spacing, 4x in samples).
+    wanted = max(0, int(round(math.log2(edge_length / spacing)))) if edge_length > spacing else 0
     steps = 0
     while steps < min(wanted, max_steps) and samples * 4 ** (steps + 1) <= max_samples:
         steps += 1

@@ -22,6 +22,14 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 import demo  # noqa: E402  (build_scene, enable_extension)
 
 
+def _mean_attribute(obj, name):
+    import numpy as np
+    data = obj.data.color_attributes[name].data
+    values = np.empty(len(data) * 4, np.float32)
+    data.foreach_get("color", values)
+    return values.reshape(-1, 4)[:, :3].mean(axis=0)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=16, help="Cycles samples of the irradiance bake")
@@ -31,6 +39,8 @@ def main(argv=None):
                     help="manual density (samples per mean free path); default Auto")
     ap.add_argument("--size", type=int, default=192, help="render resolution (sets the pixel footprint)")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--albedo", default="material", choices=("material", "white"),
+                    help="colour of the stand-in Lambert during the irradiance bake")
     args = ap.parse_args(argv)
 
     import bpy
@@ -45,7 +55,7 @@ def main(argv=None):
         if args.density:
             api.configure(material, {"illumination_source": "MANUAL", "illumination_density": args.density})
         api.bake_profiles(material)
-        options = {"samples": args.samples, "method": args.method, "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
+        options = {"samples": args.samples, "method": args.method, "albedo": args.albedo, "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
         if args.max_samples:
             options["max_samples"] = args.max_samples
         for run in range(args.repeat):
@@ -57,7 +67,9 @@ def main(argv=None):
                          "gather_s": info["gather_s"], "commit_s": report["commit_s"],
                          "samples": info["samples"], "queries": info["queries"], "refinements": info["refinements"],
                          "spacing": info["spacing"], "mfp_min": info["mfp_min"], "footprint": info["footprint"],
-                         "components": info["components"], "back_fraction": info["back_fraction"]})
+                         "components": info["components"], "back_fraction": info["back_fraction"],
+                         "entering": info["entering"], "mean_result": {
+                             c: [float(v) for v in _mean_attribute(head, c)] for c in info["components"]}})
     finally:
         import addon_utils
         addon_utils.disable(module, default_set=True)

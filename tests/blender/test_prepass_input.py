@@ -184,6 +184,27 @@ def test_subdivided_object_keeps_its_mesh_and_gets_finite_results(swiss_sss):
     top = positions(cube)[:, 2] > 0
     assert np.all(values[top].min(0) > 0)
     assert any("modifiers change the topology" in w for w in report["warnings"])
+    # The render mesh carries the results of every evaluated vertex through the transfer modifier.
+    assert cube.modifiers[-1].name == module("prepass_transfer").MODIFIER_NAME
+    evaluated = cube.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    render_mesh = evaluated.to_mesh()
+    try:
+        data = render_mesh.attributes["sss1_front"].data
+        values = np.empty(len(data) * 4, np.float32)
+        data.foreach_get("color", values)
+        flag = np.empty(len(render_mesh.vertices), np.float32)
+        render_mesh.attributes["sss_prepass"].data.foreach_get("value", flag)
+        co = np.empty(len(render_mesh.vertices) * 3)
+        render_mesh.vertices.foreach_get("co", co)
+    finally:
+        evaluated.to_mesh_clear()
+    values = values.reshape(-1, 4)[:, :3]
+    assert len(values) == report["objects"][cube.name]["queries"] > len(cube.data.vertices)
+    assert np.all(flag == 1) and np.all(np.isfinite(values))
+    z = co.reshape(-1, 3)[:, 2]
+    assert np.all(values[z > 0.95 * z.max()].min(0) > 0)                    # the lit top, every vertex
+    again = module("prepass").bake_prepass(objects=[cube], samples=1, write_cache_files=False)
+    assert len(cube.modifiers) == 2 and again["objects"][cube.name]["queries"] == len(values)
 
 
 def test_attribute_name_clash_is_refused(swiss_sss):
