@@ -121,7 +121,12 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
     if numba:
         par = (m >= PARALLEL_MIN) if parallel is None else bool(parallel)
         if par:
-            T._gather_parallel(queries, qorder, *args, out, counts, 64)
+            import numba as _nb
+            previous = _nb.set_parallel_chunksize(4)     # dynamic hand-out of 4 x 64 queries: the cores are shared
+            try:
+                T._gather_parallel(queries, qorder, *args, out, counts, 64)
+            finally:
+                _nb.set_parallel_chunksize(previous)
         else:
             T._gather_serial(queries, qorder, *args, out, counts)
     else:

@@ -142,7 +142,7 @@ class Octree:
         self.nodei = nodei
         self._moments(starts, counts)
 
-    def _moments(self, starts, counts, chunk=1 << 15):
+    def _moments(self, starts, counts, chunk=1 << 13):
         """Per node and side: centroid, radius, sums of B*A, covariance and per-channel dipole (NODE_*).
 
         A side of a node is live (gets a row) when it has a sample with B*A != 0 (exact integer

@@ -143,7 +143,8 @@ def test_parallel_equals_serial(luts):
 
 
 def _plane(spacing, half):
-    g = np.arange(-half, half + spacing / 2, spacing)
+    k = int(np.ceil(half / spacing))
+    g = np.arange(-k, k + 1) * spacing                   # a sample at the origin
     x, y = np.meshgrid(g, g, indexing="ij")
     pos = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
     return pos, np.full(pos.shape[0], spacing ** 2)
@@ -152,9 +153,10 @@ def _plane(spacing, half):
 def test_uniform_plane_gives_the_lut_total():
     """A uniformly irradiated plane wider than the profile: M = B (total - energy left out).
 
-    The sample disks do not tile the plane, so the point between samples differs from the sample
-    point; the tolerance is the measured discretisation error of the contract's near field
-    (docs/gather.md) with a margin, at a spacing of 1/20 of the mean free path."""
+    The contract's near field (own disk exact, neighbours at their centres) is exact only in the
+    limit of fine sampling: at a spacing of 1/4 mean free path it measured -0.7 to -0.9 % at a
+    sample, +1.4 to +2.8 % half-way between two samples (inside both footprints) and -1.7 to -2.9 %
+    at a cell corner (in no footprint); the error halves with the spacing (docs/gather.md)."""
     sa, ssp = profiles.invert("qd", (0.8, 0.6, 0.4), (1.0, 1.0, 1.0), 1.3)
     lut = profiles.bake_lut("qd", sa, ssp, 1.3)
     spacing = 0.25
@@ -164,11 +166,10 @@ def test_uniform_plane_gives_the_lut_total():
     q = np.array([[0.0, 0.0, 0.0], [spacing / 2, 0.0, 0.0], [spacing / 2, spacing / 2, 0.0]])
     expected = lut.total - lut.energy_left_out
     for method in ("brute", "tree"):
-        m = G.gather(pos, areas, irr, sides, q, {"a": lut}, [("a", "front")], method=method)[:, 0]
-        np.testing.assert_allclose(m / expected, 1.0, atol=PLANE_TOL)
-
-
-PLANE_TOL = 0.02
+        m = G.gather(pos, areas, irr, sides, q, {"a": lut}, [("a", "front")], method=method)[:, 0] / expected
+        assert np.all(np.abs(m[0] - 1.0) <= 0.012)
+        assert np.all(np.abs(m[1:] - 1.0) <= 0.035)
+        assert np.all(m[1] > 1.0) and np.all(m[2] < 1.0)
 
 
 def test_sharp_shadow_edge_halves_the_exitance(luts):

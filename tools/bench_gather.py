@@ -88,13 +88,15 @@ def error(tree, ref):
 
 
 def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, trace=False):
-    times = []
+    times, cpu = [], []
     st = {}
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound,
                        use_numba=use_numba, stats=st)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    st["cpu_s"] = float(np.median(cpu))
     peak = None
     if trace:
         tracemalloc.start()
@@ -122,7 +124,7 @@ def main():
     print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}; numba: {profiles.HAVE_NUMBA}")
     rows = []
     sizes = [int(s) for s in a.sizes.split(",")]
-    print(f"{'N = M':>9} {'bound':>6} {'time s':>8} {'us/query':>9} {'err max':>8} {'err all':>8} "
+    print(f"{'N = M':>9} {'bound':>6} {'time s':>8} {'cpu s':>7} {'us/query':>9} {'err max':>8} {'err all':>8} "
           f"{'B/sample':>9} {'nodes/q':>8} {'pairs/q':>8}")
     for n in sizes:
         pos, areas, irr, sides = scene(n)
@@ -131,12 +133,13 @@ def main():
         repeat = a.repeat if n < 1_000_000 else max(1, min(a.repeat, 2))
         res, t, st, peak = run(pos, areas, irr, sides, luts, outputs, a.bound, repeat, trace=True)
         e_max, e_all = error(res[qidx], ref)
-        row = {"n": n, "bound": a.bound, "time_s": t, "us_per_query": 1e6 * t / n, "err_max": e_max,
+        row = {"n": n, "bound": a.bound, "time_s": t, "cpu_s": st["cpu_s"], "us_per_query": 1e6 * t / n,
+               "err_max": e_max,
                "err_all": e_all, "bytes_per_sample": peak / n, "tree_bytes_per_sample": st["tree_bytes"] / n,
                "nodes_per_query": st["nodes_visited"] / n, "pairs_per_query": st["sample_pairs"] / n,
                "kind": "size"}
         rows.append(row)
-        print(f"{n:>9} {a.bound:>6.3g} {t:>8.3f} {row['us_per_query']:>9.2f} {100 * e_max:>7.3f}% "
+        print(f"{n:>9} {a.bound:>6.3g} {t:>8.3f} {row['cpu_s']:>7.2f} {row['us_per_query']:>9.2f} {100 * e_max:>7.3f}% "
               f"{100 * e_all:>7.3f}% {row['bytes_per_sample']:>9.0f} {row['nodes_per_query']:>8.0f} "
               f"{row['pairs_per_query']:>8.0f}")
     if len(sizes) > 1:
@@ -185,36 +188,44 @@ def sweep(rows, luts, outputs, rng, repeat):
         for b in SWEEP_BOUNDS:
             res, t, st, _ = run(pos, areas, irr, sides, luts, outputs, b, repeat)
             e_max, e_all = error(res[qidx], ref)
-            rows.append({"n": n, "bound": b, "time_s": t, "us_per_query": 1e6 * t / n, "err_max": e_max,
+            rows.append({"n": n, "bound": b, "time_s": t, "cpu_s": st["cpu_s"], "us_per_query": 1e6 * t / n,
+                         "err_max": e_max,
                          "err_all": e_all, "bytes_per_sample": None,
                          "tree_bytes_per_sample": st["tree_bytes"] / n,
                          "nodes_per_query": st["nodes_visited"] / n, "pairs_per_query": st["sample_pairs"] / n,
                          "kind": "sweep"})
-            print(f"{n:>9} {b:>6.3g} {t:>8.3f} {1e6 * t / n:>9.2f} {100 * e_max:>7.3f}% {100 * e_all:>7.3f}%")
+            print(f"{n:>9} {b:>6.3g} {t:>8.3f} {st['cpu_s']:>7.2f} {1e6 * t / n:>9.2f} {100 * e_max:>7.3f}% "
+                  f"{100 * e_all:>7.3f}% {'':>9} {st['nodes_visited'] / n:>8.0f} {st['sample_pairs'] / n:>8.0f}")
 
 
 def chart(rows):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
     for n in SWEEP_SIZES:
         sr = [r for r in rows if r["kind"] == "sweep" and r["n"] == n]
-        err = [max(r["err_max"], 1e-7) * 100 for r in sr]
-        ax[0].plot([r["us_per_query"] for r in sr], err, "o-", label=f"N = M = {n:,}")
-        for r, e in zip(sr, err):
-            ax[0].annotate(f"{r['bound']:g}", (r["us_per_query"], e), fontsize=7, xytext=(3, 3),
-                           textcoords="offset points")
+        err = [max(r["err_max"], 1e-5) * 100 for r in sr]               # bound 0 is exact: drawn at the floor
+        x = [1e6 * r["cpu_s"] / n for r in sr]
+        ax[0].plot(x, err, "o-", label=f"N = M = {n:,} ({4 * np.pi * RADIUS ** 2 / n:.2f} mm2 per sample)")
+        for r, xi, e in zip(sr, x, err):
+            ax[0].annotate(f"{r['bound']:g}", (xi, e), fontsize=7, xytext=(3, 3), textcoords="offset points")
     ax[0].set_xscale("log")
     ax[0].set_yscale("log")
+    ax[0].xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax[0].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax[0].axhline(1.0, color="grey", lw=0.8, ls="--")
-    ax[0].set_xlabel("gather time per shading point (us, 2 cores)")
+    ax[0].axvline(1e6 * 30 * 2 / 1e6, color="grey", lw=0.8, ls=":")
+    ax[0].set_xlabel("CPU time per shading point (core-us; the 1M-in-30-s target is 60)")
     ax[0].set_ylabel("worst energy-weighted error vs brute force (%)")
-    ax[0].set_title("error bound sweep (labels: bound)")
+    ax[0].set_title("error bound sweep (labels: bound; 0 = exact)")
     ax[0].legend(fontsize=8)
     sz = [r for r in rows if r["kind"] == "size"]
     if sz:
-        ax[1].plot([r["n"] for r in sz], [r["time_s"] for r in sz], "o-", label=f"tree, bound {sz[0]['bound']:g}")
+        ax[1].plot([r["n"] for r in sz], [r["time_s"] for r in sz], "o-", label=f"wall, bound {sz[0]['bound']:g}")
+        ax[1].plot([r["n"] for r in sz], [r["cpu_s"] for r in sz], "s--", label="CPU (both cores)")
+        ax[1].axhline(30.0, color="grey", lw=0.8, ls="--")
         n0, t0 = sz[0]["n"], sz[0]["time_s"]
         ns = np.array([r["n"] for r in sz], dtype=float)
         ax[1].plot(ns, t0 * ns / n0, "k:", lw=0.8, label="linear")
