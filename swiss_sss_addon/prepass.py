@@ -580,6 +580,7 @@ class PrepassJob:
         power = item.irradiance
         scale_info = {}
         jobs = []
+        energy_start = time.perf_counter()
         for key, wanted in by_lut.items():
             irradiance = power
             if self.conserve_energy and len(item.positions):
@@ -596,6 +597,7 @@ class PrepassJob:
                 irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(item.areas)), 0.2, 1.0)
             jobs.append((key, wanted, irradiance))
         item.info["energy_capped_fraction"] = scale_info
+        item.info["energy_s"] = time.perf_counter() - energy_start
         # Σ B A: the power entering the object over π c, in the units of Σ V A over its surface.
         item.info["entering"] = [float(v) for v in (power * item.areas[:, None]).sum(axis=0)]
         count = max(1, len(queries))

@@ -64,7 +64,7 @@ def main(argv=None):
             wall = time.perf_counter() - start
             info = report["objects"][head.name]
             rows.append({"run": run, "wall_s": wall, "sample_s": info["sample_s"], "bake_s": info["bake_s"],
-                         "gather_s": info["gather_s"], "commit_s": report["commit_s"],
+                         "gather_s": info["gather_s"], "energy_s": info.get("energy_s", 0.0), "commit_s": report["commit_s"],
                          "samples": info["samples"], "queries": info["queries"], "refinements": info["refinements"],
                          "spacing": info["spacing"], "mfp_min": info["mfp_min"], "footprint": info["footprint"],
                          "components": info["components"], "back_fraction": info["back_fraction"],
@@ -75,11 +75,11 @@ def main(argv=None):
         addon_utils.disable(module, default_set=True)
     print("\nS(wi)SS prepass on the demo scene (Blender {}, {} bake samples, gather {}, numba {})".format(
         bpy.app.version_string, args.samples, args.method, profiles.HAVE_NUMBA))
-    print("| run | samples | queries | sampling s | bake s | gather s | write s | total s |")
+    print("| run | samples | queries | sampling s | bake s | gather s (of it energy cap) | write s | total s |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print("| {run} | {samples} | {queries} | {sample_s:.2f} | {bake_s:.2f} | {gather_s:.2f} | {commit_s:.2f} | "
-              "{wall_s:.2f} |".format(**r))
+        print("| {run} | {samples} | {queries} | {sample_s:.2f} | {bake_s:.2f} | {gather_s:.2f} ({energy_s:.2f}) | "
+              "{commit_s:.2f} | {wall_s:.2f} |".format(**r))
     best = min(rows, key=lambda r: r["wall_s"])
     print(json.dumps({"bench": "prepass", "blender": bpy.app.version_string, "bake_samples": args.samples,
                       "method": args.method, "numba": bool(profiles.HAVE_NUMBA), **best}))
