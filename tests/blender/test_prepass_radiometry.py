@@ -150,3 +150,33 @@ def test_shadow_edge_follows_the_half_plane_response(swiss_sss):
     print("shadow edge max error / plateau", error, "at", len(expected), "points")
     assert np.all(error < 0.05)
     assert np.all(values[near][x[near] < edge - MFP].max(axis=0) > 0.01 * plateau)   # light bleeds into the shadow
+
+
+def test_world_light_and_every_lamp_type_reach_the_prepass(swiss_sss):
+    """A uniform world of radiance L above an open slab gives B = E/π = L, so V = L·R_tot; point,
+    spot and area lamps add finite, positive light."""
+    prepass, compat = module("prepass"), module("compat")
+    scene = empty_scene(world=True)
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    compat.ensure_node_tree(world)                     # use_nodes on 4.5, always nodes on 5.x
+    background = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    radiance = 0.5
+    background.inputs["Color"].default_value = (radiance, radiance, radiance, 1.0)
+    background.inputs["Strength"].default_value = 1.0
+    add_camera()
+    slab = add_slab(0.3, 31)
+    material = swiss(slab, "DIPOLE", input_mode="PHYSICAL", sigma_a=SIGMA_A, sigma_s_prime=SIGMA_S_PRIME)
+    prepass.bake_prepass(objects=[slab], samples=64, write_cache_files=False)
+    centre = np.argmin(np.linalg.norm(positions(slab), axis=1))
+    total, _profiles, _coefficients = rd_total(material)
+    got = attribute(slab, "sss1_front")[centre]
+    print("world light", got, "expected", radiance * total, "error", got / (radiance * total) - 1)
+    np.testing.assert_allclose(got, radiance * total, rtol=0.03)
+    background.inputs["Strength"].default_value = 0.0
+    for kind, location in (('POINT', (0.05, 0, 0.1)), ('SPOT', (-0.05, 0, 0.1)), ('AREA', (0, 0.05, 0.1))):
+        bpy.ops.object.light_add(type=kind, location=location)
+        bpy.context.active_object.data.energy = 1.0
+    prepass.bake_prepass(objects=[slab], samples=4, write_cache_files=False)
+    values = attribute(slab, "sss1_front")
+    assert np.all(np.isfinite(values)) and np.all(values[centre] > 0)
