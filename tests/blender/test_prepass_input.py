@@ -144,6 +144,7 @@ def test_operator_cancel_and_failure_leave_the_scene_as_it_was(swiss_sss, monkey
         bpy.ops.swiss_sss.bake_prepass()
     slab, _material = lit_slab()
     assert bpy.ops.swiss_sss.bake_prepass(samples=1) == {'FINISHED'}
+    assert bpy.ops.swiss_sss.bake_prepass('INVOKE_DEFAULT', samples=1) == {'FINISHED'}   # no window: runs at once
     assert slab.data.attributes[module("nodes").PREPASS_FLAG].data[0].value == 1.0
     api = module("api")
     assert api.prepass_state(slab.active_material) == "DONE"
@@ -258,3 +259,24 @@ def test_the_node_group_renders_the_results_into_its_aov(swiss_sss, tmp_path):
     expected = SUN / math.pi * total
     print("rendered AOV", got, "expected", expected, "error", got / expected - 1)
     np.testing.assert_allclose(got, expected, rtol=0.02)
+
+
+def test_material_luts_read_back_the_baked_tables(swiss_sss):
+    prepass, api = module("prepass"), module("api")
+    from importlib import import_module
+    profiles = import_module(api.__name__.rsplit(".", 2)[0] + ".profiles")
+    empty_scene()
+    slab = add_slab(0.05, 4)
+    material = swiss(slab, "QD", single_weight=0.5)
+    luts = prepass.material_luts(material)
+    assert set(luts) == {"sss1", "sss1_single"}
+    model, sigma_a, sigma_s_prime, eta, near = api.layer_profile(api.read_settings(material), "sss1")
+    direct = profiles.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=material.swiss_sss.lut_tolerance,
+                               near_source=near)
+    r = np.linspace(0, direct.r_max, 57)
+    np.testing.assert_allclose(luts["sss1"](r), direct(r), rtol=1e-5, atol=1e-6 * direct.values.max())
+    np.testing.assert_allclose(luts["sss1"].energy_within(r), direct.energy_within(r), rtol=1e-5, atol=1e-7)
+    api.configure(material, {"sss1": {"scatter_color": (0.2, 0.3, 0.4)}})       # stale: baked again
+    assert api.layer_state(material, "sss1") == "STALE"
+    prepass.material_luts(material)
+    assert api.layer_state(material, "sss1") == "BAKED"

@@ -75,7 +75,8 @@ def rd_total(material, layer="sss1"):
     api = module("api")
     import importlib
     profiles = importlib.import_module(api.__name__.rsplit(".", 2)[0] + ".profiles")
-    model, sigma_a, sigma_s_prime, eta = api.layer_coefficients(api.read_settings(material), layer)
+    model, sigma_a, sigma_s_prime, eta, near = api.layer_profile(api.read_settings(material), layer)
+    assert not near                      # these tests use no single scattering: no near-source correction
     return np.asarray(profiles.rd_total(model, sigma_a, sigma_s_prime, eta), float), profiles, \
         (model, sigma_a, sigma_s_prime, eta)
 
