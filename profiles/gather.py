@@ -19,6 +19,7 @@ import numpy as np
 
 ERROR_BOUND = 0.2          # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
 AUTO_BRUTE_PAIRS = 4_000_000
+NEAR_FIELDS = ("disk", "point")
 PARALLEL_MIN = 4096
 
 SIDES = {"front": (0,), "back": (1,), "all": (0, 1)}
@@ -52,7 +53,7 @@ def _check(positions, areas, irradiance, sides, queries):
 
 
 def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="brute", chunk=256,
-           **options):
+           near_field="disk", **options):
     """Exitance (M, len(outputs), 3) at ``queries`` for each output (lut_key, side).
 
     positions (N, 3), areas (N,), irradiance (N, 3), sides (N,) 0 = front / 1 = back,
@@ -75,6 +76,8 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
             raise ValueError(f"outputs: side must be front, back or all (got {side!r})")
     if method not in ("brute", "tree", "auto"):
         raise ValueError(f"method: unknown gather method {method!r}")
+    if near_field not in NEAR_FIELDS:
+        raise ValueError(f"near_field: expected one of {NEAR_FIELDS} (got {near_field!r})")
     requested = method
     if method == "auto":
         method = "brute" if positions.shape[0] * queries.shape[0] <= AUTO_BRUTE_PAIRS else "tree"
@@ -82,12 +85,12 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
         unknown = set(options) - {"stats"}
         if unknown and requested == "brute":
             raise ValueError(f"options: {sorted(unknown)} apply to method='tree' only")
-        return _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk)
-    return _tree(positions, areas, irradiance, sides, queries, luts, outputs, **options)
+        return _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field)
+    return _tree(positions, areas, irradiance, sides, queries, luts, outputs, near_field, **options)
 
 
-def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bound=None, leaf_size=None,
-          parallel=None, use_numba=None, stats=None):
+def _tree(positions, areas, irradiance, sides, queries, luts, outputs, near_field, error_bound=None,
+          leaf_size=None, parallel=None, use_numba=None, stats=None):
     from . import octree as T
     from ._jit import HAVE_NUMBA
 
@@ -117,7 +120,8 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
     counts = np.zeros(3, np.int64)
     numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
     args = (tree.nodei, tree.rows, tree.pos, tree.irr, tree.area, tree.rho, tree.side, tab, n1s, scales, rmaxs,
-            tots, out_lut, out_mask, rfar, bound)
+            tots, out_lut, out_mask, rfar, bound, 1 if near_field == "disk" else 0, T.GAUSS_COS, T.GAUSS_SIN,
+            T.GAUSS_W)
     if numba:
         par = (m >= PARALLEL_MIN) if parallel is None else bool(parallel)
         if par:
@@ -131,7 +135,7 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
             T._gather_serial(queries, qorder, *args, out, counts)
     else:
         T._gather_numpy(queries, qorder, tree, [luts[k] for k in keys], tab, n1s, scales, out_lut, out_mask, rfar,
-                        bound, out, counts)
+                        bound, near_field, out, counts)
     if stats is not None:
         stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]), sample_pairs=int(counts[2]),
                      n_nodes=tree.n_nodes, tree_bytes=tree.nbytes() + tab.nbytes,
@@ -139,7 +143,9 @@ def _tree(positions, areas, irradiance, sides, queries, luts, outputs, error_bou
     return out
 
 
-def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
+def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field="point"):
+    if near_field == "disk":
+        return _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chunk)
     out = np.zeros((queries.shape[0], len(outputs), 3))
     rho = np.sqrt(areas / np.pi)
     power = irradiance * areas[:, None]                         # B_i A_i
@@ -157,4 +163,24 @@ def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
             if np.any(own):
                 contrib = np.where(own[..., None], (disk[key][mask] * irradiance[mask])[None], contrib)
             out[start:start + chunk, o] = contrib.sum(axis=1)
+    return out
+
+
+def _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
+    """The O(N M) reference with near_field="disk" (each sample the disk of its area, octree.pair_np)."""
+    from . import octree as T
+
+    out = np.zeros((queries.shape[0], len(outputs), 3))
+    rho = np.sqrt(areas / np.pi)
+    tables = {key: T.lut_tables([luts[key]]) for key in {k for k, _ in outputs}}
+    for start in range(0, queries.shape[0], chunk):
+        q = queries[start:start + chunk]
+        d = np.sqrt(((q[:, None, :] - positions[None, :, :]) ** 2).sum(-1))       # (m, N)
+        for o, (key, side) in enumerate(outputs):
+            tab, n1s, scales = tables[key][:3]
+            mask = np.isin(sides, SIDES[side])
+            m, k = d.shape[0], int(mask.sum())
+            contrib = T.pair_np(tab[0], n1s[0], scales[0], luts[key], d[:, mask].ravel(), np.tile(rho[mask], m),
+                                np.tile(irradiance[mask], (m, 1)), np.tile(areas[mask], m), "disk")
+            out[start:start + chunk, o] = contrib.reshape(m, k, 3).sum(axis=1)
     return out

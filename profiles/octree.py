@@ -30,7 +30,20 @@ LEAF_SIZE = 8
 STACK = 512
 # per node and side, node[i, side, :]: centroid (3), radius, sum of B*A (3), covariance about the
 # centroid per unit weight (xx yy zz xy xz yz), per-channel dipole sum B*A (y - c) (3 x 3)
-NODE_C, NODE_R, NODE_W, NODE_S, NODE_D, NODE_F = 0, 3, 4, 7, 13, 22
+# centroid, and the weighted mean of rho^2 / 8 (the sample disks' own spread, see NEAR_K)
+NODE_C, NODE_R, NODE_W, NODE_S, NODE_D, NODE_Q, NODE_F = 0, 3, 4, 7, 13, 22, 23
+
+# near field (near_field="disk"): a sample is the disk of its area; within NEAR_K footprint radii the
+# disk integral of Rd by GAUSS_N-point Gauss-Legendre in t, r = max(d, rho) - min(d, rho) cos t (the
+# substitution removes the square-root ends of the arc angle); beyond, its expansion to second
+# order, A [Rd(d) + rho^2/8 (Rd''(d) + Rd'(d)/d)] (a uniform disk's in-plane spread is rho^2/4 per axis)
+NEAR_K = 2.0
+GAUSS_N = 8
+_gx, _gw = np.polynomial.legendre.leggauss(GAUSS_N)
+GAUSS_T = np.ascontiguousarray((_gx + 1.0) * (np.pi / 2))
+GAUSS_W = np.ascontiguousarray(_gw * (np.pi / 2))
+GAUSS_COS = np.cos(GAUSS_T)
+GAUSS_SIN = np.sin(GAUSS_T)
 
 
 # ------------------------------------------------------------------------------------------ build
@@ -186,15 +199,15 @@ class Octree:
 
     def _moments_level(self, s, ln, slot, chunk):
         k = s.shape[0]
-        acc1 = np.zeros((k, 2, 7))                       # sum B*A (3), weight, weight * position (3)
+        acc1 = np.zeros((k, 2, 8))           # sum B*A (3), weight, weight * position (3), weight * rho^2/8
         for nodes, idx, _, cut in self._chunks(s, ln, chunk):
             ba = self.irr[idx] * self.area[idx, None]          # B_i A_i, as the brute force
             w = np.abs(ba).sum(axis=1)
             for sd in (0, 1):
                 m = self.side[idx] == sd
                 wv = np.where(m, w, 0.0)
-                vals = np.concatenate([np.where(m[:, None], ba, 0.0), wv[:, None], self.pos[idx] * wv[:, None]],
-                                      axis=1)
+                vals = np.concatenate([np.where(m[:, None], ba, 0.0), wv[:, None], self.pos[idx] * wv[:, None],
+                                       (wv * (self.rho[idx] * self.rho[idx] * 0.125))[:, None]], axis=1)
                 acc1[nodes, sd] += np.add.reduceat(vals, cut, axis=0)
         wt = acc1[:, :, 3]
         cen = acc1[:, :, 4:7] / np.where(wt > 0, wt, 1.0)[:, :, None]
@@ -221,7 +234,8 @@ class Octree:
                 continue
             out = np.concatenate([cen[:, sd], rad[:, sd, None], acc1[:, sd, 0:3],
                                   acc2[:, sd, 0:6] / np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None],
-                                  acc2[:, sd, 6:15]], axis=1)
+                                  acc2[:, sd, 6:15],
+                                  acc1[:, sd, 7:8] / np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None]], axis=1)
             self.rows[slot[has, sd]] = out[has]
 
     @property
@@ -306,9 +320,57 @@ def _lookup_add(tab, n1, scale, li, r, b, a, acc, o):
 
 
 @njit(inline="always")
-def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, acc, o):
+def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o):
+    """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar."""
+    u = math.sqrt(r) * scale
+    if u >= n1:
+        return
+    i = int(u)
+    f = u - i
+    q = rho * rho * 0.125
+    for c in range(3):
+        v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
+        g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
+        g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
+        acc[o, c] += (v + q * (g2 + g1 / r)) * (b[c] * a)
+
+
+@njit(inline="always")
+def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, gc, gs, gw):
+    """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
+    m = max(d, rho)
+    h = min(d, rho)
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    if d < rho:
+        s0 = _energy_within(tab, n1, rmax, tots, li, rho - d, 0)
+        s1 = _energy_within(tab, n1, rmax, tots, li, rho - d, 1)
+        s2 = _energy_within(tab, n1, rmax, tots, li, rho - d, 2)
+    if h > 0.0:
+        for k in range(gc.shape[0]):
+            r = m - h * gc[k]
+            u = math.sqrt(r) * scale
+            if u >= n1:
+                continue
+            cth = (r * r + d * d - rho * rho) / (2.0 * r * d)
+            cth = min(max(cth, -1.0), 1.0)
+            wk = gw[k] * (2.0 * r * math.acos(cth) * h * gs[k])
+            i = int(u)
+            f = u - i
+            s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
+            s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
+            s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
+    acc[o, 0] += s0 * b[0]
+    acc[o, 1] += s1 * b[1]
+    acc[o, 2] += s2 * b[2]
+
+
+@njit(inline="always")
+def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
     """acc[o, :] += the node's sum by its expansion about the centroid to second order:
-    W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)]."""
+    W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)] + W qn (Rd'' + Rd'/d),
+    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point")."""
     u = math.sqrt(d) * scale
     if u >= n1:
         return
@@ -322,13 +384,13 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, acc, o):
         g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
         g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
         udc = nd[13 + 3 * c] * ux + nd[14 + 3 * c] * uy + nd[15 + 3 * c] * uz
-        val = nd[4 + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu))) - g1 * udc
+        val = nd[4 + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
         acc[o, c] += val
 
 
 @njit
 def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
-              rfar, bound, acc, stack, smask, stats):
+              rfar, bound, nf, gc, gs, gw, acc, stack, smask, stats):
     n_out = out_lut.shape[0]
     stack[0] = 0
     smask[0] = 3
@@ -363,10 +425,11 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 ux = dx / d
                 uy = dy / d
                 uz = dz / d
+                qn = nd[22] if nf == 1 else 0.0
                 for o in range(n_out):
                     if (out_mask[o] >> sd) & 1:
                         li = out_lut[o]
-                        _node_add(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, acc, o)
+                        _node_add(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o)
             else:
                 open_mask |= 1 << sd
         if leaf_mask:
@@ -379,7 +442,19 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 dy = x[1] - pos[j, 1]
                 dz = x[2] - pos[j, 2]
                 d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                if d < rho[j]:
+                if nf == 1:
+                    if d < NEAR_K * rho[j]:
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _disk_add(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
+                                          gc, gs, gw)
+                    else:
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _far_add(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o)
+                elif d < rho[j]:
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
@@ -399,21 +474,21 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
 
 @njit
 def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                   out_lut, out_mask, rfar, bound, out, stats):
+                   out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats):
     stack = np.empty(STACK, np.int64)
     smask = np.empty(STACK, np.int64)
     st = np.zeros(3, np.int64)
     for k in range(qidx.shape[0]):
         q = qidx[k]
         _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
-                  out_mask, rfar, bound, out[q], stack, smask, st)
+                  out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, st)
     for k in range(3):
         stats[k] += st[k]
 
 
 @njit(parallel=True)
 def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                     out_lut, out_mask, rfar, bound, out, stats, block):
+                     out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, block):
     nq = qidx.shape[0]
     nblocks = (nq + block - 1) // block
     st_all = np.zeros((nblocks, 3), np.int64)
@@ -424,7 +499,7 @@ def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab,
         for k in range(b * block, min(nq, (b + 1) * block)):
             q = qidx[k]
             _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                      out_lut, out_mask, rfar, bound, out[q], stack, smask, st)
+                      out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, st)
         for k in range(3):
             st_all[b, k] = st[k]
     for k in range(3):
@@ -447,6 +522,38 @@ def _lookup_np(tab, n1, scale, r, nrows=1):
     return res
 
 
+def pair_np(tab, n1, scale, lut, d, rho, b, a, near_field):
+    """(k, 3) contributions of samples (rho, B, A) at distances d: the pair term of the gather,
+    with the arithmetic of the numba kernels (used by the numpy traversal and the brute force)."""
+    out = np.empty((d.shape[0], 3))
+    if near_field == "point":
+        inside = d < rho
+        out[inside] = lut.energy_within(rho[inside]) * b[inside]
+        v, = _lookup_np(tab, n1, scale, d[~inside])
+        out[~inside] = v * (b[~inside] * a[~inside, None])
+        return out
+    near = d < NEAR_K * rho
+    far = ~near
+    df, rf = d[far], rho[far]
+    v, g1, g2 = _lookup_np(tab, n1, scale, df, nrows=3)
+    q = (rf * rf * 0.125)[:, None]
+    out[far] = (v + q * (g2 + g1 / df[:, None])) * (b[far] * a[far, None])
+    dn, rn = d[near], rho[near]
+    m, h = np.maximum(dn, rn), np.minimum(dn, rn)
+    acc = np.where((dn < rn)[:, None], lut.energy_within(np.maximum(rn - dn, 0.0)), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for gc, gs, gw in zip(GAUSS_COS, GAUSS_SIN, GAUSS_W):
+            r = m - h * gc
+            u = np.sqrt(r) * scale
+            valid = (u < n1) & (h > 0.0)
+            cth = np.clip((r * r + dn * dn - rn * rn) / (2.0 * r * dn), -1.0, 1.0)
+            wk = gw * (2.0 * r * np.arccos(cth) * h * gs)
+            v, = _lookup_np(tab, n1, scale, np.where(valid, r, 0.0))
+            acc = acc + np.where(valid[:, None], wk[:, None] * v, 0.0)
+    out[near] = acc * b[near]
+    return out
+
+
 def _accumulate(acc, q, values):
     """acc[q] += values, one bincount per channel."""
     nq = acc.shape[0]
@@ -454,8 +561,8 @@ def _accumulate(acc, q, values):
         acc[:, c] += np.bincount(q, weights=values[:, c], minlength=nq)
 
 
-def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask, rfar, bound, out, stats,
-                  chunk=1024):
+def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask, rfar, bound, near_field, out,
+                  stats, chunk=1024):
     n_out = out_lut.shape[0]
     nodei = tree.nodei
     for q0 in range(0, qidx.shape[0], chunk):
@@ -492,6 +599,7 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                     suu = (na[:, 7] * ux * ux + na[:, 8] * uy * uy + na[:, 9] * uz * uz
                            + 2.0 * (na[:, 10] * ux * uy + na[:, 11] * ux * uz + na[:, 12] * uy * uz))
                     trs = na[:, 7] + na[:, 8] + na[:, 9]
+                    qn = na[:, 22] if near_field == "disk" else np.zeros(na.shape[0])
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
@@ -499,7 +607,8 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                             val = np.empty_like(v)
                             for c in range(3):
                                 udc = na[:, 13 + 3 * c] * ux + na[:, 14 + 3 * c] * uy + na[:, 15 + 3 * c] * uz
-                                val[:, c] = (na[:, 4 + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu)))
+                                val[:, c] = (na[:, 4 + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu))
+                                                             + qn * (g2[:, c] + g1[:, c] / da))
                                              - g1[:, c] * udc)
                             _accumulate(acc[:, o], qa, val)
             lm = leaf_mask != 0
@@ -519,21 +628,14 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                 dy = xp[:, 1] - p[:, 1]
                 dz = xp[:, 2] - p[:, 2]
                 d = np.sqrt(dx * dx + dy * dy + dz * dz)
-                inside = d < tree.rho[j]
                 for o in range(n_out):
                     use = ((out_mask[o] >> sd) & 1) == 1
                     if not np.any(use):
                         continue
                     li = out_lut[o]
-                    inn = use & inside
-                    outs = use & ~inside
-                    if np.any(inn):
-                        ji = j[inn]
-                        _accumulate(acc[:, o], pq[inn], luts[li].energy_within(tree.rho[ji]) * tree.irr[ji])
-                    if np.any(outs):
-                        v, = _lookup_np(tab[li], n1s[li], scales[li], d[outs])
-                        jo = j[outs]
-                        _accumulate(acc[:, o], pq[outs], v * (tree.irr[jo] * tree.area[jo, None]))
+                    ju = j[use]
+                    _accumulate(acc[:, o], pq[use], pair_np(tab[li], n1s[li], scales[li], luts[li], d[use],
+                                                            tree.rho[ju], tree.irr[ju], tree.area[ju], near_field))
             om = open_mask != 0
             if not np.any(om):
                 break

@@ -153,10 +153,11 @@ def _plane(spacing, half):
 def test_uniform_plane_gives_the_lut_total():
     """A uniformly irradiated plane wider than the profile: M = B (total - energy left out).
 
-    The contract's near field (own disk exact, neighbours at their centres) is exact only in the
-    limit of fine sampling: at a spacing of 1/4 mean free path it measured -0.7 to -0.9 % at a
-    sample, +1.4 to +2.8 % half-way between two samples (inside both footprints) and -1.7 to -2.9 %
-    at a cell corner (in no footprint); the error halves with the spacing (docs/gather.md)."""
+    Sample disks do not tile the plane, so points between samples differ from sample points. At a
+    spacing of 1/4 mean free path the point near field (own disk, neighbours at their centres)
+    measured -0.3 to -0.6 % at a sample, +1.7 to +3.1 % half-way between two samples (inside both
+    footprints) and -1.4 to -2.6 % at a cell corner (in none); the disk near field +0.03 to +0.06 %,
+    +0.5 to +0.9 % and -0.7 to -1.2 %. Both errors halve with the spacing (docs/gather.md)."""
     sa, ssp = profiles.invert("qd", (0.8, 0.6, 0.4), (1.0, 1.0, 1.0), 1.3)
     lut = profiles.bake_lut("qd", sa, ssp, 1.3)
     spacing = 0.25
@@ -165,11 +166,33 @@ def test_uniform_plane_gives_the_lut_total():
     sides = np.zeros(pos.shape[0], np.int8)
     q = np.array([[0.0, 0.0, 0.0], [spacing / 2, 0.0, 0.0], [spacing / 2, spacing / 2, 0.0]])
     expected = lut.total - lut.energy_left_out
-    for method in ("brute", "tree"):
-        m = G.gather(pos, areas, irr, sides, q, {"a": lut}, [("a", "front")], method=method)[:, 0] / expected
-        assert np.all(np.abs(m[0] - 1.0) <= 0.012)
-        assert np.all(np.abs(m[1:] - 1.0) <= 0.035)
-        assert np.all(m[1] > 1.0) and np.all(m[2] < 1.0)
+    for near_field, tol_sample, tol_between in (("disk", 0.002, 0.015), ("point", 0.008, 0.035)):
+        for method in ("brute", "tree"):
+            m = G.gather(pos, areas, irr, sides, q, {"a": lut}, [("a", "front")], method=method,
+                         near_field=near_field)[:, 0] / expected
+            slack = 0.005 if method == "tree" else 0.0          # the tree's own error at the default bound
+            assert np.all(np.abs(m[0] - 1.0) <= tol_sample + slack), (near_field, method, m)
+            assert np.all(np.abs(m[1:] - 1.0) <= tol_between + slack), (near_field, method, m)
+            assert np.all(m[1] > 1.0) and np.all(m[2] < 1.0)
+
+
+def test_point_near_field_is_the_original_contract(luts):
+    """near_field="point" keeps the first brute force: own disk exact, every other sample at its centre."""
+    pos, areas, irr, sides = sphere(400)
+    q = np.concatenate([pos[:50], pos[:50] * 1.0005])
+    rho = np.sqrt(areas / np.pi)
+    d = np.sqrt(((q[:, None, :] - pos[None]) ** 2).sum(-1))
+    for key, side in OUTPUTS:
+        lut = luts[key]
+        mask = np.isin(sides, G.SIDES[side])
+        own = lut.energy_within(rho) * irr
+        far = lut(d.ravel()).reshape(d.shape + (3,)) * (irr * areas[:, None])[None]
+        ref = np.where((d < rho)[..., None], own[None], far)[:, mask].sum(axis=1)
+        for method in ("brute", "tree"):
+            opts = {"error_bound": 0.0} if method == "tree" else {}
+            got = G.gather(pos, areas, irr, sides, q, luts, [(key, side)], method=method, near_field="point",
+                           **opts)[:, 0]
+            np.testing.assert_allclose(got, ref, rtol=1e-11, atol=1e-15 * ref.max())
 
 
 def test_sharp_shadow_edge_halves_the_exitance(luts):
@@ -213,14 +236,20 @@ def test_sides_are_separate(luts):
 
 
 def test_energy_on_a_closed_sphere(luts):
-    """sum M A <= sum total B A per channel (the profile cannot create energy)."""
+    """sum M A <= sum total B A per channel: the profile cannot create energy.
+
+    Exactly so for the continuous integral; the sum over shading points is a point quadrature of it,
+    which the disk near field overshoots by its sample-point error (+0.1 % at a spacing of one mean
+    free path on the plane; this sphere has 2.2 blue mean free paths per spacing), the point near
+    field undershoots."""
     pos, areas, irr, sides = sphere(5000)
-    for key in ("sss1", "sss1_single", "sss3"):
-        m = G.gather(pos, areas, irr, sides, pos, luts, [(key, "all")], method="tree")[:, 0]
-        out = (m * areas[:, None]).sum(axis=0)
-        inp = luts[key].total * (irr * areas[:, None]).sum(axis=0)
-        assert np.all(out <= inp * 1.0001)
-        assert np.all(out >= 0.8 * inp)          # a 30 mm sphere is flat on the profile's scale
+    for near_field, slack in (("disk", 0.01), ("point", 1e-4)):
+        for key in ("sss1", "sss1_single", "sss3"):
+            m = G.gather(pos, areas, irr, sides, pos, luts, [(key, "all")], method="tree", near_field=near_field)[:, 0]
+            out = (m * areas[:, None]).sum(axis=0)
+            inp = luts[key].total * (irr * areas[:, None]).sum(axis=0)
+            assert np.all(out <= inp * (1.0 + slack)), (near_field, key, out / inp)
+            assert np.all(out >= 0.8 * inp)          # a 30 mm sphere is flat on the profile's scale
 
 
 def test_auto_and_options(luts):
@@ -238,6 +267,8 @@ def test_auto_and_options(luts):
         G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="octree")
     with pytest.raises(ValueError, match="options"):
         G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="brute", error_bound=0.1)
+    with pytest.raises(ValueError, match="near_field"):
+        G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", near_field="gauss")
     with pytest.raises(TypeError):
         G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree", bogus=1)
 
@@ -257,4 +288,9 @@ def test_degenerate_inputs(luts):
     ref = G.gather(pos, areas, irr, sides, q, luts, out, method="brute")
     for numba in (True, False):
         tree = G.gather(pos, areas, irr, sides, q, luts, out, method="tree", error_bound=0.0, use_numba=numba)
+        np.testing.assert_allclose(tree, ref, rtol=1e-11)
+    for near_field in ("point", "disk"):
+        ref = G.gather(pos, areas, irr, sides, q, luts, out, method="brute", near_field=near_field)
+        tree = G.gather(pos, areas, irr, sides, q, luts, out, method="tree", error_bound=0.0, near_field=near_field,
+                        use_numba=False)
         np.testing.assert_allclose(tree, ref, rtol=1e-11)
