@@ -34,6 +34,7 @@ import profiles  # noqa: E402
 from profiles import gather as G  # noqa: E402
 
 RADIUS = 100.0          # mm
+NEAR_FIELD = "disk"
 N_CHECK = 300           # brute-force queries per size
 
 
@@ -76,7 +77,7 @@ def brute_subset(pos, areas, irr, sides, qidx, luts, outputs):
         d = np.sqrt(((pos - pos[q]) ** 2).sum(axis=1))
         near = d <= reach
         out[k] = G.gather(pos[near], areas[near], irr[near], sides[near], pos[q:q + 1], luts, outputs,
-                          method="brute")[0]
+                          method="brute", near_field=NEAR_FIELD)[0]
     return out
 
 
@@ -93,7 +94,7 @@ def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, tr
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         res = G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound,
-                       use_numba=use_numba, stats=st)
+                       use_numba=use_numba, stats=st, near_field=NEAR_FIELD)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     st["cpu_s"] = float(np.median(cpu))
@@ -102,7 +103,8 @@ def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, tr
         tracemalloc.start()
         tracemalloc.reset_peak()
         base = tracemalloc.get_traced_memory()[0]
-        G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, use_numba=use_numba)
+        G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, use_numba=use_numba,
+                 near_field=NEAR_FIELD)
         peak = tracemalloc.get_traced_memory()[1] - base - res.nbytes
         tracemalloc.stop()
     return res, float(np.median(times)), st, peak
@@ -116,12 +118,19 @@ def main():
     ap.add_argument("--sweep", action="store_true", help="error bound x density sweep and the chart")
     ap.add_argument("--docs", action="store_true", help="also copy the chart to docs/figures/")
     ap.add_argument("--numpy", action="store_true", help="also time the numpy fallback (smallest size)")
+    ap.add_argument("--plane", action="store_true", help="near-field table on a uniformly lit plane")
+    ap.add_argument("--near-field", default="disk", choices=G.NEAR_FIELDS)
     a = ap.parse_args()
+    global NEAR_FIELD
+    NEAR_FIELD = a.near_field
     luts, outputs = layers()
     rng = np.random.default_rng(7)
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=True)     # compile
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=False)
-    print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}; numba: {profiles.HAVE_NUMBA}")
+    print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}; numba: {profiles.HAVE_NUMBA}; "
+          f"near field: {NEAR_FIELD}")
+    if a.plane:
+        plane_table()
     rows = []
     sizes = [int(s) for s in a.sizes.split(",")]
     print(f"{'N = M':>9} {'bound':>6} {'time s':>8} {'cpu s':>7} {'us/query':>9} {'err max':>8} {'err all':>8} "
@@ -173,6 +182,29 @@ def main():
     size_rows = [r for r in rows if r["kind"] == "size"]
     print(json.dumps({"sizes": size_rows, "scaling_exponent": exponent, "numpy": numpy_row,
                       "load_average": os.getloadavg()[0], "cores": os.cpu_count()}))
+
+
+def plane_table():
+    """Uniformly lit plane (exact answer: the LUT's energy within r_max): relative error of the brute
+    force at a sample, half-way between two samples and at a cell corner, per near field and spacing."""
+    sa, ssp = profiles.invert("qd", (0.8, 0.6, 0.4), (1.0, 1.0, 1.0), 1.3)       # mean free path 1 mm
+    lut = profiles.bake_lut("qd", sa, ssp, 1.3)
+    expected = lut.total - lut.energy_left_out
+    print("uniform plane, albedo (0.8, 0.6, 0.4), mean free path 1: error % (R / G / B) of the brute force")
+    print("| spacing (mfp) | near field | at a sample | between two samples | cell corner |")
+    print("|---|---|---|---|---|")
+    for spacing in (1.0, 0.5, 0.25):
+        k = int(np.ceil((lut.r_max + 1.0) / spacing))
+        g = np.arange(-k, k + 1) * spacing
+        x, y = np.meshgrid(g, g, indexing="ij")
+        pos = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+        n = pos.shape[0]
+        q = np.array([[0.0, 0.0, 0.0], [spacing / 2, 0.0, 0.0], [spacing / 2, spacing / 2, 0.0]])
+        for nf in G.NEAR_FIELDS:
+            m = G.gather(pos, np.full(n, spacing ** 2), np.ones((n, 3)), np.zeros(n, np.int8), q, {"a": lut},
+                         [("a", "front")], method="brute", near_field=nf)[:, 0] / expected - 1.0
+            cells = [" / ".join(f"{100 * v:+.2f}" for v in row) for row in m]
+            print(f"| {spacing:g} | {nf} | " + " | ".join(cells) + " |")
 
 
 SWEEP_BOUNDS = (0.0, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4)
