@@ -581,6 +581,10 @@ class PrepassJob:
         scale_info = {}
         jobs = []
         energy_start = time.perf_counter()
+
+        def lattice_gather(*args):
+            # The quadrature factor from the gather itself (exact sums): it follows its near-field rule.
+            return gather_module.gather(*args, method="brute")
         for key, wanted in by_lut.items():
             irradiance = power
             if self.conserve_energy and len(item.positions):
@@ -589,12 +593,14 @@ class PrepassJob:
                 weights = gather_module.gather(item.positions, item.areas, np.ones((len(item.positions), 3)),
                                                np.zeros(len(item.positions), np.int8), item.positions,
                                                {key: item.luts[key]}, [(key, "all")], method=self.method)[:, 0]
-                lattice = pm.lattice_factors(item.luts[key], np.sqrt(item.areas)) if self.quadrature else None
+                lattice = pm.lattice_factors(item.luts[key], np.sqrt(item.areas), gather=lattice_gather) \
+                    if self.quadrature else None
                 scale = pm.energy_scale(weights, item.luts[key].total, lattice)
                 scale_info[key] = float(np.mean(scale < 0.999))
                 irradiance = power * scale
             elif self.quadrature:
-                irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(item.areas)), 0.2, 1.0)
+                irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(item.areas),
+                                                                gather=lattice_gather), 0.2, 1.0)
             jobs.append((key, wanted, irradiance))
         item.info["energy_capped_fraction"] = scale_info
         item.info["energy_s"] = time.perf_counter() - energy_start

@@ -186,7 +186,7 @@ def energy_scale(weights, total, lattice=None):
     return np.where(np.isfinite(scale), scale, 1.0)
 
 
-def lattice_factors(lut, spacings, nodes=24):
+def lattice_factors(lut, spacings, nodes=24, gather=None):
     """lattice_factor at every sample spacing (N,) -> (N, C), interpolated in log h over ``nodes``."""
     spacings = np.asarray(spacings, dtype=np.float64).ravel()
     channels = np.asarray(lut.total).shape[-1]
@@ -196,7 +196,7 @@ def lattice_factors(lut, spacings, nodes=24):
         return out
     lo, hi = spacings[positive].min(), spacings[positive].max()
     grid = np.geomspace(lo, hi, nodes) if hi > lo * 1.0001 else np.array([lo])
-    table = np.array([lattice_factor(lut, h) for h in grid])
+    table = np.array([lattice_factor(lut, h, gather=gather) for h in grid])
     if grid.size == 1:
         out[positive] = table[0]
         return out
@@ -233,12 +233,18 @@ def edge_response(rd_of_r, r_max, s, n=4000):
     return np.array(out)
 
 
-def lattice_factor(lut, spacing, max_cells=300):
+def lattice_factor(lut, spacing, max_cells=300, gather=None):
     """f(h) (C,): what a flat square lattice of samples h apart gives back of the profile's total,
-    seen from a lattice point: own disk (area h², the exact disk integral) + Rd at every other
-    point × h², over R_tot. < 1 where h is comparable to the profile's width (point values of a
-    convex profile underestimate each neighbour's cell); -> 1 for h -> 0 and for h >> the width.
-    The prepass divides each sample's power by it (docs/prepass.md, "quadrature correction")."""
+    seen from a lattice point, over R_tot. < 1 where h is comparable to the profile's width when
+    the neighbours count with their point values (a convex profile's point value underestimates
+    each neighbour's cell); -> 1 for h -> 0 and for h >> the width. The prepass divides each
+    sample's power by it (docs/prepass.md, "quadrature correction").
+
+    gather: None evaluates the point rule here (own disk C(h/sqrt(pi)) + Rd(|k| h) h^2 elsewhere);
+    a callable with profiles.gather's signature (positions, areas, irradiance, sides, queries,
+    luts, outputs) asks the gather itself, so the factor follows whatever near-field rule it uses
+    (a quarter lattice, its multiplicities passed as the irradiance).
+    """
     h = float(spacing)
     total = np.asarray(lut.total, dtype=np.float64)
     if not (h > 0 and math.isfinite(h)):
@@ -246,12 +252,23 @@ def lattice_factor(lut, spacing, max_cells=300):
     cells = int(math.ceil(lut.r_max / h))
     if cells > max_cells:
         return np.ones_like(total)          # h < r_max / 300: the discretisation error is negligible
-    k = np.arange(-cells, cells + 1, dtype=np.float64)
-    gx, gy = np.meshgrid(k, k)
-    r = h * np.sqrt(gx ** 2 + gy ** 2).ravel()
-    r = r[r > 0]
-    own = np.asarray(lut.energy_within(np.array([h / math.sqrt(math.pi)])), dtype=np.float64).reshape(-1)
-    neighbours = np.asarray(lut(r), dtype=np.float64).sum(axis=0) * h * h
+    if gather is not None:
+        k = np.arange(0, cells + 1, dtype=np.float64)
+        gx, gy = np.meshgrid(k, k)
+        gx, gy = gx.ravel(), gy.ravel()
+        multiplicity = np.where((gx > 0) & (gy > 0), 4.0, np.where((gx > 0) | (gy > 0), 2.0, 1.0))
+        positions = np.stack([gx * h, gy * h, np.zeros_like(gx)], axis=1)
+        out = gather(positions, np.full(gx.size, h * h), np.repeat(multiplicity[:, None], total.size, axis=1),
+                     np.zeros(gx.size, np.int8), np.zeros((1, 3)), {"lut": lut}, [("lut", "all")])
+        value = np.asarray(out, dtype=np.float64).reshape(-1)[:total.size]
+    else:
+        k = np.arange(-cells, cells + 1, dtype=np.float64)
+        gx, gy = np.meshgrid(k, k)
+        r = h * np.sqrt(gx ** 2 + gy ** 2).ravel()
+        r = r[r > 0]
+        own = np.asarray(lut.energy_within(np.array([h / math.sqrt(math.pi)])), dtype=np.float64).reshape(-1)
+        value = own + np.asarray(lut(r), dtype=np.float64).sum(axis=0) * h * h
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(total > 0, (own + neighbours) / np.where(total > 0, total, 1.0), 1.0)
+        f = np.where(total > 0, value / np.where(total > 0, total, 1.0), 1.0)
     return np.where(np.isfinite(f) & (f > 0), f, 1.0)
+

@@ -114,6 +114,19 @@ def test_lattice_factor_is_one_for_fine_and_coarse_samples_and_below_in_between(
     assert f[0, 0] == 1.0 and f[2, 0] == pytest.approx(pm.lattice_factor(lut, 2.0)[0], rel=1e-9)
 
 
+def test_lattice_factor_through_the_gather_equals_the_point_rule():
+    """The quarter lattice with multiplicities, through the brute-force gather (point near field),
+    gives the same factor as the direct sum (what the prepass relies on to follow the gather)."""
+    import inspect
+    import profiles
+    from profiles import gather as G
+    lut = profiles.bake_lut("dipole", [2.0, 10.0, 40.0], [198.0, 190.0, 160.0], 1.3)
+    kwargs = {"near_field": "point"} if "near_field" in inspect.signature(G.gather).parameters else {}
+    through = lambda *args: G.gather(*args, method="brute", **kwargs)
+    for h in (0.005, 0.02):
+        np.testing.assert_allclose(pm.lattice_factor(lut, h, gather=through), pm.lattice_factor(lut, h), rtol=1e-9)
+
+
 def test_sanitize_and_edge_response():
     out = pm.sanitize([np.nan, -1.0, np.inf, 0.5])
     assert out.dtype == np.float32 and np.all(np.isfinite(out)) and out[0] == 0 and out[1] == 0 and out[3] == 0.5
