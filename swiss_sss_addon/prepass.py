@@ -577,7 +577,10 @@ class PrepassJob:
             key, side = OUTPUTS[component]
             by_lut.setdefault(key, []).append((component, side))
         results = {c: np.zeros((len(queries), 3)) for c in item.components}
-        power = item.irradiance
+        # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
+        # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
+        keep = item.areas > 0
+        positions, areas, power, sides = item.positions[keep], item.areas[keep], item.irradiance[keep], item.sides[keep]
         scale_info = {}
         jobs = []
         energy_start = time.perf_counter()
@@ -587,32 +590,32 @@ class PrepassJob:
             return gather_module.gather(*args, method="brute")
         for key, wanted in by_lut.items():
             irradiance = power
-            if self.conserve_energy and len(item.positions):
+            if self.conserve_energy and len(positions):
                 # How much of each sample's power its profile hands to the surface (the samples' own
                 # dense quadrature); more than the profile's total happens in thin and concave parts.
-                weights = gather_module.gather(item.positions, item.areas, np.ones((len(item.positions), 3)),
-                                               np.zeros(len(item.positions), np.int8), item.positions,
+                weights = gather_module.gather(positions, areas, np.ones((len(positions), 3)),
+                                               np.zeros(len(positions), np.int8), positions,
                                                {key: item.luts[key]}, [(key, "all")], method=self.method)[:, 0]
-                lattice = pm.lattice_factors(item.luts[key], np.sqrt(item.areas), gather=lattice_gather) \
+                lattice = pm.lattice_factors(item.luts[key], np.sqrt(areas), gather=lattice_gather) \
                     if self.quadrature else None
                 scale = pm.energy_scale(weights, item.luts[key].total, lattice)
                 scale_info[key] = float(np.mean(scale < 0.999))
                 irradiance = power * scale
             elif self.quadrature:
-                irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(item.areas),
+                irradiance = power / np.clip(pm.lattice_factors(item.luts[key], np.sqrt(areas),
                                                                 gather=lattice_gather), 0.2, 1.0)
             jobs.append((key, wanted, irradiance))
         item.info["energy_capped_fraction"] = scale_info
         item.info["energy_s"] = time.perf_counter() - energy_start
         # Σ B A: the power entering the object over π c, in the units of Σ V A over its surface.
-        item.info["entering"] = [float(v) for v in (power * item.areas[:, None]).sum(axis=0)]
+        item.info["entering"] = [float(v) for v in (power * areas[:, None]).sum(axis=0)]
         count = max(1, len(queries))
         chunks = list(range(0, len(queries), QUERY_CHUNK)) or [0]
         for number, first in enumerate(chunks):
             part = queries[first:first + QUERY_CHUNK]
-            if len(part):
+            if len(part) and len(positions):
                 for key, wanted, irradiance in jobs:
-                    out = gather_module.gather(item.positions, item.areas, irradiance, item.sides, part,
+                    out = gather_module.gather(positions, areas, irradiance, sides, part,
                                                {key: item.luts[key]}, [(key, side) for _c, side in wanted],
                                                method=self.method)
                     for o, (component, _side) in enumerate(wanted):
