@@ -588,14 +588,20 @@ class PrepassJob:
         def lattice_gather(*args):
             # The quadrature factor from the gather itself (exact sums): it follows its near-field rule.
             return gather_module.gather(*args, method="brute")
-        for key, wanted in by_lut.items():
-            irradiance = power
-            if self.conserve_energy and len(positions):
-                # How much of each sample's power its profile hands to the surface (the samples' own
-                # dense quadrature); more than the profile's total happens in thin and concave parts.
-                weights = gather_module.gather(positions, areas, np.ones((len(positions), 3)),
+        all_weights = None
+        if self.conserve_energy and len(positions):
+            # How much of each sample's power its profile hands to the surface (the samples' own
+            # dense quadrature); more than the profile's total happens in thin and concave parts.
+            # One traversal for every table.
+            keys = list(by_lut)
+            all_weights = gather_module.gather(positions, areas, np.ones((len(positions), 3)),
                                                np.zeros(len(positions), np.int8), positions,
-                                               {key: item.luts[key]}, [(key, "all")], method=self.method)[:, 0]
+                                               {k: item.luts[k] for k in keys}, [(k, "all") for k in keys],
+                                               method=self.method)
+        for number_key, (key, wanted) in enumerate(by_lut.items()):
+            irradiance = power
+            if all_weights is not None:
+                weights = all_weights[:, number_key]
                 lattice = pm.lattice_factors(item.luts[key], np.sqrt(areas), gather=lattice_gather) \
                     if self.quadrature else None
                 scale = pm.energy_scale(weights, item.luts[key].total, lattice)
