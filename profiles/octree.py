@@ -321,9 +321,10 @@ def _lookup_add(tab, n1, scale, li, r, b, a, acc, o):
 
 @njit(inline="always")
 def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o):
-    """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar."""
+    """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar.
+    A zero-area sample contributes exactly nothing (also at r = 0)."""
     u = math.sqrt(r) * scale
-    if u >= n1:
+    if u >= n1 or a == 0.0:
         return
     i = int(u)
     f = u - i
@@ -420,7 +421,7 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 continue
             if leaf:
                 leaf_mask |= 1 << sd
-            elif rs * rs <= bound * d2:
+            elif rs * rs <= bound * d2 and d2 > 0.0:
                 stats[1] += 1
                 ux = dx / d
                 uy = dy / d
@@ -534,10 +535,12 @@ def pair_np(tab, n1, scale, lut, d, rho, b, a, near_field):
         return out
     near = d < NEAR_K * rho
     far = ~near
-    df, rf = d[far], rho[far]
+    df, rf, af = d[far], rho[far], a[far]
     v, g1, g2 = _lookup_np(tab, n1, scale, df, nrows=3)
     q = (rf * rf * 0.125)[:, None]
-    out[far] = (v + q * (g2 + g1 / df[:, None])) * (b[far] * a[far, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        val = (v + q * (g2 + g1 / df[:, None])) * (b[far] * af[:, None])
+    out[far] = np.where((af > 0.0)[:, None], val, 0.0)          # zero area: nothing, also at d = 0
     dn, rn = d[near], rho[near]
     m, h = np.maximum(dn, rn), np.minimum(dn, rn)
     acc = np.where((dn < rn)[:, None], lut.energy_within(np.maximum(rn - dn, 0.0)), 0.0)
@@ -590,7 +593,7 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                 d = np.sqrt(d2)
                 live = (((mask >> sd) & 1) == 1) & (row >= 0) & ~(d - rs > rfar[sd])
                 leaf_mask |= np.where(live & leaf, 1 << sd, 0)
-                approx = live & ~leaf & (rs * rs <= bound * d2)
+                approx = live & ~leaf & (rs * rs <= bound * d2) & (d2 > 0.0)
                 open_mask |= np.where(live & ~leaf & ~approx, 1 << sd, 0)
                 if np.any(approx):
                     stats[1] += int(approx.sum())

@@ -284,8 +284,9 @@ def test_degenerate_inputs(luts):
     irr = np.ones((n, 3))
     irr[-5:] = 0.0
     sides = (np.arange(n) % 2).astype(np.int8)
-    q = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.5, 0.5, 0.5]])
+    q = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.5, 0.5, 0.5], pos[65]])     # pos[65]: zero area
     ref = G.gather(pos, areas, irr, sides, q, luts, out, method="brute")
+    assert np.all(np.isfinite(ref))
     for numba in (True, False):
         tree = G.gather(pos, areas, irr, sides, q, luts, out, method="tree", error_bound=0.0, use_numba=numba)
         np.testing.assert_allclose(tree, ref, rtol=1e-11)
