@@ -27,29 +27,7 @@ FRONT, BACK = 0, 1
 
 
 def _check(positions, areas, irradiance, sides, queries):
-    positions = np.ascontiguousarray(positions, dtype=np.float64)
-    if positions.ndim != 2 or positions.shape[1] != 3:
-        raise ValueError("positions: expected an (N, 3) array")
-    n = positions.shape[0]
-    areas = np.ascontiguousarray(areas, dtype=np.float64).reshape(-1)
-    irradiance = np.ascontiguousarray(irradiance, dtype=np.float64)
-    sides = np.ascontiguousarray(sides, dtype=np.int8).reshape(-1)
-    queries = np.ascontiguousarray(queries, dtype=np.float64)
-    if areas.shape != (n,):
-        raise ValueError("areas: expected one area per sample")
-    if irradiance.shape != (n, 3):
-        raise ValueError("irradiance: expected an (N, 3) array")
-    if sides.shape != (n,) or np.any((sides != FRONT) & (sides != BACK)):
-        raise ValueError("sides: expected one 0 (front) or 1 (back) per sample")
-    if queries.ndim != 2 or queries.shape[1] != 3:
-        raise ValueError("queries: expected an (M, 3) array")
-    for name, arr in (("positions", positions), ("areas", areas), ("irradiance", irradiance),
-                      ("queries", queries)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name}: must be finite")
-    if np.any(areas < 0):
-        raise ValueError("areas: must be >= 0")
-    return positions, areas, irradiance, sides, queries
+    return _check_samples(positions, areas, irradiance, sides) + (_check_queries(queries),)
 
 
 def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="brute", chunk=256,
@@ -60,87 +38,168 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
     queries (M, 3), luts {key: profiles.LUT}, outputs [(lut_key, "front" | "back" | "all"), ...].
 
     method: "brute" (exact O(N M) reference), "tree" (octree, profiles/octree.py) or "auto" (brute
-    while N * M <= AUTO_BRUTE_PAIRS, else tree). Options of the tree:
-      error_bound  (default ERROR_BOUND): a node is replaced by its centroid when
-                   (node radius / distance to its centroid)^2 <= error_bound; 0 gives the exact sum
+    while N * M <= AUTO_BRUTE_PAIRS, else tree).
+    near_field: "disk" (each sample the disk of its area: exact disk integral within NEAR_K
+    footprint radii, its second-order expansion beyond) or "point" (the first contract: own disk
+    exact, every other sample at its centre); docs/gather.md.
+    Options of the tree:
+      error_bound  (default ERROR_BOUND): a node is replaced by its second-order expansion about
+                   its centroid when (node radius / distance to its centroid)^2 <= error_bound;
+                   0 gives the exact sum
       leaf_size    (default octree.LEAF_SIZE) samples per leaf
       parallel     None (auto: parallel numba for M >= PARALLEL_MIN), True or False
       use_numba    None (auto: when numba is available), False forces the numpy traversal
       stats        a dict to receive counts (nodes visited, approximations, sample pairs, tree bytes)
+
+    To query the same samples in several chunks, build a :class:`Gatherer` once instead (the tree
+    is built once); ``gather(...)`` is ``Gatherer(...)(queries)``.
     """
-    positions, areas, irradiance, sides, queries = _check(positions, areas, irradiance, sides, queries)
-    for key, side in outputs:
-        if key not in luts:
-            raise ValueError(f"outputs: no LUT named {key!r}")
-        if side not in SIDES:
-            raise ValueError(f"outputs: side must be front, back or all (got {side!r})")
-    if method not in ("brute", "tree", "auto"):
-        raise ValueError(f"method: unknown gather method {method!r}")
-    if near_field not in NEAR_FIELDS:
-        raise ValueError(f"near_field: expected one of {NEAR_FIELDS} (got {near_field!r})")
-    requested = method
-    if method == "auto":
-        method = "brute" if positions.shape[0] * queries.shape[0] <= AUTO_BRUTE_PAIRS else "tree"
-    if method == "brute":
-        unknown = set(options) - {"stats"}
-        if unknown and requested == "brute":
-            raise ValueError(f"options: {sorted(unknown)} apply to method='tree' only")
-        return _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field)
-    return _tree(positions, areas, irradiance, sides, queries, luts, outputs, near_field, **options)
+    queries = _check_queries(queries)
+    stats = options.pop("stats", None)
+    g = Gatherer(positions, areas, irradiance, sides, luts, outputs, method=method, chunk=chunk,
+                 near_field=near_field, n_queries=queries.shape[0], **options)
+    return g(queries, stats=stats)
 
 
-def _tree(positions, areas, irradiance, sides, queries, luts, outputs, near_field, error_bound=None,
-          leaf_size=None, parallel=None, use_numba=None, stats=None):
-    from . import octree as T
-    from ._jit import HAVE_NUMBA
+class Gatherer:
+    """The gather prepared for one set of samples, LUTs and outputs; call it on queries (M, 3).
 
-    bound = ERROR_BOUND if error_bound is None else float(error_bound)
-    if not (0.0 <= bound < 1.0):
-        raise ValueError("error_bound: expected 0 <= error_bound < 1")
-    leaf_size = T.LEAF_SIZE if leaf_size is None else int(leaf_size)
-    if leaf_size < 1:
-        raise ValueError("leaf_size: expected >= 1")
-    m = queries.shape[0]
-    out = np.zeros((m, len(outputs), 3))
-    if positions.shape[0] == 0 or m == 0 or not outputs:
-        return out
-    keys = list(dict.fromkeys(k for k, _ in outputs))
-    for key in keys:
-        if luts[key].channels != 3:
-            raise ValueError(f"luts: {key!r} has {luts[key].channels} channels, expected 3 (RGB)")
-    tree = T.Octree(positions, areas, irradiance, sides, leaf_size)
-    tab, n1s, scales, rmaxs, tots = T.lut_tables([luts[k] for k in keys])
-    out_lut = np.array([keys.index(k) for k, _ in outputs], np.int64)
-    out_mask = np.array([sum(1 << s for s in SIDES[side]) for _, side in outputs], np.int64)
-    rfar = np.full(2, -np.inf)
-    for (key, side) in outputs:
-        for sd in SIDES[side]:
-            rfar[sd] = max(rfar[sd], luts[key].r_max)
-    qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
-    counts = np.zeros(3, np.int64)
-    numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
-    args = (tree.nodei, tree.rows, tree.pos, tree.irr, tree.area, tree.rho, tree.side, tab, n1s, scales, rmaxs,
-            tots, out_lut, out_mask, rfar, bound, 1 if near_field == "disk" else 0, T.GAUSS_COS, T.GAUSS_SIN,
-            T.GAUSS_W)
-    if numba:
-        par = (m >= PARALLEL_MIN) if parallel is None else bool(parallel)
-        if par:
-            import numba as _nb
-            previous = _nb.set_parallel_chunksize(4)     # dynamic hand-out of 4 x 64 queries: the cores are shared
-            try:
-                T._gather_parallel(queries, qorder, *args, out, counts, 64)
-            finally:
-                _nb.set_parallel_chunksize(previous)
+    Same arguments and options as :func:`gather` (without the queries; ``stats`` goes to the call).
+    method="auto" picks the brute force while N * n_queries <= AUTO_BRUTE_PAIRS (n_queries
+    defaults to N). The octree, the LUT tables and the sorted samples are built here once, so
+    chunked queries (for progress reports) cost no rebuild.
+    """
+
+    def __init__(self, positions, areas, irradiance, sides, luts, outputs, method="auto", chunk=256,
+                 near_field="disk", n_queries=None, **options):
+        positions, areas, irradiance, sides = _check_samples(positions, areas, irradiance, sides)
+        outputs = [tuple(o) for o in outputs]
+        for key, side in outputs:
+            if key not in luts:
+                raise ValueError(f"outputs: no LUT named {key!r}")
+            if side not in SIDES:
+                raise ValueError(f"outputs: side must be front, back or all (got {side!r})")
+        if method not in ("brute", "tree", "auto"):
+            raise ValueError(f"method: unknown gather method {method!r}")
+        if near_field not in NEAR_FIELDS:
+            raise ValueError(f"near_field: expected one of {NEAR_FIELDS} (got {near_field!r})")
+        n = positions.shape[0]
+        m = n if n_queries is None else int(n_queries)
+        requested = method
+        if method == "auto":
+            method = "brute" if n * m <= AUTO_BRUTE_PAIRS else "tree"
+        if method == "brute" and requested == "brute" and options:
+            raise ValueError(f"options: {sorted(options)} apply to method='tree' only")
+        self.method, self.near_field, self.outputs = method, near_field, outputs
+        self._samples = (positions, areas, irradiance, sides)
+        self._luts, self._chunk = luts, chunk
+        self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, **options) \
+            if method == "tree" else None
+
+    def __call__(self, queries, stats=None):
+        queries = _check_queries(queries)
+        if self._tree is None:
+            return _brute(*self._samples, queries, self._luts, self.outputs, self._chunk, self.near_field)
+        return self._tree.query(queries, stats)
+
+
+def _check_samples(positions, areas, irradiance, sides):
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    if positions.ndim != 2 or positions.shape[1] != 3:
+        raise ValueError("positions: expected an (N, 3) array")
+    n = positions.shape[0]
+    areas = np.ascontiguousarray(areas, dtype=np.float64).reshape(-1)
+    irradiance = np.ascontiguousarray(irradiance, dtype=np.float64)
+    sides = np.ascontiguousarray(sides, dtype=np.int8).reshape(-1)
+    if areas.shape != (n,):
+        raise ValueError("areas: expected one area per sample")
+    if irradiance.shape != (n, 3):
+        raise ValueError("irradiance: expected an (N, 3) array")
+    if sides.shape != (n,) or np.any((sides != FRONT) & (sides != BACK)):
+        raise ValueError("sides: expected one 0 (front) or 1 (back) per sample")
+    for name, arr in (("positions", positions), ("areas", areas), ("irradiance", irradiance)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: must be finite")
+    if np.any(areas < 0):
+        raise ValueError("areas: must be >= 0")
+    return positions, areas, irradiance, sides
+
+
+def _check_queries(queries):
+    queries = np.ascontiguousarray(queries, dtype=np.float64)
+    if queries.ndim != 2 or queries.shape[1] != 3:
+        raise ValueError("queries: expected an (M, 3) array")
+    if not np.all(np.isfinite(queries)):
+        raise ValueError("queries: must be finite")
+    return queries
+
+
+class _Tree:
+    """The octree side of a Gatherer: tree, LUT tables and output descriptors, built once."""
+
+    def __init__(self, positions, areas, irradiance, sides, luts, outputs, near_field, error_bound=None,
+                 leaf_size=None, parallel=None, use_numba=None):
+        from . import octree as T
+        from ._jit import HAVE_NUMBA
+
+        bound = ERROR_BOUND if error_bound is None else float(error_bound)
+        if not (0.0 <= bound < 1.0):
+            raise ValueError("error_bound: expected 0 <= error_bound < 1")
+        leaf_size = T.LEAF_SIZE if leaf_size is None else int(leaf_size)
+        if leaf_size < 1:
+            raise ValueError("leaf_size: expected >= 1")
+        self.n_out = len(outputs)
+        self.empty = positions.shape[0] == 0 or not outputs
+        self.bound, self.parallel, self.near_field = bound, parallel, near_field
+        self.numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
+        if self.empty:
+            return
+        keys = list(dict.fromkeys(k for k, _ in outputs))
+        for key in keys:
+            if luts[key].channels != 3:
+                raise ValueError(f"luts: {key!r} has {luts[key].channels} channels, expected 3 (RGB)")
+        self.keys_luts = [luts[k] for k in keys]
+        self.tree = T.Octree(positions, areas, irradiance, sides, leaf_size)
+        self.tab, self.n1s, self.scales, self.rmaxs, self.tots = T.lut_tables(self.keys_luts)
+        self.out_lut = np.array([keys.index(k) for k, _ in outputs], np.int64)
+        self.out_mask = np.array([sum(1 << s for s in SIDES[side]) for _, side in outputs], np.int64)
+        self.rfar = np.full(2, -np.inf)
+        for (key, side) in outputs:
+            for sd in SIDES[side]:
+                self.rfar[sd] = max(self.rfar[sd], luts[key].r_max)
+
+    def query(self, queries, stats=None):
+        from . import octree as T
+
+        m = queries.shape[0]
+        out = np.zeros((m, self.n_out, 3))
+        if self.empty or m == 0:
+            return out
+        tree = self.tree
+        qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
+        counts = np.zeros(3, np.int64)
+        args = (tree.nodei, tree.rows, tree.pos, tree.irr, tree.area, tree.rho, tree.side, self.tab, self.n1s,
+                self.scales, self.rmaxs, self.tots, self.out_lut, self.out_mask, self.rfar, self.bound,
+                1 if self.near_field == "disk" else 0, T.GAUSS_COS, T.GAUSS_SIN, T.GAUSS_W)
+        if self.numba:
+            par = (m >= PARALLEL_MIN) if self.parallel is None else bool(self.parallel)
+            if par:
+                import numba as _nb
+                previous = _nb.set_parallel_chunksize(4)     # dynamic hand-out of 4 x 64 queries: shared cores
+                try:
+                    T._gather_parallel(queries, qorder, *args, out, counts, 64)
+                finally:
+                    _nb.set_parallel_chunksize(previous)
+            else:
+                T._gather_serial(queries, qorder, *args, out, counts)
         else:
-            T._gather_serial(queries, qorder, *args, out, counts)
-    else:
-        T._gather_numpy(queries, qorder, tree, [luts[k] for k in keys], tab, n1s, scales, out_lut, out_mask, rfar,
-                        bound, near_field, out, counts)
-    if stats is not None:
-        stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]), sample_pairs=int(counts[2]),
-                     n_nodes=tree.n_nodes, tree_bytes=tree.nbytes() + tab.nbytes,
-                     numba=numba, error_bound=bound)
-    return out
+            T._gather_numpy(queries, qorder, tree, self.keys_luts, self.tab, self.n1s, self.scales, self.out_lut,
+                            self.out_mask, self.rfar, self.bound, self.near_field, out, counts)
+        if stats is not None:
+            stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]),
+                         sample_pairs=int(counts[2]), n_nodes=tree.n_nodes,
+                         tree_bytes=tree.nbytes() + self.tab.nbytes, numba=self.numba, error_bound=self.bound)
+        return out
 
 
 def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field="point"):

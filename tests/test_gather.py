@@ -295,3 +295,15 @@ def test_degenerate_inputs(luts):
         tree = G.gather(pos, areas, irr, sides, q, luts, out, method="tree", error_bound=0.0, near_field=near_field,
                         use_numba=False)
         np.testing.assert_allclose(tree, ref, rtol=1e-11)
+
+
+def test_gatherer_builds_once_and_queries_in_chunks(luts):
+    pos, areas, irr, sides = sphere(3000)
+    whole = G.gather(pos, areas, irr, sides, pos, luts, OUTPUTS, method="tree")
+    g = G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS, method="tree")
+    parts = np.concatenate([g(pos[i:i + 700]) for i in range(0, len(pos), 700)])
+    np.testing.assert_array_equal(parts, whole)
+    b = G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS, method="brute")
+    np.testing.assert_array_equal(b(pos[:50]), G.gather(pos, areas, irr, sides, pos[:50], luts, OUTPUTS))
+    assert G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS).method == "tree"          # auto, N x N pairs
+    assert G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS, n_queries=10).method == "brute"
