@@ -174,6 +174,9 @@ class Octree:
         slot[live] = np.arange(int(live.sum()))
         self.nodei[:, 4:6] = slot
         self.rows = np.zeros((int(live.sum()), NODE_F))
+        if HAVE_NUMBA:                  # the same sums in one compiled pass (10 s -> 0.3 s at 1M samples)
+            _moments_kernel(self.nodei, self.pos, self.irr, self.area, self.rho, self.side, self.rows)
+            return
         base = 0
         for s_lev, ln_lev in zip(starts, counts):
             for lo in range(0, s_lev.shape[0], chunk // 4):           # bounded accumulators too
@@ -245,6 +248,98 @@ class Octree:
     def nbytes(self):
         arrays = (self.pos, self.irr, self.area, self.rho, self.side, self.nodei, self.rows)
         return int(sum(a.nbytes for a in arrays))
+
+
+@njit
+def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
+    """Octree._moments_level for every node at once (numba): the same quantities, summed in sample order."""
+    for k in range(nodei.shape[0]):
+        s0 = nodei[k, 0]
+        s1 = s0 + nodei[k, 1]
+        for sd in range(2):
+            row = nodei[k, 4 + sd]
+            if row < 0:
+                continue
+            w0 = 0.0
+            w1 = 0.0
+            w2 = 0.0
+            wt = 0.0
+            px = 0.0
+            py = 0.0
+            pz = 0.0
+            wq = 0.0
+            for j in range(s0, s1):
+                if side[j] != sd:
+                    continue
+                b0 = irr[j, 0] * area[j]
+                b1 = irr[j, 1] * area[j]
+                b2 = irr[j, 2] * area[j]
+                w = abs(b0) + abs(b1) + abs(b2)
+                w0 += b0
+                w1 += b1
+                w2 += b2
+                wt += w
+                px += pos[j, 0] * w
+                py += pos[j, 1] * w
+                pz += pos[j, 2] * w
+                wq += w * (rho[j] * rho[j] * 0.125)
+            wt1 = wt if wt > 0 else 1.0
+            cx = px / wt1
+            cy = py / wt1
+            cz = pz / wt1
+            rad = -1.0
+            sxx = 0.0
+            syy = 0.0
+            szz = 0.0
+            sxy = 0.0
+            sxz = 0.0
+            syz = 0.0
+            dip = np.zeros(9)
+            for j in range(s0, s1):
+                if side[j] != sd:
+                    continue
+                b0 = irr[j, 0] * area[j]
+                b1 = irr[j, 1] * area[j]
+                b2 = irr[j, 2] * area[j]
+                w = abs(b0) + abs(b1) + abs(b2)
+                dx = pos[j, 0] - cx
+                dy = pos[j, 1] - cy
+                dz = pos[j, 2] - cz
+                r = math.sqrt(dx * dx + dy * dy + dz * dz) + rho[j]
+                if r > rad:
+                    rad = r
+                sxx += dx * dx * w
+                syy += dy * dy * w
+                szz += dz * dz * w
+                sxy += dx * dy * w
+                sxz += dx * dz * w
+                syz += dy * dz * w
+                dip[0] += b0 * dx
+                dip[1] += b0 * dy
+                dip[2] += b0 * dz
+                dip[3] += b1 * dx
+                dip[4] += b1 * dy
+                dip[5] += b1 * dz
+                dip[6] += b2 * dx
+                dip[7] += b2 * dy
+                dip[8] += b2 * dz
+            out = rows[row]
+            out[0] = cx
+            out[1] = cy
+            out[2] = cz
+            out[3] = rad
+            out[4] = w0
+            out[5] = w1
+            out[6] = w2
+            out[7] = sxx / wt1
+            out[8] = syy / wt1
+            out[9] = szz / wt1
+            out[10] = sxy / wt1
+            out[11] = sxz / wt1
+            out[12] = syz / wt1
+            for c in range(9):
+                out[13 + c] = dip[c]
+            out[22] = wq / wt1
 
 
 def lut_tables(luts):

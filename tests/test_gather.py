@@ -307,3 +307,15 @@ def test_gatherer_builds_once_and_queries_in_chunks(luts):
     np.testing.assert_array_equal(b(pos[:50]), G.gather(pos, areas, irr, sides, pos[:50], luts, OUTPUTS))
     assert G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS).method == "tree"          # auto, N x N pairs
     assert G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS, n_queries=10).method == "brute"
+
+
+def test_numba_and_numpy_build_the_same_tree(monkeypatch):
+    from profiles import octree as T
+    pos, areas, irr, sides = slab(40, seed=4)
+    a = T.Octree(pos, areas, irr, sides)
+    monkeypatch.setattr(T, "HAVE_NUMBA", False)
+    b = T.Octree(pos, areas, irr, sides)
+    np.testing.assert_array_equal(a.nodei, b.nodei)
+    scale = np.abs(b.rows).max(axis=0)                       # dipoles cancel to ~0: compare on the column scale
+    np.testing.assert_allclose(a.rows, b.rows, rtol=1e-12, atol=1e-12 * scale.max())
+    np.testing.assert_allclose(a.rows[:, :7], b.rows[:, :7], rtol=1e-12)

@@ -120,10 +120,15 @@ def main():
     ap.add_argument("--numpy", action="store_true", help="also time the numpy fallback (smallest size)")
     ap.add_argument("--plane", action="store_true", help="near-field table on a uniformly lit plane")
     ap.add_argument("--near-field", default="disk", choices=G.NEAR_FIELDS)
+    ap.add_argument("--prepass", type=int, default=0, metavar="N",
+                    help="only: build a Gatherer on N samples, query 65536 of them in 2048-chunks and at once")
     a = ap.parse_args()
     global NEAR_FIELD
     NEAR_FIELD = a.near_field
     luts, outputs = layers()
+    if a.prepass:
+        prepass_use(a.prepass, luts, outputs)
+        return
     rng = np.random.default_rng(7)
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=True)     # compile
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=False)
@@ -182,6 +187,26 @@ def main():
     size_rows = [r for r in rows if r["kind"] == "size"]
     print(json.dumps({"sizes": size_rows, "scaling_exponent": exponent, "numpy": numpy_row,
                       "load_average": os.getloadavg()[0], "cores": os.cpu_count()}))
+
+
+def prepass_use(n, luts, outputs):
+    """The prepass's pattern: one Gatherer, queries in chunks of 2048 (progress reports)."""
+    pos, areas, irr, sides = scene(n)
+    G.gather(pos[:5000], areas[:5000], irr[:5000], sides[:5000], pos[:5000], luts, outputs, method="tree",
+             parallel=True)
+    t0 = time.perf_counter()
+    g = G.Gatherer(pos, areas, irr, sides, luts, outputs, method="tree", near_field=NEAR_FIELD)
+    t_build = time.perf_counter() - t0
+    q = pos[:65536]
+    t0 = time.perf_counter()
+    parts = np.concatenate([g(q[i:i + 2048]) for i in range(0, len(q), 2048)])
+    t_chunks = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    whole = g(q)
+    t_one = time.perf_counter() - t0
+    print(f"N = {n}: Gatherer build {t_build:.2f} s; 65536 queries in 2048-chunks (serial) {t_chunks:.2f} s, "
+          f"in one call (parallel) {t_one:.2f} s; identical: {bool(np.array_equal(parts, whole))}; "
+          f"load average {os.getloadavg()[0]:.2f}")
 
 
 def plane_table():
