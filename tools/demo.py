@@ -2,13 +2,14 @@
 """The built-in demo: a skin-like head (subdivided Suzanne) with a three-layer S(wi)SS skin material,
 a key light in front and a rim light behind, rendered with Cycles on the CPU.
 
-What it shows today (the illumination-map prepass and the passes are later work, see the README):
-  * profiles_skin.png / profiles_skin.csv: the skin preset's baked profiles, r*Rd(r) per layer and
-    channel, and the three models against the project's Monte Carlo for Jensen's skin1;
-  * beauty.png: the material rendered through its live preview (Cycles Random Walk fitted to each
-    layer's baked profile), the baked lookup textures packed in demo.blend;
-  * summary.md: what was baked (LUT sizes, totals, fit errors) and how long each step took.
-Usage: python tools/demo.py [--out DIR] [--size PX] [--samples N]
+What it shows today (the paper's figures and the comparison with Cycles' SSS are later work):
+  * profiles_skin.png / profiles_skin.csv: the three models (+ QD with the near-source correction)
+    against the project's Monte Carlo for Jensen's skin1, r*Rd(r) per channel;
+  * beauty.png: the material rendered from the illumination-map prepass (the exact profiles);
+  * beauty_preview.png: the same through the live preview (Cycles Random Walk fitted per layer);
+  * demo.blend with the packed lookup textures and the prepass results on the head;
+  * summary.md: what was baked and how long each step took.
+Usage: python tools/demo.py [--out DIR] [--size PX] [--samples N] [--prepass-samples N] [--no-prepass]
 """
 import argparse
 import json
@@ -121,9 +122,12 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
     ap.add_argument("--size", type=int, default=192, help="render resolution in pixels (square)")
     ap.add_argument("--samples", type=int, default=32, help="Cycles samples per pixel")
+    ap.add_argument("--prepass-samples", type=int, default=8, help="Cycles samples of the irradiance bake")
+    ap.add_argument("--max-samples", type=int, default=None, help="cap on surface samples per object")
+    ap.add_argument("--no-prepass", action="store_true", help="render the live preview only")
     args = ap.parse_args(argv)
-    if args.size < 8 or args.samples < 1:
-        ap.error("--size must be >= 8 and --samples >= 1")
+    if args.size < 8 or args.samples < 1 or args.prepass_samples < 1:
+        ap.error("--size must be >= 8, --samples and --prepass-samples >= 1")
     os.makedirs(args.out, exist_ok=True)
     timings = {}
 
@@ -143,17 +147,35 @@ def main(argv=None):
         t = time.perf_counter()
         baked = api.bake_profiles(material)
         timings["bake_profiles"] = time.perf_counter() - t
-        t = time.perf_counter()
         scene.render.image_settings.file_format = 'PNG'
-        scene.render.filepath = os.path.join(args.out, "beauty.png")
+        t = time.perf_counter()
+        scene.render.filepath = os.path.join(args.out, "beauty_preview.png")
         bpy.ops.render.render(write_still=True)
-        timings["render"] = time.perf_counter() - t
+        timings["render (live preview)"] = time.perf_counter() - t
+        prepass_report = None
+        if not args.no_prepass:
+            prepass = importlib.import_module(module + ".swiss_sss_addon.prepass")
+            options = {"samples": args.prepass_samples}
+            if args.max_samples:
+                options["max_samples"] = args.max_samples
+            t = time.perf_counter()
+            prepass_report = prepass.bake_prepass(bpy.context, objects=[head], **options)
+            timings["bake_prepass"] = time.perf_counter() - t
+            material.swiss_sss.live_preview = False
+            t = time.perf_counter()
+            scene.render.filepath = os.path.join(args.out, "beauty.png")
+            bpy.ops.render.render(write_still=True)
+            timings["render (prepass)"] = time.perf_counter() - t
+        else:
+            import shutil
+            shutil.copy(os.path.join(args.out, "beauty_preview.png"), os.path.join(args.out, "beauty.png"))
         bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, "demo.blend"), compress=True)
         luts = [img for img in bpy.data.images if img.name.startswith("SwissSSS LUT")]
         with open(os.path.join(args.out, "summary.md"), "w") as f:
             f.write("# S(wi)SS demo\n\n")
             f.write(f"Blender {bpy.app.version_string}, {args.size}x{args.size} px, {args.samples} samples, "
-                    "Cycles CPU, live preview (prepass not yet implemented).\n\n")
+                    f"Cycles CPU; prepass bake {args.prepass_samples} samples"
+                    f"{' (skipped: --no-prepass)' if args.no_prepass else ''}.\n\n")
             f.write("| step | seconds |\n|---|---|\n")
             for k, v in timings.items():
                 f.write(f"| {k} | {v:.2f} |\n")
@@ -162,6 +184,8 @@ def main(argv=None):
                 props = {k: img[k] for k in img.keys() if isinstance(img[k], (int, float, str))}
                 f.write(f"| {img.name} | {img.size[0]}x{img.size[1]} | {json.dumps(props)[:200]} |\n")
             f.write(f"\nbake_profiles returned: {baked!r}\n")
+            if prepass_report is not None:
+                f.write(f"\nbake_prepass report: {json.dumps(prepass_report, default=str)[:2000]}\n")
         print("demo written to", args.out)
         for k, v in timings.items():
             print(f"  {k:16s} {v:6.2f} s")
