@@ -86,8 +86,7 @@ class Octree:
     nodei (n_nodes, 6) int32: start, count (sample range in sorted order), first child, number of
     children (children are contiguous; 0 for a leaf), and the row in ``rows`` of the front and of
     the back side (-1 where that side holds no energy). rows (n_rows, NODE_F) float64: see NODE_*.
-    Sample arrays in sorted order: pos, irr (B), area, rho, side; ``order`` (sorted -> input index)
-    is returned by the constructor's caller-facing attribute only while building.
+    Sample arrays in sorted order: pos, irr (B), area, rho, side.
     """
 
     def __init__(self, positions, areas, irradiance, sides, leaf_size=LEAF_SIZE):
