@@ -431,10 +431,25 @@ def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o):
 
 
 @njit(inline="always")
-def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, gc, gs, gw):
-    """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
+def _disk_nodes(d, rho, gc, gs, gw, gbuf):
+    """The disk quadrature's radii and weights for a sample at distance d (shared by every LUT):
+    gbuf[0, k] = r_k, gbuf[1, k] = w_k 2 r_k theta(r_k) h sin t_k; returns the number of nodes (0 at d = 0)."""
     m = max(d, rho)
     h = min(d, rho)
+    if h <= 0.0:
+        return 0
+    for k in range(gc.shape[0]):
+        r = m - h * gc[k]
+        cth = (r * r + d * d - rho * rho) / (2.0 * r * d)
+        cth = min(max(cth, -1.0), 1.0)
+        gbuf[0, k] = r
+        gbuf[1, k] = gw[k] * (2.0 * r * math.acos(cth) * h * gs[k])
+    return gc.shape[0]
+
+
+@njit(inline="always")
+def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
+    """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
@@ -442,20 +457,17 @@ def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, gc, gs, gw):
         s0 = _energy_within(tab, n1, rmax, tots, li, rho - d, 0)
         s1 = _energy_within(tab, n1, rmax, tots, li, rho - d, 1)
         s2 = _energy_within(tab, n1, rmax, tots, li, rho - d, 2)
-    if h > 0.0:
-        for k in range(gc.shape[0]):
-            r = m - h * gc[k]
-            u = math.sqrt(r) * scale
-            if u >= n1:
-                continue
-            cth = (r * r + d * d - rho * rho) / (2.0 * r * d)
-            cth = min(max(cth, -1.0), 1.0)
-            wk = gw[k] * (2.0 * r * math.acos(cth) * h * gs[k])
-            i = int(u)
-            f = u - i
-            s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
-            s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
-            s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
+    for k in range(nq):
+        r = gbuf[0, k]
+        u = math.sqrt(r) * scale
+        if u >= n1:
+            continue
+        wk = gbuf[1, k]
+        i = int(u)
+        f = u - i
+        s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
+        s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
+        s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
     acc[o, 0] += s0 * b[0]
     acc[o, 1] += s1 * b[1]
     acc[o, 2] += s2 * b[2]
@@ -485,7 +497,7 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
 
 @njit
 def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
-              rfar, bound, nf, gc, gs, gw, acc, stack, smask, stats):
+              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats):
     n_out = out_lut.shape[0]
     stack[0] = 0
     smask[0] = 3
@@ -539,11 +551,12 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 d = math.sqrt(dx * dx + dy * dy + dz * dz)
                 if nf == 1:
                     if d < NEAR_K * rho[j]:
+                        nq = _disk_nodes(d, rho[j], gc, gs, gw, gbuf)
                         for o in range(n_out):
                             if (out_mask[o] >> sd) & 1:
                                 li = out_lut[o]
                                 _disk_add(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
-                                          gc, gs, gw)
+                                          nq, gbuf)
                     else:
                         for o in range(n_out):
                             if (out_mask[o] >> sd) & 1:
@@ -572,11 +585,12 @@ def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n
                    out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats):
     stack = np.empty(STACK, np.int64)
     smask = np.empty(STACK, np.int64)
+    gbuf = np.empty((2, gc.shape[0]))
     st = np.zeros(3, np.int64)
     for k in range(qidx.shape[0]):
         q = qidx[k]
         _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
-                  out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, st)
+                  out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
     for k in range(3):
         stats[k] += st[k]
 
@@ -590,11 +604,12 @@ def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab,
     for b in prange(nblocks):
         stack = np.empty(STACK, np.int64)
         smask = np.empty(STACK, np.int64)
+        gbuf = np.empty((2, gc.shape[0]))
         st = np.zeros(3, np.int64)
         for k in range(b * block, min(nq, (b + 1) * block)):
             q = qidx[k]
             _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                      out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, st)
+                      out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
         for k in range(3):
             st_all[b, k] = st[k]
     for k in range(3):
