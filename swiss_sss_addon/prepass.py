@@ -617,13 +617,19 @@ class PrepassJob:
         item.info["entering"] = [float(v) for v in (power * areas[:, None]).sum(axis=0)]
         count = max(1, len(queries))
         chunks = list(range(0, len(queries), QUERY_CHUNK)) or [0]
+        # One tree per table, built once and queried chunk by chunk (chunked results are identical
+        # to one call; rebuilding per chunk dominated the gather at 400k samples).
+        gatherers = []
+        if len(positions) and len(queries):
+            for key, wanted, irradiance in jobs:
+                gatherers.append((wanted, gather_module.Gatherer(
+                    positions, areas, irradiance, sides, {key: item.luts[key]},
+                    [(key, side) for _c, side in wanted], method=self.method, n_queries=len(queries))))
         for number, first in enumerate(chunks):
             part = queries[first:first + QUERY_CHUNK]
-            if len(part) and len(positions):
-                for key, wanted, irradiance in jobs:
-                    out = gather_module.gather(positions, areas, irradiance, sides, part,
-                                               {key: item.luts[key]}, [(key, side) for _c, side in wanted],
-                                               method=self.method)
+            if len(part):
+                for wanted, gatherer in gatherers:
+                    out = gatherer(part)
                     for o, (component, _side) in enumerate(wanted):
                         results[component][first:first + len(part)] = out[:, o]
             yield min(1.0, (first + QUERY_CHUNK) / count)
