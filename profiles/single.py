@@ -127,7 +127,7 @@ def rd_single(r, sigma_a, sigma_s, g, eta):
     if np.any(floor):
         disk = _optical_cumulative(np.full(int(floor.sum()), R_FLOOR), a[floor], gg[floor], eta)
         value[floor] = disk / (math.pi * R_FLOOR ** 2)
-    return value * np.broadcast_to(st * st, x.shape)
+    return (value.reshape(x.shape) * np.broadcast_to(st * st, x.shape))
 
 
 def single_cumulative(r, sigma_a, sigma_s, g, eta):

@@ -65,3 +65,11 @@ def test_finite_at_the_origin_and_scaling():
     for k in (1e-3, 7.0, 1e4):
         np.testing.assert_allclose(profiles.rd_single(r / k, 0.1 * k, 0.9 * k, 0.3, 1.3),
                                    k * k * profiles.rd_single(r, 0.1, 0.9, 0.3, 1.3), rtol=1e-9)
+
+
+def test_shapes_follow_the_contract():
+    assert np.shape(profiles.rd_single(1.0, 0.1, 0.9, 0.0, 1.3)) == ()
+    assert np.shape(profiles.rd_single([1.0, 2.0], [0.1, 0.2, 0.3], 0.9, 0.0, 1.3)) == (2, 3)
+    assert np.shape(profiles.rd_single(np.ones((2, 4)), [0.1, 0.2, 0.3], 0.9, 0.0, 1.3)) == (2, 4, 3)
+    for model in profiles.MODELS:
+        assert np.shape(profiles.rd(model, 1.0, 0.1, 1.0, 1.3)) == ()
