@@ -35,7 +35,11 @@ def coefficients(sigma_a, sigma_s_prime):
     """Validated, broadcast (sigma_a, sigma_s', sigma_t', alpha') arrays; alpha' = 0 where sigma_t' = 0."""
     sa = nonneg_array("sigma_a", sigma_a)
     ssp = nonneg_array("sigma_s_prime", sigma_s_prime)
-    sa, ssp = np.broadcast_arrays(sa, ssp)
+    try:
+        sa, ssp = np.broadcast_arrays(sa, ssp)
+    except ValueError:
+        raise ValueError(f"sigma_s_prime: shape {ssp.shape} does not match sigma_a's shape {sa.shape} "
+                         "(one value per channel, or a scalar)") from None
     stp = sa + ssp
     with np.errstate(invalid="ignore", divide="ignore"):
         alpha = np.where(stp > 0, ssp / np.where(stp > 0, stp, 1.0), 0.0)

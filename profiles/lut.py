@@ -190,9 +190,7 @@ def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=
     """
     model = V.model_name(model, V.MODELS + ("single",))
     near_source = V.near_source_flag(model, near_source)
-    sa = np.atleast_1d(V.nonneg_array("sigma_a", sigma_a))
-    ssp = np.atleast_1d(V.nonneg_array("sigma_s_prime", sigma_s_prime))
-    sa, ssp = np.broadcast_arrays(sa, ssp)
+    sa, ssp = V.coefficients(np.atleast_1d(sigma_a), np.atleast_1d(sigma_s_prime))[:2]
     if sa.ndim != 1:
         raise ValueError("sigma_a: expected a scalar or a 1-D array of channels")
     eta = V.eta_value(eta)

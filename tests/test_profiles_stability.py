@@ -137,3 +137,10 @@ def test_invalid_single_scattering_input(kwargs, name):
 def test_invalid_tolerance(tolerance):
     with pytest.raises(ValueError, match="tolerance"):
         profiles.bake_lut("qd", 0.1, 1.0, 1.3, tolerance=tolerance)
+
+
+def test_mismatched_channels_name_the_argument():
+    with pytest.raises(ValueError, match="sigma_s_prime"):
+        profiles.rd("qd", np.array([1.0]), [0.1, 0.2], [1.0, 1.0, 1.0], 1.3)
+    with pytest.raises(ValueError, match="sigma_s_prime"):
+        profiles.bake_lut("dipole", [0.1, 0.2], [1.0, 1.0, 1.0], 1.3)
