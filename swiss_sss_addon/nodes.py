@@ -19,6 +19,10 @@ Inside, per present component (DESIGN.md §2, §4):
   and 5.3, so the result attributes themselves cannot tell.)
 * Lambert diffuse added to the SSS; then two glossy (GGX) layers mixed over it by Fresnel(IOR) ×
   weight, specular 2 first, specular 1 on top.
+* UV route (docs/prepass.md §6): per SSS component a colour input "<component> Texture", which the
+  prepass links to an Image Texture of its results on a coarse mesh with a UV map; the group mixes
+  it over the attribute by the FLOAT point attribute ``sss_prepass_uv`` (0 where missing), so other
+  objects sharing the material keep reading their attributes.
 * One AOV Output node per component with the contract names, inside the group (measured to work
   on 4.5 and 5.3, see docs/material.md).
 
@@ -31,12 +35,14 @@ import bpy
 
 from . import compat
 
-GROUP_VERSION = 1
+GROUP_VERSION = 2
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
 NODE_MARK = "swiss_sss_group"
 PREPASS_FLAG = "sss_prepass"  # FLOAT point attribute = 1 where the prepass wrote its results
+UV_ROUTE_FLAG = "sss_prepass_uv"  # FLOAT point attribute = 1 where the results come from images (UV route)
+TEXTURE_INPUT = "{} Texture"      # group input fed by the prepass's Image Texture (UV route, docs/prepass.md §6)
 
 SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
 ALL_COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular1", "specular2")
@@ -224,6 +230,10 @@ def _inputs(group, components):
         item = new(group, name, 'INPUT', 'NodeSocketColor', parent=parent, description=description)
         item.default_value = tuple(default) + (1.0,)
 
+    for component in (c for c in components if c in SSS_COMPONENTS):
+        color(TEXTURE_INPUT.format(component), (0.0, 0.0, 0.0),
+              "Set by the prepass (UV route): its image of {}, used where the object's {} is 1".format(
+                  component, UV_ROUTE_FLAG))
     number("Live Preview", 0.0, 0.0, 1.0, "1: Cycles' Random Walk fitted per layer; 0: the prepass result "
            "(objects without a prepass result always use the preview)", subtype='FACTOR')
     number("IOR", 1.3, 1.0, 2.5, "Index of refraction of the medium")
@@ -271,11 +281,21 @@ def _build(group, components):
 
     # Exact SSS from the prepass attributes.
     sss_sum = None
+    route = None
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
+        if route is None:
+            route = b.node("ShaderNodeAttribute", 0, label=UV_ROUTE_FLAG, attribute_type='GEOMETRY',
+                           attribute_name=UV_ROUTE_FLAG)
+        # The prepass image (UV route) where the object's flag is 1, the attribute elsewhere.
+        mix = b.node("ShaderNodeMix", 1, label=component + " route", data_type='RGBA')
+        mix.clamp_factor = True
+        b.link(compat.socket(route.outputs, "Fac"), mix.inputs[0])
+        b.link(compat.socket(attribute.outputs, "Color"), mix.inputs[6])
+        b.link(source[TEXTURE_INPUT.format(component)], mix.inputs[7])
         label = LAYER_LABEL[COMPONENT_LAYER[component]]
-        tinted = b.multiply_colors(compat.socket(attribute.outputs, "Color"), source[label + " Tint"], 2)
+        tinted = b.multiply_colors(mix.outputs[2], source[label + " Tint"], 2)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
         b.aov(component, weighted, 4)
         b.link(weighted, out(component))

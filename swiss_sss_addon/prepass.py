@@ -19,7 +19,9 @@ Per object using an S(wi)SS material (one S(wi)SS material per object):
    more than the profile's total (thin parts);
 5. the results are written as FLOAT_COLOR point attributes named after the AOV contract on the
    object's own mesh, with ``sss_prepass`` = 1 and ``object["swiss_sss_prepass_hash"]``, and cached
-   per frame and object as OpenEXR.
+   per frame and object as OpenEXR. A mesh much coarser than the samples with a UV map also gets one
+   float image per component, gathered at its texel centres and read through that UV map (the
+   "uv texture" route, docs/prepass.md §6).
 
 Nothing of the user's data changes before every object is computed: a failure or a cancel leaves
 the scene as it was (temporary data removed, materials, visibility, selection and settings back).
@@ -40,6 +42,9 @@ HASH_PROPERTY = "swiss_sss_prepass_hash"
 BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
 TEMP_PREFIX = "SwissSSS prepass "
 LAMBERT_NODE = "SwissSSS prepass Lambert"
+TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
+UV_NODE = "SwissSSS prepass UV"
+IMAGE_MARK = "swiss_sss_prepass_image"
 DEFAULT_SAMPLES = 16
 CACHE_DIR_NAME = "swiss_sss_cache"
 CACHE_WIDTH = 1024
@@ -262,6 +267,7 @@ class PrepassJob:
         self._restore = []             # callables, run in reverse by cleanup()
         self._temps = []
         self._done = False
+        self._uv_materials = {}        # material name -> the object taking the UV route with it
         if self.samples < 1:
             raise SwissSSSError("samples: the bake needs at least 1 sample (got {})".format(samples))
         if albedo not in ("material", "white"):
@@ -438,6 +444,9 @@ class PrepassJob:
         if capped:
             self.warn("object {!r}: sample spacing {:.3g} not reached (mean edge {:.3g} after {} refinements, "
                       "budget {} samples)".format(obj.name, spacing, edge / 2 ** steps, steps, self.max_samples))
+        item.uv = None
+        if item.route == "vertex":
+            self._plan_uv_route(item, mesh, world, tris, own, spacing, edge)
         if steps:
             bm = bmesh.new()
             bm.from_mesh(mesh)
@@ -470,6 +479,46 @@ class PrepassJob:
                 item.cached = None
             if item.cached is not None:
                 item.info["from_cache"] = True
+
+    def _plan_uv_route(self, item, mesh, world, tris, own, spacing, edge):
+        """UV route (docs/prepass.md §6): on a mesh much coarser than the samples (vertex spacing >
+        UV_COARSE sample spacings) with a UV map, the results are also gathered at the texel centres
+        of an image per component, read by the node group through that UV map."""
+        obj = item.obj
+        if not edge > pm.UV_COARSE * spacing:
+            return
+        layers = obj.data.uv_layers
+        uv_layer = next((layer for layer in layers if layer.active_render), None) or layers.active
+        if uv_layer is None:
+            self.warn("object {!r}: its mesh is coarser than the SSS needs ({:.3g} vs {:.3g}) and has no UV map: "
+                      "the SSS is interpolated between its vertices".format(obj.name, edge, spacing))
+            return
+        other = self._uv_materials.get(item.material.name)
+        if other is not None:
+            self.warn("object {!r}: material {!r} already takes the UV route for {!r}; one object per material: "
+                      "the SSS is interpolated between its vertices".format(obj.name, item.material.name, other))
+            return
+        mesh.calc_loop_triangles()
+        loops = np.empty(len(mesh.loop_triangles) * 3, np.int64)
+        mesh.loop_triangles.foreach_get("loops", loops)
+        uv = np.empty(len(obj.data.loops) * 2, np.float64)
+        uv_layer.data.foreach_get("uv", uv)
+        keep = own > 0
+        uv_tris = uv.reshape(-1, 2)[loops.reshape(-1, 3)][keep]
+        world_tris = world[tris][keep]
+        size = pm.uv_image_size(uv_tris, world_tris, spacing)
+        if size is None:
+            self.warn("object {!r}: its UV map {!r} covers no area: the SSS is interpolated between its "
+                      "vertices".format(obj.name, uv_layer.name))
+            return
+        texels, points = pm.uv_texels(uv_tris, world_tris, size)
+        if not len(texels):
+            return
+        self._uv_materials[item.material.name] = obj.name
+        item.uv = {"map": uv_layer.name, "size": size, "texels": texels, "first": len(item.query_positions)}
+        item.query_positions = np.concatenate([item.query_positions, points])
+        item.route = "uv texture"
+        item.info.update({"uv_map": uv_layer.name, "uv_size": size, "texels": int(len(texels))})
 
     # 2: Cycles bake of every temporary copy at once
     def _bake(self, items):
@@ -662,6 +711,7 @@ class PrepassJob:
             if flag is None:
                 flag = mesh.attributes.new(nodes.PREPASS_FLAG, 'FLOAT', 'POINT')
             flag.data.foreach_set("value", np.ones(count, np.float32))
+            self._commit_uv(item, results)
             if active_name is not None and active_name in mesh.color_attributes:
                 mesh.color_attributes.active_color = mesh.color_attributes[active_name]
             if 0 <= render_index < len(mesh.color_attributes):
@@ -677,6 +727,58 @@ class PrepassJob:
                 except (ImportError, OSError) as error:
                     self.warn("could not write the cache {}: {}".format(path, error))
             self.report["objects"][obj.name] = item.info
+
+
+    def _commit_uv(self, item, results):
+        """UV route: one float image per component (packed, Non-Color), an Image Texture per component
+        in the material feeding the group's "<component> Texture" input, and ``sss_prepass_uv`` = 1
+        on the mesh; any other route sets that flag to 0 (the attributes are read again)."""
+        obj, mesh = item.obj, item.obj.data
+        flag = mesh.attributes.get(nodes.UV_ROUTE_FLAG)
+        if item.uv is None:
+            if flag is not None:
+                flag.data.foreach_set("value", np.zeros(len(mesh.vertices), np.float32))
+            return
+        if flag is None:
+            flag = mesh.attributes.new(nodes.UV_ROUTE_FLAG, 'FLOAT', 'POINT')
+        flag.data.foreach_set("value", np.ones(len(mesh.vertices), np.float32))
+        size, texels, first = item.uv["size"], item.uv["texels"], item.uv["first"]
+        tree = item.material.node_tree
+        group = api.group_nodes(item.material)[0]
+        uv_node = tree.nodes.get(UV_NODE)
+        if uv_node is None:
+            uv_node = tree.nodes.new("ShaderNodeUVMap")
+            uv_node.name = uv_node.label = UV_NODE
+            uv_node.location = (group.location.x - 600, group.location.y - 400)
+        uv_node.uv_map = item.uv["map"]
+        images = {}
+        for number, component in enumerate(item.components):
+            pixels = pm.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
+            name = "SwissSSS {} {}".format(obj.name, component)[:63]
+            image = bpy.data.images.get(name)
+            if image is not None and (tuple(image.size) != (size, size) or not image.is_float):
+                bpy.data.images.remove(image)
+                image = None
+            if image is None:
+                image = bpy.data.images.new(name, size, size, alpha=False, float_buffer=True)
+            image.colorspace_settings.name = 'Non-Color'
+            image.pixels.foreach_set(pixels.ravel())
+            image.update()
+            image.pack()
+            image[IMAGE_MARK] = obj.name
+            node_name = TEXTURE_NODE + component
+            node = tree.nodes.get(node_name)
+            if node is None:
+                node = tree.nodes.new("ShaderNodeTexImage")
+                node.name = node.label = node_name
+                node.location = (group.location.x - 300, group.location.y - 300 * number - 400)
+            node.image, node.interpolation, node.extension = image, 'Linear', 'EXTEND'
+            tree.links.new(uv_node.outputs[0], node.inputs[0])
+            for target in api.group_nodes(item.material):
+                tree.links.new(compat.socket(node.outputs, "Color"),
+                               next(s for s in target.inputs if s.name == nodes.TEXTURE_INPUT.format(component)))
+            images[component] = image.name
+        item.info["images"] = images
 
 
 def bake_prepass(context=None, objects=None, selected_only=False, **options):

@@ -144,3 +144,18 @@ def test_prepass_math_imports_without_bpy():
             "assert not any(k.split('.')[0] in ('bpy', 'mathutils', 'bmesh') for k in sys.modules); print('ok')").format(ROOT)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_uv_texels_cover_a_mapped_quad_once_at_the_texel_centres():
+    uv = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
+    world = np.array([[[0, 0, 0], [2, 0, 0], [2, 2, 0]], [[0, 0, 0], [2, 2, 0], [0, 2, 0]]], float)
+    assert pm.uv_image_size(uv, world, 0.25) == 16                    # 2 texels per sample spacing
+    texels, points = pm.uv_texels(uv, world, 8)
+    assert sorted(texels) == list(range(64))                            # every texel once
+    row, column = np.divmod(texels, 8)
+    np.testing.assert_allclose(points[:, 0], 2 * (column + 0.5) / 8)
+    np.testing.assert_allclose(points[:, 1], 2 * (row + 0.5) / 8)      # row 0 = v near 0
+    half = texels[column < 4]                                           # only the left half filled
+    image = pm.uv_image(8, half, np.ones((len(half), 3)), dilate=2)
+    assert image.shape == (8, 8, 4) and np.all(image[:, :6, :3] == 1) and np.all(image[:, 6:, :3] == 0)
+    assert pm.uv_image_size(np.zeros((1, 3, 2)), world[:1], 0.25) is None

@@ -50,7 +50,7 @@ def test_components_that_are_off_produce_no_nodes(api, nodes):
                              "specular2": {"weight": 0.0}, "sss1": {"single_weight": 0.0}})
     group = group_node(material).node_tree
     attributes = {n.attribute_name for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"}
-    assert attributes == {"sss1_front", nodes.PREPASS_FLAG}
+    assert attributes == {"sss1_front", nodes.PREPASS_FLAG, nodes.UV_ROUTE_FLAG}   # the UV route flag (prepass.md §6)
     aovs = sorted(n.aov_name for n in group.nodes if n.bl_idname == "ShaderNodeOutputAOV")
     assert aovs == sorted(["sss1_front", "sss_combined", "specular1"])
     assert sum(n.type == "BSDF_GLOSSY" for n in group.nodes) == 1
