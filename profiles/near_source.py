@@ -121,11 +121,11 @@ def removed_fraction(x, alpha, eta):
 @functools.lru_cache(maxsize=2048)
 def _cumulative_table(alpha, eta, tolerance):
     """(u grid, energy kappa removes from QD within x = X_MAX u^2, its slope dC/du), one channel."""
-    from .models import qd_gaussians
+    from .models import qd_gaussians, qd_rd_table
     u = np.linspace(0.0, 1.0, _N_CUM)
     x = X_MAX * u * u
     v, w, _ = qd_gaussians(alpha, eta, tolerance)
-    r_qd = np.sum(w[None, :] * np.exp(-x[:, None] ** 2 / (2.0 * v[None, :])) / (2.0 * math.pi * v[None, :]), axis=1)
+    r_qd = qd_rd_table(x, np.ones(1), v[:, None], w[:, None])[:, 0]          # optical units, sigma_t' = 1
     fraction = removed_fraction(x, alpha, eta)
     integrand = 2.0 * math.pi * x * fraction * r_qd * (2.0 * X_MAX * u)      # 2 pi x R dx/du, smooth in u
     cum = np.concatenate(([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(u))))

@@ -21,9 +21,7 @@ def model_annulus_energy(profiles, model, case, include_single=True, tolerance=1
     else:
         cum = profiles.rd_cumulative(model, e, sa, ssp, eta)
     if include_single:
-        sigma_s = ssp / (1.0 - g)
-        cum = cum + profiles.single_cumulative(e, 1.0 - sigma_s if sigma_s <= 1 else 0.0, sigma_s, g, eta) \
-            if g == 0.0 else cum + profiles.single_cumulative(e, sa, sigma_s, g, eta)
+        cum = cum + profiles.single_cumulative(e, sa, ssp / (1.0 - g), g, eta)
     return np.diff(cum)
 
 
