@@ -1,0 +1,478 @@
+#!/usr/bin/env python
+"""S(wi)SS against Cycles' own subsurface scattering on the demo scene, at equal render time.
+
+Three methods on the demo head (tools/demo.py: subdivided Suzanne 0.2 m, key + rim light, Cycles
+CPU) with the "skin" preset of S(wi)SS:
+
+  swiss        the S(wi)SS material: illumination-map prepass, then the render (live preview off);
+  random_walk  Principled BSDF, Subsurface Method Random Walk;
+  burley       Principled BSDF, Subsurface Method Christensen-Burley;
+
+the Principled materials matched to the preset (per S(wi)SS layer one Principled BSDF with the
+layer's scatter colour as Base Color and its mean free path as Radius, in each method's radius
+convention; the layers mixed by their weights; both specular layers matched, see docs/comparison.md).
+
+For each method: a long reference render (its own converged image; S(wi)SS's with a high prepass
+sample count too), two short renders that give the time per sample, and an equal-time render whose
+sample count fills a common time budget. Noise = RMSE of the linear radiance (OpenEXR read back)
+against the method's own reference, over the pixels the head covers. Writes into --out:
+comparison.csv (one row per render), comparison.md (the table), compare_side_by_side.png and
+compare_noise_vs_time.png; --docs copies the figures to docs/figures/compare/.
+Usage: python tools/compare_cycles.py [--size PX] [--ref-samples N] [--budget S] [--out DIR] [--docs]
+"""
+import argparse
+import csv
+import importlib
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swiss_compare_user_"))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+import numpy as np  # noqa: E402
+
+import demo  # noqa: E402  (build_scene, enable_extension)
+
+METHODS = ("swiss", "random_walk", "burley")
+LABELS = {"swiss": "S(wi)SS", "random_walk": "Random Walk", "burley": "Christensen–Burley"}
+REFERENCE_SEED = 7919        # references use another seed than the short renders: no shared samples
+TEST_SEED = 1                # the demo's seed
+CSV_FIELDS = ("method", "kind", "samples", "prepass_samples", "render_s", "prepass_s", "total_s",
+              "rmse", "rel_rmse", "mean", "exr")
+
+
+# -- the matched Principled material ---------------------------------------------------------------
+
+def burley_shape_factor(albedo):
+    """Burley 2015 eq. 6 (diffuse surface transmission): s(A) = 1.9 − A + 3.5 (A − 0.8)²."""
+    a = np.asarray(albedo, float)
+    return 1.9 - a + 3.5 * (a - 0.8) ** 2
+
+
+def principled_layers(settings, method, rw_radius_per_mfp):
+    """Per enabled S(wi)SS layer: (name, base colour, Radius input, mix weight), scene units.
+
+    Radius conventions (docs/comparison.md §2, Cycles kernel/closure/bssrdf.h):
+      Random Walk: Radius × Scale = mfp × rw_radius_per_mfp (4π up to Blender 5.2, 1 on 5.3);
+      Christensen-Burley: Cycles uses d = Radius × Scale / (4π) as the profile's d on every
+      version, and Burley's mean-free-path parameterisation is d = ℓ / s(A), so Radius = 4π ℓ / s(A).
+    Weights: the layers' weights normalised to sum 1 (a mix, not a sum)."""
+    layers = []
+    for key in ("sss1", "sss2", "sss3"):
+        layer = settings[key]
+        if not layer["enabled"] or layer["weight"] <= 0.0:
+            continue
+        if layer["input_mode"] != "ARTIST":
+            raise ValueError("{}: only artist input (scatter colour + radius) is matched".format(key))
+        color = np.array(layer["scatter_color"], float)
+        mfp = np.array(layer["scatter_radius"], float) * float(layer["radius_scale"])
+        if method == "random_walk":
+            radius = mfp * rw_radius_per_mfp
+        elif method == "burley":
+            radius = 4.0 * math.pi * mfp / burley_shape_factor(color)
+        else:
+            raise ValueError("unknown Principled method {!r}".format(method))
+        layers.append([key, tuple(color), tuple(float(r) for r in radius), float(layer["weight"])])
+    total = sum(layer[3] for layer in layers)
+    for layer in layers:
+        layer[3] /= total
+    return [tuple(layer) for layer in layers]
+
+
+def build_principled(bpy, compat, api, settings, method):
+    """A new material: one Principled BSDF per S(wi)SS layer, mixed by the normalised weights.
+
+    Specular: S(wi)SS puts Specular 2 over the SSS and Specular 1 over that, each a GGX lobe mixed
+    by Fresnel(IOR) × weight; the Principled's Coat (top) gets Specular 1 (weight, IOR, roughness)
+    and its main specular Specular 2 (IOR; Specular IOR Level = weight / 2, so F0 × weight;
+    roughness), both GGX."""
+    material = bpy.data.materials.new("Compare " + LABELS[method])
+    tree = compat.ensure_node_tree(material)
+    tree.nodes.clear()
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    spec1, spec2 = settings["specular1"], settings["specular2"]
+    rw_radius = compat.RANDOM_WALK_RADIUS_PER_MFP
+    layers = principled_layers(settings, method, rw_radius)
+    shaders = []
+    for i, (key, color, radius, _weight) in enumerate(layers):
+        node = tree.nodes.new("ShaderNodeBsdfPrincipled")
+        node.name = node.label = "{} {}".format(LABELS[method], key)
+        node.location = (-600, 400 - 450 * i)
+        node.subsurface_method = 'RANDOM_WALK' if method == "random_walk" else 'BURLEY'
+        node.distribution = 'GGX'
+        values = {
+            "Base Color": tuple(color) + (1.0,), "Subsurface Weight": 1.0,
+            "Subsurface Radius": radius, "Subsurface Scale": 1.0, "Subsurface Anisotropy": 0.0,
+            "Metallic": 0.0, "IOR": float(spec2["ior"]),
+            "Roughness": float(api.roughness_of(spec2["glossiness"])),
+            "Specular IOR Level": 0.5 * float(spec2["weight"]), "Specular Tint": tuple(spec2["color"]) + (1.0,),
+            "Coat Weight": float(spec1["weight"]), "Coat IOR": float(spec1["ior"]),
+            "Coat Roughness": float(api.roughness_of(spec1["glossiness"])),
+            "Coat Tint": tuple(spec1["color"]) + (1.0,)}
+        for name, value in values.items():
+            node.inputs[name].default_value = value
+        shaders.append((node.outputs[0], _weight))
+    # Mix left to right: mix(prev, next, w_next / (w_prev_sum + w_next)), so the weights are exact.
+    current, acc = shaders[0]
+    for j, (socket, weight) in enumerate(shaders[1:]):
+        mix = tree.nodes.new("ShaderNodeMixShader")
+        mix.location = (-200, 300 - 300 * j)
+        acc += weight
+        compat.socket(mix.inputs, "Fac").default_value = weight / acc
+        tree.links.new(current, mix.inputs[1])
+        tree.links.new(socket, mix.inputs[2])
+        current = mix.outputs[0]
+    tree.links.new(current, output.inputs["Surface"])
+    return material, layers
+
+
+# -- rendering and measuring -------------------------------------------------------------------------
+
+def set_material(head, material):
+    if head.material_slots:
+        head.material_slots[0].material = material
+    else:
+        head.data.materials.append(material)
+
+
+def render(bpy, scene, path, samples, seed):
+    """Render to a single-layer float EXR; returns the wall-clock seconds of the render call."""
+    scene.cycles.samples = int(samples)
+    scene.cycles.seed = int(seed)
+    scene.render.filepath = path
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=True)
+    return time.perf_counter() - start
+
+
+def read_rgba(exr, path):
+    channels = exr.read_channels(path)
+    names = {name.rpartition(".")[2]: name for name in channels}
+    return np.stack([channels[names[c]] for c in "RGBA"], axis=-1).astype(np.float64)
+
+
+def noise(image, reference, mask):
+    """(RMSE, RMSE / mean) of the linear RGB over the masked pixels."""
+    diff = (image[..., :3] - reference[..., :3])[mask]
+    rmse = float(np.sqrt(np.mean(diff ** 2)))
+    mean = float(np.mean(reference[..., :3][mask]))
+    return rmse, rmse / mean if mean > 0 else float("nan")
+
+
+def samples_for(budget, calibration):
+    """Sample count whose render time fits the budget, from (samples, seconds) of two renders:
+    t = overhead + N × per_sample (least squares through the points)."""
+    n = np.array([c[0] for c in calibration], float)
+    t = np.array([c[1] for c in calibration], float)
+    per_sample, overhead = np.polyfit(n, t, 1)
+    if not (per_sample > 0):                       # timer noise on a shared machine: proportional
+        per_sample, overhead = float(np.sum(t) / np.sum(n)), 0.0
+    count = int(round((budget - overhead) / per_sample))
+    return max(1, count), float(per_sample), float(overhead)
+
+
+# -- figures -----------------------------------------------------------------------------------------
+
+def to_srgb(linear, exposure, background):
+    """Premultiplied linear RGBA over the world colour, × exposure, clipped, sRGB transfer curve."""
+    rgb = linear[..., :3] + (1.0 - linear[..., 3:4]) * np.asarray(background)[None, None, :]
+    x = np.clip(rgb * exposure, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def plot_side_by_side(path, images, labels, exposure, background, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows, cols = len(images), len(images[0])
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 3.55 * rows), squeeze=False)
+    for r in range(rows):
+        for c in range(cols):
+            ax = axes[r][c]
+            ax.imshow(to_srgb(images[r][c], exposure, background), interpolation="nearest")
+            ax.set_title(labels[r][c], fontsize=8)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_noise_vs_time(path, rows, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colors = {"swiss": "C0", "random_walk": "C1", "burley": "C2"}
+    for method in METHODS:
+        pts = sorted((r["render_s"], r["rmse"], r["samples"], r["prepass_s"]) for r in rows
+                     if r["method"] == method and r["kind"] in ("calibration", "equal_time"))
+        if not pts:
+            continue
+        t = [p[0] for p in pts]
+        e = [p[1] for p in pts]
+        ax.loglog(t, e, "o-", color=colors[method], label=LABELS[method] + " (render)")
+        for p in pts:
+            ax.annotate("{} spp".format(p[2]), (p[0], p[1]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        if method == "swiss" and pts[0][3] > 0:
+            ax.loglog([p[0] + p[3] for p in pts], e, "o--", color=colors[method], mfc="none",
+                      label=LABELS[method] + " (render + prepass)")
+    ax.set_xlabel("seconds (wall clock)")
+    ax.set_ylabel("RMSE vs own reference (linear radiance)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# -- main --------------------------------------------------------------------------------------------
+
+def parse_args(argv):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "out", "compare"))
+    ap.add_argument("--size", type=int, default=64, help="render resolution in pixels (square)")
+    ap.add_argument("--ref-samples", type=int, default=512, help="samples of each method's reference render")
+    ap.add_argument("--budget", type=float, default=1.5, help="equal render-time budget in seconds")
+    ap.add_argument("--prepass-samples", type=int, default=16,
+                    help="Cycles samples of the S(wi)SS irradiance bake for the equal-time renders")
+    ap.add_argument("--ref-prepass-samples", type=int, default=256,
+                    help="Cycles samples of the S(wi)SS irradiance bake for its reference")
+    ap.add_argument("--calibration", default=None,
+                    help="two sample counts 'A,B' of the timing renders (default ref/64, ref/16)")
+    ap.add_argument("--docs", action="store_true", help="copy the figures to docs/figures/compare/")
+    args = ap.parse_args(argv)
+    if args.size < 8:
+        ap.error("--size must be >= 8 (got {})".format(args.size))
+    if args.ref_samples < 8:
+        ap.error("--ref-samples must be >= 8 (got {})".format(args.ref_samples))
+    if not (args.budget > 0 and math.isfinite(args.budget)):
+        ap.error("--budget must be a positive number of seconds (got {})".format(args.budget))
+    if args.prepass_samples < 1 or args.ref_prepass_samples < 1:
+        ap.error("--prepass-samples and --ref-prepass-samples must be >= 1")
+    if args.calibration is None:
+        low = max(1, args.ref_samples // 64)
+        args.calibration = (low, max(4 * low, args.ref_samples // 16))
+    else:
+        try:
+            args.calibration = tuple(int(v) for v in args.calibration.split(","))
+        except ValueError:
+            ap.error("--calibration must be two integers 'A,B' (got {!r})".format(args.calibration))
+        if len(args.calibration) != 2 or not (1 <= args.calibration[0] < args.calibration[1]):
+            ap.error("--calibration must be two sample counts 1 <= A < B (got {!r})".format(args.calibration))
+    if args.calibration[1] * 4 > args.ref_samples:
+        ap.error("--ref-samples must be at least 4x the larger --calibration count (got {} and {})".format(
+            args.ref_samples, args.calibration[1]))
+    return args
+
+
+def measure_method(bpy, scene, exr, args, method, exr_dir, reference_setup=None, test_setup=None):
+    """Reference, calibration and equal-time renders of one method; rows for the CSV."""
+    rows = []
+    prepass_ref_s = reference_setup() if reference_setup else 0.0
+    path = os.path.join(exr_dir, "{}_reference.exr".format(method))
+    seconds = render(bpy, scene, path, args.ref_samples, REFERENCE_SEED)
+    reference = read_rgba(exr, path)
+    rows.append({"method": method, "kind": "reference", "samples": args.ref_samples,
+                 "prepass_samples": args.ref_prepass_samples if reference_setup else "",
+                 "render_s": seconds, "prepass_s": prepass_ref_s, "rmse": "", "rel_rmse": "", "exr": path,
+                 "image": reference})
+    prepass_s = test_setup() if test_setup else 0.0
+    mask = reference[..., 3] > 0.5
+    calibration = []
+    for count in args.calibration:
+        path = os.path.join(exr_dir, "{}_{}spp.exr".format(method, count))
+        seconds = render(bpy, scene, path, count, TEST_SEED)
+        calibration.append((count, seconds))
+        rows.append({"method": method, "kind": "calibration", "samples": count, "render_s": seconds,
+                     "exr": path, "image": read_rgba(exr, path)})
+    count, per_sample, overhead = samples_for(args.budget, calibration)
+    plans = [("equal_time", count)]
+    if test_setup:
+        # S(wi)SS with its prepass inside the same budget, when the prepass leaves room for it.
+        left = args.budget - prepass_s
+        if left > overhead + per_sample:
+            plans.append(("equal_time_incl_prepass", max(1, int(round((left - overhead) / per_sample)))))
+    for kind, count in plans:
+        path = os.path.join(exr_dir, "{}_{}.exr".format(method, kind))
+        seconds = render(bpy, scene, path, count, TEST_SEED)
+        rows.append({"method": method, "kind": kind, "samples": count, "render_s": seconds, "exr": path,
+                     "image": read_rgba(exr, path), "per_sample_s": per_sample, "overhead_s": overhead})
+    for row in rows:
+        row.setdefault("prepass_samples", args.prepass_samples if test_setup else "")
+        row.setdefault("prepass_s", prepass_s)
+        row["total_s"] = row["render_s"] + row["prepass_s"]
+        row["mean"] = float(np.mean(row["image"][..., :3][mask]))
+        if row["kind"] != "reference":
+            row["rmse"], row["rel_rmse"] = noise(row["image"], reference, mask)
+    print("  {:12s} per sample {:.4f} s, overhead {:.3f} s -> {} spp for {:.2f} s; prepass {:.2f} s".format(
+        method, per_sample, overhead, count, args.budget, prepass_s), flush=True)
+    return rows
+
+
+def reference_differences(references, mask):
+    """Look differences between the references: relative mean and mean absolute difference."""
+    out = []
+    for a, b in (("swiss", "random_walk"), ("swiss", "burley"), ("random_walk", "burley")):
+        ia, ib = references[a][..., :3][mask], references[b][..., :3][mask]
+        out.append({"pair": "{} vs {}".format(LABELS[a], LABELS[b]),
+                    "mean_ratio": float(ia.mean() / ib.mean() - 1.0),
+                    "mean_abs": float(np.abs(ia - ib).mean() / ib.mean()),
+                    "channel_ratio": [float(ia[:, c].mean() / ib[:, c].mean() - 1.0) for c in range(3)]})
+    return out
+
+
+def write_outputs(args, rows, layers, diffs, info):
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "comparison.csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: ("{:.6g}".format(v) if isinstance(v, float) else v) for k, v in row.items()})
+    lines = ["# S(wi)SS vs Cycles subsurface scattering: equal render time", "",
+             "Blender {blender}, {size}×{size} px, Cycles CPU ({threads} threads), demo head, skin preset; "
+             "budget {budget:.2f} s; references {ref} spp (seed {rseed}), S(wi)SS reference prepass {rpp} "
+             "bake samples; equal-time prepass {pp} bake samples; noise over the {pixels} pixels the head "
+             "covers. {machine}".format(**info), "",
+             "| method | samples | render s | prepass s | render + prepass s | RMSE vs own reference | relative RMSE |",
+             "|---|---|---|---|---|---|---|"]
+    for row in rows:
+        if row["kind"] not in ("equal_time", "equal_time_incl_prepass"):
+            continue
+        name = LABELS[row["method"]] + (" (prepass inside the budget)" if row["kind"] == "equal_time_incl_prepass" else "")
+        lines.append("| {} | {} | {:.2f} | {} | {:.2f} | {:.4g} | {:.2%} |".format(
+            name, row["samples"], row["render_s"],
+            "{:.2f}".format(row["prepass_s"]) if row["method"] == "swiss" else "–",
+            row["total_s"], row["rmse"], row["rel_rmse"]))
+    lines += ["", "Every render (calibration renders give the time per sample):", "",
+              "| method | kind | samples | render s | prepass s | RMSE | relative RMSE | mean radiance |",
+              "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append("| {} | {} | {} | {:.2f} | {} | {} | {} | {:.4g} |".format(
+            LABELS[row["method"]], row["kind"], row["samples"], row["render_s"],
+            "{:.2f}".format(row["prepass_s"]) if row["method"] == "swiss" else "–",
+            "{:.4g}".format(row["rmse"]) if row["rmse"] != "" else "–",
+            "{:.2%}".format(row["rel_rmse"]) if row["rel_rmse"] != "" else "–", row["mean"]))
+    lines += ["", "Look difference between the references (different models, not an error):", "",
+              "| pair | mean radiance difference (R, G, B) | mean absolute difference / mean |", "|---|---|---|"]
+    for d in diffs:
+        lines.append("| {} | {:+.1%} ({}) | {:.1%} |".format(
+            d["pair"], d["mean_ratio"], ", ".join("{:+.1%}".format(v) for v in d["channel_ratio"]), d["mean_abs"]))
+    lines += ["", "Matched Principled layers (Radius in scene units = Radius × Subsurface Scale 1; mix weight):", "",
+              "| method | layer | Base Color | Radius | mix weight |", "|---|---|---|---|---|"]
+    for method, entries in layers.items():
+        for key, color, radius, weight in entries:
+            lines.append("| {} | {} | {} | {} | {:.3f} |".format(
+                LABELS[method], key, ", ".join("{:.3g}".format(c) for c in color),
+                ", ".join("{:.4g}".format(r) for r in radius), weight))
+    with open(os.path.join(args.out, "comparison.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    exr_dir = os.path.join(args.out, "exr")
+    os.makedirs(exr_dir, exist_ok=True)
+
+    import bpy
+    module = demo.enable_extension(bpy)
+    api = importlib.import_module(module + ".swiss_sss_addon.api")
+    prepass = importlib.import_module(module + ".swiss_sss_addon.prepass")
+    compat = importlib.import_module(module + ".swiss_sss_addon.compat")
+    exr = importlib.import_module(module + ".swiss_sss_addon.exr")
+    rows = []
+    try:
+        scene, head = demo.build_scene(bpy, args.size, 1)
+        scene.render.film_transparent = True          # alpha = the head's coverage (metrics mask); the
+        compat.set_single_exr(scene.render.image_settings)   # world still lights the scene
+        background = tuple(scene.world.node_tree.nodes["Background"].inputs[0].default_value[:3])
+        swiss = api.setup_material(head, preset="skin")
+        api.bake_profiles(swiss)
+        settings = api.read_settings(swiss)
+        swiss.swiss_sss.live_preview = False
+        principled, layers = {}, {}
+        for method in ("random_walk", "burley"):
+            principled[method], layers[method] = build_principled(bpy, compat, api, settings, method)
+
+        set_material(head, principled["random_walk"])          # warm-up: kernels, first sync
+        render(bpy, scene, os.path.join(exr_dir, "warmup.exr"), 1, TEST_SEED)
+
+        t0 = time.perf_counter()
+        for method in ("random_walk", "burley"):
+            set_material(head, principled[method])
+            print("{}: reference {} spp ...".format(LABELS[method], args.ref_samples), flush=True)
+            rows += measure_method(bpy, scene, exr, args, method, exr_dir)
+
+        set_material(head, swiss)
+        reports = {}
+
+        def run_prepass(samples, seed, key):
+            scene.cycles.seed = seed
+            start = time.perf_counter()
+            reports[key] = prepass.bake_prepass(bpy.context, objects=[head], samples=samples)
+            return time.perf_counter() - start
+
+        print("S(wi)SS: reference prepass {} bake samples + {} spp ...".format(
+            args.ref_prepass_samples, args.ref_samples), flush=True)
+        rows += measure_method(
+            bpy, scene, exr, args, "swiss", exr_dir,
+            reference_setup=lambda: run_prepass(args.ref_prepass_samples, REFERENCE_SEED, "reference"),
+            test_setup=lambda: run_prepass(args.prepass_samples, TEST_SEED, "test"))
+        elapsed = time.perf_counter() - t0
+
+        references = {r["method"]: r["image"] for r in rows if r["kind"] == "reference"}
+        mask = references["swiss"][..., 3] > 0.5
+        diffs = reference_differences(references, mask)
+        info = {"blender": bpy.app.version_string, "size": args.size, "budget": args.budget,
+                "ref": args.ref_samples, "rseed": REFERENCE_SEED, "rpp": args.ref_prepass_samples,
+                "pp": args.prepass_samples, "pixels": int(mask.sum()),
+                "threads": scene.render.threads,
+                "machine": "Wall-clock times on this machine ({} CPUs visible, shared); measuring took {:.0f} s.".format(
+                    os.cpu_count(), elapsed)}
+        table = write_outputs(args, rows, layers, diffs, info)
+        print("\n" + table)
+
+        # Figures: equal-time renders (top) and references (bottom), one exposure for all.
+        head_pixels = references["swiss"][..., :3][mask]
+        exposure = 0.8 / max(float(np.percentile(head_pixels, 99.5)), 1e-6)
+        eq = {r["method"]: r for r in rows if r["kind"] == "equal_time"}
+        ref_rows = {r["method"]: r for r in rows if r["kind"] == "reference"}
+        images = [[eq[m]["image"] for m in METHODS], [ref_rows[m]["image"] for m in METHODS]]
+        labels = [["{}: {} spp, {:.2f} s{}\nRMSE {:.3g} ({:.1%})".format(
+            LABELS[m], eq[m]["samples"], eq[m]["render_s"],
+            " (+ prepass {:.2f} s)".format(eq[m]["prepass_s"]) if m == "swiss" else "",
+            eq[m]["rmse"], eq[m]["rel_rmse"]) for m in METHODS],
+            ["{} reference: {} spp, {:.1f} s{}".format(
+                LABELS[m], ref_rows[m]["samples"], ref_rows[m]["render_s"],
+                "\n(+ prepass {} bake spp, {:.1f} s)".format(args.ref_prepass_samples, ref_rows[m]["prepass_s"])
+                if m == "swiss" else "") for m in METHODS]]
+        title = "Blender {}, {} px, equal render time {:.2f} s (top) and references (bottom); sRGB, ×{:.2f}".format(
+            bpy.app.version_string, args.size, args.budget, exposure)
+        figures = [os.path.join(args.out, "compare_side_by_side.png"), os.path.join(args.out, "compare_noise_vs_time.png")]
+        plot_side_by_side(figures[0], images, labels, exposure, background, title)
+        plot_noise_vs_time(figures[1], rows, "Noise vs time, Blender {}, {} px (references {} spp)".format(
+            bpy.app.version_string, args.size, args.ref_samples))
+        if args.docs:
+            target = os.path.join(ROOT, "docs", "figures", "compare")
+            os.makedirs(target, exist_ok=True)
+            for path in figures:
+                shutil.copy(path, target)
+        os.remove(os.path.join(exr_dir, "warmup.exr"))
+        print("comparison written to", args.out)
+    finally:
+        import addon_utils
+        addon_utils.disable(module, default_set=True)      # removes our handlers (bpy 4.5 exit hang, P1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
