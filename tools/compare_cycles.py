@@ -103,8 +103,6 @@ def build_principled(bpy, compat, api, settings, method):
         node = tree.nodes.new("ShaderNodeBsdfPrincipled")
         node.name = node.label = "{} {}".format(LABELS[method], key)
         node.location = (-600, 400 - 450 * i)
-        node.subsurface_method = 'RANDOM_WALK' if method == "random_walk" else 'BURLEY'
-        node.distribution = 'GGX'
         values = {
             "Base Color": tuple(color) + (1.0,), "Subsurface Weight": 1.0,
             "Subsurface Radius": radius, "Subsurface Scale": 1.0, "Subsurface Anisotropy": 0.0,
@@ -114,8 +112,10 @@ def build_principled(bpy, compat, api, settings, method):
             "Coat Weight": float(spec1["weight"]), "Coat IOR": float(spec1["ior"]),
             "Coat Roughness": float(api.roughness_of(spec1["glossiness"])),
             "Coat Tint": tuple(spec1["color"]) + (1.0,)}
-        for name, value in values.items():
+        for name, value in values.items():          # before the method: 4.5 hides Burley's anisotropy
             node.inputs[name].default_value = value
+        node.subsurface_method = 'RANDOM_WALK' if method == "random_walk" else 'BURLEY'
+        node.distribution = 'GGX'
         shaders.append((node.outputs[0], _weight))
     # Mix left to right: mix(prev, next, w_next / (w_prev_sum + w_next)), so the weights are exact.
     current, acc = shaders[0]
@@ -218,6 +218,10 @@ def plot_noise_vs_time(path, rows, title):
         t = [p[0] for p in pts]
         e = [p[1] for p in pts]
         ax.loglog(t, e, "o-", color=colors[method], label=LABELS[method] + " (render)")
+        floor = [r["rmse"] for r in rows if r["method"] == method and r["kind"] == "prepass_noise"]
+        if floor:
+            ax.axhline(floor[0], color=colors[method], lw=0.8, ls=":",
+                       label=LABELS[method] + " prepass noise (its prepass at reference spp)")
         for p in pts:
             ax.annotate("{} spp".format(p[2]), (p[0], p[1]), fontsize=7, xytext=(3, 3), textcoords="offset points")
         if method == "swiss" and pts[0][3] > 0:
@@ -239,14 +243,14 @@ def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "compare"))
     ap.add_argument("--size", type=int, default=64, help="render resolution in pixels (square)")
-    ap.add_argument("--ref-samples", type=int, default=512, help="samples of each method's reference render")
-    ap.add_argument("--budget", type=float, default=1.5, help="equal render-time budget in seconds")
+    ap.add_argument("--ref-samples", type=int, default=8192, help="samples of each method's reference render")
+    ap.add_argument("--budget", type=float, default=4.0, help="equal render-time budget in seconds")
     ap.add_argument("--prepass-samples", type=int, default=16,
                     help="Cycles samples of the S(wi)SS irradiance bake for the equal-time renders")
     ap.add_argument("--ref-prepass-samples", type=int, default=256,
                     help="Cycles samples of the S(wi)SS irradiance bake for its reference")
     ap.add_argument("--calibration", default=None,
-                    help="two sample counts 'A,B' of the timing renders (default ref/64, ref/16)")
+                    help="two sample counts 'A,B' of the timing renders (default ref/256, ref/32)")
     ap.add_argument("--docs", action="store_true", help="copy the figures to docs/figures/compare/")
     args = ap.parse_args(argv)
     if args.size < 8:
@@ -258,8 +262,8 @@ def parse_args(argv):
     if args.prepass_samples < 1 or args.ref_prepass_samples < 1:
         ap.error("--prepass-samples and --ref-prepass-samples must be >= 1")
     if args.calibration is None:
-        low = max(1, args.ref_samples // 64)
-        args.calibration = (low, max(4 * low, args.ref_samples // 16))
+        low = max(1, args.ref_samples // 256)
+        args.calibration = (low, max(4 * low, args.ref_samples // 32))
     else:
         try:
             args.calibration = tuple(int(v) for v in args.calibration.split(","))
@@ -285,7 +289,16 @@ def measure_method(bpy, scene, exr, args, method, exr_dir, reference_setup=None,
                  "render_s": seconds, "prepass_s": prepass_ref_s, "rmse": "", "rel_rmse": "", "exr": path,
                  "image": reference})
     prepass_s = test_setup() if test_setup else 0.0
+    # One discarded 1-sample render after the data changed (the prepass writes attributes and a
+    # modifier: the depsgraph re-evaluates once), so the timed renders all see a warm scene.
+    render(bpy, scene, os.path.join(exr_dir, "warmup.exr"), 1, TEST_SEED)
     mask = reference[..., 3] > 0.5
+    if test_setup:
+        # The prepass's own noise: the equal-time prepass rendered at the reference's samples.
+        path = os.path.join(exr_dir, "{}_prepass_noise.exr".format(method))
+        seconds = render(bpy, scene, path, args.ref_samples, TEST_SEED)
+        rows.append({"method": method, "kind": "prepass_noise", "samples": args.ref_samples, "render_s": seconds,
+                     "exr": path, "image": read_rgba(exr, path)})
     calibration = []
     for count in args.calibration:
         path = os.path.join(exr_dir, "{}_{}spp.exr".format(method, count))
@@ -329,13 +342,38 @@ def reference_differences(references, mask):
     return out
 
 
+def break_even(rows, ref_samples):
+    """Seconds Random Walk / Burley would need for S(wi)SS's equal-time RMSE (prepass included when
+    it fitted the budget), extrapolated from their equal-time render with RMSE ∝ 1/√N after
+    removing their reference's share (RMSE² = σ²(1/N + 1/N_ref))."""
+    swiss = {r["kind"]: r for r in rows if r["method"] == "swiss"}
+    target = swiss.get("equal_time_incl_prepass", swiss.get("equal_time"))
+    if target is None or not target["rmse"] > 0:
+        return []
+    out = []
+    for method in ("random_walk", "burley"):
+        eq = [r for r in rows if r["method"] == method and r["kind"] == "equal_time"]
+        if not eq:
+            continue
+        r = eq[0]
+        sigma2 = r["rmse"] ** 2 / (1.0 / r["samples"] + 1.0 / ref_samples)   # per-sample variance
+        needed = sigma2 / target["rmse"] ** 2
+        seconds = max(r["overhead_s"], 0.0) + r["per_sample_s"] * needed
+        out.append("{} would need about {:,.0f} samples, {:.0f} s of rendering, for S(wi)SS's RMSE {:.3g} "
+                   "({} spp + prepass: {:.2f} s in all) — extrapolated with RMSE ∝ 1/√N from its {} spp render.".format(
+                       LABELS[method], needed, seconds, target["rmse"], target["samples"], target["total_s"], r["samples"]))
+    return out
+
+
 def write_outputs(args, rows, layers, diffs, info):
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "comparison.csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: ("{:.6g}".format(v) if isinstance(v, float) else v) for k, v in row.items()})
+            values = {k: ("{:.6g}".format(v) if isinstance(v, float) else v) for k, v in row.items()}
+            values["exr"] = os.path.relpath(row["exr"], args.out)
+            writer.writerow(values)
     lines = ["# S(wi)SS vs Cycles subsurface scattering: equal render time", "",
              "Blender {blender}, {size}×{size} px, Cycles CPU ({threads} threads), demo head, skin preset; "
              "budget {budget:.2f} s; references {ref} spp (seed {rseed}), S(wi)SS reference prepass {rpp} "
@@ -360,6 +398,11 @@ def write_outputs(args, rows, layers, diffs, info):
             "{:.2f}".format(row["prepass_s"]) if row["method"] == "swiss" else "–",
             "{:.4g}".format(row["rmse"]) if row["rmse"] != "" else "–",
             "{:.2%}".format(row["rel_rmse"]) if row["rel_rmse"] != "" else "–", row["mean"]))
+    lines += ["", "Reference noise inflates each RMSE by at most √(1 + N/N_ref) (independent seeds, "
+              "variance ∝ 1/N): " + ", ".join("{} ×{:.3f}".format(LABELS[r["method"]], math.sqrt(
+                  1 + r["samples"] / args.ref_samples)) for r in rows if r["kind"] == "equal_time") + "."]
+    for line in break_even(rows, args.ref_samples):
+        lines += ["", line]
     lines += ["", "Look difference between the references (different models, not an error):", "",
               "| pair | mean radiance difference (R, G, B) | mean absolute difference / mean |", "|---|---|---|"]
     for d in diffs:
@@ -445,6 +488,9 @@ def main(argv=None):
         head_pixels = references["swiss"][..., :3][mask]
         exposure = 0.8 / max(float(np.percentile(head_pixels, 99.5)), 1e-6)
         eq = {r["method"]: r for r in rows if r["kind"] == "equal_time"}
+        for r in rows:     # S(wi)SS: show the render whose prepass fitted in the budget, when there is one
+            if r["kind"] == "equal_time_incl_prepass":
+                eq["swiss"] = r
         ref_rows = {r["method"]: r for r in rows if r["kind"] == "reference"}
         images = [[eq[m]["image"] for m in METHODS], [ref_rows[m]["image"] for m in METHODS]]
         labels = [["{}: {} spp, {:.2f} s{}\nRMSE {:.3g} ({:.1%})".format(
@@ -455,8 +501,10 @@ def main(argv=None):
                 LABELS[m], ref_rows[m]["samples"], ref_rows[m]["render_s"],
                 "\n(+ prepass {} bake spp, {:.1f} s)".format(args.ref_prepass_samples, ref_rows[m]["prepass_s"])
                 if m == "swiss" else "") for m in METHODS]]
-        title = "Blender {}, {} px, equal render time {:.2f} s (top) and references (bottom); sRGB, ×{:.2f}".format(
-            bpy.app.version_string, args.size, args.budget, exposure)
+        title = "Blender {}, {} px, equal time {:.2f} s{} (top) and references (bottom); sRGB, ×{:.2f}".format(
+            bpy.app.version_string, args.size, args.budget,
+            " (S(wi)SS: prepass + render)" if eq["swiss"]["kind"] == "equal_time_incl_prepass" else " of rendering",
+            exposure)
         figures = [os.path.join(args.out, "compare_side_by_side.png"), os.path.join(args.out, "compare_noise_vs_time.png")]
         plot_side_by_side(figures[0], images, labels, exposure, background, title)
         plot_noise_vs_time(figures[1], rows, "Noise vs time, Blender {}, {} px (references {} spp)".format(
