@@ -221,6 +221,7 @@ def _ensure_group_node(material, components):
         node.width = 240.0
     if node.node_tree is not group:
         node.node_tree = group
+        _reset_unlinked_inputs(node)
     output = compat.material_output_node(tree)
     if output is None:
         output = tree.nodes.new("ShaderNodeOutputMaterial")
@@ -236,6 +237,26 @@ def _ensure_group_node(material, components):
     if not any(link.from_node == node for link in surface.links):
         tree.links.new(shader, surface)
     return node
+
+
+def _reset_unlinked_inputs(node):
+    """Give a group node's unlinked inputs the group's interface defaults.
+
+    Blender keeps a socket's value across a node_tree switch by socket identifier, and groups of
+    other component sets reuse identifiers for other inputs (measured: a layer Tint inherited the
+    black of a Texture input of the previous group, so the layer rendered black). sync() sets the
+    settings' values right after; linked inputs (the user's textures) are left alone.
+    """
+    defaults = {item.identifier: item.default_value for item in node.node_tree.interface.items_tree
+                if getattr(item, "in_out", None) == 'INPUT' and hasattr(item, "default_value")}
+    for socket in node.inputs:
+        if socket.is_linked or socket.identifier not in defaults or not hasattr(socket, "default_value"):
+            continue
+        value = defaults[socket.identifier]
+        try:
+            socket.default_value = tuple(value) if hasattr(value, "__len__") else value
+        except (TypeError, ValueError):
+            pass    # a socket type without a settable default (shader, geometry)
 
 
 def restore_previous_surface(material):

@@ -33,7 +33,7 @@ roughness = (2 / ((1 − g)^−3.5 + 1))^¼: g = 1 gives 0 (mirror), g = 0 gives
 """
 import bpy
 
-from . import compat
+from . import compat, state
 
 GROUP_VERSION = 2
 GROUP_NAME = "S(wi)SS"
@@ -44,7 +44,7 @@ PREPASS_FLAG = "sss_prepass"  # FLOAT point attribute = 1 where the prepass wrot
 UV_ROUTE_FLAG = "sss_prepass_uv"  # FLOAT point attribute = 1 where the results come from images (UV route)
 TEXTURE_INPUT = "{} Texture"      # group input fed by the prepass's Image Texture (UV route, docs/prepass.md §6)
 
-SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
+SSS_COMPONENTS = state.SSS_COMPONENTS
 ALL_COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular1", "specular2")
 AOV_NAMES = SSS_COMPONENTS + ("sss_combined", "diffuse", "specular1", "specular2")
 
@@ -68,25 +68,7 @@ def glossiness_to_roughness(glossiness):
 
 def signature(settings):
     """The present components of a settings dict (validation.DEFAULTS shape), in contract order."""
-    present = []
-    sss1, sss2, sss3 = settings["sss1"], settings["sss2"], settings["sss3"]
-    if sss1["enabled"]:
-        if sss1["weight"] > 0:
-            present.append("sss1_front")
-        if sss1["back_weight"] > 0:
-            present.append("sss1_back")
-        if sss1["single_weight"] > 0:
-            present.append("sss1_single")
-    if sss2["enabled"] and sss2["weight"] > 0:
-        present.append("sss2_front")
-    if sss3["enabled"] and sss3["weight"] > 0:
-        present.append("sss3_back")
-    if settings["diffuse_weight"] > 0:
-        present.append("diffuse")
-    for key in ("specular1", "specular2"):
-        if settings[key]["weight"] > 0:
-            present.append(key)
-    return tuple(present)
+    return state.components(settings)
 
 
 def group_name(components):

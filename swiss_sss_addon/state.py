@@ -66,7 +66,37 @@ def layer_needed(settings, layer_key):
                                        (layer_key == "sss1" and (layer["back_weight"] > 0 or layer["single_weight"] > 0)))
 
 
+def components(settings):
+    """The present components of a settings dict (validation.DEFAULTS shape), in contract order:
+    what the node group is built with (nodes.signature) and what the prepass computes."""
+    present = []
+    sss1, sss2, sss3 = settings["sss1"], settings["sss2"], settings["sss3"]
+    if sss1["enabled"]:
+        if sss1["weight"] > 0:
+            present.append("sss1_front")
+        if sss1["back_weight"] > 0:
+            present.append("sss1_back")
+        if sss1["single_weight"] > 0:
+            present.append("sss1_single")
+    if sss2["enabled"] and sss2["weight"] > 0:
+        present.append("sss2_front")
+    if sss3["enabled"] and sss3["weight"] > 0:
+        present.append("sss3_back")
+    if settings["diffuse_weight"] > 0:
+        present.append("diffuse")
+    for key in ("specular1", "specular2"):
+        if settings[key]["weight"] > 0:
+            present.append(key)
+    return tuple(present)
+
+
+SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
+
+
 def prepass_hash(settings):
-    """Hash of every needed layer's table inputs: a prepass made with other tables is stale."""
+    """Hash of every needed layer's table inputs and of the SSS components the prepass computes: a
+    prepass made with other tables, or without a component now switched on (a weight raised from
+    0), is stale. Weights that stay non-zero do not change it."""
     parts = [layer_hash(settings, key) for key in ("sss1", "sss2", "sss3") if layer_needed(settings, key)]
+    parts.append(" ".join(c for c in components(settings) if c in SSS_COMPONENTS))
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()

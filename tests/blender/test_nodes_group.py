@@ -123,3 +123,31 @@ def test_textures_linked_into_group_sockets_survive_edits(api):
 @pytest.mark.parametrize("glossiness, roughness", [(0.9, 0.159), (0.8, 0.291), (0.7, 0.413), (0.5, 0.635)])
 def test_glossiness_mapping_documented_values(nodes, glossiness, roughness):
     assert nodes.glossiness_to_roughness(glossiness) == pytest.approx(roughness, abs=5e-4)
+
+
+@pytest.mark.parametrize("first, second", [("skin", "marble"), ("marble", "skin"), ("jade", "wax")])
+def test_switching_component_sets_leaves_no_stale_input_values(api, nodes, first, second):
+    """A group node moved to the group of another component set must not keep the old group's
+    values on sockets that now mean something else (Blender maps values by socket identifier):
+    every unlinked input is either the value the settings give it or the new group's default."""
+    obj = fresh_object()
+    material = api.setup_material(obj, preset=first)
+    api.apply_preset(material, second)
+    node = group_node(material)
+    assert node.node_tree.get(nodes.SIGNATURE_KEY) == " ".join(nodes.signature(api.read_settings(material)))
+    wanted = api.node_values(material)
+    defaults = {item.identifier: item.default_value for item in node.node_tree.interface.items_tree
+                if getattr(item, "in_out", None) == 'INPUT' and hasattr(item, "default_value")}
+    for socket in node.inputs:
+        if not hasattr(socket, "default_value") or socket.is_linked:
+            continue
+        value = tuple(socket.default_value) if hasattr(socket.default_value, "__len__") else (socket.default_value,)
+        if socket.name in wanted:
+            expected = wanted[socket.name]
+            expected = tuple(expected) if hasattr(expected, "__len__") else (expected,)
+        else:
+            default = defaults[socket.identifier]
+            expected = tuple(default) if hasattr(default, "__len__") else (default,)
+        assert value[:len(expected)] == pytest.approx(expected[:len(value)], abs=1e-6), socket.name
+        if socket.name.endswith(" Tint"):
+            assert value[:3] == pytest.approx((1.0, 1.0, 1.0)), socket.name   # a layer is never blacked out

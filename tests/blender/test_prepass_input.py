@@ -148,8 +148,17 @@ def test_operator_cancel_and_failure_leave_the_scene_as_it_was(swiss_sss, monkey
     assert slab.data.attributes[module("nodes").PREPASS_FLAG].data[0].value == 1.0
     api = module("api")
     assert api.prepass_state(slab.active_material) == "DONE"
-    api.configure(slab.active_material, {"sss1": {"scatter_color": (0.5, 0.5, 0.5)}})
-    assert api.prepass_state(slab.active_material) == "STALE"
+    material = slab.active_material
+    back = api.read_settings(material)["sss1"]["back_weight"]
+    api.configure(material, {"sss1": {"weight": 0.7}})              # a weight that stays non-zero
+    assert api.prepass_state(material) == "DONE"
+    # a component switched on after the prepass was not computed by it: stale, not silently black
+    api.configure(material, {"sss1": {"back_weight": 0.0 if back > 0 else 0.5}})
+    assert api.prepass_state(material) == "STALE"
+    api.configure(material, {"sss1": {"back_weight": back}})
+    assert api.prepass_state(material) == "DONE"
+    api.configure(material, {"sss1": {"scatter_color": (0.5, 0.5, 0.5)}})
+    assert api.prepass_state(material) == "STALE"
 
 
 def test_cache_round_trip_and_reuse(swiss_sss, tmp_path):
