@@ -1,19 +1,35 @@
 #!/usr/bin/env python
 """The built-in demo: a skin-like head (subdivided Suzanne) with a three-layer S(wi)SS skin material,
-a key light in front and a rim light behind, rendered with Cycles on the CPU.
+a key light in front and a rim light behind, rendered with Cycles on the CPU, and the paper's
+figures and Table 1 reproduced from those renders.
 
-What it shows today (the paper's figures and the comparison with Cycles' SSS are later work):
-  * profiles_skin.png / profiles_skin.csv: the three models (+ QD with the near-source correction)
-    against the project's Monte Carlo for Jensen's skin1, r*Rd(r) per channel;
-  * beauty.png: the material rendered from the illumination-map prepass (the exact profiles);
-  * beauty_preview.png: the same through the live preview (Cycles Random Walk fitted per layer);
-  * demo.blend with the packed lookup textures and the prepass results on the head;
-  * summary.md: what was baked and how long each step took.
-Usage: python tools/demo.py [--out DIR] [--size PX] [--samples N] [--prepass-samples N] [--no-prepass]
+Every figure is made from the renders' multilayer EXR files read back (linear radiance, one
+exposure for all, sRGB; see tools/demo_figures.py). Into --out (default out/demo) it writes:
+  passes.exr            every Cycles pass and S(wi)SS AOV of the skin render (multilayer EXR)
+  components.exr        the compositor's "S(wi)SS Recombine" outputs (every component, Image, Check)
+  beauty.png            the skin head from the illumination-map prepass (the exact profiles)
+  beauty_preview.png    the same through the live preview (Cycles Random Walk fitted per layer)
+  fig04_components.png  every component pass (paper Figure 4) and the beauty (Figure 6)
+  fig10_front_back.png  layer 1 alone (QD): front, back and their sum (Figure 10)
+  fig11_layers.png      one / two / three layers: QD; QD + better dipole; + classical dipole (Figure 11)
+  fig08_models.png      layer 1 alone with the classical dipole / better dipole / QD (Figure 8)
+  fig09_details.png     close-ups of fig08 (Figure 9)
+  fig12_sss_models.png  the SSS component alone for the three models (Figure 12)
+  fig07_materials.png   skin / marble / ketchup (Figure 7)
+  fig01_regrade.png     the three SSS layers, the beauty and a regraded composite (Figure 1)
+  regraded.exr, regrade.json   that composite and its grade (tools/swiss_regrade.py reproduces it)
+  table1_timings.md/.csv       time per frame per model (Table 1)
+  panel_radius.png, panel_specular.png, panel_back_single.png   what the panel's main controls do
+  profiles_skin.png/.csv       the three models against the project's Monte Carlo for Jensen's skin1
+  renders/<config>/            the EXRs of every configuration rendered
+  demo.blend, summary.md
+Usage: python tools/demo.py [--out DIR] [--size PX] [--samples N] [--prepass-samples N]
+                            [--max-samples N] [--no-prepass] [--docs]
 """
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -26,6 +42,9 @@ import numpy as np                                    # noqa: E402
 
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+import demo_figures as figures                       # noqa: E402
 
 
 def plot_profiles(out_dir):
@@ -70,6 +89,13 @@ def plot_profiles(out_dir):
     return path
 
 
+def aim(obj, target):
+    """Point a light's (or camera's) -Z axis at target, up along +Y."""
+    from mathutils import Vector
+    direction = Vector(target) - obj.location
+    obj.rotation_euler = direction.to_track_quat('-Z', 'Y').to_euler()
+
+
 def build_scene(bpy, size, samples):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     for obj in list(bpy.data.objects):
@@ -94,14 +120,16 @@ def build_scene(bpy, size, samples):
     bpy.ops.object.light_add(type='SPOT', location=(0.0, 0.45, 0.15))
     rim = bpy.context.active_object
     rim.name = "Rim"
-    rim.data.energy = 15.0
-    rim.rotation_euler = (-1.35, 0.0, 3.14159)
+    rim.data.energy = 40.0
+    aim(rim, (0.0, 0.0, 0.02))
     scene.render.engine = 'CYCLES'
     scene.cycles.device = 'CPU'
     scene.cycles.samples = samples
     scene.cycles.seed = 1
     scene.cycles.use_denoising = False
     scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = 'Standard'      # PNGs from the scene match the figures' sRGB
     return scene, head
 
 
@@ -117,82 +145,304 @@ def enable_extension(bpy):
     return "bl_ext.swiss_demo.swiss_sss"
 
 
+# -- the configurations rendered --------------------------------------------------------------------
+# Each is a preset plus changes (validation's nested-dict form). They run in this order; a
+# configuration whose profile tables match the previous prepass (only weights changed) renders
+# without a new prepass (api.prepass_state says so).
+
+PAPER_SKIN_MODELS = {"sss1": {"model": "QD"}, "sss2": {"model": "BETTER_DIPOLE"},
+                     "sss3": {"model": "BETTER_DIPOLE"}}            # the paper's Figure 7 skin
+DEMO_SKIN = {"sss1": {"model": "QD", "back_weight": 0.3}, "sss2": {"model": "BETTER_DIPOLE"},
+             "sss3": {"model": "BETTER_DIPOLE"}, "diffuse_weight": 0.05,
+             "diffuse_color": (0.8, 0.55, 0.45)}                   # every component present once
+LAYER1_ONLY = {"sss1": {"weight": 1.0, "back_weight": 1.0, "single_weight": 1.0},
+               "sss2": {"enabled": False}, "sss3": {"enabled": False}}
+PAPER_TIMES_S = {"DIPOLE": 43.0, "BETTER_DIPOLE": 62.0, "QD": 362.0}   # the paper's Table 1 (V-Ray, 2013)
+MODEL_LABELS = {"DIPOLE": "classical dipole", "BETTER_DIPOLE": "better dipole", "QD": "quantized diffusion"}
+
+
+def _deep(base, changes):
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for key, value in changes.items():
+        out[key] = dict(out.get(key, {}), **value) if isinstance(value, dict) else value
+    return out
+
+
+def _layer1(model):
+    return _deep(LAYER1_ONLY, {"sss1": {"model": model}})
+
+
+def configurations():
+    """[(name, preset, changes, layer-1 radius factor)] in render order."""
+    skin = DEMO_SKIN
+    return [
+        ("skin", "skin", skin, 1.0),
+        ("skin_specular_off", "skin", _deep(skin, {"specular1": {"weight": 0.0}, "specular2": {"weight": 0.0}}), 1.0),
+        ("skin_specular1", "skin", _deep(skin, {"specular2": {"weight": 0.0}}), 1.0),
+        ("skin_radius_half", "skin", skin, 0.5),
+        ("skin_radius_double", "skin", skin, 2.0),
+        ("dipole", "skin", _layer1("DIPOLE"), 1.0),
+        ("better_dipole", "skin", _layer1("BETTER_DIPOLE"), 1.0),
+        ("qd", "skin", _layer1("QD"), 1.0),
+        ("qd_back_off", "skin", _deep(_layer1("QD"), {"sss1": {"back_weight": 0.0}}), 1.0),
+        ("qd_single_off", "skin", _deep(_layer1("QD"), {"sss1": {"single_weight": 0.0}}), 1.0),
+        ("layers1", "skin", _deep(PAPER_SKIN_MODELS, {"sss2": {"enabled": False}, "sss3": {"enabled": False}}), 1.0),
+        ("layers2", "skin", _deep(PAPER_SKIN_MODELS, {"sss3": {"enabled": False}}), 1.0),
+        ("layers3", "skin", _deep(PAPER_SKIN_MODELS, {"sss3": {"model": "DIPOLE"}}), 1.0),
+        ("marble", "marble", {"sss1": {"model": "QD"}}, 1.0),
+        ("ketchup", "ketchup", {"sss1": {"model": "QD"}}, 1.0),
+    ]
+
+
+class Demo:
+    def __init__(self, bpy, api, prepass, batch, regrade, exr, args):
+        self.bpy, self.api, self.prepass, self.batch, self.regrade, self.exr = bpy, api, prepass, batch, regrade, exr
+        self.args = args
+        self.results = {}
+        self.timings = {}
+        self.prepass_reports = {}
+
+    def quiet(self, message):
+        if "FAILED" in message or "error" in message.lower():
+            print(message)
+
+    def render(self, name, scene, material, preset, changes, radius_factor=1.0, prepass=True, live_preview=False):
+        api = self.api
+        if radius_factor != 1.0:            # relative to the preset's own layer-1 scale (scene units)
+            scale = api.preset_settings(preset, scene)["sss1"]["radius_scale"]
+            changes = _deep(changes, {"sss1": {"radius_scale": scale * radius_factor}})
+        api.apply_preset(material, preset, scene)
+        api.configure(material, _deep(changes, {"live_preview": live_preview}))
+        times = {}
+        t = time.perf_counter()
+        api.bake_profiles(material)
+        times["profiles_s"] = time.perf_counter() - t
+        times["prepass_s"] = 0.0
+        if prepass and api.prepass_state(material) != "DONE":
+            options = {"samples": self.args.prepass_samples, "write_cache_files": False}
+            if self.args.max_samples:
+                options["max_samples"] = self.args.max_samples
+            t = time.perf_counter()
+            report = self.prepass.bake_prepass(self.bpy.context, objects=[scene.objects["Head"]], **options)
+            times["prepass_s"] = time.perf_counter() - t
+            info = report["objects"].get("Head", {})
+            for key in ("sample_s", "bake_s", "gather_s", "energy_s", "samples"):
+                if key in info:
+                    times[key] = info[key]
+            self.prepass_reports[name] = report
+        folder = os.path.join(self.args.out, "renders", name)
+        report = self.batch.render_frames(scene, [1], folder, name=name, overwrite=True, prepass=False,
+                                          samples=self.args.samples, log=self.quiet)
+        if report["failed"]:
+            raise RuntimeError("render of {} failed: {}".format(name, report["failed"]))
+        times["render_s"] = report["seconds"][1][1]
+        paths = report["files"][1]
+        _, passes = self.exr.read_passes(paths["passes"])
+        bad = figures.all_finite(passes)
+        if bad:
+            raise RuntimeError("{}: NaN or Inf in the passes {}".format(paths["passes"], ", ".join(bad)))
+        out = self.regrade.regrade(passes)                       # unit weights: the beauty's components
+        self.results[name] = {"components": out, "passes": passes, "times": times, "files": paths,
+                              "settings": api.read_settings(material)}
+        self.timings[name] = times
+        print("  {:20s} profiles {:5.2f} s  prepass {:6.2f} s  render {:5.2f} s".format(
+            name, times["profiles_s"], times["prepass_s"], times["render_s"]))
+        return self.results[name]
+
+    def image(self, name, component="Combined"):
+        return self.results[name]["components"][component][..., :3]
+
+
+def make_figures(demo, out, exposure):
+    img = demo.image
+    written = []
+
+    def grid(file_name, tiles, **kw):
+        figures.grid(os.path.join(out, file_name), tiles, exposure, **kw)
+        written.append(file_name)
+
+    skin = demo.results["skin"]["components"]
+    grid("fig04_components.png",
+         [(label, skin[key][..., :3]) for key, label in (
+             ("sss1_front", "SSS1 front"), ("sss1_back", "SSS1 back"), ("sss1_single", "SSS1 single"),
+             ("sss2_front", "SSS2 (front)"), ("sss3_back", "SSS3 back-scatter"), ("sss_combined", "SSS combined"),
+             ("diffuse", "diffuse"), ("specular1", "specular 1"), ("specular2", "specular 2"),
+             ("rest", "rest (world, other light)"), ("Combined", "beauty (Figure 6)"))],
+         columns=6, auto_gain=True, title="S(wi)SS components of the skin head (paper Figure 4)")
+    qd = demo.results["qd"]["components"]
+    grid("fig10_front_back.png",
+         [("front", qd["sss1_front"]), ("back", qd["sss1_back"]),
+          ("front + back", qd["sss1_front"] + qd["sss1_back"]), ("beauty", img("qd"))],
+         auto_gain=True, title="Layer 1 alone, quantized diffusion: front and back scattering (Figure 10)")
+    grid("fig11_layers.png", [("one layer (QD)", img("layers1")), ("two layers (QD + BD)", img("layers2")),
+                              ("three layers (QD + BD + dipole)", img("layers3"))],
+         title="One, two and three SSS layers (Figure 11)")
+    models = ("dipole", "better_dipole", "qd")
+    labels = ("classical dipole", "better dipole", "quantized diffusion")
+    grid("fig08_models.png", [(l, img(m)) for m, l in zip(models, labels)],
+         title="Layer 1 alone with each model (Figure 8)")
+    box = (0.08, 0.22, 0.48, 0.62)       # the left ear and brow of the head
+    grid("fig09_details.png", [(l, figures.crop(img(m), box)) for m, l in zip(models, labels)],
+         title="Close-ups of Figure 8 (Figure 9)")
+    grid("fig12_sss_models.png", [(l, img(m, "sss_combined")) for m, l in zip(models, labels)],
+         title="The SSS component alone (Figure 12)")
+    grid("fig07_materials.png", [("skin", img("skin")), ("marble", img("marble")), ("ketchup", img("ketchup"))],
+         title="Skin, marble and ketchup (Figure 7)")
+    grid("panel_radius.png", [("layer-1 radius ×0.5", img("skin_radius_half")), ("×1 (preset)", img("skin")),
+                              ("×2", img("skin_radius_double"))], title="Scatter radius of the basic layer")
+    grid("panel_specular.png", [("specular off", img("skin_specular_off")), ("specular 1", img("skin_specular1")),
+                                ("specular 1 + 2", img("skin"))], title="The two specular layers")
+    grid("panel_back_single.png", [("back weight 0", img("qd_back_off")), ("back 1, single 1", img("qd")),
+                                   ("single weight 0", img("qd_single_off"))],
+         title="Layer 1 back-scatter and single-scatter weights")
+    return written
+
+
+REGRADE = {"sss1_back": {"weight": 2.0}, "sss2_front": {"weight": 1.2, "tint": [1.0, 0.9, 0.85]},
+           "sss3_back": {"weight": 2.5, "tint": [1.0, 0.8, 0.7]}, "sss1_single": {"weight": 1.5},
+           "specular": {"weight": 0.7}}
+
+
+def make_regrade(demo, out, exposure):
+    grade = demo.regrade.parse_grade(REGRADE)
+    graded = demo.regrade.regrade(demo.results["skin"]["passes"], grade)
+    with open(os.path.join(out, "regrade.json"), "w") as f:
+        json.dump(REGRADE, f, indent=1)
+    demo.exr.write_layers(os.path.join(out, "regraded.exr"), {"Image": graded["Image"]})
+    skin = demo.results["skin"]["components"]
+    layer1 = skin["sss1_front"] + skin["sss1_back"] + skin["sss1_single"]
+    figures.grid(os.path.join(out, "fig01_regrade.png"),
+                 [("SSS layer 1", layer1), ("SSS layer 2", skin["sss2_front"]), ("SSS layer 3", skin["sss3_back"]),
+                  ("beauty (unit weights)", skin["Combined"]), ("regraded composite", graded["Image"][..., :3])],
+                 exposure, auto_gain=False,
+                 title="Three SSS layers, the beauty and a composite regraded from the passes (Figure 1)")
+    return float(np.max(np.abs(skin["Check"]))), float(np.max(np.abs(skin["Combined"])))
+
+
+def make_table(demo, out):
+    rows = []
+    for name in ("dipole", "better_dipole", "qd"):
+        t = demo.timings[name]
+        model = demo.results[name]["settings"]["sss1"]["model"]
+        rows.append({"model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
+                     "irradiance_bake_s": t.get("bake_s", 0.0), "gather_s": t.get("gather_s", 0.0),
+                     "render_s": t["render_s"], "frame_s": t["profiles_s"] + t["prepass_s"] + t["render_s"],
+                     "surface_samples": t.get("samples", 0), "paper_s": PAPER_TIMES_S[model]})
+    args = demo.args
+    columns = [("model", "model (layer 1 only)"), ("profiles_s", "profile tables [s]"),
+               ("prepass_s", "prepass [s]"), ("irradiance_bake_s", "of which irradiance bake [s]"),
+               ("gather_s", "of which gather [s]"), ("render_s", "render [s]"), ("frame_s", "per frame [s]"),
+               ("surface_samples", "surface samples"), ("paper_s", "paper, V-Ray [s]")]
+    notes = ["Measured by `tools/demo.sh --size {0} --samples {1} --prepass-samples {2}` (Blender {3}, Cycles "
+             "CPU, {4}x{4} px, {1} samples per pixel, {5} CPU cores; single runs on a machine that may be shared, "
+             "so differences under ~20 % are noise).".format(args.size, args.samples, args.prepass_samples,
+                                                            demo.bpy.app.version_string, args.size, os.cpu_count()),
+             "The profiles are baked into lookup tables, so the prepass gather and the render cost the same "
+             "for every model: only the table bake (milliseconds) depends on the model. The paper's times "
+             "(last column, its Table 1: V-Ray on 2013 hardware at production resolution) grow with the "
+             "model because it evaluates the profile (36 Gaussians for QD) at every shading point."]
+    figures.write_table(os.path.join(out, "table1_timings.md"), os.path.join(out, "table1_timings.csv"), columns,
+                        rows, title="Time per frame per model (paper Table 1)", notes=notes)
+    return rows
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="S(wi)SS demo scene")
+    ap = argparse.ArgumentParser(description="S(wi)SS demo scene: the paper's figures and Table 1")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "demo"))
     ap.add_argument("--size", type=int, default=192, help="render resolution in pixels (square)")
     ap.add_argument("--samples", type=int, default=32, help="Cycles samples per pixel")
     ap.add_argument("--prepass-samples", type=int, default=8, help="Cycles samples of the irradiance bake")
     ap.add_argument("--max-samples", type=int, default=None, help="cap on surface samples per object")
-    ap.add_argument("--no-prepass", action="store_true", help="render the live preview only")
+    ap.add_argument("--no-prepass", action="store_true",
+                    help="only the live preview (beauty.png = beauty_preview.png), no figures")
+    ap.add_argument("--docs", action="store_true", help="also copy the PNG figures into docs/figures/demo/")
     args = ap.parse_args(argv)
     if args.size < 8 or args.samples < 1 or args.prepass_samples < 1:
         ap.error("--size must be >= 8, --samples and --prepass-samples >= 1")
+    if args.max_samples is not None and args.max_samples < 100:
+        ap.error("--max-samples must be >= 100")
+    args.out = os.path.abspath(args.out)
     os.makedirs(args.out, exist_ok=True)
-    timings = {}
+    started = time.perf_counter()
+    steps = {}
 
     t = time.perf_counter()
     plot_profiles(args.out)
-    timings["profiles chart"] = time.perf_counter() - t
+    steps["profiles chart"] = time.perf_counter() - t
 
     import bpy
     import importlib
     module = enable_extension(bpy)
-    api = importlib.import_module(module + ".swiss_sss_addon.api")
+    load = lambda name: importlib.import_module(module + "." + name)  # noqa: E731
+    api, exr = load("swiss_sss_addon.api"), load("swiss_sss_addon.exr")
+    demo = Demo(bpy, api, load("swiss_sss_addon.prepass"), load("swiss_sss_addon.batch"),
+                load("compositor_templates.regrade"), exr, args)
     try:
         scene, head = build_scene(bpy, args.size, args.samples)
-        t = time.perf_counter()
-        material = api.setup_material(head, preset="skin", settings={"live_preview": True})
-        timings["setup_material"] = time.perf_counter() - t
-        t = time.perf_counter()
-        baked = api.bake_profiles(material)
-        timings["bake_profiles"] = time.perf_counter() - t
-        scene.render.image_settings.file_format = 'PNG'
-        t = time.perf_counter()
-        scene.render.filepath = os.path.join(args.out, "beauty_preview.png")
-        bpy.ops.render.render(write_still=True)
-        timings["render (live preview)"] = time.perf_counter() - t
-        prepass_report = None
+        material = api.setup_material(head, preset="skin")
+        print("rendering (config, then seconds per step):")
+        demo.render("preview", scene, material, "skin", DEMO_SKIN, prepass=False, live_preview=True)
         if not args.no_prepass:
-            prepass = importlib.import_module(module + ".swiss_sss_addon.prepass")
-            options = {"samples": args.prepass_samples}
-            if args.max_samples:
-                options["max_samples"] = args.max_samples
+            for name, preset, changes, radius_factor in configurations():
+                demo.render(name, scene, material, preset, changes, radius_factor)
+                if name == "skin":          # the demo file: the skin material as in beauty.png, with its prepass
+                    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, "demo.blend"), compress=True,
+                                                copy=True)
+        main_config = "preview" if args.no_prepass else "skin"
+        exposure = figures.exposure_for(demo.image(main_config))
+        figures.save_png(os.path.join(args.out, "beauty_preview.png"), demo.image("preview"), exposure)
+        figures.save_png(os.path.join(args.out, "beauty.png"), demo.image(main_config), exposure)
+        files = demo.results[main_config]["files"]
+        shutil.copy(files["passes"], os.path.join(args.out, "passes.exr"))
+        if os.path.isfile(files.get("components", "")):
+            shutil.copy(files["components"], os.path.join(args.out, "components.exr"))
+        written = ["beauty.png", "beauty_preview.png", "profiles_skin.png"]
+        check = rows = None
+        if not args.no_prepass:
             t = time.perf_counter()
-            prepass_report = prepass.bake_prepass(bpy.context, objects=[head], **options)
-            timings["bake_prepass"] = time.perf_counter() - t
-            material.swiss_sss.live_preview = False
-            t = time.perf_counter()
-            scene.render.filepath = os.path.join(args.out, "beauty.png")
-            bpy.ops.render.render(write_still=True)
-            timings["render (prepass)"] = time.perf_counter() - t
+            written += make_figures(demo, args.out, exposure)
+            check = make_regrade(demo, args.out, exposure)
+            written.append("fig01_regrade.png")
+            rows = make_table(demo, args.out)
+            steps["figures"] = time.perf_counter() - t
         else:
-            import shutil
-            shutil.copy(os.path.join(args.out, "beauty_preview.png"), os.path.join(args.out, "beauty.png"))
-        bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, "demo.blend"), compress=True)
-        luts = [img for img in bpy.data.images if img.name.startswith("SwissSSS LUT")]
-        with open(os.path.join(args.out, "summary.md"), "w") as f:
-            f.write("# S(wi)SS demo\n\n")
-            f.write(f"Blender {bpy.app.version_string}, {args.size}x{args.size} px, {args.samples} samples, "
-                    f"Cycles CPU; prepass bake {args.prepass_samples} samples"
-                    f"{' (skipped: --no-prepass)' if args.no_prepass else ''}.\n\n")
-            f.write("| step | seconds |\n|---|---|\n")
-            for k, v in timings.items():
-                f.write(f"| {k} | {v:.2f} |\n")
-            f.write("\n| lookup texture | size | properties |\n|---|---|---|\n")
-            for img in luts:
-                props = {k: img[k] for k in img.keys() if isinstance(img[k], (int, float, str))}
-                f.write(f"| {img.name} | {img.size[0]}x{img.size[1]} | {json.dumps(props)[:200]} |\n")
-            f.write(f"\nbake_profiles returned: {baked!r}\n")
-            if prepass_report is not None:
-                f.write(f"\nbake_prepass report: {json.dumps(prepass_report, default=str)[:2000]}\n")
-        print("demo written to", args.out)
-        for k, v in timings.items():
-            print(f"  {k:16s} {v:6.2f} s")
+            bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, "demo.blend"), compress=True, copy=True)
+        steps["total"] = time.perf_counter() - started
+        write_summary(demo, args, steps, check, rows)
+        if args.docs:
+            docs = os.path.join(ROOT, "docs", "figures", "demo")
+            copied = figures.copy_figures(args.out, docs, written + ["table1_timings.md"])
+            print("copied {} figures to {}".format(len(copied), docs))
+        print("demo written to {} in {:.0f} s".format(args.out, steps["total"]))
     finally:
         import addon_utils
         addon_utils.disable(module, default_set=True)      # removes our handlers (bpy 4.5 exit hang, P1)
     return 0
+
+
+def write_summary(demo, args, steps, check, rows):
+    bpy = demo.bpy
+    with open(os.path.join(args.out, "summary.md"), "w") as f:
+        f.write("# S(wi)SS demo\n\n")
+        f.write("Blender {}, {}x{} px, {} samples, Cycles CPU; prepass bake {} samples{}.\n\n".format(
+            bpy.app.version_string, args.size, args.size, args.samples, args.prepass_samples,
+            " (skipped: --no-prepass)" if args.no_prepass else ""))
+        f.write("| configuration | profile tables [s] | prepass [s] | render [s] |\n|---|---|---|---|\n")
+        for name, t in demo.timings.items():
+            f.write("| {} | {:.3f} | {:.2f} | {:.2f} |\n".format(name, t["profiles_s"], t["prepass_s"], t["render_s"]))
+        f.write("\n| step | seconds |\n|---|---|\n")
+        for k, v in steps.items():
+            f.write("| {} | {:.2f} |\n".format(k, v))
+        if check is not None:
+            f.write("\nRecombined components at unit weights against Combined: max |Image − Combined| = {:.3g} "
+                    "(Combined peaks at {:.3g}).\n".format(*check))
+        luts = [img for img in bpy.data.images if img.name.startswith("SwissSSS LUT")]
+        f.write("\n| lookup texture | size | properties |\n|---|---|---|\n")
+        for img in luts:
+            props = {k: img[k] for k in img.keys() if isinstance(img[k], (int, float, str))}
+            f.write("| {} | {}x{} | {} |\n".format(img.name, img.size[0], img.size[1], json.dumps(props)[:200]))
+        for name, report in demo.prepass_reports.items():
+            f.write("\nbake_prepass report ({}): {}\n".format(name, json.dumps(report, default=str)[:1500]))
 
 
 if __name__ == "__main__":
