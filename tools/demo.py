@@ -282,8 +282,11 @@ def make_figures(demo, out, exposure):
     grid("fig08_models.png", [(l, img(m)) for m, l in zip(models, labels)],
          title="Layer 1 alone with each model (Figure 8)")
     box = (0.08, 0.22, 0.48, 0.62)       # the left ear and brow of the head
-    grid("fig09_details.png", [(l, figures.crop(img(m), box)) for m, l in zip(models, labels)],
-         title="Close-ups of Figure 8 (Figure 9)")
+    details = [(l, figures.crop(img(m), box)) for m, l in zip(models, labels)]
+    details += [("|{} − QD|".format(l), np.abs(figures.crop(img(m), box) - figures.crop(img("qd"), box)))
+                for m, l in zip(models[:2], ("dipole", "better dipole"))]
+    grid("fig09_details.png", details, auto_gain=True,
+         title="Close-ups of Figure 8 (Figure 9) and each dipole's difference from QD")
     grid("fig12_sss_models.png", [(l, img(m, "sss_combined")) for m, l in zip(models, labels)],
          title="The SSS component alone (Figure 12)")
     grid("fig07_materials.png", [("skin", img("skin")), ("marble", img("marble")), ("ketchup", img("ketchup"))],
