@@ -135,8 +135,17 @@ def build_scene(bpy, size, samples):
 
 def enable_extension(bpy):
     import addon_utils
-    repo_dir = tempfile.mkdtemp(prefix="swiss_demo_repo_")
-    os.symlink(ROOT, os.path.join(repo_dir, "swiss_sss"), target_is_directory=True)
+    # A fixed folder per checkout: numba's on-disk JIT cache is keyed by the source files' paths, so
+    # a new temporary path every run recompiled every kernel (measured: ~15 s of the first prepass).
+    import hashlib
+    repo_dir = os.path.join(tempfile.gettempdir(), "swiss_sss_demo_repo_{}_{}".format(
+        os.getuid() if hasattr(os, "getuid") else 0, hashlib.sha1(ROOT.encode()).hexdigest()[:10]))
+    link = os.path.join(repo_dir, "swiss_sss")
+    os.makedirs(repo_dir, exist_ok=True)
+    if not (os.path.islink(link) and os.path.realpath(link) == os.path.realpath(ROOT)):
+        if os.path.lexists(link):
+            os.remove(link)
+        os.symlink(ROOT, link, target_is_directory=True)
     bpy.context.preferences.extensions.repos.new(name="swiss_demo", module="swiss_demo",
                                                  custom_directory=repo_dir, source='USER')
     module = addon_utils.enable("bl_ext.swiss_demo.swiss_sss", default_set=True)
