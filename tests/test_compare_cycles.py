@@ -19,7 +19,7 @@ def test_compare_cycles_writes_every_output(tmp_path):
     out = tmp_path / "compare"
     proc = subprocess.run([sys.executable, TOOL, "--out", str(out), "--size", "16", "--ref-samples", "64",
                            "--calibration", "2,8", "--budget", "0.2", "--prepass-samples", "1",
-                           "--ref-prepass-samples", "2"], capture_output=True, text=True, timeout=600)
+                           "--ref-prepass-samples", "2", "--repeat", "1"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     for name in ("comparison.csv", "comparison.md", "compare_side_by_side.png", "compare_noise_vs_time.png"):
         assert (out / name).stat().st_size > 0, name

@@ -227,11 +227,14 @@ def plot_noise_vs_time(path, rows, title):
         if method == "swiss" and pts[0][3] > 0:
             ax.loglog([p[0] + p[3] for p in pts], e, "o--", color=colors[method], mfc="none",
                       label=LABELS[method] + " (render + prepass)")
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("seconds (wall clock)")
     ax.set_ylabel("RMSE vs own reference (linear radiance)")
     ax.set_title(title, fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -243,7 +246,7 @@ def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "compare"))
     ap.add_argument("--size", type=int, default=64, help="render resolution in pixels (square)")
-    ap.add_argument("--ref-samples", type=int, default=8192, help="samples of each method's reference render")
+    ap.add_argument("--ref-samples", type=int, default=4096, help="samples of each method's reference render")
     ap.add_argument("--budget", type=float, default=4.0, help="equal render-time budget in seconds")
     ap.add_argument("--prepass-samples", type=int, default=16,
                     help="Cycles samples of the S(wi)SS irradiance bake for the equal-time renders")
@@ -251,6 +254,8 @@ def parse_args(argv):
                     help="Cycles samples of the S(wi)SS irradiance bake for its reference")
     ap.add_argument("--calibration", default=None,
                     help="two sample counts 'A,B' of the timing renders (default ref/256, ref/32)")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="renders of each calibration and equal-time image; the fastest time is kept")
     ap.add_argument("--docs", action="store_true", help="copy the figures to docs/figures/compare/")
     args = ap.parse_args(argv)
     if args.size < 8:
@@ -259,6 +264,8 @@ def parse_args(argv):
         ap.error("--ref-samples must be >= 8 (got {})".format(args.ref_samples))
     if not (args.budget > 0 and math.isfinite(args.budget)):
         ap.error("--budget must be a positive number of seconds (got {})".format(args.budget))
+    if args.repeat < 1:
+        ap.error("--repeat must be >= 1 (got {})".format(args.repeat))
     if args.prepass_samples < 1 or args.ref_prepass_samples < 1:
         ap.error("--prepass-samples and --ref-prepass-samples must be >= 1")
     if args.calibration is None:
@@ -277,56 +284,107 @@ def parse_args(argv):
     return args
 
 
-def measure_method(bpy, scene, exr, args, method, exr_dir, reference_setup=None, test_setup=None):
-    """Reference, calibration and equal-time renders of one method; rows for the CSV."""
-    rows = []
-    prepass_ref_s = reference_setup() if reference_setup else 0.0
-    path = os.path.join(exr_dir, "{}_reference.exr".format(method))
-    seconds = render(bpy, scene, path, args.ref_samples, REFERENCE_SEED)
-    reference = read_rgba(exr, path)
-    rows.append({"method": method, "kind": "reference", "samples": args.ref_samples,
-                 "prepass_samples": args.ref_prepass_samples if reference_setup else "",
-                 "render_s": seconds, "prepass_s": prepass_ref_s, "rmse": "", "rel_rmse": "", "exr": path,
-                 "image": reference})
-    prepass_s = test_setup() if test_setup else 0.0
-    # One discarded 1-sample render after the data changed (the prepass writes attributes and a
-    # modifier: the depsgraph re-evaluates once), so the timed renders all see a warm scene.
-    render(bpy, scene, os.path.join(exr_dir, "warmup.exr"), 1, TEST_SEED)
-    mask = reference[..., 3] > 0.5
-    if test_setup:
-        # The prepass's own noise: the equal-time prepass rendered at the reference's samples.
-        path = os.path.join(exr_dir, "{}_prepass_noise.exr".format(method))
-        seconds = render(bpy, scene, path, args.ref_samples, TEST_SEED)
-        rows.append({"method": method, "kind": "prepass_noise", "samples": args.ref_samples, "render_s": seconds,
-                     "exr": path, "image": read_rgba(exr, path)})
-    calibration = []
-    for count in args.calibration:
-        path = os.path.join(exr_dir, "{}_{}spp.exr".format(method, count))
-        seconds = render(bpy, scene, path, count, TEST_SEED)
-        calibration.append((count, seconds))
-        rows.append({"method": method, "kind": "calibration", "samples": count, "render_s": seconds,
-                     "exr": path, "image": read_rgba(exr, path)})
-    count, per_sample, overhead = samples_for(args.budget, calibration)
-    plans = [("equal_time", count)]
-    if test_setup:
-        # S(wi)SS with its prepass inside the same budget, when the prepass leaves room for it.
-        left = args.budget - prepass_s
-        if left > overhead + per_sample:
-            plans.append(("equal_time_incl_prepass", max(1, int(round((left - overhead) / per_sample)))))
-    for kind, count in plans:
-        path = os.path.join(exr_dir, "{}_{}.exr".format(method, kind))
-        seconds = render(bpy, scene, path, count, TEST_SEED)
+class Bench:
+    """The head, its three materials and the renders; interleaves the methods so that the load of a
+    shared machine hits them alike (calibration and equal-time renders repeated, fastest kept)."""
+
+    def __init__(self, bpy, scene, head, exr, args, exr_dir, materials):
+        self.bpy, self.scene, self.head, self.exr, self.args = bpy, scene, head, exr, args
+        self.exr_dir, self.materials = exr_dir, materials
+        self.current = None
+
+    def use(self, method):
+        """Assign the method's material; the prepass's transfer modifier only renders for S(wi)SS.
+        One discarded 1-sample render after the change (the depsgraph re-evaluates once), so the
+        timed renders all see a warm scene."""
+        if self.current == method:
+            return
+        set_material(self.head, self.materials[method])
+        for modifier in self.head.modifiers:
+            if modifier.type == 'NODES' and modifier.name.startswith("S(wi)SS"):
+                modifier.show_render = method == "swiss"
+        self.current = method
+        render(self.bpy, self.scene, os.path.join(self.exr_dir, "warmup.exr"), 1, TEST_SEED)
+
+    def shoot(self, method, name, samples, seed=TEST_SEED, repeat=1):
+        """(min seconds over `repeat` renders, image); same seed, so the same image each time."""
+        self.use(method)
+        path = os.path.join(self.exr_dir, "{}_{}.exr".format(method, name))
+        seconds = min(render(self.bpy, self.scene, path, samples, seed) for _ in range(repeat))
+        return seconds, read_rgba(self.exr, path), path
+
+
+def measure(bench, args, run_prepass):
+    """Every render of the comparison; rows for the CSV (images included)."""
+    rows, refs = [], {}
+    for method in ("random_walk", "burley", "swiss"):
+        prepass_s = 0.0
+        if method == "swiss":
+            print("S(wi)SS: reference prepass {} bake samples ...".format(args.ref_prepass_samples), flush=True)
+            prepass_s = run_prepass(args.ref_prepass_samples, REFERENCE_SEED)
+            bench.current = None                               # new data: warm up again
+        print("{}: reference {} spp ...".format(LABELS[method], args.ref_samples), flush=True)
+        seconds, image, path = bench.shoot(method, "reference", args.ref_samples, REFERENCE_SEED)
+        refs[method] = image
+        rows.append({"method": method, "kind": "reference", "samples": args.ref_samples, "render_s": seconds,
+                     "prepass_s": prepass_s, "prepass_samples": args.ref_prepass_samples if method == "swiss" else "",
+                     "exr": path, "image": image})
+    print("S(wi)SS: prepass {} bake samples ...".format(args.prepass_samples), flush=True)
+    prepass_s = run_prepass(args.prepass_samples, TEST_SEED)
+    bench.current = None
+    seconds, image, path = bench.shoot("swiss", "prepass_noise", args.ref_samples)
+    rows.append({"method": "swiss", "kind": "prepass_noise", "samples": args.ref_samples, "render_s": seconds,
+                 "exr": path, "image": image})
+    print("calibration renders {} spp ...".format(args.calibration), flush=True)
+    timings = {m: {} for m in METHODS}
+    images = {}
+    for _ in range(args.repeat):
+        for method in METHODS:
+            for count in args.calibration:
+                seconds, image, path = bench.shoot(method, "{}spp".format(count), count)
+                timings[method][count] = min(seconds, timings[method].get(count, float("inf")))
+                images[method, count] = (image, path)
+    plans = []
+    for method in METHODS:
+        points = [(c, timings[method][c]) for c in args.calibration]
+        for count, _ in points:
+            rows.append({"method": method, "kind": "calibration", "samples": count,
+                         "render_s": timings[method][count], "exr": images[method, count][1],
+                         "image": images[method, count][0]})
+        count, per_sample, overhead = samples_for(args.budget, points)
+        plans.append((method, "equal_time", count, per_sample, overhead))
+        if method == "swiss":
+            # S(wi)SS with its prepass inside the same budget, when the prepass leaves room for it.
+            left = args.budget - prepass_s
+            if left > overhead + per_sample:
+                plans.append((method, "equal_time_incl_prepass", max(1, int(round((left - overhead) / per_sample))),
+                              per_sample, overhead))
+        print("  {:12s} per sample {:.4f} s, overhead {:.3f} s -> {} spp for {:.2f} s".format(
+            method, per_sample, overhead, count, args.budget), flush=True)
+    print("equal-time renders ...", flush=True)
+    results = {}
+    for _ in range(args.repeat):
+        for method, kind, count, per_sample, overhead in plans:
+            seconds, image, path = bench.shoot(method, kind, count)
+            best = results.get((method, kind))
+            results[method, kind] = (min(seconds, best[0]) if best else seconds, image, path)
+    for method, kind, count, per_sample, overhead in plans:
+        seconds, image, path = results[method, kind]
         rows.append({"method": method, "kind": kind, "samples": count, "render_s": seconds, "exr": path,
-                     "image": read_rgba(exr, path), "per_sample_s": per_sample, "overhead_s": overhead})
+                     "image": image, "per_sample_s": per_sample, "overhead_s": overhead})
     for row in rows:
-        row.setdefault("prepass_samples", args.prepass_samples if test_setup else "")
-        row.setdefault("prepass_s", prepass_s)
+        swiss = row["method"] == "swiss"
+        row.setdefault("prepass_samples", args.prepass_samples if swiss else "")
+        row.setdefault("prepass_s", prepass_s if swiss else 0.0)
         row["total_s"] = row["render_s"] + row["prepass_s"]
+        mask = refs[row["method"]][..., 3] > 0.5
         row["mean"] = float(np.mean(row["image"][..., :3][mask]))
-        if row["kind"] != "reference":
-            row["rmse"], row["rel_rmse"] = noise(row["image"], reference, mask)
-    print("  {:12s} per sample {:.4f} s, overhead {:.3f} s -> {} spp for {:.2f} s; prepass {:.2f} s".format(
-        method, per_sample, overhead, count, args.budget, prepass_s), flush=True)
+        row["rmse"], row["rel_rmse"] = ("", "") if row["kind"] == "reference" else noise(
+            row["image"], refs[row["method"]], mask)
+    order = {m: i for i, m in enumerate(("random_walk", "burley", "swiss"))}
+    kinds = {k: i for i, k in enumerate(("reference", "prepass_noise", "calibration", "equal_time",
+                                         "equal_time_incl_prepass"))}
+    rows.sort(key=lambda r: (order[r["method"]], kinds[r["kind"]], r["samples"]))
     return rows
 
 
@@ -375,7 +433,7 @@ def write_outputs(args, rows, layers, diffs, info):
             values["exr"] = os.path.relpath(row["exr"], args.out)
             writer.writerow(values)
     lines = ["# S(wi)SS vs Cycles subsurface scattering: equal render time", "",
-             "Blender {blender}, {size}×{size} px, Cycles CPU ({threads} threads), demo head, skin preset; "
+             "Blender {blender}, {size}×{size} px, Cycles CPU ({threads} threads, adaptive sampling off), demo head, skin preset; "
              "budget {budget:.2f} s; references {ref} spp (seed {rseed}), S(wi)SS reference prepass {rpp} "
              "bake samples; equal-time prepass {pp} bake samples; noise over the {pixels} pixels the head "
              "covers. {machine}".format(**info), "",
@@ -437,6 +495,9 @@ def main(argv=None):
         scene, head = demo.build_scene(bpy, args.size, 1)
         scene.render.film_transparent = True          # alpha = the head's coverage (metrics mask); the
         compat.set_single_exr(scene.render.image_settings)   # world still lights the scene
+        # Fixed sample counts: with adaptive sampling (Cycles' default, kept by the demo) the count is
+        # only a maximum and converged pixels stop early, so samples would not set the render time.
+        scene.cycles.use_adaptive_sampling = False
         background = tuple(scene.world.node_tree.nodes["Background"].inputs[0].default_value[:3])
         swiss = api.setup_material(head, preset="skin")
         api.bake_profiles(swiss)
@@ -446,30 +507,18 @@ def main(argv=None):
         for method in ("random_walk", "burley"):
             principled[method], layers[method] = build_principled(bpy, compat, api, settings, method)
 
-        set_material(head, principled["random_walk"])          # warm-up: kernels, first sync
-        render(bpy, scene, os.path.join(exr_dir, "warmup.exr"), 1, TEST_SEED)
-
         t0 = time.perf_counter()
-        for method in ("random_walk", "burley"):
-            set_material(head, principled[method])
-            print("{}: reference {} spp ...".format(LABELS[method], args.ref_samples), flush=True)
-            rows += measure_method(bpy, scene, exr, args, method, exr_dir)
+        materials = dict(principled, swiss=swiss)
+        bench = Bench(bpy, scene, head, exr, args, exr_dir, materials)
 
-        set_material(head, swiss)
-        reports = {}
-
-        def run_prepass(samples, seed, key):
+        def run_prepass(samples, seed):
+            bench.use("swiss")
             scene.cycles.seed = seed
             start = time.perf_counter()
-            reports[key] = prepass.bake_prepass(bpy.context, objects=[head], samples=samples)
+            prepass.bake_prepass(bpy.context, objects=[head], samples=samples)
             return time.perf_counter() - start
 
-        print("S(wi)SS: reference prepass {} bake samples + {} spp ...".format(
-            args.ref_prepass_samples, args.ref_samples), flush=True)
-        rows += measure_method(
-            bpy, scene, exr, args, "swiss", exr_dir,
-            reference_setup=lambda: run_prepass(args.ref_prepass_samples, REFERENCE_SEED, "reference"),
-            test_setup=lambda: run_prepass(args.prepass_samples, TEST_SEED, "test"))
+        rows = measure(bench, args, run_prepass)
         elapsed = time.perf_counter() - t0
 
         references = {r["method"]: r["image"] for r in rows if r["kind"] == "reference"}
