@@ -335,8 +335,12 @@ def make_table(demo, out):
     rows = []
     for name in ("dipole", "better_dipole", "qd"):
         t = demo.timings[name]
-        model = demo.results[name]["settings"]["sss1"]["model"]
-        rows.append({"model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
+        settings = demo.results[name]["settings"]
+        model = settings["sss1"]["model"]
+        physics_model, sigma_a, sigma_s_prime, eta, near = demo.api.layer_profile(settings, "sss1")
+        import profiles
+        error = float(np.max(profiles.auto.predicted_error(physics_model, sigma_a, sigma_s_prime, eta, near)))
+        rows.append({"shape_error_pct": 100.0 * error, "near_source": "yes" if near else "no", "model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
                      "irradiance_bake_s": t.get("bake_s", 0.0), "gather_s": t.get("gather_s", 0.0),
                      "render_s": t["render_s"], "frame_s": t["profiles_s"] + t["prepass_s"] + t["render_s"],
                      "surface_samples": t.get("samples", 0), "paper_s": PAPER_TIMES_S[model]})
@@ -344,7 +348,9 @@ def make_table(demo, out):
     columns = [("model", "model (layer 1 only)"), ("profiles_s", "profile tables [s]"),
                ("prepass_s", "prepass [s]"), ("irradiance_bake_s", "of which irradiance bake [s]"),
                ("gather_s", "of which gather [s]"), ("render_s", "render [s]"), ("frame_s", "per frame [s]"),
-               ("surface_samples", "surface samples"), ("paper_s", "paper, V-Ray [s]")]
+               ("surface_samples", "surface samples"),
+               ("shape_error_pct", "profile shape error vs Monte Carlo [%] (predicted, worst channel)"),
+               ("near_source", "near-source correction"), ("paper_s", "paper, V-Ray [s]")]
     notes = ["Measured by `tools/demo.sh --size {0} --samples {1} --prepass-samples {2}` (Blender {3}, Cycles "
              "CPU, {4}x{4} px, {1} samples per pixel, {5} CPU cores; single runs on a machine that may be shared, "
              "so differences under ~20 % are noise).".format(args.size, args.samples, args.prepass_samples,
@@ -352,7 +358,11 @@ def make_table(demo, out):
              "The profiles are baked into lookup tables, so the prepass gather and the render cost the same "
              "for every model: only the table bake (milliseconds) depends on the model. The paper's times "
              "(last column, its Table 1: V-Ray on 2013 hardware at production resolution) grow with the "
-             "model because it evaluates the profile (36 Gaussians for QD) at every shading point."]
+             "model because it evaluates the profile (36 Gaussians for QD) at every shading point.",
+             "Shape error: the energy-weighted profile shape error (multiple + exact single scattering) against "
+             "the project's Monte Carlo, interpolated from the table measured by tools/gen_auto_table.py "
+             "(profiles.auto.predicted_error) at each model's own medium (the artist colour is inverted per "
+             "model); docs/physics.md has the measurements."]
     figures.write_table(os.path.join(out, "table1_timings.md"), os.path.join(out, "table1_timings.csv"), columns,
                         rows, title="Time per frame per model (paper Table 1)", notes=notes)
     return rows
