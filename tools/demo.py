@@ -340,7 +340,8 @@ def make_table(demo, out):
         physics_model, sigma_a, sigma_s_prime, eta, near = demo.api.layer_profile(settings, "sss1")
         import profiles
         error = float(np.max(profiles.auto.predicted_error(physics_model, sigma_a, sigma_s_prime, eta, near)))
-        rows.append({"shape_error_pct": 100.0 * error, "near_source": "yes" if near else "no", "model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
+        rows.append({"model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
+                     "shape_error_pct": 100.0 * error, "near_source": "yes" if near else "no",
                      "irradiance_bake_s": t.get("bake_s", 0.0), "gather_s": t.get("gather_s", 0.0),
                      "render_s": t["render_s"], "frame_s": t["profiles_s"] + t["prepass_s"] + t["render_s"],
                      "surface_samples": t.get("samples", 0), "paper_s": PAPER_TIMES_S[model]})
