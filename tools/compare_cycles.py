@@ -176,6 +176,80 @@ def samples_for(budget, calibration):
     return max(1, count), float(per_sample), float(overhead)
 
 
+# -- radius check: does the matched Radius give each method the wanted scatter width? -------------
+
+def radius_check(bpy, compat, exr, out_dir, size=192, samples=64, mfp=0.02, albedos=(0.2, 0.5, 0.8)):
+    """A narrow spot on a thick slab seen from above (as tests/blender/test_material_preview.py):
+    the exitance's mean distance from the spot, Σ r E / Σ E, per method and albedo, against Burley's
+    2.5 d with d = ℓ / s(A) (the mean of his profile); specular off, one Principled per render."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    scene = bpy.context.scene
+    width = 0.6
+    bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, -1.0))
+    slab = bpy.context.active_object
+    slab.scale = (50.0, 50.0, 1.0)
+    bpy.ops.object.camera_add(location=(0.0, 0.0, 5.0))
+    scene.camera = bpy.context.active_object
+    scene.camera.data.type = 'ORTHO'
+    scene.camera.data.ortho_scale = width
+    bpy.ops.object.light_add(type='SPOT', location=(0.0, 0.0, 1.0))
+    spot = bpy.context.active_object
+    spot.data.spot_size, spot.data.spot_blend, spot.data.shadow_soft_size = 0.004, 0.0, 0.0
+    spot.data.energy = 1000.0
+    compat.ensure_node_tree(scene.world)
+    background = next(n for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    background.inputs["Strength"].default_value = 0.0
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.render.resolution_x = scene.render.resolution_y = size
+    compat.set_single_exr(scene.render.image_settings)
+    x = (np.arange(size) + 0.5) / size * width - width / 2
+    radius_map = np.hypot(x[None, :], x[:, None])
+    rows = []
+    for albedo in albedos:
+        settings = {"sss1": {"enabled": True, "weight": 1.0, "input_mode": "ARTIST",
+                             "scatter_color": (albedo,) * 3, "scatter_radius": (1.0, 1.0, 1.0), "radius_scale": mfp},
+                    "sss2": {"enabled": False}, "sss3": {"enabled": False},
+                    "specular1": {"color": (1.0, 1.0, 1.0), "weight": 0.0, "glossiness": 0.5, "ior": 1.4},
+                    "specular2": {"color": (1.0, 1.0, 1.0), "weight": 0.0, "glossiness": 0.5, "ior": 1.4}}
+        expected = 2.5 * mfp / float(burley_shape_factor(albedo))
+        for method in ("random_walk", "burley"):
+            material, _ = build_principled(bpy, compat, _NoRoughness, settings, method)
+            slab.data.materials.clear()
+            slab.data.materials.append(material)
+            path = os.path.join(out_dir, "radius_{}_{:.1f}.exr".format(method, albedo))
+            render(bpy, scene, path, samples, TEST_SEED)
+            exitance = read_rgba(exr, path)[..., :3].mean(axis=-1)
+            measured = float((radius_map * exitance).sum() / exitance.sum())
+            rows.append({"method": method, "albedo": albedo, "mfp": mfp, "expected": expected, "measured": measured})
+    lines = ["| method | A | ℓ | Radius | mean distance 2.5 ℓ/s(A) | rendered | error |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        layer = principled_layers({"sss1": {"enabled": True, "weight": 1.0, "input_mode": "ARTIST",
+                                            "scatter_color": (r["albedo"],) * 3, "scatter_radius": (1, 1, 1),
+                                            "radius_scale": mfp},
+                                   "sss2": {"enabled": False, "weight": 0}, "sss3": {"enabled": False, "weight": 0}},
+                                  r["method"], compat.RANDOM_WALK_RADIUS_PER_MFP)[0]
+        lines.append("| {} | {:.1f} | {:.3g} | {:.4g} | {:.4g} | {:.4g} | {:+.1%} |".format(
+            LABELS[r["method"]], r["albedo"], mfp, layer[2][0], r["expected"], r["measured"],
+            r["measured"] / r["expected"] - 1.0))
+    text = "Radius check, Blender {}: {} px over {} m, {} spp, spot on a slab (scene units m)\n\n".format(
+        bpy.app.version_string, size, width, samples) + "\n".join(lines)
+    with open(os.path.join(out_dir, "radius_check.md"), "w") as f:
+        f.write(text + "\n")
+    return text
+
+
+class _NoRoughness:
+    """api stand-in for the radius check: its speculars have weight 0, any roughness will do."""
+    @staticmethod
+    def roughness_of(glossiness):
+        return 0.5
+
+
 # -- figures -----------------------------------------------------------------------------------------
 
 def to_srgb(linear, exposure, background):
@@ -256,6 +330,8 @@ def parse_args(argv):
                     help="two sample counts 'A,B' of the timing renders (default ref/256, ref/32)")
     ap.add_argument("--repeat", type=int, default=2,
                     help="renders of each calibration and equal-time image; the fastest time is kept")
+    ap.add_argument("--radius-check", action="store_true",
+                    help="only check the radius conventions: mean scatter distance of a spot on a slab")
     ap.add_argument("--docs", action="store_true", help="copy the figures to docs/figures/compare/")
     args = ap.parse_args(argv)
     if args.size < 8:
@@ -492,6 +568,9 @@ def main(argv=None):
     exr = importlib.import_module(module + ".swiss_sss_addon.exr")
     rows = []
     try:
+        if args.radius_check:
+            print(radius_check(bpy, compat, exr, args.out))
+            return 0
         scene, head = demo.build_scene(bpy, args.size, 1)
         scene.render.film_transparent = True          # alpha = the head's coverage (metrics mask); the
         compat.set_single_exr(scene.render.image_settings)   # world still lights the scene
