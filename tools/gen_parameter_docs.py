@@ -383,11 +383,26 @@ def _presets_section(api, presets_module, profiles_presets, validation):
     out += table(["key", "label", "description", "IOR", "layers used (colour = total diffuse reflectance)",
                   "specular, diffuse", "where the numbers come from"], rows)
     measured = profiles_presets.MEASURED
-    out += ["", "### Measured presets", "",
-            "One Physical-input layer each (`sss1`, model Auto, g = 0, weight 1), η as listed, specular 1 weight",
-            "0.5 at glossiness 0.75; coefficients per mm as in `profiles/presets.py` (converted to 1/scene unit",
-            "when applied). Source of every row: *{}*, as transcribed in pbrt-v3's".format(profiles_presets.SOURCE),
-            "`SubsurfaceParameterTable`. mfp = 1/σt′ = 1/(σa + σs′) is derived here, not part of the data.", ""]
+    # What every measured preset shares (read from the catalogue, not assumed).
+    shared = set()
+    for name in measured:
+        m = validation.merged(validation.DEFAULTS, catalogue["measured_" + name]["settings"])
+        layers_on = tuple(k for k in validation.LAYERS if m[k]["enabled"])
+        shared.add((layers_on, m["sss1"]["input_mode"], m["sss1"]["model"], value(m["sss1"]["g"]),
+                    num(m["sss1"]["weight"]), num(m["specular1"]["weight"]), num(m["specular1"]["glossiness"]),
+                    num(m["specular2"]["weight"]), m["specular1"]["ior"] == m["ior"]))
+    if len(shared) == 1:
+        layers_on, mode, model, g, weight, s1w, s1g, s2w, same_ior = shared.pop()
+        common = ("Every measured preset: layer{} {} only, {} input, model `{}`, g = {}, weight {}; specular 1 "
+                  "weight {} at glossiness {}{}, specular 2 weight {}.").format(
+            "s" if len(layers_on) > 1 else "", ", ".join("`{}`".format(k) for k in layers_on), mode.capitalize(),
+            model, g, weight, s1w, s1g, " and IOR = η" if same_ior else "", s2w)
+    else:
+        common = "The measured presets differ in more than their coefficients (see `presets.measured_presets`)."
+    out += ["", "### Measured presets", "", common,
+            "Coefficients per mm as in `profiles/presets.py` (converted to 1/scene unit when applied). Source of",
+            "every row: *{}*, as transcribed in pbrt-v3's `SubsurfaceParameterTable`.".format(profiles_presets.SOURCE),
+            "mfp = 1/σt′ = 1/(σa + σs′) is derived here, not part of the data.", ""]
     rows = []
     for name in sorted(measured):
         data = measured[name]
@@ -518,7 +533,7 @@ def markdown(package):
            "## Conventions", "",
            "* **Default** is what `api.setup_material` (the panel's set-up button, without a preset) writes:",
            "  `validation.DEFAULTS`. Where the bare property's own default differs (a material that never had",
-           "  S(wi)SS set up) it is given in brackets.",
+           "  S(wi)SS set up) it follows as \"(property default: …)\".",
            "* **Validated range** is what `api.configure`, `setup_material`, presets and the operators accept",
            "  (`validation.validate`; a rejected edit changes nothing). **UI range** is the property's hard",
            "  limit and, where set, its slider (soft) range: a direct edit (the panel, or",
