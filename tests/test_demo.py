@@ -101,3 +101,16 @@ def test_demo_rejects_bad_arguments(tmp_path):
         proc = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "demo.py"), "--out", str(tmp_path)] + bad,
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode != 0 and flag in proc.stderr
+
+
+def test_the_regrade_tool_reproduces_figure_1_from_the_demo_files(demo_out, tmp_path):
+    """What the README promises: tools/swiss_regrade.py with the demo's regrade.json gives regraded.exr."""
+    from swiss_sss_addon import exr
+    out = tmp_path / "graded.exr"
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "swiss_regrade.py"), str(demo_out / "passes.exr"),
+                           "-o", str(out), "--grade", str(demo_out / "regrade.json")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    mine, demo = exr.read_channels(str(out)), exr.read_channels(str(demo_out / "regraded.exr"))
+    for name, pixels in demo.items():
+        np.testing.assert_allclose(mine[name], pixels, rtol=1e-6, atol=1e-7, err_msg=name)
