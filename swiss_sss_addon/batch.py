@@ -105,6 +105,7 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
         raise BatchError("output folder {} is not writable".format(output_dir))
     name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
     report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
+    device = getattr(scene.render, "compositor_device", None)    # given back in the finally below
     if setup:
         from ..compositor_templates import recombine
         passes.setup_passes(scene)
@@ -145,6 +146,8 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
         if file_output is not None:
             compat.set_file_output_directory(file_output, kept_file_output_dir)
         restore()
+        if device is not None and scene.render.compositor_device != device:
+            scene.render.compositor_device = device
         shutil.rmtree(scratch, ignore_errors=True)
     log("swiss_sss: done: {} rendered, {} skipped, {} failed".format(
         len(report["rendered"]), len(report["skipped"]), len(report["failed"])))

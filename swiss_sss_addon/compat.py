@@ -113,11 +113,12 @@ def set_single_exr(image_format, color_depth='32'):
 
 def scene_compositor_tree(scene, create=True):
     """The scene's compositing node tree: 4.x ``scene.node_tree`` (use_nodes on), 5.x
-    ``scene.compositing_node_group`` (created when missing). The compositor runs on the CPU
-    (5.x defaults to GPU: EGL/Vulkan errors and slow start headless, P6). None if not create."""
+    ``scene.compositing_node_group`` (created when missing). None if not create. Headless
+    (``bpy.app.background``) the compositor is put on the CPU (5.x defaults to GPU: EGL/Vulkan
+    errors and slow start headless, P6); in the UI the artist's device choice is left alone."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        if hasattr(scene.render, "compositor_device"):
+        if create and bpy.app.background and hasattr(scene.render, "compositor_device"):
             scene.render.compositor_device = 'CPU'
         if IS_5X:
             tree = scene.compositing_node_group

@@ -1,16 +1,21 @@
 #!/usr/bin/env bash
 # Run the whole test suite on Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13).
 # Creates the environments on first use (tools/setup_env.sh). Extra arguments go to pytest.
-# Usage: tools/run_tests.sh [pytest args...]       SWISS_SSS_ENVS="45" limits the environments.
+# Usage: tools/run_tests.sh [pytest args...] [test paths...]   SWISS_SSS_ENVS="45" limits the environments.
+# Without a test path (a file or folder, optionally with ::name) it runs tests/.
 set -uo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
 envs=(${SWISS_SSS_ENVS:-45 53})
 tools/setup_env.sh "${envs[@]}" || exit 1
+targets=(tests)
+for arg in "$@"; do
+  if [[ "$arg" != -* && -e "${arg%%::*}" ]]; then targets=(); break; fi
+done
 status=0
 for t in "${envs[@]}"; do
   echo "=================== Blender ${t:0:1}.${t:1} environment (.venv/bpy$t) ==================="
   # timeout: bpy 4.5 can hang at interpreter exit when a handler is left registered (BLENDER_NOTES P1)
-  timeout 2400 ".venv/bpy$t/bin/python" -m pytest -q -p no:cacheprovider "$@" tests || status=1
+  timeout 2400 ".venv/bpy$t/bin/python" -m pytest -q -p no:cacheprovider "$@" "${targets[@]}" || status=1
 done
 exit $status

@@ -237,3 +237,17 @@ def test_command_line_exit_status_is_1_when_a_frame_fails(swiss_sss, tmp_path, m
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     monkeypatch.setattr(batch, "render_frames", lambda *a, **k: {"failed": {2: "boom"}, "rendered": [1]})
     assert cli.main([blend, "--out", str(tmp_path / "o"), "--frames", "1-2"]) == cli.EXIT_FRAME_FAILED
+
+
+def test_batch_gives_the_compositor_device_back(swiss_sss, tmp_path):
+    """Headless the compositor runs on the CPU for the batch (P6), but the scene keeps the artist's
+    device choice afterwards: a batch changes no setting it does not own."""
+    scene, cube, light = animated_light_scene()
+    if not hasattr(scene.render, "compositor_device"):
+        pytest.skip("no compositor device setting in this Blender")
+    scene.render.compositor_device = 'GPU'
+    seen = []
+    report = module("batch").render_frames(scene, [1], str(tmp_path / "device"), name="shot",
+                                           prepass=stand_in_prepass(cube, light, seen), log=lambda line: None)
+    assert report["rendered"] == [1] and not report["failed"]
+    assert scene.render.compositor_device == 'GPU'
