@@ -16,6 +16,22 @@ def preset_items(self, context):
     return _preset_items_cache
 
 
+SHARED_HINT = (" (in the panel: Set Up S(wi)SS Material asks to convert it for all of them, or use "
+               "the panel's Set Up for All button; in Python: allow_shared=True, the option "
+               "Allow Shared Material)")
+
+
+def _target_material(target):
+    return target.active_material if isinstance(target, bpy.types.Object) else target
+
+
+def _shared_users(target):
+    """Objects using the material that Set Up would convert (target: an Object or a Material)."""
+    from ..swiss_sss_addon import api
+    material = _target_material(target)
+    return api.objects_using(material) if material is not None else []
+
+
 def _material(context):
     material = getattr(context, "material", None)
     if material is None and getattr(context, "object", None) is not None:
@@ -30,29 +46,61 @@ class SWISS_SSS_OT_setup_material(bpy.types.Operator):
     bl_label = "Set Up S(wi)SS Material"
     bl_options = {'REGISTER', 'UNDO'}
 
-    preset: EnumProperty(name="Preset", items=preset_items, description="Settings to start from")
-    allow_shared: BoolProperty(name="Allow Shared Material", default=False,
+    # SKIP_SAVE: the button always starts from Keep Settings and asks again for a shared material
+    # (otherwise Blender reuses the last call's preset and allow_shared).
+    preset: EnumProperty(name="Preset", items=preset_items, options={'SKIP_SAVE'},
+                         description="Settings to start from (Keep Settings: the material's current ones)")
+    allow_shared: BoolProperty(name="Allow Shared Material", default=False, options={'SKIP_SAVE'},
                                description="Convert a material even when several objects use it")
 
     @classmethod
     def poll(cls, context):
         return getattr(context, "object", None) is not None or getattr(context, "material", None) is not None
 
+    def _target(self, context):
+        return context.object if getattr(context, "object", None) is not None else context.material
+
+    def invoke(self, context, event):
+        """With a window: a material used by several objects asks to convert it for all of them
+        (that is the Allow Shared Material option). Headless (no window, background): execute."""
+        if context.window is None or bpy.app.background or self.allow_shared:
+            return self.execute(context)
+        from ..swiss_sss_addon import compat
+        material = _target_material(self._target(context))
+        users = _shared_users(self._target(context))
+        if len(users) < 2 or compat.is_linked_data(material):
+            return self.execute(context)   # nothing to confirm (a linked material is refused there)
+        self.allow_shared = True  # what "Convert for All" confirms; Cancel changes nothing
+        return context.window_manager.invoke_confirm(
+            self, event, title="Convert a Shared Material",
+            message="Material {!r} is used by {} objects ({}); converting it changes all of them".format(
+                material.name, len(users), ", ".join(o.name for o in users[:5])),
+            confirm_text="Convert for All", icon='WARNING')
+
     def execute(self, context):
         from ..swiss_sss_addon import api
-        target = context.object if getattr(context, "object", None) is not None else context.material
+        target = self._target(context)
+        material = _target_material(target)
+        settings = None
+        if self.preset == 'NONE' and material is not None:
+            # Keep Settings: the material's own settings (validated by setup_material); only the
+            # node group is (re)built. Setting up switches S(wi)SS on.
+            settings = dict(api.read_settings(material), enabled=True)
         try:
             material = api.setup_material(target, preset=None if self.preset == 'NONE' else self.preset,
-                                          allow_shared=self.allow_shared, context=context)
+                                          settings=settings, allow_shared=self.allow_shared, context=context)
         except api.SwissSSSError as error:
-            self.report({'ERROR'}, str(error))
+            message = str(error)
+            if not self.allow_shared and "used by" in message:
+                message += SHARED_HINT
+            self.report({'ERROR'}, message)
             return {'CANCELLED'}
         self.report({'INFO'}, "S(wi)SS set up on material {!r}".format(material.name))
         return {'FINISHED'}
 
 
 class SWISS_SSS_OT_apply_preset(bpy.types.Operator):
-    """Replace the material's S(wi)SS settings by a preset"""
+    """Replace the material's S(wi)SS settings by a preset; a material not set up yet is set up"""
 
     bl_idname = "swiss_sss.apply_preset"
     bl_label = "Apply S(wi)SS Preset"
@@ -67,11 +115,15 @@ class SWISS_SSS_OT_apply_preset(bpy.types.Operator):
     def execute(self, context):
         from ..swiss_sss_addon import api
         if self.preset == 'NONE':
+            self.report({'INFO'}, "Keep Settings: nothing to apply")
             return {'CANCELLED'}
         try:
             api.apply_preset(_material(context), self.preset, context.scene)
         except api.SwissSSSError as error:
-            self.report({'ERROR'}, str(error))
+            message = str(error)
+            if "used by" in message:
+                message += SHARED_HINT
+            self.report({'ERROR'}, message)
             return {'CANCELLED'}
         return {'FINISHED'}
 

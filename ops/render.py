@@ -1,4 +1,6 @@
 """Operator ``swiss_sss.render``: frames with the per-frame prepass; a thin wrapper over batch."""
+import os
+
 import bpy
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
@@ -10,16 +12,47 @@ class SWISS_SSS_OT_render(bpy.types.Operator):
     bl_label = "Render S(wi)SS Frames"
     bl_options = {'REGISTER'}
 
-    output_dir: StringProperty(name="Output Folder", subtype='DIR_PATH', default="//swiss_sss_render")
-    frame_start: IntProperty(name="Start", default=-1, description="First frame (-1: the scene's)")
-    frame_end: IntProperty(name="End", default=-1, description="Last frame (-1: the scene's; = start for one frame)")
+    output_dir: StringProperty(name="Output Folder", subtype='DIR_PATH', default="//swiss_sss_render",
+                               description="Where the EXRs go; // is the saved .blend's folder "
+                                           "(an unsaved file needs an absolute folder)")
+    # SKIP_SAVE: the dialog starts from the scene's current range each time.
+    frame_start: IntProperty(name="Start", default=-1, options={'SKIP_SAVE'},
+                             description="First frame (-1: the scene's)")
+    frame_end: IntProperty(name="End", default=-1, options={'SKIP_SAVE'},
+                           description="Last frame (-1: the scene's; = start for one frame)")
     overwrite: BoolProperty(name="Overwrite", default=False, description="Render frames whose files exist")
     use_prepass: BoolProperty(name="Prepass", default=True, description="Run the prepass before each frame")
-    setup: BoolProperty(name="Set Up Passes and Compositor", default=True)
+    setup: BoolProperty(name="Set Up Passes and Compositor", default=True,
+                        description="Run Set Up S(wi)SS Passes and Build S(wi)SS Compositor first")
 
     @classmethod
     def poll(cls, context):
         return getattr(context, "scene", None) is not None
+
+    def invoke(self, context, event):
+        """With a window: a dialog (frames, folder, options) before anything renders; the frames
+        start as the scene's range. Headless (no window, background): execute as called."""
+        if context.window is None or bpy.app.background:
+            return self.execute(context)
+        scene = context.scene
+        if self.frame_start < 0:
+            self.frame_start = scene.frame_start
+            if self.frame_end < 0:
+                self.frame_end = scene.frame_end
+        return context.window_manager.invoke_props_dialog(self, width=360, title=self.bl_label,
+                                                          confirm_text="Render")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "output_dir")
+        if not os.path.isabs(bpy.path.abspath(self.output_dir)):
+            layout.label(text="Save the file first, or choose an absolute folder", icon='ERROR')
+        row = layout.row(align=True)
+        row.prop(self, "frame_start")
+        row.prop(self, "frame_end")
+        for name in ("overwrite", "use_prepass", "setup"):
+            layout.prop(self, name)
 
     def execute(self, context):
         from ..swiss_sss_addon import batch
@@ -29,8 +62,20 @@ class SWISS_SSS_OT_render(bpy.types.Operator):
         if end < start:
             self.report({'ERROR'}, "bad frame range: {} comes after {}".format(start, end))
             return {'CANCELLED'}
+        output_dir = bpy.path.abspath(self.output_dir.strip())
+        if not self.output_dir.strip():
+            self.report({'ERROR'}, "no output folder: choose an Output Folder")
+            return {'CANCELLED'}
+        if not os.path.isabs(output_dir):
+            # In an unsaved file bpy.path.abspath leaves // (and any relative path) relative to the
+            # process's working folder, which is not where a user looks for the frames.
+            self.report({'ERROR'}, "output folder {!r} is relative{}; save the file first or choose an "
+                                   "absolute Output Folder".format(
+                                       self.output_dir, " to the .blend file, which is not saved"
+                                       if not bpy.data.filepath else ""))
+            return {'CANCELLED'}
         try:
-            report = batch.render_frames(scene, range(start, end + 1), bpy.path.abspath(self.output_dir),
+            report = batch.render_frames(scene, range(start, end + 1), output_dir,
                                          overwrite=self.overwrite, prepass=self.use_prepass, setup=self.setup,
                                          log=lambda message: print(message, flush=True))
         except batch.BatchError as error:

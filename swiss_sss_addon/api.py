@@ -135,10 +135,19 @@ def preset_settings(name, scene=None):
     return validation.merged(validation.DEFAULTS, dict(scaled, enabled=True))
 
 
-def apply_preset(material, name, scene=None):
-    """Replace every setting by a preset's (validated first)."""
+def apply_preset(material, name, scene=None, allow_shared=False):
+    """Replace every setting by a preset's (validated first).
+
+    A material without the S(wi)SS group (never set up) is set up with the preset, exactly as
+    setup_material(material, ..., allow_shared) does, with its refusals (shared, linked): settings
+    alone would switch S(wi)SS on without anything that renders it.
+    """
     _check_editable(material)
-    return configure(material, preset_settings(name, scene))
+    settings = preset_settings(name, scene)
+    if not group_nodes(material):
+        setup_material(material, settings=settings, allow_shared=allow_shared)
+        return read_settings(material)
+    return configure(material, settings)
 
 
 # -- setup ------------------------------------------------------------------------------------

@@ -3,6 +3,7 @@ import bpy
 
 
 LATER_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
+NOT_SET_UP = "Not set up: press Set Up S(wi)SS Material"
 
 
 class SWISS_SSS_MT_presets(bpy.types.Menu):
@@ -59,6 +60,17 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("swiss_sss.setup_material", icon='MATERIAL')
         row.menu("SWISS_SSS_MT_presets", text="Presets", icon='PRESET')
+        if not api.group_nodes(material) and not material.library:
+            # The checkbox (or settings alone) adds no nodes: say what makes the material render.
+            box = layout.box()
+            box.label(text=NOT_SET_UP, icon='INFO')
+            box.label(text="(the checkbox and settings alone add no node group)")
+            users = api.objects_using(material)
+            if len(users) > 1:
+                box.label(text="Used by {} objects: setting it up converts all of them".format(len(users)),
+                          icon='ERROR')
+                box.operator("swiss_sss.setup_material", text="Set Up for All {} Objects".format(len(users)),
+                             icon='MATERIAL').allow_shared = True
         if not settings.enabled:
             return
         column = layout.column(align=True)

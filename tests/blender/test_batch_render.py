@@ -118,6 +118,34 @@ def test_operator_renders_one_frame_and_refuses_a_bad_range(swiss_sss, tmp_path)
                                        "Scene_0002_components.exr"]
     with pytest.raises(RuntimeError, match="bad frame range"):
         bpy.ops.swiss_sss.render(output_dir=out, frame_start=3, frame_end=1)
+    # Headless there is no dialog: INVOKE_DEFAULT (the button) runs execute with what it was given.
+    with pytest.raises(RuntimeError, match="bad frame range"):
+        bpy.ops.swiss_sss.render('INVOKE_DEFAULT', output_dir=out, frame_start=3, frame_end=1)
+
+
+def test_operator_refuses_a_relative_folder_in_an_unsaved_file(swiss_sss, tmp_path, monkeypatch):
+    animated_light_scene()
+    monkeypatch.chdir(tmp_path)  # where bpy.path.abspath would have put '//swiss_sss_render'
+    assert not bpy.data.filepath
+    for call in (lambda: bpy.ops.swiss_sss.render(frame_start=2, use_prepass=False),
+                 lambda: bpy.ops.swiss_sss.render('INVOKE_DEFAULT', frame_start=2, use_prepass=False),
+                 lambda: bpy.ops.swiss_sss.render(output_dir="frames", frame_start=2, use_prepass=False)):
+        with pytest.raises(RuntimeError, match="is relative.*save the file first or choose an absolute"):
+            call()
+    with pytest.raises(RuntimeError, match="not saved"):
+        bpy.ops.swiss_sss.render(frame_start=2, use_prepass=False)
+    with pytest.raises(RuntimeError, match="no output folder"):
+        bpy.ops.swiss_sss.render(output_dir="", frame_start=2, use_prepass=False)
+    assert os.listdir(str(tmp_path)) == []
+
+
+def test_operator_default_folder_is_next_to_the_saved_file(swiss_sss, tmp_path):
+    animated_light_scene()
+    blend = tmp_path / "shot" / "shot.blend"
+    blend.parent.mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    assert bpy.ops.swiss_sss.render('INVOKE_DEFAULT', frame_start=2, use_prepass=False) == {'FINISHED'}
+    assert "shot_0002.exr" in os.listdir(str(blend.parent / "swiss_sss_render"))  # named after the file
 
 
 def _load_script():
