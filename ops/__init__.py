@@ -85,7 +85,7 @@ class SWISS_SSS_OT_setup_material(bpy.types.Operator):
         if self.preset == 'NONE' and material is not None:
             # Keep Settings: the material's own settings (validated by setup_material); only the
             # node group is (re)built. Setting up switches S(wi)SS on.
-            settings = dict(api.read_settings(material), enabled=True)
+            settings = dict(api.kept_settings(material), enabled=True)
         try:
             material = api.setup_material(target, preset=None if self.preset == 'NONE' else self.preset,
                                           settings=settings, allow_shared=self.allow_shared, context=context)

@@ -95,6 +95,27 @@ def read_settings(material):
     return _read_group(material.swiss_sss, validation.DEFAULTS)
 
 
+def _kept_group(group, template):
+    out = {}
+    for key, default in template.items():
+        if isinstance(default, dict):
+            out[key] = _kept_group(getattr(group, key), default)
+        elif group.is_property_set(key):
+            value = getattr(group, key)
+            out[key] = tuple(float(v) for v in value) if isinstance(default, tuple) else value
+        else:
+            out[key] = default
+    return out
+
+
+def kept_settings(material):
+    """What "Keep Settings" keeps: every setting the material has been given (by a set-up, a preset,
+    the panel or Python), validation.DEFAULTS for the ones never set. The bare properties' own
+    defaults cannot stand in: one PropertyGroup serves all three layers (and both speculars), so a
+    never-touched material would read as three enabled layers and two speculars."""
+    return _kept_group(material.swiss_sss, validation.DEFAULTS)
+
+
 def _check_editable(material):
     if material is None:
         raise SwissSSSError("no material: select an object with a material, or pass one")

@@ -99,6 +99,30 @@ def test_keep_settings_on_an_object_without_material_uses_the_defaults(api):
                                                                                   {"enabled": True}))
 
 
+def test_keep_settings_on_a_never_touched_material_gives_the_defaults(api):
+    """One PropertyGroup serves all three layers and both speculars, so the bare properties would
+    read as three enabled layers and two speculars: what was never set comes from the defaults,
+    what the user set is kept."""
+    validation = module("validation")
+    expected = flat(validation.merged(validation.DEFAULTS, {"enabled": True}))
+    obj = fresh_object()
+    material = user_material(obj)
+    with bpy.context.temp_override(object=obj, active_object=obj):
+        assert bpy.ops.swiss_sss.setup_material(preset='NONE') == {'FINISHED'}
+    assert flat(api.read_settings(material)) == expected
+    assert not material.swiss_sss.sss2.enabled and material.swiss_sss.specular2.weight == 0.0
+    other = user_material(fresh_object("Other"), "Touched")
+    other.swiss_sss.sss3.enabled = False           # set, but to what the default is anyway
+    other.swiss_sss.sss2.scatter_color = (0.2, 0.3, 0.4)
+    with bpy.context.temp_override(object=bpy.data.objects["Other"],
+                                   active_object=bpy.data.objects["Other"]):
+        assert bpy.ops.swiss_sss.setup_material() == {'FINISHED'}
+    got = flat(api.read_settings(other))
+    assert got["sss2.scatter_color"] == (0.2, 0.3, 0.4) and got["sss2.enabled"] is False
+    assert {k: v for k, v in got.items() if k != "sss2.scatter_color"} == \
+        {k: v for k, v in expected.items() if k != "sss2.scatter_color"}
+
+
 def test_preset_on_a_material_never_set_up_sets_it_up(api):
     obj = fresh_object()
     material = user_material(obj)
