@@ -574,14 +574,59 @@ def bake_profiles(material, force=False):
 
 # -- state for the panel ---------------------------------------------------------------------------
 
-def prepass_state(material, settings=None):
-    """'NONE' (no object has a prepass result), 'DONE' or 'STALE' (made with other tables).
+SCENE_PROPERTY = "swiss_sss_prepass_scene"
+
+
+def _rounded_values(values):
+    return [float("{:.6g}".format(float(v))) for v in values]
+
+
+def scene_fingerprint(scene, obj):
+    """Hash of what a prepass result of ``obj`` depends on besides the tables: the frame, the
+    camera (front/back), the object's placement, mesh size and render modifiers, and every
+    render-visible light (placement, type, colour, energy, shape) and the world colour. Other
+    objects casting shadows are not covered (docs/prepass.md §9). Cheap: the panel calls it."""
+    import hashlib
+    import json
+
+    def matrix(o):
+        return _rounded_values(v for row in o.matrix_world for v in row)
+    parts = {"frame": scene.frame_current}
+    camera = scene.camera
+    if camera is not None:
+        parts["camera"] = [camera.name, matrix(camera), getattr(camera.data, "type", "")]
+    data = getattr(obj, "data", None)
+    parts["object"] = [matrix(obj), len(getattr(data, "vertices", ())),
+                       [(m.name, m.type, bool(m.show_render)) for m in obj.modifiers
+                        if m.name != "S(wi)SS Prepass"]]
+    lights = []
+    for light in scene.objects:
+        if light.type != 'LIGHT' or light.hide_render:
+            continue
+        d = light.data
+        shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
+                                               "angle") if isinstance(getattr(d, k, None), (int, float))]
+        lights.append([light.name, d.type, matrix(light), _rounded_values(d.color), _rounded_values([d.energy]),
+                       _rounded_values(shape)])
+    parts["lights"] = sorted(lights)
+    world = scene.world
+    if world is not None:
+        parts["world"] = _rounded_values(world.color)
+    return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def prepass_details(material, settings=None, scene=None):
+    """(state, reason): state 'NONE' (no object has a prepass result), 'DONE' or 'STALE'; reason
+    says what went stale ('' unless STALE).
 
     The prepass writes the attributes named after the AOV contract and stores
-    ``state.prepass_hash(settings)`` on the object as ``swiss_sss_prepass_hash``.
+    ``state.prepass_hash(settings)`` on the object as ``swiss_sss_prepass_hash`` (tables and
+    components) and ``scene_fingerprint`` as ``swiss_sss_prepass_scene`` (frame, camera, lights,
+    placement). With ``scene`` None the context's scene is used.
     """
     settings = settings or read_settings(material)
     digest = state.prepass_hash(settings)
+    scene = scene if scene is not None else getattr(bpy.context, "scene", None)
     found = False
     for ob in objects_using(material):
         data = getattr(ob, "data", None)
@@ -590,8 +635,16 @@ def prepass_state(material, settings=None):
             continue
         found = True
         if ob.get("swiss_sss_prepass_hash") != digest:
-            return "STALE"
-    return "DONE" if found else "NONE"
+            return "STALE", "{}: made with other profile tables or components".format(ob.name)
+        if scene is not None and ob.get(SCENE_PROPERTY) is not None and \
+                ob.get(SCENE_PROPERTY) != scene_fingerprint(scene, ob):
+            return "STALE", "{}: the frame, camera, lights or the object changed since".format(ob.name)
+    return ("DONE" if found else "NONE"), ""
+
+
+def prepass_state(material, settings=None, scene=None):
+    """'NONE', 'DONE' or 'STALE': see prepass_details."""
+    return prepass_details(material, settings, scene)[0]
 
 
 def warnings_for(material, scene):

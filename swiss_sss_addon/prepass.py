@@ -717,6 +717,7 @@ class PrepassJob:
             if 0 <= render_index < len(mesh.color_attributes):
                 mesh.color_attributes.render_color_index = render_index
             obj[HASH_PROPERTY] = item.digest
+            obj[api.SCENE_PROPERTY] = api.scene_fingerprint(self.scene, obj)
             mesh.update()
             item.info["components"] = list(item.components)
             if self.write_cache_files and item.cached is None and item.components:

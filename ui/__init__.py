@@ -80,10 +80,12 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
             if what != state.OFF:
                 icon = {'BAKED': 'CHECKMARK', 'STALE': 'ERROR', 'MISSING': 'CANCEL'}[what]
                 column.label(text="{} profile: {}".format(layer_key, what.lower()), icon=icon)
-        prepass = api.prepass_state(material, plain)
+        prepass, reason = api.prepass_details(material, plain, context.scene)
         column.label(text="Prepass: {}".format({"NONE": "not run (live preview)", "DONE": "done",
                                                 "STALE": "stale"}[prepass]),
                      icon='CHECKMARK' if prepass == "DONE" else 'INFO')
+        if reason:
+            column.label(text=reason + ": run Bake Prepass again", icon='INFO')
         for message in api.warnings_for(material, context.scene):
             column.label(text=message, icon='ERROR')
         row = layout.row(align=True)

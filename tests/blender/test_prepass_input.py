@@ -289,3 +289,36 @@ def test_material_luts_read_back_the_baked_tables(swiss_sss):
     assert api.layer_state(material, "sss1") == "STALE"
     prepass.material_luts(material)
     assert api.layer_state(material, "sss1") == "BAKED"
+
+
+def test_prepass_goes_stale_when_the_lighting_camera_object_or_frame_changes(swiss_sss):
+    """The panel's "Prepass: done" must not lie after the artist moves a light: the results hold the
+    light of the moment they were made."""
+    prepass, api = module("prepass"), module("api")
+    slab, material = lit_slab()
+    prepass.bake_prepass(objects=[slab], samples=1, write_cache_files=False)
+    scene = bpy.context.scene
+    assert api.prepass_details(material, scene=scene) == ("DONE", "")
+    sun = next(o for o in scene.objects if o.type == 'LIGHT')
+    camera = scene.camera
+    changes = [
+        (lambda: setattr(sun.data, "energy", sun.data.energy * 2), lambda e=sun.data.energy: setattr(sun.data, "energy", e)),
+        (lambda: setattr(sun, "rotation_euler", (0.3, 0.2, 0.1)),
+         lambda r=tuple(sun.rotation_euler): setattr(sun, "rotation_euler", r)),
+        (lambda: setattr(camera, "location", (1.0, -3.0, 2.0)),
+         lambda l=tuple(camera.location): setattr(camera, "location", l)),
+        (lambda: setattr(slab, "location", (0.0, 0.0, 0.01)), lambda l=tuple(slab.location): setattr(slab, "location", l)),
+        (lambda: scene.frame_set(scene.frame_current + 1), lambda f=scene.frame_current: scene.frame_set(f)),
+        (lambda: setattr(sun, "hide_render", True), lambda: setattr(sun, "hide_render", False)),
+    ]
+    for change, undo in changes:
+        change()
+        bpy.context.view_layer.update()
+        state, reason = api.prepass_details(material, scene=scene)
+        assert state == "STALE" and "changed" in reason and slab.name in reason
+        undo()
+        bpy.context.view_layer.update()
+        assert api.prepass_details(material, scene=scene) == ("DONE", "")
+    # a weight change is not a scene change, and the old state function agrees
+    api.configure(material, {"sss1": {"weight": 0.5}})
+    assert api.prepass_state(material) == "DONE"
