@@ -191,6 +191,15 @@ def cache_path(cache_dir, obj, frame):
     return os.path.join(cache_dir, bpy.path.clean_name(obj.name), "{:06d}.exr".format(int(frame)))
 
 
+def cache_digest(tables_digest, scene, obj):
+    """The key a cache file is valid for: the profile tables and components (state.prepass_hash)
+    and the scene as the results saw it (api.scene_fingerprint: frame, camera, lights, placement),
+    so a moved light or camera never reuses old results."""
+    import hashlib
+    text = "{}:{}".format(tables_digest, api.scene_fingerprint(scene, obj))
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()
+
+
 def write_cache(path, values, digest, frame):
     """Per-vertex results as a float EXR: channels <component>.R/G/B, row-major, CACHE_WIDTH wide."""
     import OpenEXR
@@ -474,7 +483,8 @@ class PrepassJob:
                 mesh.materials[index] = slot.material
         if self.use_cache:
             count = len(item.query_positions)
-            item.cached = read_cache(cache_path(self.cache_dir, obj, self.scene.frame_current), item.digest, count)
+            item.cached = read_cache(cache_path(self.cache_dir, obj, self.scene.frame_current),
+                                     cache_digest(item.digest, self.scene, obj), count)
             if item.cached is not None and not all(c in item.cached for c in item.components):
                 item.cached = None
             if item.cached is not None:
@@ -723,7 +733,8 @@ class PrepassJob:
             if self.write_cache_files and item.cached is None and item.components:
                 path = cache_path(self.cache_dir, obj, frame)
                 try:
-                    write_cache(path, {c: queried[c] for c in item.components}, item.digest, frame)
+                    write_cache(path, {c: queried[c] for c in item.components},
+                                cache_digest(item.digest, self.scene, obj), frame)
                     item.info["cache"] = path
                 except (ImportError, OSError) as error:
                     self.warn("could not write the cache {}: {}".format(path, error))

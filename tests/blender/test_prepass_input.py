@@ -168,13 +168,18 @@ def test_cache_round_trip_and_reuse(swiss_sss, tmp_path):
     path = report["objects"][slab.name]["cache"]
     assert os.path.exists(path) and path.endswith("000001.exr")
     first = attribute(slab, "sss1_front").copy()
-    cached = prepass.read_cache(path, slab["swiss_sss_prepass_hash"], len(slab.data.vertices))
+    key = prepass.cache_digest(slab["swiss_sss_prepass_hash"], bpy.context.scene, slab)
+    cached = prepass.read_cache(path, key, len(slab.data.vertices))
     np.testing.assert_array_equal(cached["sss1_front"].astype(np.float32), first)
-    bpy.data.objects["Sun"].data.energy = 0.0                       # a reused cache ignores the change
     report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
-    assert report["objects"][slab.name].get("from_cache")
+    assert report["objects"][slab.name].get("from_cache")             # nothing changed: reused
     np.testing.assert_array_equal(attribute(slab, "sss1_front"), first)
     assert prepass.read_cache(path, "another hash", len(slab.data.vertices)) is None
+    sun = bpy.data.objects["Sun"]
+    sun.data.energy *= 0.5                                          # the light changed: not reused
+    report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
+    assert not report["objects"][slab.name].get("from_cache")
+    np.testing.assert_allclose(attribute(slab, "sss1_front")[:, :3], 0.5 * first[:, :3], rtol=1e-3, atol=1e-7)
 
 
 def test_subdivided_object_keeps_its_mesh_and_gets_finite_results(swiss_sss):
