@@ -594,7 +594,12 @@ def scene_fingerprint(scene, obj):
     parts = {"frame": scene.frame_current}
     camera = scene.camera
     if camera is not None:
-        parts["camera"] = [camera.name, matrix(camera), getattr(camera.data, "type", "")]
+        d = camera.data
+        parts["camera"] = [camera.name, matrix(camera), getattr(d, "type", ""), _rounded_values(
+            [getattr(d, k, 0.0) for k in ("lens", "ortho_scale", "sensor_width", "sensor_height", "shift_x",
+                                          "shift_y")])]
+    render = scene.render
+    parts["resolution"] = [render.resolution_x, render.resolution_y, render.resolution_percentage]
     data = getattr(obj, "data", None)
     parts["object"] = [matrix(obj), len(getattr(data, "vertices", ())),
                        [(m.name, m.type, bool(m.show_render)) for m in obj.modifiers

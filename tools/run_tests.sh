@@ -10,7 +10,10 @@ envs=(${SWISS_SSS_ENVS:-45 53})
 tools/setup_env.sh "${envs[@]}" || exit 1
 targets=(tests)
 for arg in "$@"; do
-  if [[ "$arg" != -* && -e "${arg%%::*}" ]]; then targets=(); break; fi
+  # a test path: tests/…, a .py file or a node id (file::name); option values such as "-k tools" are not
+  if [[ "$arg" != -* && ( "$arg" == tests* || "$arg" == *.py || "$arg" == *::* ) && -e "${arg%%::*}" ]]; then
+    targets=(); break
+  fi
 done
 status=0
 for t in "${envs[@]}"; do

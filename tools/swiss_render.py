@@ -7,7 +7,8 @@
 Uses the extension when Blender already has it enabled (``bl_ext.<repo>.swiss_sss``); otherwise it
 loads this working tree as the package ``swiss_sss_worktree``, registers it for the job and
 unregisters it after (no preferences are changed). Options: swiss_sss_addon/cli.py, docs/batch.md.
-Exit status 0 / 1 (a frame failed) / 2 (bad arguments), also under a real Blender.
+Exit status 0 / 1 (a frame failed, or the job could not run) / 2 (bad arguments), also under a real
+Blender.
 """
 import importlib
 import importlib.util

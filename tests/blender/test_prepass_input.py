@@ -315,6 +315,9 @@ def test_prepass_goes_stale_when_the_lighting_camera_object_or_frame_changes(swi
         (lambda: setattr(slab, "location", (0.0, 0.0, 0.01)), lambda l=tuple(slab.location): setattr(slab, "location", l)),
         (lambda: scene.frame_set(scene.frame_current + 1), lambda f=scene.frame_current: scene.frame_set(f)),
         (lambda: setattr(sun, "hide_render", True), lambda: setattr(sun, "hide_render", False)),
+        (lambda: setattr(camera.data, "lens", camera.data.lens * 2), lambda v=camera.data.lens: setattr(camera.data, "lens", v)),
+        (lambda: setattr(scene.render, "resolution_x", scene.render.resolution_x * 2),
+         lambda v=scene.render.resolution_x: setattr(scene.render, "resolution_x", v)),
     ]
     for change, undo in changes:
         change()
