@@ -10,18 +10,12 @@ import pytest
 
 from .conftest import ADDON_MODULE
 from .test_material_panel import RecordingLayout, _draw, _labels
-from .test_material_setup import assert_refused, fresh_object, group_node, module, snapshot
+from .test_material_setup import _surface_source, assert_refused, fresh_object, group_node, module, snapshot
 
 
 @pytest.fixture
 def api(swiss_sss):
     return module("api")
-
-
-def _surface_source(material):
-    output = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    links = output.inputs["Surface"].links
-    return links[0].from_node if links else None
 
 
 def flat(settings, prefix=""):
