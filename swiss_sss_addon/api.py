@@ -9,6 +9,8 @@ Every function validates everything before it touches Blender data and raises ``
 (a ValueError) with a clear message; then nothing has changed.
 """
 import contextlib
+import hashlib
+import json
 import math
 import warnings as _python_warnings
 
@@ -586,9 +588,6 @@ def scene_fingerprint(scene, obj):
     camera (front/back), the object's placement, mesh size and render modifiers, and every
     render-visible light (placement, type, colour, energy, shape) and the world colour. Other
     objects casting shadows are not covered (docs/prepass.md §9). Cheap: the panel calls it."""
-    import hashlib
-    import json
-
     def matrix(o):
         return _rounded_values(v for row in o.matrix_world for v in row)
     parts = {"frame": scene.frame_current}

@@ -26,6 +26,7 @@ Per object using an S(wi)SS material (one S(wi)SS material per object):
 Nothing of the user's data changes before every object is computed: a failure or a cancel leaves
 the scene as it was (temporary data removed, materials, visibility, selection and settings back).
 """
+import hashlib
 import math
 import os
 import tempfile
@@ -195,7 +196,6 @@ def cache_digest(tables_digest, scene, obj):
     """The key a cache file is valid for: the profile tables and components (state.prepass_hash)
     and the scene as the results saw it (api.scene_fingerprint: frame, camera, lights, placement),
     so a moved light or camera never reuses old results."""
-    import hashlib
     text = "{}:{}".format(tables_digest, api.scene_fingerprint(scene, obj))
     return hashlib.sha1(text.encode("utf-8")).hexdigest()
 
