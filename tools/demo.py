@@ -332,13 +332,13 @@ def make_regrade(demo, out, exposure):
 
 
 def make_table(demo, out):
+    import profiles
     rows = []
     for name in ("dipole", "better_dipole", "qd"):
         t = demo.timings[name]
         settings = demo.results[name]["settings"]
         model = settings["sss1"]["model"]
         physics_model, sigma_a, sigma_s_prime, eta, near = demo.api.layer_profile(settings, "sss1")
-        import profiles
         error = float(np.max(profiles.auto.predicted_error(physics_model, sigma_a, sigma_s_prime, eta, near)))
         rows.append({"model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
                      "shape_error_pct": 100.0 * error, "near_source": "yes" if near else "no",

@@ -10,7 +10,8 @@ import pytest
 
 from .conftest import ADDON_MODULE
 from .test_material_panel import RecordingLayout, _draw, _labels
-from .test_material_setup import _surface_source, assert_refused, fresh_object, group_node, module, snapshot
+from .test_material_setup import (_surface_source, assert_refused, fresh_object, group_node,
+                                  linked_library_material, module, snapshot)
 
 
 @pytest.fixture
@@ -167,14 +168,8 @@ def test_shared_refusal_names_the_option_and_invoke_falls_back_to_execute(api):
 
 
 def test_a_linked_refusal_does_not_mention_sharing(api, tmp_path):
-    library_material = bpy.data.materials.new("LibraryMaterial")
-    library_path = str(tmp_path / "library.blend")
-    bpy.data.libraries.write(library_path, {library_material}, fake_user=True)
-    bpy.data.materials.remove(library_material)
-    with bpy.data.libraries.load(library_path, link=True) as (data_from, data_to):
-        data_to.materials = ["LibraryMaterial"]
     obj = fresh_object()
-    obj.data.materials.append(data_to.materials[0])
+    obj.data.materials.append(linked_library_material(tmp_path))
     with bpy.context.temp_override(object=obj, active_object=obj):
         with pytest.raises(RuntimeError) as caught:
             bpy.ops.swiss_sss.setup_material()

@@ -203,14 +203,19 @@ def test_material_used_by_several_objects_is_refused(api):
     assert shared.swiss_sss.enabled
 
 
-def test_linked_library_material_is_refused(api, tmp_path):
+def linked_library_material(folder):
+    """A material linked from a library .blend written into ``folder`` (read-only data)."""
     library_material = bpy.data.materials.new("LibraryMaterial")
-    library_path = str(tmp_path / "library.blend")
+    library_path = str(folder / "library.blend")
     bpy.data.libraries.write(library_path, {library_material}, fake_user=True)
     bpy.data.materials.remove(library_material)
     with bpy.data.libraries.load(library_path, link=True) as (data_from, data_to):
         data_to.materials = ["LibraryMaterial"]
-    linked = data_to.materials[0]
+    return data_to.materials[0]
+
+
+def test_linked_library_material_is_refused(api, tmp_path):
+    linked = linked_library_material(tmp_path)
     assert linked.library is not None
     obj = fresh_object()
     obj.data.materials.append(linked)
