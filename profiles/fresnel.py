@@ -61,7 +61,7 @@ def fresnel_moments(eta):
 
 
 def boundary_constants(eta):
-    """Better-dipole / QD boundary terms (d'Eon 2012; d'Eon & Irving 2011).
+    """Better-dipole / QD boundary terms (d'Eon 2012; d'Eon & Irving 2011; S(wi)SS §2, the factors of eq. (2)).
 
     Returns (C_phi, C_E, A) with C_phi = (1 - 2 C1)/4, C_E = (1 - 3 C2)/2, A = (1 + 3 C2)/(1 - 2 C1).
     At eta = 1: (1/4, 1/2, 1).

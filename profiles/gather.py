@@ -4,6 +4,10 @@ For every query point x and every requested output o = (LUT, side):
 
     M_o(x) = sum over samples i on that side of  Rd_o(|x - x_i|) * B_i * A_i        (per RGB channel)
 
+(the illumination-map integration of Jensen & Buhler 2002, "A Rapid Hierarchical Rendering Technique
+for Translucent Materials"; S(wi)SS §3.1 splits the map into front and back samples; the octree
+method is their hierarchy)
+
 with B_i the sample's irradiance-like value (the prepass passes Cycles' baked E/pi, see
 docs/prepass.md for why the Fresnel factors cancel) and A_i its area. A sample whose own footprint
 (a disk of area A_i, radius rho_i = sqrt(A_i / pi)) contains x contributes B_i * C(rho_i), the
@@ -13,9 +17,10 @@ profiles diverge like 1/r and a point evaluation would be wrong by orders of mag
 This module is the contract the prepass codes against. ``method="brute"`` is the exact O(N M)
 reference (numpy, chunked); faster methods share the signature and must agree with it.
 """
-import math
-
 import numpy as np
+
+from . import octree as T
+from ._jit import HAVE_NUMBA
 
 ERROR_BOUND = 0.2          # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
 AUTO_BRUTE_PAIRS = 4_000_000
@@ -24,10 +29,6 @@ PARALLEL_MIN = 4096
 
 SIDES = {"front": (0,), "back": (1,), "all": (0, 1)}
 FRONT, BACK = 0, 1
-
-
-def _check(positions, areas, irradiance, sides, queries):
-    return _check_samples(positions, areas, irradiance, sides) + (_check_queries(queries),)
 
 
 def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="brute", chunk=256,
@@ -139,8 +140,6 @@ class _Tree:
 
     def __init__(self, positions, areas, irradiance, sides, luts, outputs, near_field, error_bound=None,
                  leaf_size=None, parallel=None, use_numba=None):
-        from . import octree as T
-        from ._jit import HAVE_NUMBA
 
         bound = ERROR_BOUND if error_bound is None else float(error_bound)
         if not (0.0 <= bound < 1.0):
@@ -169,8 +168,6 @@ class _Tree:
                 self.rfar[sd] = max(self.rfar[sd], luts[key].r_max)
 
     def query(self, queries, stats=None):
-        from . import octree as T
-
         m = queries.shape[0]
         out = np.zeros((m, self.n_out, 3))
         if self.empty or m == 0:
@@ -227,8 +224,6 @@ def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, n
 
 def _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
     """The O(N M) reference with near_field="disk" (each sample the disk of its area, octree.pair_np)."""
-    from . import octree as T
-
     out = np.zeros((queries.shape[0], len(outputs), 3))
     rho = np.sqrt(areas / np.pi)
     tables = {key: T.lut_tables([luts[key]]) for key in {k for k, _ in outputs}}

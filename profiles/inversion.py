@@ -12,6 +12,8 @@ import numpy as np
 
 from . import _validate as V
 from . import models as M
+from . import near_source as NS
+from . import qd as Q
 from . import single as S
 from .validity import ValidityWarning
 
@@ -22,9 +24,8 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
     """Total reflectance in optical units (sigma_t' = 1) as a function of reduced albedo."""
     sa, ssp = 1.0 - alpha, alpha
     if model == "qd":
-        total = M.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
+        total = Q.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
         if near_source:
-            from . import near_source as NS
             total = total - (np.array([NS.removed_total(float(a), eta) for a in np.ravel(alpha)]).reshape(
                 np.shape(alpha)) if exact else NS.removed_total_interpolated(alpha, eta))
     else:

@@ -25,6 +25,7 @@ import numpy as np
 from . import _validate as V
 from ._jit import HAVE_NUMBA, njit, prange
 from . import models as M
+from . import qd as Q
 from . import single as S
 from .validity import ValidityWarning, validity
 
@@ -152,13 +153,13 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance, near_so
                 S.single_total(*args))
     rd, cum, tot = M.PROFILE[model]
     if model == "qd":
-        stp, V_, W_ = M._qd_setup(sigma_a, sigma_s_prime, eta, tolerance)     # Gaussians built once
+        stp, V_, W_ = Q._qd_setup(sigma_a, sigma_s_prime, eta, tolerance)     # Gaussians built once
         if not near_source:
-            return (lambda r: M.qd_rd_table(r, stp, V_, W_), lambda r: M.qd_cumulative_table(r, stp, V_, W_),
+            return (lambda r: Q.qd_rd_table(r, stp, V_, W_), lambda r: Q.qd_cumulative_table(r, stp, V_, W_),
                     W_.sum(axis=0))
         alpha = M.coefficients(sigma_a, sigma_s_prime)[3]
-        return (lambda r: M._qd_corrected(M.qd_rd_table(r, stp, V_, W_), stp, alpha, eta, r, False, tolerance),
-                lambda r: M._qd_corrected(M.qd_cumulative_table(r, stp, V_, W_), stp, alpha, eta, r, True,
+        return (lambda r: M._qd_corrected(Q.qd_rd_table(r, stp, V_, W_), stp, alpha, eta, r, False, tolerance),
+                lambda r: M._qd_corrected(Q.qd_cumulative_table(r, stp, V_, W_), stp, alpha, eta, r, True,
                                           tolerance),
                 M.qd_total(sigma_a, sigma_s_prime, eta, tolerance=tolerance, near_source=True))
     return (lambda r: rd(r, sigma_a, sigma_s_prime, eta), lambda r: cum(r, sigma_a, sigma_s_prime, eta),

@@ -29,6 +29,7 @@ import numpy as np
 
 from ._jit import HAVE_NUMBA, njit
 from .fresnel import boundary_constants
+from .qd import qd_gaussians, qd_rd_table
 
 X_MAX = 30.0                 # e^{-2 x} < 1e-26 beyond: Delta is zero there to double precision
 X_FLOOR = 1e-4               # below, Delta is evaluated at X_FLOOR (the clamp keeps R >= 0 anyway)
@@ -121,7 +122,6 @@ def removed_fraction(x, alpha, eta):
 @functools.lru_cache(maxsize=2048)
 def _cumulative_table(alpha, eta, tolerance):
     """(u grid, energy kappa removes from QD within x = X_MAX u^2, its slope dC/du), one channel."""
-    from .models import qd_gaussians, qd_rd_table
     u = np.linspace(0.0, 1.0, _N_CUM)
     x = X_MAX * u * u
     v, w, _ = qd_gaussians(alpha, eta, tolerance)

@@ -483,15 +483,15 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
         return
     i = int(u)
     f = u - i
-    suu = (nd[7] * ux * ux + nd[8] * uy * uy + nd[9] * uz * uz
-           + 2.0 * (nd[10] * ux * uy + nd[11] * ux * uz + nd[12] * uy * uz))
-    trs = nd[7] + nd[8] + nd[9]
+    suu = (nd[NODE_S] * ux * ux + nd[NODE_S + 1] * uy * uy + nd[NODE_S + 2] * uz * uz
+           + 2.0 * (nd[NODE_S + 3] * ux * uy + nd[NODE_S + 4] * ux * uz + nd[NODE_S + 5] * uy * uz))
+    trs = nd[NODE_S] + nd[NODE_S + 1] + nd[NODE_S + 2]
     for c in range(3):
         v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
         g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
         g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
-        udc = nd[13 + 3 * c] * ux + nd[14 + 3 * c] * uy + nd[15 + 3 * c] * uz
-        val = nd[4 + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
+        udc = nd[NODE_D + 3 * c] * ux + nd[NODE_D + 1 + 3 * c] * uy + nd[NODE_D + 2 + 3 * c] * uz
+        val = nd[NODE_W + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
         acc[o, c] += val
 
 
@@ -517,10 +517,10 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
             if row < 0:
                 continue
             nd = rows[row]
-            rs = nd[3]
-            dx = x[0] - nd[0]
-            dy = x[1] - nd[1]
-            dz = x[2] - nd[2]
+            rs = nd[NODE_R]
+            dx = x[0] - nd[NODE_C]
+            dy = x[1] - nd[NODE_C + 1]
+            dz = x[2] - nd[NODE_C + 2]
             d2 = dx * dx + dy * dy + dz * dz
             d = math.sqrt(d2)
             if d - rs > rfar[sd]:
@@ -532,7 +532,7 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 ux = dx / d
                 uy = dy / d
                 uz = dz / d
-                qn = nd[22] if nf == 1 else 0.0
+                qn = nd[NODE_Q] if nf == 1 else 0.0
                 for o in range(n_out):
                     if (out_mask[o] >> sd) & 1:
                         li = out_lut[o]
@@ -694,10 +694,10 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
             for sd in (0, 1):
                 row = nodei[nid, 4 + sd]
                 nd = tree.rows[np.maximum(row, 0)]
-                rs = nd[:, 3]
-                dx = x[:, 0] - nd[:, 0]
-                dy = x[:, 1] - nd[:, 1]
-                dz = x[:, 2] - nd[:, 2]
+                rs = nd[:, NODE_R]
+                dx = x[:, 0] - nd[:, NODE_C]
+                dy = x[:, 1] - nd[:, NODE_C + 1]
+                dz = x[:, 2] - nd[:, NODE_C + 2]
                 d2 = dx * dx + dy * dy + dz * dz
                 d = np.sqrt(d2)
                 live = (((mask >> sd) & 1) == 1) & (row >= 0) & ~(d - rs > rfar[sd])
@@ -708,18 +708,20 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                     stats[1] += int(approx.sum())
                     qa, da, na = qi[approx], d[approx], nd[approx]
                     ux, uy, uz = dx[approx] / da, dy[approx] / da, dz[approx] / da
-                    suu = (na[:, 7] * ux * ux + na[:, 8] * uy * uy + na[:, 9] * uz * uz
-                           + 2.0 * (na[:, 10] * ux * uy + na[:, 11] * ux * uz + na[:, 12] * uy * uz))
-                    trs = na[:, 7] + na[:, 8] + na[:, 9]
-                    qn = na[:, 22] if near_field == "disk" else np.zeros(na.shape[0])
+                    suu = (na[:, NODE_S] * ux * ux + na[:, NODE_S + 1] * uy * uy + na[:, NODE_S + 2] * uz * uz
+                           + 2.0 * (na[:, NODE_S + 3] * ux * uy + na[:, NODE_S + 4] * ux * uz
+                                    + na[:, NODE_S + 5] * uy * uz))
+                    trs = na[:, NODE_S] + na[:, NODE_S + 1] + na[:, NODE_S + 2]
+                    qn = na[:, NODE_Q] if near_field == "disk" else np.zeros(na.shape[0])
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
                             v, g1, g2 = _lookup_np(tab[li], n1s[li], scales[li], da, nrows=3)
                             val = np.empty_like(v)
                             for c in range(3):
-                                udc = na[:, 13 + 3 * c] * ux + na[:, 14 + 3 * c] * uy + na[:, 15 + 3 * c] * uz
-                                val[:, c] = (na[:, 4 + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu))
+                                udc = (na[:, NODE_D + 3 * c] * ux + na[:, NODE_D + 1 + 3 * c] * uy
+                                       + na[:, NODE_D + 2 + 3 * c] * uz)
+                                val[:, c] = (na[:, NODE_W + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu))
                                                              + qn * (g2[:, c] + g1[:, c] / da))
                                              - g1[:, c] * udc)
                             _accumulate(acc[:, o], qa, val)

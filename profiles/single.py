@@ -1,6 +1,9 @@
 """Single scattering of a normally incident beam in a semi-infinite medium (exact integral).
 
-The beam enters at the origin (per unit entered power), scatters once at depth t with density
+The single-scattering term of Jensen et al. 2001 ("A Practical Model for Subsurface Light
+Transport", the L_o^(1) integral along the refracted outgoing ray, PHYSICS.md §2) for the
+searchlight geometry, where the refracted paths are straight lines inside the medium. The beam
+enters at the origin (per unit entered power), scatters once at depth t with density
 sigma_s e^{-sigma_t t}, and leaves through the boundary at surface distance r along the straight
 path of length d = sqrt(r^2 + t^2), with cosine mu = t/d inside, attenuation e^{-sigma_t d}, the
 Henyey-Greenstein phase at scattering cosine -mu and Fresnel transmission 1 - Fr(eta, mu):
@@ -30,6 +33,7 @@ import numpy as np
 
 from . import _validate as V
 from ._jit import HAVE_NUMBA
+from ._kernels import single_rd_kernel
 from .fresnel import fresnel_reflectance
 
 R_FLOOR = 1e-4          # optical radius below which the disk average is returned
@@ -116,7 +120,6 @@ def rd_single(r, sigma_a, sigma_s, g, eta):
         q, hw = _node_table(eta, float(g_value))
         sel = gg == g_value
         if HAVE_NUMBA and xs.size >= 64:
-            from ._kernels import single_rd_kernel
             part = np.empty(int(sel.sum()))
             single_rd_kernel(np.ascontiguousarray(xs[sel]), _level(xs[sel]), q, hw, part)
         else:

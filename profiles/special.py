@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 
-from ._jit import njit
 
 _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 # Below this, exp(x^2) * erfc(x) is exact to ~1e-13 relative in double precision (erfc(25) ~ 1e-273
@@ -16,24 +15,12 @@ _INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
 _ERFCX_SWITCH = 25.0
 
 
-@njit
-def erfcx_scalar(x):
-    """exp(x^2) erfc(x) for a float x (numba-callable)."""
-    if x < _ERFCX_SWITCH:
-        if x < -26.0:  # erfcx(x) = 2 exp(x^2) - erfcx(-x) overflows: saturate, callers never go here
-            return 1.0e300
-        return math.exp(x * x) * math.erfc(x)
-    inv2 = 1.0 / (x * x)
-    # Abramowitz & Stegun 7.1.23: 1/(x sqrt(pi)) * sum (-1)^m (2m-1)!! / (2x^2)^m
-    series = 1.0 - inv2 * (0.5 - inv2 * (0.75 - inv2 * (1.875 - inv2 * 6.5625)))
-    return _INV_SQRT_PI / x * series
-
-
 _erfc_ufunc = np.frompyfunc(math.erfc, 1, 1)
 
 
 def erfcx(x):
-    """Vectorised exp(x^2) erfc(x) (numpy), same numbers as :func:`erfcx_scalar`."""
+    """Vectorised exp(x^2) erfc(x) (numpy); above _ERFCX_SWITCH the asymptotic series of
+    Abramowitz & Stegun 7.1.23: 1/(x sqrt(pi)) * sum (-1)^m (2m-1)!! / (2x^2)^m."""
     x = np.asarray(x, dtype=np.float64)
     out = np.empty_like(x)
     small = x < _ERFCX_SWITCH

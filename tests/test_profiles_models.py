@@ -7,6 +7,7 @@ from scipy.integrate import quad
 
 import profiles
 from profiles import models as M
+from profiles import qd as Q
 
 ALPHAS = [0.3, 0.5, 0.7, 0.9, 0.99, 0.999]
 
@@ -88,8 +89,8 @@ def test_extrapolated_boundary_zero_fluence():
             assert abs(phi) < 1e-14
         # QD: every Gaussian's real and image depth weights cancel at z = -zb
         v = np.geomspace(1e-3, 1e3, 20)
-        real, _ = M._qd_depth_weights(v, alpha, float(D), float(zb))       # source at z' seen from z = -zb
-        image, _ = M._qd_depth_weights(v, alpha, float(D), float(2 * zb - zb))
+        real, _ = Q._qd_depth_weights(v, alpha, float(D), float(zb))       # source at z' seen from z = -zb
+        image, _ = Q._qd_depth_weights(v, alpha, float(D), float(2 * zb - zb))
         np.testing.assert_allclose(real - image, 0.0, atol=1e-15)
 
 
@@ -140,7 +141,7 @@ def test_qd_converges_to_continuous_extended_source(alpha):
     weight = ref * r * r                                  # energy per log-radius
     errors = {}
     for tol in (0.3, 1e-2, 1e-3, 1e-4):
-        M.qd_gaussians.cache_clear()
+        Q.qd_gaussians.cache_clear()
         got = M.qd_rd(r, 1 - alpha, alpha, 1.3, tolerance=tol)
         errors[tol] = float(np.sum(weight * np.abs(got / ref - 1)) / weight.sum())
         # the bins are chosen so the shape error stays below the tolerance (mid-field, energy weighted)
@@ -153,12 +154,12 @@ def test_qd_golden_ratio_error_law():
     r = np.geomspace(0.05, 30, 30)
     for alpha in (0.5, 0.9):
         ref = np.array([_extended_source(x, alpha, 1.3) for x in r])
-        v, w = M._qd_terms(alpha, 1.3, 1.618)
+        v, w = Q._qd_terms(alpha, 1.3, 1.618)
         got = np.sum(w[None] * np.exp(-r[:, None] ** 2 / (2 * v[None])) / (2 * math.pi * v[None]), axis=1)
         weight = ref * r * r
         err = float(np.sum(weight * np.abs(got / ref - 1)) / weight.sum())
-        assert err <= 1.5 * M.QD_SHAPE_ERROR_COEF * 0.618 ** 2
-        assert err >= 0.3 * M.QD_SHAPE_ERROR_COEF * 0.618 ** 2     # the law is not vacuous
+        assert err <= 1.5 * Q.QD_SHAPE_ERROR_COEF * 0.618 ** 2
+        assert err >= 0.3 * Q.QD_SHAPE_ERROR_COEF * 0.618 ** 2     # the law is not vacuous
 
 
 def test_near_source_behaviour():

@@ -29,7 +29,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 import profiles                                   # noqa: E402
-from profiles import models as M                  # noqa: E402
+from profiles import qd as Q                      # noqa: E402
 from profiles import near_source as NS            # noqa: E402
 from reference import metrics as MT               # noqa: E402
 from reference.montecarlo import load_dataset     # noqa: E402
@@ -109,8 +109,8 @@ def paper_qd_terms(alpha, eta, ratio=1.618, first_edge=1e-4):
     lo, hi = edges[:-1], edges[1:]
     v = D * (lo + hi)
     w_t = np.exp(-sa * lo) * -np.expm1(-sa * (hi - lo)) / sa if sa > 0 else hi - lo
-    p0, e0 = M._qd_depth_weights(v, alpha, D, 0.0)
-    pb, eb = M._qd_depth_weights(v, alpha, D, 2 * zb)
+    p0, e0 = Q._qd_depth_weights(v, alpha, D, 0.0)
+    pb, eb = Q._qd_depth_weights(v, alpha, D, 2 * zb)
     return v, alpha * w_t * (c_phi * np.maximum(p0 - pb, 0) + c_e * (e0 + eb))
 
 
@@ -161,14 +161,14 @@ def main(argv=None):
         for tol in tolerances:
             bake_material(model, tol, near)              # warm-up (JIT, caches)
             clear = NS._cumulative_table.cache_clear
-            bake = median_time(lambda: (M.qd_gaussians.cache_clear(), clear(), bake_material(model, tol, near)),
+            bake = median_time(lambda: (Q.qd_gaussians.cache_clear(), clear(), bake_material(model, tol, near)),
                                repeats)
             lut1 = profiles.bake_lut(model, *LAYERS[0], ETA, tolerance=tol, near_source=near)
             single = median_time(lambda: profiles.bake_lut("single", *LAYERS[0], ETA, tolerance=tol), repeats)
             errs = lut_errors(model, tol, cases, near)
             shape = np.array([e[1] for e in errs])
             absolute = np.array([e[2] for e in errs])
-            k = len(M.qd_gaussians(0.9, ETA, tol)[0]) if model == "qd" else 0
+            k = len(Q.qd_gaussians(0.9, ETA, tol)[0]) if model == "qd" else 0
             row = dict(model=label, setting=f"tol={tol:g}", tolerance=tol, qd_gaussians_at_0p9=k,
                        lut_nodes_layer1=lut1.n, bake_ms=1e3 * bake, single_ms=1e3 * single,
                        lookup_ns=lookup_ns(lut1), shape_err_median=float(np.median(shape)),
@@ -181,7 +181,7 @@ def main(argv=None):
                   f"max {row['shape_err_max']:.3f}  abs {row['abs_err_median']:.3f}", flush=True)
 
     for label, fn in (("qd_paper_midpoint", lambda a, e: paper_qd_terms(a, e)),
-                      ("qd_moment_matched_golden", lambda a, e: M._qd_terms(a, e, 1.618))):
+                      ("qd_moment_matched_golden", lambda a, e: Q._qd_terms(a, e, 1.618))):
         errs = gaussian_errors(fn, cases)
         shape = np.array([e[1] for e in errs])
         rows.append(dict(model=label, setting="ratio=1.618", tolerance="", qd_gaussians_at_0p9=len(fn(0.9, ETA)[0]),

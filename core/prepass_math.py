@@ -1,0 +1,382 @@
+"""Geometry of the illumination-map prepass that needs no Blender (plain numpy; docs/prepass.md).
+
+* sample areas: a vertex carries one third of the area of every triangle around it (degenerate
+  triangles carry 0; loose vertices get 0 and so never contribute);
+* front/back: a sample is *front* when its normal faces the camera (perspective: towards the camera
+  position; orthographic: against the view direction); without a camera everything is front;
+* density: the sample spacing is fine enough for the smallest mean free path of the needed layers
+  (``DEFAULT_SAMPLES_PER_MFP`` per mean free path, or the material's manual density) but no finer
+  than the camera's pixel footprint on the object; the number of subdivision steps of the temporary
+  sample mesh follows from the spacing, capped by a sample budget;
+* quadrature: on a flat lattice of samples h apart the gather returns lattice_factor(h) < 1 of the
+  profile's total (point values at the neighbours); each sample's power is divided by it;
+* energy: a sample whose profile weights over the surface exceed the profile's total (thin or
+  concave parts) is scaled down so that it never gives out more than the profile allows.
+"""
+import math
+
+import numpy as np
+
+from .contract import COMPONENT_SOURCE, REFLECTED_COMPONENTS
+from .settings import component_weight, components
+
+DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
+MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
+MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
+FRONT, BACK = 0, 1                  # a sample's side code (int8) in the arrays given to profiles.gather
+# The quadrature correction 1/lattice_factor is capped at 5x: a lattice far coarser than the
+# profile (factor -> 0) must not blow a sample's power up; at that coarseness the mesh is refined.
+LATTICE_FLOOR = 0.2
+
+
+def triangle_areas(positions, triangles):
+    """Area of each triangle (T,) from (V, 3) positions and (T, 3) vertex indices; finite, >= 0."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if triangles.size == 0:
+        return np.zeros(0)
+    a, b, c = (positions[triangles[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    return np.where(np.isfinite(area), area, 0.0)
+
+
+def vertex_areas(positions, triangles, weights=None):
+    """Area per vertex: a third of each adjacent triangle (``weights`` (T,) masks triangles)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    out = np.zeros(positions.shape[0])
+    if triangles.size == 0:
+        return out
+    area = triangle_areas(positions, triangles)
+    if weights is not None:
+        area = area * np.asarray(weights, dtype=np.float64)
+    for k in range(3):
+        np.add.at(out, triangles[:, k], area / 3.0)
+    return out
+
+
+def mean_edge_length(positions, triangles):
+    """Mean edge length of the triangles (each triangle's three edges; 0 without triangles)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if triangles.size == 0:
+        return 0.0
+    total = 0.0
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        total += np.linalg.norm(positions[triangles[:, i]] - positions[triangles[:, j]], axis=1).sum()
+    value = total / (3 * triangles.shape[0])
+    return float(value) if math.isfinite(value) else 0.0
+
+
+def sample_spacing(areas):
+    """Typical distance between samples: sqrt(mean area of the samples that carry area)."""
+    areas = np.asarray(areas, dtype=np.float64).ravel()
+    carrying = areas[areas > 0]
+    return float(math.sqrt(carrying.mean())) if carrying.size else 0.0
+
+
+def transform_points(matrix, points):
+    matrix = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def transform_normals(matrix, normals):
+    """Normals to world space with the inverse transpose (keeps outward normals outward under
+    negative scale), renormalised; zero normals stay zero."""
+    matrix = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+    linear = matrix[:3, :3]
+    try:
+        normal_matrix = np.linalg.inv(linear).T
+    except np.linalg.LinAlgError:
+        normal_matrix = linear
+    out = np.asarray(normals, dtype=np.float64).reshape(-1, 3) @ normal_matrix.T
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.where(length > 0, out / np.where(length > 0, length, 1.0), 0.0)
+
+
+def classify_sides(positions, normals, camera):
+    """(N,) int8, 0 = front / 1 = back relative to ``camera``.
+
+    camera: None (all front) or a dict with "type" ("PERSP"/"PANO" or "ORTHO"), "location" (3,)
+    and "forward" (3,) (the view direction, world space). A sample exactly edge-on is front.
+    """
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if camera is None:
+        return np.zeros(positions.shape[0], np.int8)
+    if camera["type"] == "ORTHO":
+        towards = -np.asarray(camera["forward"], dtype=np.float64)[None, :]
+    else:
+        towards = np.asarray(camera["location"], dtype=np.float64)[None, :] - positions
+    facing = np.einsum("ij,ij->i", normals, np.broadcast_to(towards, normals.shape))
+    return np.where(facing >= 0.0, FRONT, BACK).astype(np.int8)
+
+
+def pixel_footprint(camera, distance):
+    """World-space width of one pixel at ``distance`` from the camera (the finest detail it sees).
+
+    camera: dict with "type", "fov" (radians, the larger of the two), "ortho_scale" and
+    "resolution" (pixels along the larger side). None: 0 (no lower bound).
+    """
+    if camera is None:
+        return 0.0
+    resolution = max(float(camera.get("resolution", 1.0)), 1.0)
+    if camera["type"] == "ORTHO":
+        return float(camera["ortho_scale"]) / resolution
+    fov = float(camera.get("fov", math.radians(40.0)))
+    return 2.0 * max(float(distance), 0.0) * math.tan(0.5 * min(fov, math.radians(179.0))) / resolution
+
+
+def nearest_distance_to_box(point, corners):
+    """Distance from a point to the axis-aligned box around ``corners`` (0 inside)."""
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 3)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    point = np.asarray(point, dtype=np.float64)
+    gap = np.maximum(np.maximum(lo - point, point - hi), 0.0)
+    return float(np.linalg.norm(gap))
+
+
+def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_MFP):
+    """Target sample spacing.
+
+    AUTO: mfp_min / DEFAULT_SAMPLES_PER_MFP, but never finer than the pixel footprint (detail the
+    camera cannot resolve). Coarse samples would bias the exitance itself (point values of a
+    convex profile underestimate each neighbour's cell: -2 % at 1 mfp, up to -10 % at 2-8 mfp on
+    a flat slab); the prepass removes that with ``lattice_factor``. MANUAL: mfp_min / density
+    exactly (the override).
+    """
+    mfp_min = float(mfp_min)
+    if not (mfp_min > 0 and math.isfinite(mfp_min)):
+        raise ValueError("mfp_min: the smallest mean free path must be positive and finite")
+    if mode == "MANUAL":
+        if not density > 0:
+            raise ValueError("density: must be > 0 samples per mean free path")
+        return mfp_min / float(density)
+    footprint = float(footprint) if math.isfinite(footprint) else 0.0
+    return max(mfp_min / DEFAULT_SAMPLES_PER_MFP, footprint)
+
+
+def subdivision_steps(edge_length, spacing, samples, max_samples=MAX_SAMPLES, max_steps=MAX_SUBDIVISION_STEPS):
+    """Edge-halving steps that bring the sample spacing nearest ``spacing``, within the sample budget.
+
+    Returns (steps, capped): capped is True when the budget (or max_steps) stopped refinement early.
+    """
+    if edge_length <= 0 or spacing <= 0 or samples <= 0:
+        return 0, False
+    # Nearest power of two: the spacing reached is within a factor sqrt(2) of the target (ceil would
+    # overshoot up to 2x in spacing, 4x in samples).
+    wanted = max(0, int(round(math.log2(edge_length / spacing)))) if edge_length > spacing else 0
+    steps = 0
+    while steps < min(wanted, max_steps) and samples * 4 ** (steps + 1) <= max_samples:
+        steps += 1
+    return steps, steps < wanted
+
+
+def energy_scale(weights, total, lattice=None):
+    """Per-sample power factor: min(total / weights, 1 / lattice).
+
+    weights (N, C): the sum of a sample's profile weights over the surface (the gather's own
+    quadrature); total (C,); lattice (N, C) or None: lattice_factor at the sample's spacing.
+    Without ``lattice``: min(1, total / weights) (the cap only). With it, a flat interior sample
+    (weights = lattice x total) gets 1 / lattice, the quadrature correction, and a sample in a thin
+    part (weights > total) is capped so that it never gives out more than ``total``; a sample at an
+    open border or on a small object is corrected for the quadrature only, never raised beyond.
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    total = np.broadcast_to(np.asarray(total, dtype=np.float64), weights.shape)
+    limit = np.ones_like(weights) if lattice is None else 1.0 / np.clip(np.asarray(lattice, float), LATTICE_FLOOR, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cap = np.where(weights > 0, total / np.where(weights > 0, weights, 1.0), np.inf)
+    scale = np.minimum(cap, limit)
+    return np.where(np.isfinite(scale), scale, 1.0)
+
+
+def lattice_factors(lut, spacings, nodes=24, gather=None):
+    """lattice_factor at every sample spacing (N,) -> (N, C), interpolated in log h over ``nodes``."""
+    spacings = np.asarray(spacings, dtype=np.float64).ravel()
+    channels = np.asarray(lut.total).shape[-1]
+    out = np.ones((spacings.size, channels))
+    positive = spacings > 0
+    if not np.any(positive):
+        return out
+    lo, hi = spacings[positive].min(), spacings[positive].max()
+    grid = np.geomspace(lo, hi, nodes) if hi > lo * 1.0001 else np.array([lo])
+    table = np.array([lattice_factor(lut, h, gather=gather) for h in grid])
+    if grid.size == 1:
+        out[positive] = table[0]
+        return out
+    x = np.log(spacings[positive])
+    for c in range(channels):
+        out[positive, c] = np.interp(x, np.log(grid), table[:, c])
+    return out
+
+
+def bake_albedo(settings, totals):
+    """Lambert colour standing in for the material during the irradiance bake: what its surface
+    reflects back, the reflected components' weight × the table's total reflectance plus the
+    diffuse, capped at 1 (DESIGN.md §7: white overstated inter-reflections by 2.5-6 %).
+
+    totals: {table key: total reflectance (3,)} of the material's baked tables."""
+    albedo = np.array(settings["diffuse_color"], float) * settings["diffuse_weight"]
+    for component in components(settings):
+        if component in REFLECTED_COMPONENTS:
+            albedo = albedo + component_weight(settings, component) * np.asarray(totals[COMPONENT_SOURCE[component][0]])
+    return tuple(float(v) for v in np.clip(albedo, 0.0, 1.0))
+
+
+def sanitize(values):
+    """Finite, non-negative float32 (NaN -> 0, +inf -> float32 max)."""
+    big = float(np.finfo(np.float32).max)
+    return np.clip(np.nan_to_num(np.asarray(values, dtype=np.float64), nan=0.0, posinf=big, neginf=0.0),
+                   0.0, big).astype(np.float32)
+
+
+def edge_response(rd_of_r, r_max, s, n=4000):
+    """Exitance of a lit half-plane (unit B) at signed distance ``s`` from its edge (s > 0 lit):
+    ∫ 2πr Rd(r) f(r, s) dr with f the fraction of the circle of radius r in the lit half-plane.
+
+    rd_of_r: callable (N,) -> (N, C). The reference of the shadow-edge test.
+    """
+    u = (np.arange(n) + 0.5) / n
+    r = r_max * u * u                                   # dense near the source, like the LUTs
+    dr = 2.0 * r_max * u / n
+    values = rd_of_r(r)
+    out = []
+    for distance in np.atleast_1d(s):
+        ratio = np.clip(abs(distance) / np.maximum(r, 1e-300), 0.0, 1.0)
+        inside = np.arccos(ratio) / math.pi                 # fraction on the far side of the edge
+        frac = 1.0 - inside if distance >= 0 else inside
+        frac = np.where(r <= abs(distance), 1.0 if distance >= 0 else 0.0, frac)
+        out.append(np.sum(2.0 * math.pi * (r * frac * dr)[:, None] * values, axis=0))
+    return np.array(out)
+
+
+def lattice_factor(lut, spacing, max_cells=300, gather=None):
+    """f(h) (C,): what a flat square lattice of samples h apart gives back of the profile's total,
+    seen from a lattice point, over R_tot. < 1 where h is comparable to the profile's width when
+    the neighbours count with their point values (a convex profile's point value underestimates
+    each neighbour's cell); -> 1 for h -> 0 and for h >> the width. The prepass divides each
+    sample's power by it (docs/prepass.md, "quadrature correction").
+
+    gather: None evaluates the point rule here (own disk C(h/sqrt(pi)) + Rd(|k| h) h^2 elsewhere);
+    a callable with profiles.gather's signature (positions, areas, irradiance, sides, queries,
+    luts, outputs) asks the gather itself, so the factor follows whatever near-field rule it uses
+    (a quarter lattice, its multiplicities passed as the irradiance).
+    """
+    h = float(spacing)
+    total = np.asarray(lut.total, dtype=np.float64)
+    if not (h > 0 and math.isfinite(h)):
+        return np.ones_like(total)
+    cells = int(math.ceil(lut.r_max / h))
+    if cells > max_cells:
+        return np.ones_like(total)          # h < r_max / 300: the discretisation error is negligible
+    if gather is not None:
+        k = np.arange(0, cells + 1, dtype=np.float64)
+        gx, gy = np.meshgrid(k, k)
+        gx, gy = gx.ravel(), gy.ravel()
+        multiplicity = np.where((gx > 0) & (gy > 0), 4.0, np.where((gx > 0) | (gy > 0), 2.0, 1.0))
+        positions = np.stack([gx * h, gy * h, np.zeros_like(gx)], axis=1)
+        out = gather(positions, np.full(gx.size, h * h), np.repeat(multiplicity[:, None], total.size, axis=1),
+                     np.zeros(gx.size, np.int8), np.zeros((1, 3)), {"lut": lut}, [("lut", "all")])
+        value = np.asarray(out, dtype=np.float64).reshape(-1)[:total.size]
+    else:
+        k = np.arange(-cells, cells + 1, dtype=np.float64)
+        gx, gy = np.meshgrid(k, k)
+        r = h * np.sqrt(gx ** 2 + gy ** 2).ravel()
+        r = r[r > 0]
+        own = np.asarray(lut.energy_within(np.array([h / math.sqrt(math.pi)])), dtype=np.float64).reshape(-1)
+        value = own + np.asarray(lut(r), dtype=np.float64).sum(axis=0) * h * h
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(total > 0, value / np.where(total > 0, total, 1.0), 1.0)
+    return np.where(np.isfinite(f) & (f > 0), f, 1.0)
+
+
+
+# -- UV route (docs/prepass.md §6): results as images through the UV map ---------------------------
+
+UV_COARSE = 4.0        # a mesh whose vertex spacing exceeds this many sample spacings takes the UV route
+UV_MIN_SIZE, UV_MAX_SIZE = 16, 2048
+UV_TEXELS_PER_SPACING = 2.0   # texels per sample spacing: bilinear filtering of 1 texel/spacing blurred the edge
+
+
+def uv_image_size(uv_triangles, world_triangles, spacing):
+    """Texels per side so that a texel covers half a sample spacing on the surface (None when the
+    UV map covers no area). uv_triangles (T, 3, 2), world_triangles (T, 3, 3)."""
+    uv = np.asarray(uv_triangles, float)
+    world = np.asarray(world_triangles, float)
+    e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    uv_area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    world_area = 0.5 * np.linalg.norm(np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0]), axis=1).sum()
+    if not (uv_area > 1e-12 and world_area > 0 and spacing > 0):
+        return None
+    size = math.ceil(UV_TEXELS_PER_SPACING * math.sqrt(world_area / uv_area) / spacing)
+    return int(min(max(size, UV_MIN_SIZE), UV_MAX_SIZE))
+
+
+def uv_texels(uv_triangles, world_triangles, size):
+    """Rasterize UV triangles: (flat texel indices (K,), world positions (K, 3)) of the texel centres
+    inside them (row 0 = v near 0, as Blender stores pixels). A texel inside several triangles
+    (overlapping UVs) keeps the first."""
+    uv = np.asarray(uv_triangles, float) * size - 0.5        # texel-centre coordinates
+    world = np.asarray(world_triangles, float)
+    indices, points = [], []
+    taken = np.zeros(size * size, bool)
+    for t in range(len(uv)):
+        a, b, c = uv[t]
+        lo = np.maximum(np.floor(np.minimum(np.minimum(a, b), c)), 0).astype(int)
+        hi = np.minimum(np.ceil(np.maximum(np.maximum(a, b), c)), size - 1).astype(int)
+        if np.any(hi < lo):
+            continue
+        ys, xs = np.mgrid[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1]
+        p = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(float)
+        det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
+        if abs(det) < 1e-12:
+            continue
+        l1 = ((p[:, 0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (p[:, 1] - a[1])) / det
+        l2 = ((b[0] - a[0]) * (p[:, 1] - a[1]) - (p[:, 0] - a[0]) * (b[1] - a[1])) / det
+        l0 = 1.0 - l1 - l2
+        inside = (l0 >= -1e-9) & (l1 >= -1e-9) & (l2 >= -1e-9)
+        flat = ys.ravel()[inside] * size + xs.ravel()[inside]
+        fresh = ~taken[flat]
+        flat = flat[fresh]
+        taken[flat] = True
+        w = np.stack([l0[inside][fresh], l1[inside][fresh], l2[inside][fresh]], axis=1)
+        indices.append(flat)
+        points.append(w @ world[t])
+    if not indices:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    return np.concatenate(indices).astype(np.int64), np.concatenate(points)
+
+
+def uv_image(size, texels, values, dilate=2):
+    """(size, size, 4) float32 RGBA image of per-texel values (alpha 1), grown ``dilate`` texels past
+    the UV islands (each empty texel takes the mean of its filled neighbours) so that bilinear
+    filtering at island borders does not mix in black."""
+    image = np.zeros((size * size, 3), np.float64)
+    filled = np.zeros(size * size, bool)
+    image[texels] = values
+    filled[texels] = True
+    image, filled = image.reshape(size, size, 3), filled.reshape(size, size)
+    for _ in range(dilate):
+        total = np.zeros_like(image)
+        count = np.zeros((size, size))
+        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)):
+            shifted = np.roll(np.roll(image * filled[..., None], dy, axis=0), dx, axis=1)
+            mask = np.roll(np.roll(filled, dy, axis=0), dx, axis=1)
+            if dy == -1:
+                shifted[-1], mask[-1] = 0, False
+            if dy == 1:
+                shifted[0], mask[0] = 0, False
+            if dx == -1:
+                shifted[:, -1], mask[:, -1] = 0, False
+            if dx == 1:
+                shifted[:, 0], mask[:, 0] = 0, False
+            total += shifted
+            count += mask
+        grow = ~filled & (count > 0)
+        image[grow] = total[grow] / count[grow][:, None]
+        filled = filled | grow
+    out = np.ones((size, size, 4), np.float32)
+    out[..., :3] = image
+    return out

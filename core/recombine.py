@@ -1,0 +1,110 @@
+"""The recombination template "S(wi)SS Recombine", declared as plain data (bpy-free).
+
+The builder (``swiss_sss_addon.compositor``) and the EXR regrade tool (``core.regrade``) both follow this module,
+so the compositor and the tool compute the same thing (docs/compositing.md):
+
+    T          = Emission / sss_combined            per channel, 0 where sss_combined = 0
+    c_sss_k    = AOV_k × T                          k in sss1_front … sss3_back
+    c_diffuse  = (Diffuse Direct + Diffuse Indirect) × Diffuse Color
+    c_specular = (Glossy Direct + Glossy Indirect) × Glossy Color
+    c_rest     = Combined − Σ c_sss_k − c_diffuse − c_specular
+    Image      = Σ weight_i × tint_i × c_i          over every component, rest included
+    Check      = Image − Combined                   (0 at unit weights, up to float rounding)
+
+Image carries Combined's alpha; the components and Check have alpha 1.
+
+specular1 / specular2 (outputs and EXR layers, not separately weighted) split the graded specular
+by closure weight: the glossy colour pass G is the sum of the two layers' closure weights and the
+AOVs hold s1 = colour1·F1·w1 and s2 = colour2·F2·w2, of which the beauty sees s2·(1 − F1·w1), so
+
+    share1 = min(s1 / G, 1)      share2 = min(s2 / G, 1 − share1)     (0 where G = 0)
+
+exact in weight; in light only when both layers receive the same light per unit weight (same
+roughness), otherwise an approximation. Glossy light of other objects stays in ``specular`` only.
+
+Why T: the SSS is emission in the beauty, seen through the specular layers (the material mixes the
+glossy layers over it by Fresnel × weight), so Cycles' Emission pass holds Σ AOV_k scaled by the
+transmitted fraction T; the AOVs hold the components before that scaling. T × AOV_k is therefore
+each component's share of the beauty, and Σ_k T × AOV_k = Emission exactly. "rest" is everything
+the components do not separate (world, transmission, volume, other emitters, float rounding), so
+unit weights give Combined back by construction.
+"""
+
+from .contract import SSS_COMPONENTS
+
+GROUP_NAME = "S(wi)SS Recombine"
+TEMPLATE_VERSION = 3  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs
+
+# The components the compositor separates: the SSS components, then diffuse, the glossy light of
+# both specular layers together, and the rest of the beauty.
+COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular", "rest")
+
+# Group inputs carrying passes: (socket name, Cycles pass by its 4.x short name or AOV name, is_aov).
+PASS_INPUTS = (
+    ("Combined", "Combined", False),
+    ("Emission", "Emit", False),
+    ("sss_combined", "sss_combined", True),
+) + tuple((name, name, True) for name in SSS_COMPONENTS) + (
+    ("Diffuse Direct", "DiffDir", False),
+    ("Diffuse Indirect", "DiffInd", False),
+    ("Diffuse Color", "DiffCol", False),
+    ("Glossy Direct", "GlossDir", False),
+    ("Glossy Indirect", "GlossInd", False),
+    ("Glossy Color", "GlossCol", False),
+    ("specular1", "specular1", True),
+    ("specular2", "specular2", True),
+)
+
+# Panels of weights and tints, in interface order.
+PANELS = (
+    ("SSS Layer 1", ("sss1_front", "sss1_back", "sss1_single")),
+    ("SSS Layer 2", ("sss2_front",)),
+    ("SSS Layer 3", ("sss3_back",)),
+    ("Diffuse", ("diffuse",)),
+    ("Specular", ("specular",)),
+    ("Rest of the Beauty", ("rest",)),
+)
+
+# Group outputs: the recombined image, the check, then every component (weighted and tinted)
+# under its contract name, and sss_combined = the sum of the weighted SSS components.
+OUTPUTS = ("Image", "Check") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "specular1", "specular2",
+                                                  "rest")
+
+# Layers of the File Output's multilayer EXR (the group's outputs plus the raw Combined).
+FILE_OUTPUT_LAYERS = ("Image", "Combined") + SSS_COMPONENTS + ("sss_combined", "diffuse", "specular", "specular1",
+                                                                "specular2", "rest", "Check")
+
+WEIGHT_MAX = 100.0
+
+
+def weight_socket(component):
+    return component + " Weight"
+
+
+def tint_socket(component):
+    return component + " Tint"
+
+
+def default_grade():
+    """{component: (weight, (r, g, b) tint)} at unit weights and white tints."""
+    return {c: (1.0, (1.0, 1.0, 1.0)) for c in COMPONENTS}
+
+
+def passes_needed(components):
+    """Cycles passes (4.x short names) and AOV names the recombination reads for the material
+    components present in a scene (nodes.signature names: sss*, diffuse, specular1/2)."""
+    passes, aovs = [], []
+    components = set(components)
+    sss = [c for c in SSS_COMPONENTS if c in components]
+    if sss:
+        passes.append("Emit")
+        aovs.extend(sss + ["sss_combined"])
+    if "diffuse" in components:
+        passes.extend(["DiffDir", "DiffInd", "DiffCol"])
+        aovs.append("diffuse")
+    for key in ("specular1", "specular2"):
+        if key in components:
+            if "GlossDir" not in passes:
+                passes.extend(["GlossDir", "GlossInd", "GlossCol"])
+            aovs.append(key)
+    return passes, aovs

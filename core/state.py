@@ -1,0 +1,55 @@
+"""What is baked and what is stale: hashes of the inputs that determine each layer's profile table.
+
+A layer's table depends on its model, its medium (artist colour + radius, or coefficients), the
+material IOR, the table tolerance and whether single scattering is split off (layer 1). The hash
+of exactly those inputs is stored on the table's image when it is baked; a layer is stale when the
+current hash differs. Weights, tints and speculars never make a table stale (they only change node
+values). No bpy here: the functions take the settings dict of ``core.settings``.
+"""
+import hashlib
+import json
+
+from .contract import LAYERS, SSS_COMPONENTS
+from .settings import components, includes_single, layer_mfp, layer_needed, model_key, near_source_allowed
+
+LUT_FORMAT_VERSION = 2
+
+BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
+
+
+def _rounded(values):
+    return [float("{:.9g}".format(float(v))) for v in values]
+
+
+def layer_inputs(settings, layer_key):
+    """The plain inputs that determine a layer's profile tables."""
+    layer = settings[layer_key]
+    inputs = {"format": LUT_FORMAT_VERSION, "model": model_key(layer["model"]),
+              "eta": _rounded([settings["ior"]])[0], "tolerance": _rounded([settings["lut_tolerance"]])[0],
+              "single": includes_single(settings, layer_key), "mode": layer["input_mode"]}
+    if layer["input_mode"] == "ARTIST":
+        inputs["albedo"] = _rounded(layer["scatter_color"])
+        inputs["mfp"] = _rounded(layer_mfp(layer))
+    else:
+        inputs["sigma_a"] = _rounded(layer["sigma_a"])
+        inputs["sigma_s_prime"] = _rounded(layer["sigma_s_prime"])
+        inputs["g"] = _rounded(layer["g"])
+    if inputs["model"] == "auto":
+        inputs["auto_tolerance"] = _rounded([settings["auto_tolerance"]])[0]
+    if near_source_allowed(settings, layer_key):
+        inputs["near_source"] = True
+    return inputs
+
+
+def layer_hash(settings, layer_key):
+    text = json.dumps(layer_inputs(settings, layer_key), sort_keys=True)
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()
+
+
+def prepass_hash(settings):
+    """Hash of every needed layer's table inputs and of the SSS components the prepass computes: a
+    prepass made with other tables, or without a component now switched on (a weight raised from
+    0), is stale. Weights that stay non-zero do not change it."""
+    parts = [layer_hash(settings, key) for key in LAYERS if layer_needed(settings, key)]
+    parts.append(" ".join(c for c in components(settings) if c in SSS_COMPONENTS))
+    return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()

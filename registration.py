@@ -1,0 +1,37 @@
+"""Registration, the entry layer: one ordered tuple of classes, registered in order and unregistered in reverse.
+
+It sits above everything it registers (``swiss_sss_addon.properties``, ``ops``, ``ui``); nothing
+below imports it. One handler: ``load_post`` re-syncs every S(wi)SS material of an opened file, so
+a file from an older version of the extension (older node group) or another Blender (other Random
+Walk radius convention) is brought up to date. unregister() removes it again: bpy 4.5 hangs at exit
+while a Python handler is registered (BLENDER_NOTES P1).
+"""
+import bpy
+
+from . import ops, ui
+from .swiss_sss_addon import load_api, properties
+
+CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
+
+
+@bpy.app.handlers.persistent
+def sync_after_load(*_args):
+    api = load_api()
+    for material in bpy.data.materials:
+        if api.is_swiss_material(material):
+            api.sync(material)          # a linked (library) material is left as it is
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.Material.swiss_sss = bpy.props.PointerProperty(type=properties.SWISS_SSS_PG_settings)
+    bpy.app.handlers.load_post.append(sync_after_load)
+
+
+def unregister():
+    while sync_after_load in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(sync_after_load)
+    del bpy.types.Material.swiss_sss
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

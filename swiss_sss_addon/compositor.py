@@ -1,0 +1,242 @@
+"""Builds the compositor node group "S(wi)SS Recombine" from ``core.recombine`` and wires it into a scene.
+
+``build_compositor(scene)`` is idempotent: the group is rebuilt in place only when its template
+version is older; the scene's Render Layers, group and File Output nodes of S(wi)SS are found by
+the mark ``node["swiss_sss"]`` and reused; the user's own nodes are never removed. The group's
+Image goes to the scene's output (4.x Composite, 5.x Group Output 'Image': compat), and a File
+Output node writes every component into one multilayer EXR under its contract name.
+"""
+import bpy
+
+from . import compat
+from ..core import recombine
+
+NODE_MARK = "swiss_sss"
+VERSION_KEY = "swiss_sss_template_version"
+PREVIOUS_OUTPUT_KEY = "swiss_sss_previous_output"
+DEFAULT_FILE_OUTPUT_DIR = "//swiss_sss_components"
+DEFAULT_FILE_OUTPUT_NAME = "components_"
+COLUMN = 200.0
+
+
+def _vector_math(tree, operation, a, b, location):
+    node = tree.nodes.new("ShaderNodeVectorMath")
+    node.operation = operation
+    node.location = location
+    node.hide = True
+    tree.links.new(a, node.inputs[0])
+    if operation == 'SCALE':
+        tree.links.new(b, compat.socket(node.inputs, "Scale"))
+    else:
+        tree.links.new(b, node.inputs[1])
+    return compat.socket(node.outputs, "Vector")
+
+
+def _as_color(tree, vector, location):
+    """A Set Alpha (alpha 1: identity on RGB) between a vector result and a colour output: 4.x's
+    File Output otherwise writes vector-typed results as X, Y, Z channels (measured on 4.5)."""
+    node = tree.nodes.new("CompositorNodeSetAlpha")
+    node.location = location
+    node.hide = True
+    tree.links.new(vector, compat.socket(node.inputs, "Image"))
+    compat.socket(node.inputs, "Alpha").default_value = 1.0
+    return node.outputs[0]
+
+
+def _constant(tree, value, location):
+    """A constant vector (a Combine XYZ would do; an unlinked Vector Math input is simplest)."""
+    node = tree.nodes.new("ShaderNodeVectorMath")
+    node.operation = 'ADD'
+    node.location = location
+    node.hide = True
+    node.inputs[0].default_value = value
+    node.inputs[1].default_value = (0.0, 0.0, 0.0)
+    return compat.socket(node.outputs, "Vector")
+
+
+def _output(tree, vector, socket):
+    location = (socket.node.location.x - 160.0, socket.node.location.y - 40.0 * len(socket.node.inputs[:]))
+    tree.links.new(_as_color(tree, vector, location), socket)
+
+
+def _sum(tree, sockets, x, y):
+    total = sockets[0]
+    for index, item in enumerate(sockets[1:]):
+        total = _vector_math(tree, 'ADD', total, item, (x + index * 40.0, y - index * 30.0))
+    return total
+
+
+def _declare_interface(group):
+    new = compat.new_interface_socket
+    for name in recombine.OUTPUTS:
+        description = {"Image": "The regraded beauty (equals Combined at unit weights and white tints)",
+                       "Check": "Image − Combined: zero at unit weights, else what the grade changed"}.get(
+            name, "Component {} of the beauty, weighted and tinted".format(name))
+        new(group, name, 'OUTPUT', 'NodeSocketColor', description=description)
+    passes = compat.new_interface_panel(group, "Passes", default_closed=True)
+    for name, source, is_aov in recombine.PASS_INPUTS:
+        item = new(group, name, 'INPUT', 'NodeSocketColor', parent=passes,
+                   description="{} {} from Render Layers".format("AOV" if is_aov else "Cycles pass", source))
+        item.default_value = (0.0, 0.0, 0.0, 1.0)
+    for label, components in recombine.PANELS:
+        panel = compat.new_interface_panel(group, label)
+        for component in components:
+            item = new(group, recombine.weight_socket(component), 'INPUT', 'NodeSocketFloat', parent=panel,
+                       description="Weight of {} (1 = as rendered)".format(component))
+            item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
+            item = new(group, recombine.tint_socket(component), 'INPUT', 'NodeSocketColor', parent=panel,
+                       description="Tint of {} (white = as rendered)".format(component))
+            item.default_value = (1.0, 1.0, 1.0, 1.0)
+
+
+def _build_group(group):
+    group.nodes.clear()
+    compat.clear_interface(group)
+    _declare_interface(group)
+    tree = group
+    group_in = tree.nodes.new("NodeGroupInput")
+    group_in.location = (-2 * COLUMN, 0)
+    group_out = tree.nodes.new("NodeGroupOutput")
+    group_out.location = (8 * COLUMN, 0)
+    src = {s.name: s for s in group_in.outputs if s.name}
+    dst = {s.name: s for s in group_out.inputs if s.name}
+
+    transmitted = _vector_math(tree, 'DIVIDE', src["Emission"], src["sss_combined"], (0, 200))
+    raw = {}
+    for row, name in enumerate(recombine.SSS_COMPONENTS):
+        raw[name] = _vector_math(tree, 'MULTIPLY', src[name], transmitted, (COLUMN, 200 - row * 40.0))
+    for name, prefix, y in (("diffuse", "Diffuse", -100), ("specular", "Glossy", -200)):
+        light = _vector_math(tree, 'ADD', src[prefix + " Direct"], src[prefix + " Indirect"], (0, y))
+        raw[name] = _vector_math(tree, 'MULTIPLY', light, src[prefix + " Color"], (COLUMN, y))
+    separated = _sum(tree, [raw[c] for c in recombine.COMPONENTS if c != "rest"], 2 * COLUMN, 0)
+    raw["rest"] = _vector_math(tree, 'SUBTRACT', src["Combined"], separated, (3 * COLUMN, -300))
+
+    graded = {}
+    for row, name in enumerate(recombine.COMPONENTS):
+        scaled = _vector_math(tree, 'SCALE', raw[name], src[recombine.weight_socket(name)],
+                              (4 * COLUMN, 200 - row * 50.0))
+        graded[name] = _vector_math(tree, 'MULTIPLY', scaled, src[recombine.tint_socket(name)],
+                                    (5 * COLUMN, 200 - row * 50.0))
+        _output(tree, graded[name], dst[name])
+    # specular1 / specular2: the graded specular split by closure weight (template docstring).
+    share1 = _vector_math(tree, 'DIVIDE', src["specular1"], src["Glossy Color"], (5 * COLUMN, -500))
+    share1 = _vector_math(tree, 'MINIMUM', share1, _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -550)),
+                          (5 * COLUMN + 40, -530))
+    left = _vector_math(tree, 'SUBTRACT', _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -600)), share1,
+                        (5 * COLUMN + 80, -560))
+    share2 = _vector_math(tree, 'DIVIDE', src["specular2"], src["Glossy Color"], (5 * COLUMN, -600))
+    share2 = _vector_math(tree, 'MINIMUM', share2, left, (5 * COLUMN + 120, -600))
+    for name, share, y in (("specular1", share1, -520), ("specular2", share2, -620)):
+        _output(tree, _vector_math(tree, 'MULTIPLY', graded["specular"], share, (6 * COLUMN, y)), dst[name])
+
+    image = _sum(tree, [graded[c] for c in recombine.COMPONENTS], 6 * COLUMN, 200)
+    # The Image keeps Combined's alpha (transparent film); components and Check have alpha 1.
+    separate = tree.nodes.new("CompositorNodeSeparateColor")
+    separate.location = (6 * COLUMN, 300)
+    separate.hide = True
+    tree.links.new(src["Combined"], separate.inputs[0])
+    with_alpha = tree.nodes.new("CompositorNodeSetAlpha")
+    with_alpha.location = (7 * COLUMN, 300)
+    with_alpha.hide = True
+    compat.set_alpha_replace(with_alpha)
+    tree.links.new(image, compat.socket(with_alpha.inputs, "Image"))
+    tree.links.new(next(o for o in separate.outputs if o.name == "Alpha"), compat.socket(with_alpha.inputs, "Alpha"))
+    tree.links.new(with_alpha.outputs[0], dst["Image"])
+    _output(tree, _vector_math(tree, 'SUBTRACT', image, src["Combined"], (7 * COLUMN, 100)), dst["Check"])
+    _output(tree, _sum(tree, [graded[c] for c in recombine.SSS_COMPONENTS], 6 * COLUMN, -200), dst["sss_combined"])
+
+
+def ensure_group():
+    """The "S(wi)SS Recombine" compositor group, built when missing or older than the recombine."""
+    group = next((g for g in bpy.data.node_groups if g.bl_idname == "CompositorNodeTree"
+                  and g.get(VERSION_KEY) is not None and g.name.startswith(recombine.GROUP_NAME)
+                  and g.library is None), None)
+    if group is not None and group.get(VERSION_KEY) == recombine.TEMPLATE_VERSION:
+        return group
+    if group is None:
+        group = bpy.data.node_groups.new(recombine.GROUP_NAME, 'CompositorNodeTree')
+    _build_group(group)
+    group[VERSION_KEY] = recombine.TEMPLATE_VERSION
+    return group
+
+
+def _marked(tree, role):
+    return next((n for n in tree.nodes if n.get(NODE_MARK) == role), None)
+
+
+def _new_marked(tree, idname, role, location):
+    node = tree.nodes.new(idname)
+    node[NODE_MARK] = role
+    node.location = location
+    return node
+
+
+def _free_x(tree):
+    xs = [n.location.x + n.width for n in tree.nodes if n.get(NODE_MARK) is None]
+    return (max(xs) + 200.0) if xs else 0.0
+
+
+def _render_layers_output(render_layers, name):
+    socket = next((s for s in render_layers.outputs if s.name == name), None)
+    return socket if socket is not None and socket.enabled else None
+
+
+def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
+    """Instance the recombination group in the scene's compositor and wire it; returns a report
+    {"group", "linked", "missing", "file_output_dir"}. Idempotent; user nodes stay."""
+    view_layer = view_layer or scene.view_layers[0]
+    group = ensure_group()
+    tree = compat.scene_compositor_tree(scene)
+    scene.render.use_compositing = True
+    x = _free_x(tree)  # where new nodes of ours go: right of the user's nodes
+
+    render_layers = _marked(tree, "render_layers")
+    if render_layers is None:
+        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers", (x, 0))
+    render_layers.scene = scene
+    render_layers.layer = view_layer.name
+    node = _marked(tree, "recombine")
+    if node is None:
+        node = _new_marked(tree, compat.COMPOSITOR_GROUP_NODE, "recombine", (x + 300.0, 0))
+        node.width = 240.0
+    if node.node_tree is not group:
+        node.node_tree = group
+    node.label = recombine.GROUP_NAME
+
+    for socket in node.inputs:
+        for link in list(socket.links):
+            tree.links.remove(link)
+    linked, missing = [], []
+    for name, source, is_aov in recombine.PASS_INPUTS:
+        output = _render_layers_output(render_layers, source if is_aov else compat.pass_socket_name(source))
+        if output is None:
+            missing.append(name)
+            continue
+        tree.links.new(output, node.inputs[name])
+        linked.append(name)
+
+    out_node, out_socket = compat.scene_output_socket(tree)
+    previous = out_socket.links[0].from_socket if out_socket.is_linked else None
+    if previous is not None and previous.node != node:
+        node[PREVIOUS_OUTPUT_KEY] = "{}\t{}".format(previous.node.name, previous.identifier)
+    if not (previous is not None and previous.node == node and previous.name == "Image"):
+        tree.links.new(node.outputs["Image"], out_socket)
+    if out_node.get(NODE_MARK) is None and not out_node.get("swiss_sss_placed"):
+        out_node.location = (x + 700.0, 200.0)
+        out_node["swiss_sss_placed"] = 1
+
+    file_output = _marked(tree, "file_output")
+    if file_output is None:
+        file_output = _new_marked(tree, compat.COMPOSITOR_FILE_OUTPUT_NODE, "file_output", (x + 700.0, -200.0))
+        file_output.width = 300.0
+    directory = file_output_dir if file_output_dir is not None else (
+        compat.file_output_directory(file_output) if file_output.get("swiss_sss_configured") else
+        DEFAULT_FILE_OUTPUT_DIR)
+    sockets = compat.configure_file_output(file_output, directory, file_name, recombine.FILE_OUTPUT_LAYERS)
+    file_output["swiss_sss_configured"] = 1
+    for layer, socket in sockets.items():
+        source = render_layers.outputs["Image"] if layer == "Combined" else node.outputs[layer]
+        if not (socket.is_linked and socket.links[0].from_socket == source):
+            tree.links.new(source, socket)
+    return {"group": group.name, "linked": linked, "missing": missing,
+            "file_output_dir": compat.file_output_directory(file_output)}
