@@ -2,16 +2,16 @@
 
 This file is the extension's entry point and nothing else: Blender imports it as
 ``bl_ext.<repository>.swiss_sss`` and calls ``register()`` / ``unregister()``. Importing it does
-no Blender work, so the bpy-free packages beside it (``profiles``) stay importable and testable
-without Blender. All registration lives in ``swiss_sss_addon.registration``.
+no Blender work, so the bpy-free packages beside it (``profiles``, ``core``) stay importable and
+testable without Blender. All registration lives in ``registration.py`` (docs/architecture.md).
 """
 
 
 def register():
-    from .swiss_sss_addon import registration
+    from . import registration  # lazy: importing the package must not need bpy
     registration.register()
 
 
 def unregister():
-    from .swiss_sss_addon import registration
+    from . import registration  # lazy: importing the package must not need bpy
     registration.unregister()

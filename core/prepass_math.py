@@ -96,7 +96,8 @@ def transform_normals(matrix, normals):
 
 
 def classify_sides(positions, normals, camera):
-    """(N,) int8, 0 = front / 1 = back relative to ``camera``.
+    """(N,) int8, 0 = front / 1 = back relative to ``camera`` (S(wi)SS §3.1: the illumination map's
+    samples split into the object's front and back side with respect to the camera view).
 
     camera: None (all front) or a dict with "type" ("PERSP"/"PANO" or "ORTHO"), "location" (3,)
     and "forward" (3,) (the view direction, world space). A sample exactly edge-on is front.

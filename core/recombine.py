@@ -30,7 +30,7 @@ the components do not separate (world, transmission, volume, other emitters, flo
 unit weights give Combined back by construction.
 """
 
-from .contract import SSS_COMPONENTS
+from .contract import COMPONENT_LAYER, LAYERS, SPECULARS, SSS_COMPONENTS
 
 GROUP_NAME = "S(wi)SS Recombine"
 TEMPLATE_VERSION = 3  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs
@@ -56,10 +56,8 @@ PASS_INPUTS = (
 )
 
 # Panels of weights and tints, in interface order.
-PANELS = (
-    ("SSS Layer 1", ("sss1_front", "sss1_back", "sss1_single")),
-    ("SSS Layer 2", ("sss2_front",)),
-    ("SSS Layer 3", ("sss3_back",)),
+PANELS = tuple(("SSS Layer {}".format(number), tuple(c for c in SSS_COMPONENTS if COMPONENT_LAYER[c] == layer))
+               for number, layer in enumerate(LAYERS, 1)) + (
     ("Diffuse", ("diffuse",)),
     ("Specular", ("specular",)),
     ("Rest of the Beauty", ("rest",)),
@@ -92,7 +90,7 @@ def default_grade():
 
 def passes_needed(components):
     """Cycles passes (4.x short names) and AOV names the recombination reads for the material
-    components present in a scene (nodes.signature names: sss*, diffuse, specular1/2)."""
+    components present in a scene (core.settings.components names: sss*, diffuse, specular1/2)."""
     passes, aovs = [], []
     components = set(components)
     sss = [c for c in SSS_COMPONENTS if c in components]
@@ -102,7 +100,7 @@ def passes_needed(components):
     if "diffuse" in components:
         passes.extend(["DiffDir", "DiffInd", "DiffCol"])
         aovs.append("diffuse")
-    for key in ("specular1", "specular2"):
+    for key in SPECULARS:
         if key in components:
             if "GlossDir" not in passes:
                 passes.extend(["GlossDir", "GlossInd", "GlossCol"])

@@ -2,6 +2,8 @@
 import bpy
 from bpy.props import StringProperty
 
+from ..swiss_sss_addon import load_api
+
 
 class SWISS_SSS_OT_setup_passes(bpy.types.Operator):
     """Add the S(wi)SS AOVs and the Cycles passes the scene's S(wi)SS materials need (never disables any)"""
@@ -15,8 +17,7 @@ class SWISS_SSS_OT_setup_passes(bpy.types.Operator):
         return getattr(context, "scene", None) is not None
 
     def execute(self, context):
-        from ..swiss_sss_addon import passes
-        report = passes.setup_passes(context.scene)
+        report = load_api().setup_passes(context.scene)
         if not report["components"]:
             self.report({'WARNING'}, "no S(wi)SS material is used in this scene: nothing to set up")
             return {'FINISHED'}
@@ -41,8 +42,7 @@ class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
         return getattr(context, "scene", None) is not None
 
     def execute(self, context):
-        from ..compositor_templates import recombine
-        report = recombine.build_compositor(context.scene, view_layer=context.view_layer,
+        report = load_api().build_compositor(context.scene, view_layer=context.view_layer,
                                             file_output_dir=self.file_output_dir or None)
         message = "compositor group {!r} wired".format(report["group"])
         if "Combined" in report["missing"]:

@@ -1,14 +1,17 @@
 """``bpy.ops.swiss_sss.bake_prepass``: the illumination-map prepass for the current frame.
 
-A thin wrapper over ``swiss_sss_addon.prepass``. From the UI it runs modally, one step per timer
+A thin wrapper over ``swiss_sss_addon.prepass.PrepassJob`` (through the API). From the UI it runs modally, one step per timer
 tick, with the window manager's progress bar and console lines; Esc cancels and leaves the scene as
 it was. Headless (scripts, farms) ``execute`` runs every step at once.
 """
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
+from ..swiss_sss_addon import load_api
+from .reporting import ReportingOperator
 
-class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
+
+class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
     """Illumination-map prepass for the current frame: samples, Cycles irradiance, front/back, gather"""
 
     bl_idname = "swiss_sss.bake_prepass"
@@ -34,8 +37,7 @@ class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
         return context.scene is not None
 
     def _make_job(self, context):
-        from ..swiss_sss_addon import prepass
-        return prepass.PrepassJob(context, selected_only=self.scope == 'SELECTED', samples=self.samples,
+        return load_api().PrepassJob(context, selected_only=self.scope == 'SELECTED', samples=self.samples,
                                   use_cache=self.use_cache, cache_dir=self.cache_dir or None)
 
     def _finished(self, job):
@@ -45,25 +47,21 @@ class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
         self.report({'INFO'}, "S(wi)SS prepass: {} object{} done".format(len(objects), "" if len(objects) == 1 else "s"))
 
     def execute(self, context):
-        from ..swiss_sss_addon import api
         try:
             job = self._make_job(context)
             job.run()
-        except api.SwissSSSError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
+        except self.REFUSALS as error:
+            return self.refuse(error)
         self._finished(job)
         return {'FINISHED'}
 
     def invoke(self, context, event):
-        from ..swiss_sss_addon import api
         if context.window_manager is None or context.window is None:
             return self.execute(context)
         try:
             self._job = self._make_job(context)
-        except api.SwissSSSError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
+        except self.REFUSALS as error:
+            return self.refuse(error)
         self._steps = self._job.steps()
         wm = context.window_manager
         wm.progress_begin(0, 100)
@@ -79,12 +77,12 @@ class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
         wm.progress_end()
 
     def modal(self, context, event):
-        from ..swiss_sss_addon import api, prepass
+        api = load_api()
         if event.type == 'ESC':
             self._steps.close()        # runs the job's cleanup: the scene is as it was
             self._end(context)
             self.report({'WARNING'}, "S(wi)SS prepass cancelled; nothing was changed")
-            prepass.log("cancelled by the user")
+            api.prepass_log("cancelled by the user")
             return {'CANCELLED'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
@@ -94,16 +92,14 @@ class SWISS_SSS_OT_bake_prepass(bpy.types.Operator):
             self._end(context)
             self._finished(self._job)
             return {'FINISHED'}
-        except api.SwissSSSError as error:
+        except self.REFUSALS as error:
             self._end(context)
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
-        except Exception as error:
+            return self.refuse(error)
+        except Exception as error:  # an unforeseen failure: the job cleaned up; say so instead of a traceback
             self._end(context)
-            self.report({'ERROR'}, "S(wi)SS prepass failed: {}".format(error))
-            return {'CANCELLED'}
+            return self.refuse("S(wi)SS prepass failed: {}".format(error))
         context.window_manager.progress_update(int(100 * fraction))
-        prepass.log("{:3.0f}% {}".format(100 * fraction, message))
+        api.prepass_log("{:3.0f}% {}".format(100 * fraction, message))
         return {'RUNNING_MODAL'}
 
     def cancel(self, context):

@@ -4,8 +4,13 @@ import os
 import bpy
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
+from ..core import output
+from ..core.errors import BatchError
+from ..swiss_sss_addon import load_api
+from .reporting import ReportingOperator
 
-class SWISS_SSS_OT_render(bpy.types.Operator):
+
+class SWISS_SSS_OT_render(ReportingOperator, bpy.types.Operator):
     """Render a frame or a frame range with the S(wi)SS prepass per frame (multilayer EXR, beauty, components)"""
 
     bl_idname = "swiss_sss.render"
@@ -55,39 +60,24 @@ class SWISS_SSS_OT_render(bpy.types.Operator):
             layout.prop(self, name)
 
     def execute(self, context):
-        from ..swiss_sss_addon import batch
         scene = context.scene
         start = scene.frame_start if self.frame_start < 0 else self.frame_start
         end = (scene.frame_end if self.frame_start < 0 else start) if self.frame_end < 0 else self.frame_end
         if end < start:
-            self.report({'ERROR'}, "bad frame range: {} comes after {}".format(start, end))
-            return {'CANCELLED'}
-        output_dir = bpy.path.abspath(self.output_dir.strip())
-        if not self.output_dir.strip():
-            self.report({'ERROR'}, "no output folder: choose an Output Folder")
-            return {'CANCELLED'}
-        if not os.path.isabs(output_dir):
-            # In an unsaved file bpy.path.abspath leaves // (and any relative path) relative to the
-            # process's working folder, which is not where a user looks for the frames.
-            self.report({'ERROR'}, "output folder {!r} is relative{}; save the file first or choose an "
-                                   "absolute Output Folder".format(
-                                       self.output_dir, " to the .blend file, which is not saved"
-                                       if not bpy.data.filepath else ""))
-            return {'CANCELLED'}
+            return self.refuse("bad frame range: {} comes after {}".format(start, end))
+        typed = self.output_dir.strip()
         try:
-            report = batch.render_frames(scene, range(start, end + 1), output_dir,
-                                         overwrite=self.overwrite, prepass=self.use_prepass, setup=self.setup,
-                                         log=lambda message: print(message, flush=True))
-        except batch.BatchError as error:
-            self.report({'ERROR'}, str(error))
-            return {'CANCELLED'}
+            output_dir = output.check_output_dir(bpy.path.abspath(typed) if typed else None,
+                                                 unsaved_file=not bpy.data.filepath, as_typed=self.output_dir)
+            report = load_api().render_frames(scene, range(start, end + 1), output_dir, overwrite=self.overwrite,
+                                              prepass=self.use_prepass, setup=self.setup,
+                                              log=lambda message: print(message, flush=True))
+        except BatchError as error:
+            return self.refuse(error)
         if report["failed"]:
-            self.report({'ERROR'}, "frames failed: " + "; ".join(
+            return self.refuse("frames failed: " + "; ".join(
                 "{}: {}".format(f, m) for f, m in sorted(report["failed"].items())))
-            return {'CANCELLED'}
-        self.report({'INFO'}, "{} frames rendered, {} skipped".format(len(report["rendered"]),
-                                                                      len(report["skipped"])))
-        return {'FINISHED'}
+        return self.done("{} frames rendered, {} skipped".format(len(report["rendered"]), len(report["skipped"])))
 
 
 CLASSES = (SWISS_SSS_OT_render,)

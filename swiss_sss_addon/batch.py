@@ -5,7 +5,7 @@ animation render see un-animated data, and ``write_still`` does not expand ``###
 
     for each frame:  skip if its files exist (unless overwrite)
                      scene.frame_set(frame)        animated lights, cameras, deforming meshes evaluated
-                     prepass (swiss_sss_addon.prepass.bake_prepass) when it exists
+                     prepass (swiss_sss_addon.prepass.bake_prepass)
                      render -> <name>_<frame>.exr           multilayer: every pass, AOV and Composite
                             -> <name>_<frame>_beauty.exr    the composited beauty (RGBA)
                             -> <name>_<frame>_components.exr  the File Output: every component
@@ -15,53 +15,34 @@ leaves no file that looks finished and a rerun resumes where it stopped. Frames 
 any farm manager can split a range over machines (each runs the same command with its frames).
 """
 import glob
-import importlib
 import os
 import shutil
 import time
 
 import bpy
 
-from . import compat, passes
-
-PARTIAL = ".partial"
-
-
-class BatchError(RuntimeError):
-    """A batch job that cannot start (bad output folder, bad frames); the message says why."""
+from . import compat, compositor, passes, prepass as prepass_module
+from ..core import output
+from ..core.errors import BatchError
+from .material import scene_materials
 
 
-def frame_paths(output_dir, name, frame):
-    base = os.path.join(output_dir, "{}_{:04d}".format(name, frame))
-    return {"passes": base + ".exr", "beauty": base + "_beauty.exr", "components": base + "_components.exr"}
-
-
-def _default_prepass(log, options=None):
-    """The prepass function when the module exists (it may still be in development), else None."""
-    try:
-        prepass = importlib.import_module(__package__ + ".prepass")
-    except ImportError as error:
-        log("swiss_sss: no prepass available, rendering with existing results ({})".format(error))
-        return None
-    function = getattr(prepass, "bake_prepass", None)
-    if function is None:
-        log("swiss_sss: no prepass available, rendering with existing results")
-        return None
-
+def extension_prepass(options=None):
+    """The per-frame prepass callable(scene, frame) of the extension: bake_prepass with ``options``
+    on the scene's first view layer; nothing when the scene uses no S(wi)SS material."""
     def run(scene, frame):
-        if not passes.scene_materials(scene):
+        if not scene_materials(scene):
             return None
         with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
-            return function(context=bpy.context, **(options or {}))
+            return prepass_module.bake_prepass(context=bpy.context, **(options or {}))
     return run
 
 
 def _file_output_node(scene):
-    from ..compositor_templates import recombine
     tree = compat.scene_compositor_tree(scene, create=False)
     if tree is None:
         return None
-    return next((n for n in tree.nodes if n.get(recombine.NODE_MARK) == "file_output"), None)
+    return next((n for n in tree.nodes if n.get(compositor.NODE_MARK) == "file_output"), None)
 
 
 def _remember(scene):
@@ -88,7 +69,7 @@ def _remember(scene):
 def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass=True, setup=True,
                   samples=None, prepass_options=None, log=print):
     """Render ``frames`` of ``scene`` into ``output_dir``. ``prepass``: True (the extension's
-    prepass when available, called with ``prepass_options`` such as {"samples": 4}), False (none)
+    prepass, called with ``prepass_options`` such as {"samples": 4}), False (none)
     or a callable(scene, frame). ``setup``: run
     setup_passes and build_compositor first (both idempotent). Returns
     {"rendered": [...], "skipped": [...], "failed": {frame: message}, "files": {frame: paths},
@@ -96,26 +77,19 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     frames = list(frames)
     if not frames:
         raise BatchError("no frames to render")
-    output_dir = os.path.abspath(output_dir)
-    try:
-        os.makedirs(output_dir, exist_ok=True)
-    except OSError as error:
-        raise BatchError("output folder {} cannot be created ({})".format(output_dir, error))
-    if not os.access(output_dir, os.W_OK):
-        raise BatchError("output folder {} is not writable".format(output_dir))
+    output_dir = output.check_output_dir(output_dir)
     name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
     report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
     device = getattr(scene.render, "compositor_device", None)    # given back in the finally below
     if setup:
-        from ..compositor_templates import recombine
         passes.setup_passes(scene)
-        recombine.build_compositor(scene)
+        compositor.build_compositor(scene)
     if prepass is True:
-        prepass = _default_prepass(log, prepass_options)
+        prepass = extension_prepass(prepass_options)
     elif prepass is False:
         prepass = None
     file_output = _file_output_node(scene)
-    scratch = os.path.join(output_dir, ".swiss_sss_tmp_{}".format(os.getpid()))
+    scratch = output.scratch_dir(output_dir)
     restore = _remember(scene)
     kept_file_output_dir = compat.file_output_directory(file_output) if file_output is not None else None
     compat.set_multilayer_exr(scene.render.image_settings)
@@ -124,7 +98,7 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     total = len(frames)
     try:
         for index, frame in enumerate(frames, 1):
-            paths = frame_paths(output_dir, name, frame)
+            paths = output.frame_paths(output_dir, name, frame)
             wanted = [k for k in paths if k != "components" or file_output is not None]
             report["files"][frame] = {k: paths[k] for k in wanted}
             if not overwrite and all(os.path.isfile(paths[k]) for k in wanted):
@@ -164,14 +138,14 @@ def _render_frame(scene, frame, paths, prepass, file_output, scratch, log):
     prepass_seconds = time.perf_counter() - start
     if file_output is not None:
         compat.set_file_output_directory(file_output, os.path.join(scratch, "components"))
-    temporary = paths["passes"][:-len(".exr")] + PARTIAL + ".exr"
+    temporary = output.partial_path(paths["passes"])
     scene.render.filepath = temporary
     start = time.perf_counter()
     result = bpy.ops.render.render(write_still=True, scene=scene.name)
     if 'FINISHED' not in result or not os.path.isfile(temporary):
         raise RuntimeError("the render wrote no file ({})".format(result))
     render_seconds = time.perf_counter() - start
-    beauty = paths["beauty"][:-len(".exr")] + PARTIAL + ".exr"
+    beauty = output.partial_path(paths["beauty"])
     compat.save_render_result(scene, beauty)
     if file_output is not None:
         written = sorted(glob.glob(os.path.join(scratch, "components", "*.exr")))

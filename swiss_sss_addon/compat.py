@@ -8,6 +8,8 @@ import warnings
 
 import bpy
 
+from ..core.exr import PASS_LONG_NAMES
+
 VERSION = tuple(bpy.app.version)
 IS_5X = VERSION >= (5, 0, 0)
 
@@ -80,11 +82,9 @@ def material_output_node(tree):
     return None
 
 
-# -- render passes and the compositor (BLENDER_NOTES §2, §5; used by passes.py, compositor_templates/) --
-
-# Cycles light passes by their 4.x short names (EXR layer = RLayers socket on 4.x) -> 5.x long names.
-from .exr import PASS_LONG_NAMES  # noqa: E402 (the bpy-free table, shared with the EXR reader)
-
+# -- render passes and the compositor (BLENDER_NOTES §2, §5; used by passes.py, compositor.py) ------
+# Cycles light passes by their 4.x short names (EXR layer = RLayers socket on 4.x) -> 5.x long names:
+# core.exr.PASS_LONG_NAMES, shared with the EXR reader.
 
 def pass_socket_name(short_name):
     """The Render Layers output socket of a Cycles pass ('DiffDir' on 4.x, 'Diffuse Direct' on 5.x;

@@ -31,30 +31,27 @@ glossiness g into a Phong exponent n = (1 − g)^−3.5 − 1; the Beckmann/GGX 
 lobe is α = √(2 / (n + 2)) (Walter et al. 2007, eq. 33 inverse); Cycles' roughness is √α, so
 roughness = (2 / ((1 − g)^−3.5 + 1))^¼: g = 1 gives 0 (mirror), g = 0 gives 1.
 """
+import math
+
 import bpy
 
-from . import compat, state
+from . import compat
+from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as ALL_COMPONENTS, PREPASS_FLAG,
+                             SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
+from ..core.errors import SwissSSSError
 
 GROUP_VERSION = 2
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
 NODE_MARK = "swiss_sss_group"
-PREPASS_FLAG = "sss_prepass"  # FLOAT point attribute = 1 where the prepass wrote its results
-UV_ROUTE_FLAG = "sss_prepass_uv"  # FLOAT point attribute = 1 where the results come from images (UV route)
 TEXTURE_INPUT = "{} Texture"      # group input fed by the prepass's Image Texture (UV route, docs/prepass.md §6)
 
-SSS_COMPONENTS = state.SSS_COMPONENTS
-ALL_COMPONENTS = SSS_COMPONENTS + ("diffuse", "specular1", "specular2")
-AOV_NAMES = SSS_COMPONENTS + ("sss_combined", "diffuse", "specular1", "specular2")
-
-# Which weight input scales each SSS component, and which layer it belongs to.
+# Which group input weights each SSS component.
 COMPONENT_WEIGHT = {"sss1_front": "SSS1 Weight", "sss1_back": "SSS1 Back Weight",
                     "sss1_single": "SSS1 Single Weight", "sss2_front": "SSS2 Weight", "sss3_back": "SSS3 Weight"}
-COMPONENT_LAYER = {"sss1_front": "sss1", "sss1_back": "sss1", "sss1_single": "sss1",
-                   "sss2_front": "sss2", "sss3_back": "sss3"}
 SHORT_CODE = {"sss1_front": "1F", "sss1_back": "1B", "sss1_single": "1S", "sss2_front": "2F",
-              "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2"}  # names stop at 63 bytes
+              "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2"}  # group names stay short
 LAYER_LABEL = {"sss1": "SSS1", "sss2": "SSS2", "sss3": "SSS3"}
 
 GLOSSINESS_FLOOR = 1e-4  # 1 − g is clamped here before the −3.5 power: no division by zero at g = 1
@@ -66,15 +63,17 @@ def glossiness_to_roughness(glossiness):
     return (2.0 / (one_minus ** -3.5 + 1.0)) ** 0.25
 
 
-def signature(settings):
-    """The present components of a settings dict (validation.DEFAULTS shape), in contract order."""
-    return state.components(settings)
+def roughness_of(glossiness):
+    """The documented glossiness → roughness mapping, with a clear error outside [0, 1]."""
+    if not (0.0 <= glossiness <= 1.0) or math.isnan(glossiness):
+        raise SwissSSSError("glossiness must be within [0, 1] (got {})".format(glossiness))
+    return glossiness_to_roughness(glossiness)
 
 
 def group_name(components):
     if tuple(components) == ALL_COMPONENTS:
         return GROUP_NAME
-    return "{} ({})".format(GROUP_NAME, " ".join(SHORT_CODE[c] for c in components) or "empty")
+    return datablock_name("{} ({})".format(GROUP_NAME, " ".join(SHORT_CODE[c] for c in components) or "empty"))
 
 
 def preview_layers(components):
@@ -219,7 +218,7 @@ def _inputs(group, components):
     number("Live Preview", 0.0, 0.0, 1.0, "1: Cycles' Random Walk fitted per layer; 0: the prepass result "
            "(objects without a prepass result always use the preview)", subtype='FACTOR')
     number("IOR", 1.3, 1.0, 2.5, "Index of refraction of the medium")
-    for layer in ("sss1", "sss2", "sss3"):
+    for layer in LAYER_LABEL:
         parts = [c for c in components if COMPONENT_LAYER.get(c) == layer]
         if not parts:
             continue

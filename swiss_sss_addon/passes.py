@@ -2,7 +2,7 @@
 
 ``setup_passes(scene)`` looks at the S(wi)SS materials the scene's objects actually use, and for
 their components (``nodes.signature``) adds the view-layer AOVs with the contract names and turns
-on the Cycles passes the recombination reads (compositor_templates.template.passes_needed):
+on the Cycles passes the recombination reads (core.recombine.passes_needed):
 
 * any SSS component: Emission, the component AOVs and ``sss_combined`` (Emission / sss_combined
   is the fraction of the SSS the specular layers let through), and the diffuse passes (the live
@@ -12,8 +12,9 @@ on the Cycles passes the recombination reads (compositor_templates.template.pass
 
 Idempotent, additive: it never turns a pass off and never removes or retypes a user's AOV.
 """
-from . import api, nodes
-from ..compositor_templates import template
+from . import material as materials
+from ..core import recombine, settings as plain_settings
+from ..core.contract import MATERIAL_COMPONENTS, SSS_COMPONENTS
 
 VIEW_LAYER_PASS = {
     "Emit": "use_pass_emit", "DiffDir": "use_pass_diffuse_direct", "DiffInd": "use_pass_diffuse_indirect",
@@ -22,31 +23,19 @@ VIEW_LAYER_PASS = {
 }
 
 
-def scene_materials(scene):
-    """S(wi)SS materials (enabled) used by the scene's objects, in a stable order."""
-    found = {}
-    for obj in scene.objects:
-        for slot in getattr(obj, "material_slots", ()):
-            material = slot.material
-            settings = getattr(material, "swiss_sss", None) if material is not None else None
-            if settings is not None and settings.enabled:
-                found[material.name] = material
-    return [found[name] for name in sorted(found)]
-
-
 def scene_components(scene):
-    """Material components present in the scene (nodes.signature names), in contract order."""
+    """Material components present in the scene (core.settings.components), in contract order."""
     present = set()
-    for material in scene_materials(scene):
-        present.update(nodes.signature(api.read_settings(material)))
-    return tuple(c for c in nodes.ALL_COMPONENTS if c in present)
+    for material in materials.scene_materials(scene):
+        present.update(plain_settings.components(materials.read_settings(material)))
+    return tuple(c for c in MATERIAL_COMPONENTS if c in present)
 
 
 def needed(scene):
     """(Cycles passes by 4.x short name, AOV names) the scene's S(wi)SS materials need."""
     components = scene_components(scene)
-    passes, aovs = template.passes_needed(components)
-    if any(c in nodes.SSS_COMPONENTS for c in components):
+    passes, aovs = recombine.passes_needed(components)
+    if any(c in SSS_COMPONENTS for c in components):
         for name in ("DiffDir", "DiffInd", "DiffCol"):
             if name not in passes:
                 passes.append(name)

@@ -10,8 +10,9 @@ and stores its values under the contract names, plus ``sss_prepass`` = 1. The us
 modified; the modifier and the carrier are ours (named, marked) and are reused by later runs.
 """
 import bpy
+import numpy as np
 
-from . import nodes
+from ..core.contract import PREPASS_FLAG, SSS_COMPONENTS, datablock_name
 
 GROUP_NAME = "S(wi)SS Prepass Transfer"
 GROUP_VERSION = 1
@@ -26,7 +27,7 @@ def _enabled(sockets, name):
 
 def ensure_group(obj, carrier):
     """The object's transfer group (one per object: its Object Info node names the carrier)."""
-    name = "{} {}".format(GROUP_NAME, obj.name)[:63]
+    name = datablock_name("{} {}".format(GROUP_NAME, obj.name))
     group = bpy.data.node_groups.get(name)
     if group is not None and group.get(MARK) == GROUP_VERSION:
         info = next(n for n in group.nodes if n.bl_idname == "GeometryNodeObjectInfo")
@@ -50,8 +51,8 @@ def ensure_group(obj, carrier):
     links.new(info.outputs["Geometry"], nearest.inputs[0])
     links.new(position.outputs[0], _enabled(nearest.inputs, "Sample Position"))
     geometry = group_in.outputs[0]
-    for x, name in enumerate(nodes.SSS_COMPONENTS + (nodes.PREPASS_FLAG,)):
-        data_type = 'FLOAT' if name == nodes.PREPASS_FLAG else 'FLOAT_COLOR'
+    for x, name in enumerate(SSS_COMPONENTS + (PREPASS_FLAG,)):
+        data_type = 'FLOAT' if name == PREPASS_FLAG else 'FLOAT_COLOR'
         read = n.new("GeometryNodeInputNamedAttribute")
         read.data_type = data_type
         read.inputs["Name"].default_value = name
@@ -74,7 +75,7 @@ def ensure_group(obj, carrier):
 
 
 def carrier_for(obj, create=True):
-    name = CARRIER_PREFIX + obj.name
+    name = datablock_name(CARRIER_PREFIX + obj.name)
     carrier = bpy.data.objects.get(name)
     if carrier is None and create:
         carrier = bpy.data.objects.new(name, bpy.data.meshes.new(name))
@@ -86,10 +87,9 @@ def carrier_for(obj, create=True):
 def write(obj, points, values):
     """Store ``values`` {component: (V, 3)} at ``points`` (V, 3) (the evaluated vertices, object
     space) on the object's carrier (vertices only) and keep the transfer modifier last in its stack."""
-    import numpy as np
     carrier = carrier_for(obj)
     old = carrier.data
-    mesh = bpy.data.meshes.new(CARRIER_PREFIX + obj.name)
+    mesh = bpy.data.meshes.new(datablock_name(CARRIER_PREFIX + obj.name))
     count = len(points)
     mesh.vertices.add(count)
     mesh.vertices.foreach_set("co", np.asarray(points, np.float32).ravel())
@@ -98,7 +98,7 @@ def write(obj, points, values):
         rgba = np.ones((count, 4), np.float32)
         rgba[:, :3] = array[:count]
         attribute.data.foreach_set("color", rgba.ravel())
-    flag = mesh.attributes.new(nodes.PREPASS_FLAG, 'FLOAT', 'POINT')
+    flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
     flag.data.foreach_set("value", np.ones(count, np.float32))
     carrier.data = mesh
     if old is not None and old.users == 0:

@@ -1,21 +1,21 @@
 """The settings PropertyGroup at ``material.swiss_sss`` (DESIGN.md §1).
 
-Defaults and limits come from ``validation`` so the UI, the Python API and the checks agree.
-Every edit calls ``api.settings_changed``: node values update live and what the edit affects is
+Defaults and limits come from ``core.settings`` so the UI, the Python API and the checks agree.
+Every edit calls ``material.settings_changed``: node values update live and what the edit affects is
 marked stale (the LUT hash no longer matches).
 """
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty
 
-from . import validation
+from . import load_api
+from ..core import settings as plain_settings
 
-_LAYER = validation.DEFAULTS["sss1"]
-_SPEC = validation.DEFAULTS["specular1"]
+_LAYER = plain_settings.DEFAULTS["sss1"]
+_SPEC = plain_settings.DEFAULTS["specular1"]
 
 
 def _changed(self, context):
-    from . import api
-    api.settings_changed(self.id_data)
+    load_api().settings_changed(self.id_data)
 
 
 MODEL_ITEMS = (
@@ -66,7 +66,7 @@ class SWISS_SSS_PG_layer(bpy.types.PropertyGroup):
         default=_LAYER["sigma_s_prime"], update=_changed,
         description="Reduced scattering coefficient σs′ = σs (1 − g) per RGB channel, 1/scene unit")
     g: FloatVectorProperty(
-        name="Anisotropy g", size=3, min=-validation.G_LIMIT, max=validation.G_LIMIT, default=_LAYER["g"],
+        name="Anisotropy g", size=3, min=-plain_settings.G_LIMIT, max=plain_settings.G_LIMIT, default=_LAYER["g"],
         update=_changed, description="Henyey–Greenstein mean cosine per channel (single scattering)")
 
 
@@ -80,7 +80,7 @@ class SWISS_SSS_PG_specular(bpy.types.PropertyGroup):
     glossiness: FloatProperty(
         name="Glossiness", min=0.0, max=1.0, subtype='FACTOR', default=_SPEC["glossiness"], update=_changed,
         description="V-Ray-style Phong glossiness; roughness = (2 / ((1 − glossiness)^−3.5 + 1))^¼")
-    ior: FloatProperty(name="IOR", min=validation.SPECULAR_IOR_RANGE[0], max=validation.SPECULAR_IOR_RANGE[1],
+    ior: FloatProperty(name="IOR", min=plain_settings.SPECULAR_IOR_RANGE[0], max=plain_settings.SPECULAR_IOR_RANGE[1],
                        default=_SPEC["ior"], update=_changed, description="Index of refraction of the Fresnel layering")
 
 
@@ -89,30 +89,30 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
 
     enabled: BoolProperty(name="S(wi)SS", default=False, update=_changed,
                           description="Use S(wi)SS on this material")
-    ior: FloatProperty(name="IOR", min=validation.IOR_RANGE[0], max=validation.IOR_RANGE[1],
-                       default=validation.DEFAULTS["ior"], update=_changed,
+    ior: FloatProperty(name="IOR", min=plain_settings.IOR_RANGE[0], max=plain_settings.IOR_RANGE[1],
+                       default=plain_settings.DEFAULTS["ior"], update=_changed,
                        description="Index of refraction of the scattering medium (η)")
     illumination_source: EnumProperty(
-        name="Illumination Map", default=validation.DEFAULTS["illumination_source"], update=_changed,
+        name="Illumination Map", default=plain_settings.DEFAULTS["illumination_source"], update=_changed,
         items=(('AUTO', "Auto", "Sample density from the scatter radii and the camera's pixel footprint"),
                ('MANUAL', "Manual", "Sample density set by hand")),
         description="How the prepass chooses its surface sample density")
     illumination_density: FloatProperty(
-        name="Density", min=1e-6, soft_max=100.0, default=validation.DEFAULTS["illumination_density"],
+        name="Density", min=1e-6, soft_max=100.0, default=plain_settings.DEFAULTS["illumination_density"],
         update=_changed, description="Manual illumination-map density: samples per mean free path")
     live_preview: BoolProperty(
-        name="Live Preview", default=validation.DEFAULTS["live_preview"], update=_changed,
+        name="Live Preview", default=plain_settings.DEFAULTS["live_preview"], update=_changed,
         description="Render each layer through Cycles' Random Walk subsurface fitted to its profile, "
                     "even where a prepass result exists")
     lut_tolerance: FloatProperty(
-        name="Profile Tolerance", min=1e-6, max=0.1, default=validation.DEFAULTS["lut_tolerance"],
+        name="Profile Tolerance", min=1e-6, max=0.1, default=plain_settings.DEFAULTS["lut_tolerance"],
         precision=6, update=_changed, description="Energy fraction the profile tables may leave out")
     auto_tolerance: FloatProperty(
-        name="Auto Tolerance", min=1e-3, max=1.0, default=validation.DEFAULTS["auto_tolerance"], subtype='FACTOR',
+        name="Auto Tolerance", min=1e-3, max=1.0, default=plain_settings.DEFAULTS["auto_tolerance"], subtype='FACTOR',
         update=_changed, description="Largest predicted profile shape error (against Monte Carlo) "
                                      "that the Auto model accepts for its cheapest model")
     near_source: BoolProperty(
-        name="Near-Source Correction", default=validation.DEFAULTS["near_source"], update=_changed,
+        name="Near-Source Correction", default=plain_settings.DEFAULTS["near_source"], update=_changed,
         description="For quantized diffusion on the basic layer with single scattering: apply photon beam "
                     "diffusion's near-source correction (kappa), which halves the profile error against "
                     "Monte Carlo (docs/physics.md)")
@@ -120,10 +120,10 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")
     diffuse_color: FloatVectorProperty(name="Diffuse Color", subtype='COLOR', size=3, min=0.0, max=1.0,
-                                       default=validation.DEFAULTS["diffuse_color"], update=_changed,
+                                       default=plain_settings.DEFAULTS["diffuse_color"], update=_changed,
                                        description="Lambert diffuse colour")
     diffuse_weight: FloatProperty(name="Diffuse Weight", min=0.0, max=1.0, subtype='FACTOR',
-                                  default=validation.DEFAULTS["diffuse_weight"], update=_changed,
+                                  default=plain_settings.DEFAULTS["diffuse_weight"], update=_changed,
                                   description="Lambert diffuse weight, added to the SSS; 0 produces no nodes")
     specular1: PointerProperty(type=SWISS_SSS_PG_specular, name="Specular 1")
     specular2: PointerProperty(type=SWISS_SSS_PG_specular, name="Specular 2")

@@ -1,27 +1,11 @@
-"""The plain-data side of the material: defaults, presets, validation and staleness hashes.
+"""The plain-data side of the material (core/): defaults, presets, validation and staleness hashes.
 
-These modules are bpy-free (checked in a subprocess with bpy blocked); they sit with the material
-tests because they define what the material's settings are.
+Plain Python, no Blender (tests/test_core_isolation.py imports core/ with bpy blocked).
 """
-import os
-import subprocess
-import sys
-
 import pytest
 
-from .conftest import REPO_ROOT
-
-sys.path.insert(0, REPO_ROOT)  # swiss_sss_addon/ as a plain package for the bpy-free modules
-from swiss_sss_addon import presets, state, validation  # noqa: E402
-
-
-def test_the_plain_modules_do_not_import_bpy():
-    code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None; "
-            "sys.path.insert(0, {!r}); "
-            "from swiss_sss_addon import presets, state, validation; "
-            "from profiles import preview_fit; print('ok')").format(REPO_ROOT)
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert result.stdout.strip() == "ok", result.stderr
+from core import presets, state
+from core import settings as validation
 
 
 def test_defaults_are_valid():

@@ -45,8 +45,8 @@ def test_demo_writes_every_output(demo_out):
 
 
 def test_every_exr_is_finite_and_has_every_pass(demo_out):
-    from swiss_sss_addon import exr
-    from compositor_templates import template
+    from core import exr
+    from core import recombine as template
     files = [demo_out / "passes.exr"] + sorted(map(str, glob.glob(str(demo_out / "renders" / "*" / "*.exr"))))
     assert len(files) > 15
     for path in files:
@@ -63,7 +63,7 @@ def test_every_exr_is_finite_and_has_every_pass(demo_out):
 def test_the_demo_shows_what_each_figure_claims(demo_out):
     """Non-zero where a figure shows something: back scattering from the rim light, every material
     of Figure 7 with its SSS (a black SSS is a bug, not a look), front/back of layer 1."""
-    from swiss_sss_addon import exr
+    from core import exr
 
     def passes(config):
         return exr.read_passes(str(demo_out / "renders" / config / "{}_0001.exr".format(config)))[1]
@@ -105,7 +105,7 @@ def test_demo_rejects_bad_arguments(tmp_path):
 
 def test_the_regrade_tool_reproduces_figure_1_from_the_demo_files(demo_out, tmp_path):
     """What the README promises: tools/swiss_regrade.py with the demo's regrade.json gives regraded.exr."""
-    from swiss_sss_addon import exr
+    from core import exr
     out = tmp_path / "graded.exr"
     proc = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "swiss_regrade.py"), str(demo_out / "passes.exr"),
                            "-o", str(out), "--grade", str(demo_out / "regrade.json")],

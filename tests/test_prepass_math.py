@@ -1,13 +1,10 @@
 """The prepass's bpy-free geometry: areas, front/back, density choice, energy scaling, edge response."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
-from swiss_sss_addon import prepass_math as pm
+from core import prepass_math as pm
 
 
 def _grid(n, size=1.0):
@@ -137,13 +134,6 @@ def test_sanitize_and_edge_response():
     np.testing.assert_allclose(values, [0.0, 0.5, 1.0], atol=2e-3)
     left, right = pm.edge_response(rd, 40.0, [-0.3, 0.3]).ravel()
     assert left + right == pytest.approx(1.0, abs=2e-3)                 # symmetric about the edge
-
-
-def test_prepass_math_imports_without_bpy():
-    code = ("import sys; sys.path.insert(0, {!r}); import swiss_sss_addon.prepass_math as m; "
-            "assert not any(k.split('.')[0] in ('bpy', 'mathutils', 'bmesh') for k in sys.modules); print('ok')").format(ROOT)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.stdout.strip() == "ok", out.stderr
 
 
 def test_uv_texels_cover_a_mapped_quad_once_at_the_texel_centres():

@@ -1,31 +1,15 @@
 """profiles/ is plain Python: it imports without bpy/mathutils and without numba, same numbers."""
-import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 
 import profiles
+from isolation import run_json_without_blender
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-BLOCK = """
-import sys, importlib.abc
-class Block(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path, target=None):
-        if name.split('.')[0] in {'bpy', 'mathutils', 'bmesh'}:
-            raise ImportError('blocked: ' + name)
-sys.meta_path.insert(0, Block())
-"""
-
-
 def _run(code, **env):
-    full_env = dict(os.environ, PYTHONPATH=ROOT, **env)
-    proc = subprocess.run([sys.executable, "-c", BLOCK + code], env=full_env, capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_json_without_blender(code, **env)
 
 
 CODE = """

@@ -14,8 +14,8 @@ import pytest
 
 OpenEXR = pytest.importorskip("OpenEXR")
 
-from compositor_templates import regrade, template  # noqa: E402
-from swiss_sss_addon import exr  # noqa: E402
+from core import exr, regrade  # noqa: E402
+from core import recombine as template  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 H, W = 6, 5
@@ -141,10 +141,18 @@ def test_corrupt_and_truncated_exr_give_a_clear_error(tmp_path):
     assert not (tmp_path / "out.exr").exists()
 
 
-def test_bpy_free_modules_import_without_bpy():
-    code = ("import sys; sys.modules['bpy'] = None\n"
-            "import compositor_templates, compositor_templates.template, compositor_templates.regrade\n"
-            "import swiss_sss_addon.exr, swiss_sss_addon.cli\n"
-            "print('ok')")
-    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0 and "ok" in result.stdout, result.stderr
+def test_the_documented_module_command_runs_as_written(tmp_path):
+    """docs/compositing.md §4: ``python -m core.regrade render_0001.exr -o graded_0001.exr --weight
+    sss1_back=2 --tint sss2_front=1,0.8,0.8 --grade grade.json``, from the repository root."""
+    write_blender_exr(str(tmp_path / "render_0001.exr"), synthetic_passes(), "5x")
+    (tmp_path / "grade.json").write_text(json.dumps({"rest": {"weight": 1}}))
+    result = subprocess.run([sys.executable, "-m", "core.regrade", str(tmp_path / "render_0001.exr"), "-o",
+                             str(tmp_path / "graded_0001.exr"), "--weight", "sss1_back=2", "--tint",
+                             "sss2_front=1,0.8,0.8", "--grade", str(tmp_path / "grade.json")],
+                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    graded = exr.layers_of(exr.read_channels(str(tmp_path / "graded_0001.exr")))[""]
+    _, passes = exr.read_passes(str(tmp_path / "render_0001.exr"))
+    expected = regrade.regrade(passes, regrade.parse_grade({"rest": {"weight": 1}}, ["sss1_back=2"],
+                                                           ["sss2_front=1,0.8,0.8"]))
+    np.testing.assert_array_equal(np.stack([graded["Image"][c] for c in "RGB"], -1), expected["Image"][..., :3])

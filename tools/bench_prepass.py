@@ -72,12 +72,13 @@ def _results(obj, transfer, components):
 
 def _setup(args):
     import bpy
-    module = demo.enable_extension(bpy)
+    enabled = demo.enable_extension(bpy)
+    module = enabled.package
     api = importlib.import_module(module + ".swiss_sss_addon.api")
     prepass = importlib.import_module(module + ".swiss_sss_addon.prepass")
     transfer = importlib.import_module(module + ".swiss_sss_addon.prepass_transfer")
     profiles = importlib.import_module(module + ".profiles")
-    return bpy, module, api, prepass, transfer, profiles
+    return bpy, enabled, api, prepass, transfer, profiles
 
 
 def _row(run, wall, report, head):
@@ -91,7 +92,7 @@ def _row(run, wall, report, head):
 
 
 def single(args):
-    bpy, module, api, prepass, transfer, profiles = _setup(args)
+    bpy, enabled, api, prepass, transfer, profiles = _setup(args)
     rows = []
     try:
         scene, head = demo.build_scene(bpy, args.size, 4)
@@ -111,8 +112,7 @@ def single(args):
             row["mean_result"] = {c: [float(v) for v in _mean_attribute(head, c)] for c in row["components"]}
             rows.append(row)
     finally:
-        import addon_utils
-        addon_utils.disable(module, default_set=True)
+        demo.disable_extension(bpy, enabled)
     print("\nS(wi)SS prepass on the demo scene (Blender {}, {} bake samples, gather {}, numba {})".format(
         bpy.app.version_string, args.samples, args.method, profiles.HAVE_NUMBA))
     print("| run | samples | queries | sampling s | bake s | gather s (of it energy cap) | write s | total s |")
@@ -139,7 +139,7 @@ def _errors(values, reference):
 
 def sweep(args):
     """Prepass time against the error of its results relative to a dense reference run."""
-    bpy, module, api, prepass, transfer, profiles = _setup(args)
+    bpy, enabled, api, prepass, transfer, profiles = _setup(args)
     budgets = [int(b) for b in args.budgets.split(",")]
     bake_samples = [int(s) for s in args.bake_samples.split(",")]
     runs = []                 # (label, mode, budget or None, bake samples)
@@ -187,8 +187,7 @@ def sweep(args):
                         "bake_samples": args.ref_samples, "rel_rms": 0.0, "bias": 0.0})
         rows.append(ref_row)
     finally:
-        import addon_utils
-        addon_utils.disable(module, default_set=True)
+        demo.disable_extension(bpy, enabled)
     total = time.perf_counter() - t_all
     load = os.getloadavg()[0]
     print("\nS(wi)SS prepass speed against accuracy on the demo scene (Blender {}, {} px, gather {}, numba {}; "

@@ -561,11 +561,12 @@ def main(argv=None):
     os.makedirs(exr_dir, exist_ok=True)
 
     import bpy
-    module = demo.enable_extension(bpy)
+    enabled = demo.enable_extension(bpy)
+    module = enabled.package
     api = importlib.import_module(module + ".swiss_sss_addon.api")
     prepass = importlib.import_module(module + ".swiss_sss_addon.prepass")
     compat = importlib.import_module(module + ".swiss_sss_addon.compat")
-    exr = importlib.import_module(module + ".swiss_sss_addon.exr")
+    exr = importlib.import_module(module + ".core.exr")
     rows = []
     try:
         if args.radius_check:
@@ -645,8 +646,7 @@ def main(argv=None):
         os.remove(os.path.join(exr_dir, "warmup.exr"))
         print("comparison written to", args.out)
     finally:
-        import addon_utils
-        addon_utils.disable(module, default_set=True)      # removes our handlers (bpy 4.5 exit hang, P1)
+        demo.disable_extension(bpy, enabled)
     return 0
 
 

@@ -44,6 +44,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 sys.path.insert(0, os.path.join(ROOT, "tools"))
 
+import _extension                                     # noqa: E402
 import demo_figures as figures                       # noqa: E402
 
 
@@ -134,24 +135,12 @@ def build_scene(bpy, size, samples):
 
 
 def enable_extension(bpy):
-    import addon_utils
-    # A fixed folder per checkout: numba's on-disk JIT cache is keyed by the source files' paths, so
-    # a new temporary path every run recompiled every kernel (measured: ~15 s of the first prepass).
-    import hashlib
-    repo_dir = os.path.join(tempfile.gettempdir(), "swiss_sss_demo_repo_{}_{}".format(
-        os.getuid() if hasattr(os, "getuid") else 0, hashlib.sha1(ROOT.encode()).hexdigest()[:10]))
-    link = os.path.join(repo_dir, "swiss_sss")
-    os.makedirs(repo_dir, exist_ok=True)
-    if not (os.path.islink(link) and os.path.realpath(link) == os.path.realpath(ROOT)):
-        if os.path.lexists(link):
-            os.remove(link)
-        os.symlink(ROOT, link, target_is_directory=True)
-    bpy.context.preferences.extensions.repos.new(name="swiss_demo", module="swiss_demo",
-                                                 custom_directory=repo_dir, source='USER')
-    module = addon_utils.enable("bl_ext.swiss_demo.swiss_sss", default_set=True)
-    if module is None:
-        raise RuntimeError("could not enable the S(wi)SS extension from " + ROOT)
-    return "bl_ext.swiss_demo.swiss_sss"
+    """The working tree enabled as ``bl_ext.swiss_demo.swiss_sss`` in a fixed folder (numba's cache)."""
+    return _extension.enable(bpy, "swiss_demo", _extension.stable_repo_dir("swiss_sss_demo"))
+
+
+def disable_extension(bpy, enabled):
+    _extension.disable(bpy, enabled)
 
 
 # -- the configurations rendered --------------------------------------------------------------------
@@ -338,7 +327,7 @@ def make_table(demo, out):
         t = demo.timings[name]
         settings = demo.results[name]["settings"]
         model = settings["sss1"]["model"]
-        physics_model, sigma_a, sigma_s_prime, eta, near = demo.api.layer_profile(settings, "sss1")
+        physics_model, sigma_a, sigma_s_prime, eta, near = demo.api.layer_medium(settings, "sss1")
         error = float(np.max(profiles.auto.predicted_error(physics_model, sigma_a, sigma_s_prime, eta, near)))
         rows.append({"model": MODEL_LABELS[model], "profiles_s": t["profiles_s"], "prepass_s": t["prepass_s"],
                      "shape_error_pct": 100.0 * error, "near_source": "yes" if near else "no",
@@ -395,11 +384,11 @@ def main(argv=None):
 
     import bpy
     import importlib
-    module = enable_extension(bpy)
-    load = lambda name: importlib.import_module(module + "." + name)  # noqa: E731
-    api, exr = load("swiss_sss_addon.api"), load("swiss_sss_addon.exr")
+    enabled = enable_extension(bpy)
+    load = lambda name: importlib.import_module(enabled.package + "." + name)  # noqa: E731
+    api, exr = load("swiss_sss_addon.api"), load("core.exr")
     demo = Demo(bpy, api, load("swiss_sss_addon.prepass"), load("swiss_sss_addon.batch"),
-                load("compositor_templates.regrade"), exr, args)
+                load("core.regrade"), exr, args)
     try:
         scene, head = build_scene(bpy, args.size, args.samples)
         material = api.setup_material(head, preset="skin")
@@ -438,8 +427,7 @@ def main(argv=None):
             print("copied {} figures to {}".format(len(copied), docs))
         print("demo written to {} in {:.0f} s".format(args.out, steps["total"]))
     finally:
-        import addon_utils
-        addon_utils.disable(module, default_set=True)      # removes our handlers (bpy 4.5 exit hang, P1)
+        _extension.disable(bpy, enabled)
     return 0
 
 

@@ -8,11 +8,11 @@ the same file): it enables the extension from the working tree, as the tests do,
   (``bpy.types.Material.bl_rna.properties['swiss_sss']`` and its pointers): UI name, type, subtype,
   unit, default, hard and soft UI range, enum items, tooltip;
 * the defaults that ``setup_material`` writes and the validated ranges from the bpy-free
-  ``swiss_sss_addon/validation.py``: each documented range (``VALIDATED`` below) is checked against
-  ``validation.validate`` itself (accepted at its bounds, refused just beyond them) before anything
+  ``core/settings.py``: each documented range (``VALIDATED`` below) is checked against
+  ``core.settings.validate`` itself (accepted at its bounds, refused just beyond them) before anything
   is written, so a changed limit fails here instead of leaving the page wrong;
-* the presets (``swiss_sss_addon/presets.py`` through ``api.preset_catalogue``, and
-  ``profiles.presets.MEASURED``), the compositor template (``compositor_templates/template.py``)
+* the presets (``core/presets.py`` through ``api.preset_catalogue``, and
+  ``profiles.presets.MEASURED``), the compositor template (``core/recombine.py``)
   and the registered ``bpy.ops.swiss_sss.*`` operators with their properties.
 
 Units (``UNITS``) and validated ranges (``VALIDATED``) are the only hand-written parts; a setting
@@ -30,6 +30,9 @@ import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import _extension  # noqa: E402  (tools/_extension.py: the working tree as an extension)
+
 DOC_PATH = os.path.join(ROOT, "docs", "parameters.md")
 COMMAND = ".venv/bpy53/bin/python tools/gen_parameter_docs.py"
 FLOAT_LIMIT = 1e30          # |hard/soft limit| beyond this is Blender's "unbounded" (±FLT_MAX)
@@ -318,7 +321,7 @@ def _setting_rows(infos, group, path, defaults, specs, per_layer=None):
 
 
 def _component_table(validation, state, by_id):
-    """Each layer weight against the SSS components it makes present (state.components)."""
+    """Each layer weight against the SSS components it makes present (core.settings.components)."""
     layer_rna = by_id["sss1"]["fixed_rna"]
     weights = [i for i in ("weight", "back_weight", "single_weight") if i in layer_rna.properties]
     rows = []
@@ -498,13 +501,13 @@ def markdown(package):
     """The whole page as text; ``package`` is the enabled extension's module name (bl_ext.<repo>.swiss_sss)."""
     global _ROUGHNESS
     import bpy
-    validation = importlib.import_module(package + ".swiss_sss_addon.validation")
+    validation = importlib.import_module(package + ".core.settings")
     api = importlib.import_module(package + ".swiss_sss_addon.api")
     nodes = importlib.import_module(package + ".swiss_sss_addon.nodes")
-    presets_module = importlib.import_module(package + ".swiss_sss_addon.presets")
+    presets_module = importlib.import_module(package + ".core.presets")
     profiles_presets = importlib.import_module(package + ".profiles.presets")
-    template = importlib.import_module(package + ".compositor_templates.template")
-    state = importlib.import_module(package + ".swiss_sss_addon.state")
+    template = importlib.import_module(package + ".core.recombine")
+    state = importlib.import_module(package + ".core.settings")
     _ROUGHNESS = nodes.glossiness_to_roughness
 
     pointer = bpy.types.Material.bl_rna.properties["swiss_sss"]
@@ -528,14 +531,14 @@ def markdown(package):
            "(Blender 4.5 gives the same file); `tests/blender/test_parameter_docs.py` fails while it is out of date.",
            "The material settings are read from the registered PropertyGroups (`{}`), the defaults".format(
                settings_rna.identifier),
-           "and validated ranges from `swiss_sss_addon/validation.py` (each range below was checked against",
-           "`validation.validate` when this page was generated).", "",
+           "and validated ranges from `core/settings.py` (each range below was checked against",
+           "`core.settings.validate` when this page was generated).", "",
            "## Conventions", "",
            "* **Default** is what `api.setup_material` (the panel's set-up button, without a preset) writes:",
-           "  `validation.DEFAULTS`. Where the bare property's own default differs (a material that never had",
+           "  `core.settings.DEFAULTS`. Where the bare property's own default differs (a material that never had",
            "  S(wi)SS set up) it follows as \"(property default: …)\".",
            "* **Validated range** is what `api.configure`, `setup_material`, presets and the operators accept",
-           "  (`validation.validate`; a rejected edit changes nothing). **UI range** is the property's hard",
+           "  (`core.settings.validate`; a rejected edit changes nothing). **UI range** is the property's hard",
            "  limit and, where set, its slider (soft) range: a direct edit (the panel, or",
            "  `material.swiss_sss.… = v` in Python) is clamped to the hard limit only; a value outside the",
            "  validated range is then reported by the panel's warnings and refused by Bake Profiles.",
@@ -558,7 +561,7 @@ def markdown(package):
     out += _setting_rows(layers, "layer", "material.swiss_sss.sssN", d["sss1"], specs,
                          per_layer=[d[k] for k in validation.LAYERS])
     out += ["", "Which weight renders which component (render pass / AOV and prepass attribute; from",
-            "`state.components`, the node group's and the prepass's list):", ""]
+            "`core.settings.components`, the node group's and the prepass's list):", ""]
     out += _component_table(validation, state, by_id)
     spec_names = ", ".join("`{}` {}".format(k, by_id[k]["name"]) for k in validation.SPECULARS)
     out += ["", "### 1.3 Specular layers: `specular1`, `specular2`", "",
@@ -589,16 +592,8 @@ def markdown(package):
 def enable_extension():
     """Enable the working tree as an extension (a development repository, as the tests do)."""
     os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swiss_params_user_"))
-    import bpy
-    import addon_utils
-    repo_dir = tempfile.mkdtemp(prefix="swiss_params_repo_")
-    os.symlink(ROOT, os.path.join(repo_dir, "swiss_sss"), target_is_directory=True)
-    repo = bpy.context.preferences.extensions.repos.new(name="swiss_params", module="swiss_params",
-                                                        custom_directory=repo_dir, source='USER')
-    package = "bl_ext.swiss_params.swiss_sss"
-    if addon_utils.enable(package, default_set=True) is None:
-        raise RuntimeError("could not enable the S(wi)SS extension from " + ROOT)
-    return package, repo
+    import bpy  # after BLENDER_USER_RESOURCES: bpy reads it when it is first imported
+    return _extension.enable(bpy, "swiss_params")
 
 
 def main(argv=None):
@@ -606,14 +601,12 @@ def main(argv=None):
     ap.add_argument("--out", default=DOC_PATH)
     ap.add_argument("--check", action="store_true", help="only compare; exit 1 when the file differs")
     args = ap.parse_args(argv)
-    package, repo = enable_extension()
-    import bpy
-    import addon_utils
+    enabled = enable_extension()
+    import bpy  # already imported by enable_extension
     try:
-        text = markdown(package)
+        text = markdown(enabled.package)
     finally:
-        addon_utils.disable(package, default_set=True)
-        bpy.context.preferences.extensions.repos.remove(repo)
+        _extension.disable(bpy, enabled)
     if args.check:
         try:
             with open(args.out, encoding="utf-8") as f:

@@ -1,4 +1,4 @@
-"""Command line of the S(wi)SS EXR regrade tool (no Blender needed): see compositor_templates/regrade.py.
+"""Command line of the S(wi)SS EXR regrade tool (no Blender needed): see core/regrade.py.
 
     python tools/swiss_regrade.py render_0001.exr -o graded.exr --weight sss1_back=2
 """
@@ -7,7 +7,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from compositor_templates import regrade  # noqa: E402
+from core import regrade  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(regrade.main())

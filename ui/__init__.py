@@ -1,8 +1,10 @@
 """Properties > Material panel for Cycles, with sub-panels in the order of the paper's interface."""
 import bpy
 
+from ..core import state
+from ..swiss_sss_addon import load_api
 
-LATER_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
+ACTION_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
 NOT_SET_UP = "Not set up: press Set Up S(wi)SS Material"
 
 
@@ -11,9 +13,8 @@ class SWISS_SSS_MT_presets(bpy.types.Menu):
     bl_label = "S(wi)SS Presets"
 
     def draw(self, context):
-        from ..swiss_sss_addon import api
         layout = self.layout
-        catalogue = api.preset_catalogue()
+        catalogue = load_api().preset_catalogue()
         for key, preset in catalogue.items():
             if key.startswith("measured_"):
                 continue
@@ -53,7 +54,7 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
         self.layout.prop(context.material.swiss_sss, "enabled", text="")
 
     def draw(self, context):
-        from ..swiss_sss_addon import api, state
+        api = load_api()
         layout = self.layout
         material = context.material
         settings = material.swiss_sss
@@ -91,12 +92,9 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("swiss_sss.bake_profiles", icon='IMAGE_DATA')
         row.prop(settings, "live_preview", toggle=True)
-        # The later operators of DESIGN.md §4 appear as soon as they are registered.
-        later = [name for name in LATER_OPERATORS if name in dir(bpy.ops.swiss_sss)]
-        if later:
-            row = layout.row(align=True)
-            for name in later:
-                row.operator("swiss_sss." + name)
+        row = layout.row(align=True)
+        for name in ACTION_OPERATORS:
+            row.operator("swiss_sss." + name)
 
 
 class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):

@@ -4,9 +4,8 @@
   (BLENDER_NOTES P5), so a test run never reads or writes the developer's Blender settings.
 * Without ``bpy`` every test module here is reported as skipped, without being imported.
 * ``swiss_sss`` (session): the extension enabled from the working tree exactly as Blender loads an
-  installed one: a development repository whose folder holds ``swiss_sss -> <repository root>``
-  (the checkout may have any name), enabled as ``bl_ext.swiss_sss_dev.swiss_sss``
-  (BLENDER_NOTES §1c, method C). Yields the add-on module.
+  installed one (``tools/_extension.py``: a development repository whose folder holds
+  ``swiss_sss -> <repository root>``), as ``bl_ext.swiss_sss_dev.swiss_sss``. Yields the add-on module.
 * ``clean_scene`` (every test): loads the factory startup scene before the test, which keeps the
   enabled extension (``read_factory_settings`` would drop it); saves the ``.blend`` of a failed
   test to ``FAILED_BLEND_DIR`` (``$SWISS_SSS_FAILED_BLENDS`` or the temp folder, per version).
@@ -24,7 +23,10 @@ import warnings
 import pytest
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-EXTENSION_ID = "swiss_sss"
+sys.path.insert(0, os.path.join(REPO_ROOT, "tools"))
+import _extension  # noqa: E402  (tools/_extension.py: the working tree as an extension, for tests and tools)
+
+EXTENSION_ID = _extension.EXTENSION_ID
 DEV_REPO_MODULE = "swiss_sss_dev"
 ADDON_MODULE = "bl_ext.{}.{}".format(DEV_REPO_MODULE, EXTENSION_ID)
 
@@ -36,7 +38,6 @@ os.environ["BLENDER_USER_RESOURCES"] = USER_RESOURCES
 
 try:
     import bpy
-    import addon_utils
 except ImportError as error:
     bpy = None
     BPY_MISSING = "bpy is not importable ({}): tests/blender skipped".format(error)
@@ -134,22 +135,12 @@ def _raise(error):
 @pytest.fixture(scope="session")
 def swiss_sss():
     """The extension, enabled from the working tree as ``bl_ext.swiss_sss_dev.swiss_sss``."""
-    repo_dir = os.path.join(_TEMP_ROOT, "dev_repo")
-    os.makedirs(repo_dir, exist_ok=True)
-    link = os.path.join(repo_dir, EXTENSION_ID)
-    if not os.path.lexists(link):
-        os.symlink(REPO_ROOT, link, target_is_directory=True)
-    extensions = bpy.context.preferences.extensions
-    repo = extensions.repos.new(name=DEV_REPO_MODULE, module=DEV_REPO_MODULE,
-                                custom_directory=repo_dir, source='USER')
+    enabled = _extension.enable(bpy, DEV_REPO_MODULE, os.path.join(_TEMP_ROOT, "dev_repo"), handle_error=_raise)
+    assert enabled.package == ADDON_MODULE
     try:
-        module = addon_utils.enable(ADDON_MODULE, default_set=True, handle_error=_raise)
-        assert module is not None, "addon_utils.enable({!r}) failed".format(ADDON_MODULE)
-        yield module
+        yield sys.modules[ADDON_MODULE]
     finally:
-        addon_utils.disable(ADDON_MODULE, default_set=True, handle_error=_raise)
-        # Removing the repository disables its add-ons again: Blender prints "not enabled", harmless.
-        extensions.repos.remove(repo)
+        _extension.disable(bpy, enabled, handle_error=_raise)
         left = remove_our_handlers()
         if left:
             warnings.warn("handlers left after disabling the extension (removed): {}".format(

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 from .conftest import REPO_ROOT
-from .test_compositor_recombine import KNOWN_SSS, extension, three_layer_scene, write_sss_attributes
-from .test_material_setup import module
+from .helpers import KNOWN_SSS, core, module, three_layer_scene, write_sss_attributes
 
 pytest.importorskip("OpenEXR")
 ENERGIES = {1: 200.0, 2: 600.0, 3: 1000.0}
@@ -47,7 +46,7 @@ def stand_in_prepass(cube, light, seen):
 
 
 def aov_mean(path, name="sss1_front"):
-    _, passes = module("exr").read_passes(path)
+    _, passes = core("exr").read_passes(path)
     return float(passes[name][..., :3].mean())
 
 
@@ -69,13 +68,13 @@ def test_three_frames_follow_the_light_and_a_rerun_skips(swiss_sss, tmp_path):
     for frame in (1, 2, 3):
         for kind, path in report["files"][frame].items():
             assert os.path.isfile(path), (kind, path)
-        assert "sss1_back" in module("exr").layers_of(module("exr").read_channels(
+        assert "sss1_back" in core("exr").layers_of(core("exr").read_channels(
             report["files"][frame]["components"]))[""]
     # The composited beauty is the recombination of the frame's passes (unit weights): the regrade
     # tool on the multilayer EXR gives it back.
-    _, frame_passes = module("exr").read_passes(report["files"][2]["passes"])
-    beauty = module("exr").read_channels(report["files"][2]["beauty"])
-    regraded = extension("compositor_templates.regrade").regrade(frame_passes)["Image"]
+    _, frame_passes = core("exr").read_passes(report["files"][2]["passes"])
+    beauty = core("exr").read_channels(report["files"][2]["beauty"])
+    regraded = core("regrade").regrade(frame_passes)["Image"]
     np.testing.assert_allclose(np.stack([beauty[c] for c in "RGBA"], -1), regraded, atol=1e-4)
     assert sum("frame" in line and "render" in line for line in lines) == 3
     assert not [n for n in os.listdir(out) if "partial" in n or n.startswith(".swiss_sss_tmp")]
@@ -90,24 +89,6 @@ def test_three_frames_follow_the_light_and_a_rerun_skips(swiss_sss, tmp_path):
     resumed = batch.render_frames(scene, [1, 2, 3], out, name="shot", prepass=False, log=lines.append)
     assert resumed["rendered"] == [2] and resumed["skipped"] == [1, 3]
     assert scene.frame_current == 1
-
-
-def test_default_prepass_hook_reports_when_there_is_none(swiss_sss, monkeypatch):
-    batch = module("batch")
-    lines = []
-    hook = batch._default_prepass(lines.append)
-    try:
-        prepass = module("prepass")
-    except ImportError:
-        prepass = None
-    if prepass is None or not hasattr(prepass, "bake_prepass"):
-        assert hook is None and "no prepass available" in lines[0]
-    else:
-        assert callable(hook) and not lines
-    monkeypatch.setitem(sys.modules, batch.__package__ + ".prepass", None)  # import fails
-    lines.clear()
-    assert batch._default_prepass(lines.append) is None
-    assert "no prepass available, rendering with existing results" in lines[0]
 
 
 def test_operator_renders_one_frame_and_refuses_a_bad_range(swiss_sss, tmp_path):
@@ -175,8 +156,8 @@ def test_blender_dash_p_path_in_process(swiss_sss, tmp_path, capsys):
     assert script.main(["--out", out, "--frames", "3-1"]) == 2
     assert "bad frame range" in capsys.readouterr().err
     with pytest.raises(cli.UsageError, match="bad frame range"):
-        cli.parse_frames("a-b")
-    assert cli.parse_frames("1-3,8, 5") == [1, 2, 3, 5, 8]
+        core("cli_args").parse_frames("a-b")
+    assert core("cli_args").parse_frames("1-3,8, 5") == [1, 2, 3, 5, 8]
 
 
 def _python_m(*args, timeout=240):
@@ -209,15 +190,8 @@ def test_python_m_command_line(swiss_sss, tmp_path):
         assert "Traceback" not in result.stderr
 
 
-def test_real_prepass_runs_per_frame_when_available(swiss_sss, tmp_path):
-    """With the extension's own prepass (skipped while swiss_sss_addon.prepass has no bake_prepass):
-    it writes the SSS per frame, so the SSS follows the animated light."""
-    try:
-        prepass = module("prepass")
-    except ImportError:
-        pytest.skip("swiss_sss_addon.prepass is not there yet")
-    if not hasattr(prepass, "bake_prepass"):
-        pytest.skip("swiss_sss_addon.prepass has no bake_prepass yet")
+def test_real_prepass_runs_per_frame(swiss_sss, tmp_path):
+    """The extension's own prepass writes the SSS per frame, so the SSS follows the animated light."""
     scene, cube, _ = animated_light_scene()
     for name in list(KNOWN_SSS) + ["sss_prepass"]:  # nothing known in advance: the prepass writes them
         attribute = cube.data.attributes.get(name)

@@ -8,58 +8,15 @@ bpy-free regrade tool gives the compositor's result; build_compositor is idempot
 user's own compositor nodes.
 """
 import glob
-import importlib
 import os
 
 import bpy
 import numpy as np
 import pytest
 
-from .conftest import ADDON_MODULE
-from .test_material_setup import module
+from .helpers import KNOWN_SSS, core, module, three_layer_scene
 
 OpenEXR = pytest.importorskip("OpenEXR")
-
-KNOWN_SSS = {"sss1_front": (0.25, 0.5, 1.0), "sss1_back": (0.4, 0.2, 0.1), "sss1_single": (0.1, 0.3, 0.2),
-             "sss2_front": (0.6, 0.1, 0.3), "sss3_back": (0.2, 0.2, 0.7)}
-THREE_LAYERS = {"sss1": {"weight": 0.5, "back_weight": 0.25, "single_weight": 0.3},
-                "sss2": {"enabled": True, "weight": 0.4}, "sss3": {"enabled": True, "weight": 0.3},
-                "diffuse_weight": 0.3}
-
-
-def extension(name):
-    return importlib.import_module("{}.{}".format(ADDON_MODULE, name))
-
-
-def write_sss_attributes(obj, values=KNOWN_SSS, scale=1.0):
-    """What the prepass writes: the contract colour attributes and the sss_prepass flag."""
-    mesh = obj.data
-    for name, colour in values.items():
-        attribute = mesh.color_attributes.get(name) or mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
-        rgba = np.array(tuple(scale * c for c in colour) + (1.0,), np.float32)
-        attribute.data.foreach_set("color", np.tile(rgba, len(attribute.data)))
-    flag = mesh.attributes.get("sss_prepass") or mesh.attributes.new("sss_prepass", 'FLOAT', 'POINT')
-    flag.data.foreach_set("value", np.ones(len(flag.data), np.float32))
-    mesh.update()
-
-
-def three_layer_scene(settings=THREE_LAYERS):
-    """Factory cube with a three-layer S(wi)SS material (diffuse and both speculars on), known SSS
-    attributes, a ground plane; Cycles CPU 32×32, 4 samples, fixed seed. Returns (scene, cube)."""
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = 4
-    scene.cycles.seed = 7
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = 32
-    scene.render.resolution_percentage = 100
-    cube = bpy.data.objects["Cube"]
-    module("api").setup_material(cube, preset="skin", settings=settings)
-    write_sss_attributes(cube)
-    bpy.ops.mesh.primitive_plane_add(size=10, location=(0, 0, -1))
-    bpy.context.view_layer.objects.active = cube
-    return scene, cube
 
 
 def render_exr(scene, path):
@@ -67,7 +24,7 @@ def render_exr(scene, path):
     module("compat").set_multilayer_exr(scene.render.image_settings)
     scene.render.filepath = path
     bpy.ops.render.render(write_still=True)
-    return module("exr").read_channels(path)
+    return core("exr").read_channels(path)
 
 
 def stack(channels, layer):
@@ -79,21 +36,21 @@ def compositor_snapshot(scene):
     nodes = sorted((n.name, n.bl_idname, n.get("swiss_sss")) for n in tree.nodes)
     links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
                    for l in tree.links)
-    group = bpy.data.node_groups[extension("compositor_templates.template").GROUP_NAME]
+    group = bpy.data.node_groups[core("recombine").GROUP_NAME]
     inside = (len(group.nodes), len(group.links), [i.name for i in group.interface.items_tree])
     return nodes, links, inside, len(bpy.data.node_groups)
 
 
 def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
-    template = extension("compositor_templates.template")
-    regrade = extension("compositor_templates.regrade")
+    template = core("recombine")
+    regrade = core("regrade")
     scene, _ = three_layer_scene()
     scene.render.film_transparent = True  # the Image must carry Combined's alpha
     assert bpy.ops.swiss_sss.setup_passes() == {'FINISHED'}
     components_dir = os.path.join(str(tmp_path), "components")
     assert bpy.ops.swiss_sss.build_compositor(file_output_dir=components_dir) == {'FINISHED'}
     channels = render_exr(scene, os.path.join(str(tmp_path), "unit.exr"))
-    layer, passes = module("exr").read_passes(os.path.join(str(tmp_path), "unit.exr"))
+    layer, passes = core("exr").read_passes(os.path.join(str(tmp_path), "unit.exr"))
     combined, composite = stack(channels, layer + ".Combined"), stack(channels, "Composite.Combined")
     on_object = passes["sss_combined"][..., :3].sum(axis=-1) > 0
     assert on_object.sum() > 50
@@ -109,7 +66,7 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
 
     files = glob.glob(os.path.join(components_dir, "*.exr"))
     assert len(files) == 1, files
-    written = module("exr").layers_of(module("exr").read_channels(files[0]))[""]
+    written = core("exr").layers_of(core("exr").read_channels(files[0]))[""]
     for name in template.FILE_OUTPUT_LAYERS:
         assert name in written and {"R", "G", "B"} <= set(written[name]), (name, sorted(written))
     for name in ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back", "sss_combined", "diffuse"):
@@ -134,12 +91,12 @@ def test_recombination_matches_combined_and_regrades(swiss_sss, tmp_path):
     channels2 = render_exr(scene, os.path.join(str(tmp_path), "back2.exr"))
     composite2 = stack(channels2, "Composite.Combined")
     emission = stack(channels, layer + "." + ("Emission" if "Emission" in {
-        module("exr").split_name(k)[1] for k in channels} else "Emit"))
+        core("exr").split_name(k)[1] for k in channels} else "Emit"))
     sss_combined = stack(channels, layer + ".sss_combined")
     transmitted = np.divide(emission, sss_combined, out=np.zeros_like(emission), where=sss_combined != 0)
     np.testing.assert_allclose(composite2 - composite, aov * transmitted, atol=2e-6)
     assert (aov * transmitted).max() > 0.05
-    _, passes2 = module("exr").read_passes(os.path.join(str(tmp_path), "back2.exr"))
+    _, passes2 = core("exr").read_passes(os.path.join(str(tmp_path), "back2.exr"))
     graded = regrade.regrade(passes2, {"sss1_back": (2.0, (1.0, 1.0, 1.0, 1.0))})
     regrade_error2 = np.abs(graded["Image"][..., :3] - composite2).max()
     print("regrade vs compositor: {:.2e} (unit), {:.2e} (sss1_back x2)".format(regrade_error, regrade_error2))

@@ -29,7 +29,7 @@ REPORT_MARKER = "SWISS_SSS_INSTALL_REPORT "
 # Development folders that must never reach users (relative to the repository root).
 EXCLUDED_DIRS = ("tests", "tools", "docs", "bench", "dist", ".venv", ".ci", ".git")
 # The extension's own packages, where they exist in the working tree.
-EXTENSION_PACKAGES = ("profiles", "swiss_sss_addon", "ops", "ui", "compositor_templates")
+EXTENSION_PACKAGES = ("profiles", "core", "swiss_sss_addon", "ops", "ui")
 
 
 def _load_build_tool():
@@ -115,7 +115,7 @@ def test_zip_keeps_development_files_out(built_zip):
     assert not top_levels & set(EXCLUDED_DIRS), sorted(top_levels & set(EXCLUDED_DIRS))
     assert not [n for n in names if "__pycache__/" in n or n.endswith(".pyc")]
     assert not [n for n in names if n.endswith((".zip", ".blend1"))]
-    assert "__init__.py" in names and "blender_manifest.toml" in names
+    assert "__init__.py" in names and "registration.py" in names and "blender_manifest.toml" in names
     for package in EXTENSION_PACKAGES:
         package_dir = os.path.join(REPO_ROOT, package)
         if not os.path.isdir(package_dir):
@@ -300,8 +300,6 @@ print("SWISS_SSS_INSTALL_REPORT " + json.dumps(report), flush=True)
 def install_report(request, tmp_path_factory):
     """What the install process saw, for the zip with wheels and for the one without."""
     zip_path = request.getfixturevalue("built_zip" if request.param == "bundled_wheels" else "numpy_only_zip")
-    if not os.path.exists(os.path.join(REPO_ROOT, "swiss_sss_addon", "registration.py")):
-        pytest.skip("swiss_sss_addon/registration.py is not in the working tree yet: nothing to register")
     script = tmp_path_factory.mktemp("install") / "install_and_cycle.py"
     script.write_text(INSTALL_SCRIPT)
     with tempfile.TemporaryDirectory(prefix="swiss_sss_user_") as resources:
@@ -362,8 +360,6 @@ def test_install_process_exits_cleanly(install_report):
 
 @pytest.fixture
 def dev_extension(request):
-    if not os.path.exists(os.path.join(REPO_ROOT, "swiss_sss_addon", "registration.py")):
-        pytest.skip("swiss_sss_addon/registration.py is not in the working tree yet: nothing to register")
     return request.getfixturevalue("swiss_sss")
 
 

@@ -1,13 +1,12 @@
 """bake_profiles: packed float LUT images, only stale layers rebaked, save/reload/render."""
 import importlib
-import os
 
 import bpy
 import numpy as np
 import pytest
 
 from .conftest import ADDON_MODULE
-from .test_material_setup import fresh_object, group_node, input_values, module, render_tiny
+from .helpers import core, fresh_object, group_node, input_values, module, render_tiny
 
 
 @pytest.fixture
@@ -42,7 +41,7 @@ def test_bake_writes_packed_float_tables(api):
         assert image.name == "SwissSSS LUT {} {}".format(material.name, key)
         assert image.is_float and image.packed_file is not None
         assert image.colorspace_settings.name == 'Non-Color'
-        assert image.size[1] == api.LUT_ROWS and image["r_max"] > 0
+        assert image.size[1] == core("lut_codec").LUT_ROWS and image["r_max"] > 0
         pixels = _lut_pixels(image)
         assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
         # Row 1 is the cumulative energy: non-decreasing, ending at the energy within r_max.

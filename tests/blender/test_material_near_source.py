@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from .conftest import ADDON_MODULE
-from .test_material_setup import fresh_object, module
+from .helpers import fresh_object, module
 
 LAYER = {"model": "QD", "input_mode": "PHYSICAL", "sigma_a": (0.03, 0.17, 0.48),
          "sigma_s_prime": (0.74, 0.88, 1.01), "g": (0.0, 0.0, 0.0)}

@@ -9,9 +9,8 @@ import bpy
 import pytest
 
 from .conftest import ADDON_MODULE
-from .test_material_panel import RecordingLayout, _draw, _labels
-from .test_material_setup import (_surface_source, assert_refused, fresh_object, group_node,
-                                  linked_library_material, module, snapshot)
+from .helpers import (RecordingLayout, assert_refused, core, draw_panel, fresh_object, group_node,
+                      linked_library_material, module, panel_labels, snapshot, surface_source)
 
 
 @pytest.fixture
@@ -58,7 +57,7 @@ def test_keep_settings_keeps_the_materials_settings(api):
         assert bpy.ops.swiss_sss.setup_material(preset='NONE') == {'FINISHED'}
     settings = material.swiss_sss
     assert settings.enabled and settings.ior == pytest.approx(1.5) and settings.sss1.weight == pytest.approx(0.4)
-    assert _surface_source(material) == group_node(material)
+    assert surface_source(material) == group_node(material)
     assert group_node(material).inputs["IOR"].default_value == pytest.approx(1.5)
     # Tuned after set-up, Set Up again (the default preset is Keep Settings): kept, one group node.
     api.configure(material, {"ior": 1.45, "sss2": {"enabled": True}})
@@ -89,7 +88,7 @@ def test_keep_settings_on_an_object_without_material_uses_the_defaults(api):
     obj = fresh_object()
     with bpy.context.temp_override(object=obj, active_object=obj):
         assert bpy.ops.swiss_sss.setup_material() == {'FINISHED'}
-    validation = module("validation")
+    validation = core("settings")
     assert flat(api.read_settings(obj.active_material)) == flat(validation.merged(validation.DEFAULTS,
                                                                                   {"enabled": True}))
 
@@ -98,7 +97,7 @@ def test_keep_settings_on_a_never_touched_material_gives_the_defaults(api):
     """One PropertyGroup serves all three layers and both speculars, so the bare properties would
     read as three enabled layers and two speculars: what was never set comes from the defaults,
     what the user set is kept."""
-    validation = module("validation")
+    validation = core("settings")
     expected = flat(validation.merged(validation.DEFAULTS, {"enabled": True}))
     obj = fresh_object()
     material = user_material(obj)
@@ -121,18 +120,18 @@ def test_keep_settings_on_a_never_touched_material_gives_the_defaults(api):
 def test_preset_on_a_material_never_set_up_sets_it_up(api):
     obj = fresh_object()
     material = user_material(obj)
-    principled = _surface_source(material)
+    principled = surface_source(material)
     with bpy.context.temp_override(object=obj, active_object=obj, material=material):
         assert bpy.ops.swiss_sss.apply_preset(preset="marble") == {'FINISHED'}
     assert material.swiss_sss.enabled
     assert flat(api.read_settings(material)) == flat(api.preset_settings("marble"))
-    assert _surface_source(material) == group_node(material)
+    assert surface_source(material) == group_node(material)
     assert group_node(material)["swiss_sss_previous_surface"][0] == principled.name
     assert material.cycles.emission_sampling == 'NONE'
     # The API does the same; on a set-up material it only replaces the settings.
     other = user_material(fresh_object("Other"), "Other")
     api.apply_preset(other, "wax")
-    assert _surface_source(other) == group_node(other)
+    assert surface_source(other) == group_node(other)
     nodes_before = len(other.node_tree.nodes)
     api.apply_preset(other, "skin")
     assert len(other.node_tree.nodes) == nodes_before and other.swiss_sss.sss3.enabled
@@ -148,7 +147,7 @@ def test_preset_on_a_shared_material_never_set_up_is_refused(api):
     assert snapshot(shared) == before and not shared.swiss_sss.enabled
     # allow_shared sets it up for all of them; then presets apply as before.
     api.apply_preset(shared, "wax", allow_shared=True)
-    assert shared.swiss_sss.enabled and _surface_source(shared) == group_node(shared)
+    assert shared.swiss_sss.enabled and surface_source(shared) == group_node(shared)
     api.apply_preset(shared, "skin")
     assert shared.swiss_sss.sss3.enabled
 
@@ -164,7 +163,7 @@ def test_shared_refusal_names_the_option_and_invoke_falls_back_to_execute(api):
     assert snapshot(shared) == before
     with bpy.context.temp_override(object=first, active_object=first):
         assert bpy.ops.swiss_sss.setup_material('INVOKE_DEFAULT', allow_shared=True) == {'FINISHED'}
-    assert shared.swiss_sss.enabled and _surface_source(shared) == group_node(shared)
+    assert shared.swiss_sss.enabled and surface_source(shared) == group_node(shared)
 
 
 def test_a_linked_refusal_does_not_mention_sharing(api, tmp_path):
@@ -200,7 +199,7 @@ def _buttons(material):
     context = types.SimpleNamespace(material=material, engine="CYCLES", scene=bpy.context.scene,
                                     object=bpy.context.object)
     bpy.types.SWISS_SSS_PT_material.draw(types.SimpleNamespace(layout=_OperatorRecorder(log, buttons)), context)
-    return _labels(log), buttons
+    return panel_labels(log), buttons
 
 
 def test_panel_says_when_the_material_is_not_set_up(api):
@@ -209,10 +208,10 @@ def test_panel_says_when_the_material_is_not_set_up(api):
     material = user_material(obj)
     material.swiss_sss.enabled = True  # the header checkbox: settings only, no node group
     assert not api.group_nodes(material)
-    labels = _labels(_draw("SWISS_SSS_PT_material", material, bpy.context.scene))
+    labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))
     assert ui.NOT_SET_UP in labels
     api.setup_material(obj)
-    labels = _labels(_draw("SWISS_SSS_PT_material", material, bpy.context.scene))
+    labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))
     assert ui.NOT_SET_UP not in labels
 
 

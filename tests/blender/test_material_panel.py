@@ -2,52 +2,19 @@
 import types
 
 import bpy
-import pytest
 
-from .test_material_setup import fresh_object, module
+from .helpers import RecordingLayout, draw_panel, fresh_object, module, panel_labels
+
 
 PANELS = ("SWISS_SSS_PT_material", "SWISS_SSS_PT_general", "SWISS_SSS_PT_sss1", "SWISS_SSS_PT_sss2",
           "SWISS_SSS_PT_sss3", "SWISS_SSS_PT_diffuse", "SWISS_SSS_PT_specular1", "SWISS_SSS_PT_specular2")
-
-
-class RecordingLayout:
-    """Stands in for bpy.types.UILayout headless: accepts every call, records what is shown."""
-
-    def __init__(self, log):
-        self.log = log
-        self.use_property_split = self.active = self.enabled = True
-
-    def __getattr__(self, name):
-        def call(*args, **kwargs):
-            self.log.append((name, args, kwargs))
-            return RecordingLayout(self.log) if name in {"row", "column", "box", "split"} else \
-                types.SimpleNamespace(preset=None)
-        return call
-
-
-def _draw(panel_name, material, scene, engine="CYCLES"):
-    panel = getattr(bpy.types, panel_name)
-    log = []
-    context = types.SimpleNamespace(material=material, engine=engine, scene=scene, object=bpy.context.object)
-    if not panel.poll(context):
-        return None
-    fake = types.SimpleNamespace(layout=RecordingLayout(log), layer_key=getattr(panel, "layer_key", None),
-                                 specular_key=getattr(panel, "specular_key", None))
-    if hasattr(panel, "draw_header"):
-        panel.draw_header(fake, context)
-    panel.draw(fake, context)
-    return log
-
-
-def _labels(log):
-    return [kwargs.get("text", "") for name, args, kwargs in log if name == "label"]
 
 
 def test_panels_are_registered_and_cycles_only(swiss_sss):
     material = module("api").setup_material(fresh_object(), preset="skin")
     for name in PANELS:
         assert hasattr(bpy.types, name), name
-        assert _draw(name, material, bpy.context.scene, engine="BLENDER_EEVEE_NEXT") is None, name
+        assert draw_panel(name, material, bpy.context.scene, engine="BLENDER_EEVEE_NEXT") is None, name
 
 
 def test_panel_shows_staleness_and_warnings(swiss_sss):
@@ -55,18 +22,18 @@ def test_panel_shows_staleness_and_warnings(swiss_sss):
     material = api.setup_material(fresh_object(), preset="skin")
     bpy.context.scene.camera = None
     for name in PANELS:
-        assert _draw(name, material, bpy.context.scene) is not None, name
-    labels = _labels(_draw("SWISS_SSS_PT_material", material, bpy.context.scene))
+        assert draw_panel(name, material, bpy.context.scene) is not None, name
+    labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))
     assert "sss1 profile: missing" in labels
     assert any("No active camera" in text for text in labels)
     assert "Prepass: not run (live preview)" in labels
     api.bake_profiles(material)
     material.swiss_sss.sss2.scatter_color = (0.2, 0.2, 0.2)
-    labels = _labels(_draw("SWISS_SSS_PT_material", material, bpy.context.scene))
+    labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))
     assert "sss1 profile: baked" in labels and "sss2 profile: stale" in labels
     ketchup = api.setup_material(fresh_object("Ketchup"), preset="measured_ketchup")
     api.bake_profiles(ketchup)
-    labels = _labels(_draw("SWISS_SSS_PT_material", ketchup, bpy.context.scene))
+    labels = panel_labels(draw_panel("SWISS_SSS_PT_material", ketchup, bpy.context.scene))
     assert any(text.startswith("sss1: ") and "albedo" in text for text in labels), labels  # validity
 
 

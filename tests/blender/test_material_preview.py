@@ -6,8 +6,7 @@ import tempfile
 import bpy
 import numpy as np
 import pytest
-
-from .test_material_setup import module
+from .helpers import module
 
 
 @pytest.fixture

@@ -1,94 +1,18 @@
 """setup_material: fresh scenes, user nodes kept, every preset, and refusals that change nothing."""
 import importlib
-import os
 import re
-import tempfile
 
 import bpy
-import numpy as np
+import pytest
 
 from .conftest import ADDON_MODULE
-
-
-def module(name):
-    return importlib.import_module("{}.swiss_sss_addon.{}".format(ADDON_MODULE, name))
-
-
-def fresh_object(name="Probe"):
-    """A UV sphere without material, active and selected."""
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, radius=0.1)
-    obj = bpy.context.active_object
-    obj.name = name
-    return obj
-
-
-def snapshot(material):
-    """What a refused request must leave alone: settings, nodes and links of a material."""
-    api = module("api")
-    tree = material.node_tree
-    nodes = sorted((n.name, n.bl_idname) for n in tree.nodes) if tree else []
-    links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
-                   for l in tree.links) if tree else []
-    return api.read_settings(material), nodes, links, len(bpy.data.node_groups), len(bpy.data.materials)
-
-
-def render_tiny(scene, samples=4, size=32):
-    """Render a size×size Cycles CPU frame; return its RGBA pixels (H, W, 4) as float32."""
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = samples
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = size
-    scene.render.resolution_percentage = 100
-    settings = scene.render.image_settings
-    settings.file_format = 'OPEN_EXR'
-    settings.color_depth = '32'
-    path = os.path.join(tempfile.mkdtemp(prefix="swiss_render_"), "frame.exr")
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    image = bpy.data.images.load(path, check_existing=False)
-    try:
-        pixels = np.empty(size * size * 4, np.float32)
-        image.pixels.foreach_get(pixels)
-    finally:
-        bpy.data.images.remove(image)
-    return pixels.reshape(size, size, 4)
-
-
-def group_node(material):
-    return module("api").group_nodes(material)[0]
-
-
-def input_values(node):
-    """{socket name: value} of a group node's unlinked inputs, as plain floats/tuples."""
-    values = {}
-    for socket in node.inputs:
-        value = getattr(socket, "default_value", None)
-        if value is None:
-            continue
-        values[socket.name] = tuple(round(float(v), 7) for v in value) if hasattr(value, "__len__") \
-            else round(float(value), 7)
-    return values
-
-
-import pytest  # noqa: E402  (helpers above are shared with the other material and node tests)
-
-
-def assert_refused(operator, message, **properties):
-    """Headless, an operator that reports an ERROR raises RuntimeError carrying the report."""
-    with pytest.raises(RuntimeError, match=message):
-        operator(**properties)
+from .helpers import (assert_refused, core, fresh_object, group_node, linked_library_material, module, snapshot,
+                      surface_source)
 
 
 @pytest.fixture
 def api(swiss_sss):
     return module("api")
-
-
-def _surface_source(material):
-    output = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    links = output.inputs["Surface"].links
-    return links[0].from_node if links else None
 
 
 def test_setup_on_a_fresh_scene_creates_and_connects(api):
@@ -97,7 +21,7 @@ def test_setup_on_a_fresh_scene_creates_and_connects(api):
         assert bpy.ops.swiss_sss.setup_material(preset="skin") == {'FINISHED'}
     material = obj.active_material
     assert material is not None and material.swiss_sss.enabled
-    assert _surface_source(material) == group_node(material)
+    assert surface_source(material) == group_node(material)
     assert material.cycles.emission_sampling == 'NONE'
     assert material.swiss_sss.sss3.enabled and material.swiss_sss.specular2.weight == pytest.approx(0.3)
 
@@ -116,15 +40,15 @@ def test_setup_keeps_the_users_nodes(api):
     after = {(n.name, n.bl_idname) for n in tree.nodes}
     assert before < after and len(after - before) == 1
     assert ("Noise Texture", principled.name) in {(l.from_node.name, l.to_node.name) for l in tree.links}
-    assert _surface_source(material) == group_node(material)
+    assert surface_source(material) == group_node(material)
     assert group_node(material)["swiss_sss_previous_surface"][0] == principled.name
     assert user_links - {(l.from_node.name, l.to_node.name) for l in tree.links} == {(principled.name, "Material Output")}
     api.restore_previous_surface(material)
-    assert _surface_source(material) == principled
+    assert surface_source(material) == principled
 
 
 def test_every_preset_sets_up_valid_settings(api):
-    validation = module("validation")
+    validation = core("settings")
     catalogue = api.preset_catalogue()
     assert {"skin", "marble", "milk", "ketchup", "apple", "jade", "wax"} <= set(catalogue)
     assert {"measured_skin1", "measured_marble", "measured_wholemilk"} <= set(catalogue)
@@ -134,7 +58,7 @@ def test_every_preset_sets_up_valid_settings(api):
         settings = api.read_settings(material)
         assert validation.validate(settings) == [], key
         assert group_node(material).node_tree is not None, key
-        assert _surface_source(material) == group_node(material), key
+        assert surface_source(material) == group_node(material), key
     assert len(api.group_nodes(obj.active_material)) == 1
 
 
@@ -203,17 +127,6 @@ def test_material_used_by_several_objects_is_refused(api):
     assert shared.swiss_sss.enabled
 
 
-def linked_library_material(folder):
-    """A material linked from a library .blend written into ``folder`` (read-only data)."""
-    library_material = bpy.data.materials.new("LibraryMaterial")
-    library_path = str(folder / "library.blend")
-    bpy.data.libraries.write(library_path, {library_material}, fake_user=True)
-    bpy.data.materials.remove(library_material)
-    with bpy.data.libraries.load(library_path, link=True) as (data_from, data_to):
-        data_to.materials = ["LibraryMaterial"]
-    return data_to.materials[0]
-
-
 def test_linked_library_material_is_refused(api, tmp_path):
     linked = linked_library_material(tmp_path)
     assert linked.library is not None
@@ -237,10 +150,10 @@ def test_switching_off_gives_the_output_back_and_on_takes_it_again(api):
     principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
     api.setup_material(obj, preset="wax")
     material.swiss_sss.enabled = False
-    assert _surface_source(material) == principled
+    assert surface_source(material) == principled
     assert len(api.group_nodes(material)) == 1  # kept for later, never deleted
     material.swiss_sss.enabled = True
-    assert _surface_source(material) == group_node(material)
+    assert surface_source(material) == group_node(material)
 
 
 def test_a_hand_made_output_link_survives_edits(api):
@@ -251,4 +164,4 @@ def test_a_hand_made_output_link_survives_edits(api):
     output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
     tree.links.new(emission.outputs[0], output.inputs["Surface"])
     material.swiss_sss.sss1.weight = 0.3
-    assert _surface_source(material) == emission
+    assert surface_source(material) == emission

@@ -4,8 +4,8 @@ import os
 import bpy
 import numpy as np
 import pytest
+from .helpers import module
 
-from .test_material_setup import fresh_object, module
 
 OpenEXR = pytest.importorskip("OpenEXR")
 

@@ -3,8 +3,7 @@ import json
 
 import bpy
 import pytest
-
-from .test_material_setup import fresh_object, group_node, input_values, module
+from .helpers import core, fresh_object, group_node, input_values, module
 
 
 @pytest.fixture
@@ -25,7 +24,7 @@ def test_regenerating_twice_gives_one_group(api, nodes):
     obj = fresh_object()
     material = api.setup_material(obj, preset="skin")
     api.setup_material(obj, preset="skin")
-    components = nodes.signature(api.read_settings(material))
+    components = core("settings").components(api.read_settings(material))
     assert nodes.ensure_group(components) is nodes.ensure_group(components)
     groups = _groups(nodes)
     assert len(groups) == 1, [g.name for g in groups]
@@ -134,8 +133,9 @@ def test_switching_component_sets_leaves_no_stale_input_values(api, nodes, first
     material = api.setup_material(obj, preset=first)
     api.apply_preset(material, second)
     node = group_node(material)
-    assert node.node_tree.get(nodes.SIGNATURE_KEY) == " ".join(nodes.signature(api.read_settings(material)))
-    wanted = api.node_values(material)
+    components = core("settings").components(api.read_settings(material))
+    assert node.node_tree.get(nodes.SIGNATURE_KEY) == " ".join(components)
+    wanted = api.node_values(material, api.read_settings(material))
     defaults = {item.identifier: item.default_value for item in node.node_tree.interface.items_tree
                 if getattr(item, "in_out", None) == 'INPUT' and hasattr(item, "default_value")}
     for socket in node.inputs:

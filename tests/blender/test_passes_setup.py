@@ -1,8 +1,6 @@
 """setup_passes: the AOVs and Cycles passes of the components the scene's S(wi)SS materials use."""
 import bpy
-
-from .test_compositor_recombine import three_layer_scene
-from .test_material_setup import fresh_object, module
+from .helpers import fresh_object, module, three_layer_scene
 
 
 def _state(view_layer):

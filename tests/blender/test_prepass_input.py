@@ -6,10 +6,9 @@ import os
 import bpy
 import numpy as np
 import pytest
+from .helpers import (SUN, add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions,
+                      rd_total, swiss)
 
-from .test_material_setup import module
-from .test_prepass_radiometry import (MFP, SUN, add_camera, add_slab, add_sun, attribute, empty_scene, positions,
-                                      rd_total, swiss)
 
 OpenEXR = pytest.importorskip("OpenEXR")
 
@@ -125,7 +124,7 @@ def test_operator_cancel_and_failure_leave_the_scene_as_it_was(swiss_sss, monkey
     steps = job.steps()
     for _ in range(3):                                             # tables, sampled, baked
         next(steps)
-    assert any(o.name.startswith(prepass.TEMP_PREFIX) for o in bpy.data.objects)
+    assert any(o.name.startswith(module("prepass_samples").TEMP_PREFIX) for o in bpy.data.objects)
     steps.close()                                                  # what Esc does
     assert scene_state() == before
 
@@ -168,13 +167,13 @@ def test_cache_round_trip_and_reuse(swiss_sss, tmp_path):
     path = report["objects"][slab.name]["cache"]
     assert os.path.exists(path) and path.endswith("000001.exr")
     first = attribute(slab, "sss1_front").copy()
-    key = prepass.cache_digest(slab["swiss_sss_prepass_hash"], bpy.context.scene, slab)
-    cached = prepass.read_cache(path, key, len(slab.data.vertices))
+    key = module("prepass_cache").cache_digest(slab["swiss_sss_prepass_hash"], bpy.context.scene, slab)
+    cached = core("exr").read_cache(path, key, len(slab.data.vertices))
     np.testing.assert_array_equal(cached["sss1_front"].astype(np.float32), first)
     report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
     assert report["objects"][slab.name].get("from_cache")             # nothing changed: reused
     np.testing.assert_array_equal(attribute(slab, "sss1_front"), first)
-    assert prepass.read_cache(path, "another hash", len(slab.data.vertices)) is None
+    assert core("exr").read_cache(path, "another hash", len(slab.data.vertices)) is None
     sun = bpy.data.objects["Sun"]
     sun.data.energy *= 0.5                                          # the light changed: not reused
     report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
@@ -282,9 +281,9 @@ def test_material_luts_read_back_the_baked_tables(swiss_sss):
     empty_scene()
     slab = add_slab(0.05, 4)
     material = swiss(slab, "QD", single_weight=0.5)
-    luts = prepass.material_luts(material)
+    luts = module("tables").material_luts(material)
     assert set(luts) == {"sss1", "sss1_single"}
-    model, sigma_a, sigma_s_prime, eta, near = api.layer_profile(api.read_settings(material), "sss1")
+    model, sigma_a, sigma_s_prime, eta, near = api.layer_medium(api.read_settings(material), "sss1")
     direct = profiles.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=material.swiss_sss.lut_tolerance,
                                near_source=near)
     r = np.linspace(0, direct.r_max, 57)
@@ -292,7 +291,7 @@ def test_material_luts_read_back_the_baked_tables(swiss_sss):
     np.testing.assert_allclose(luts["sss1"].energy_within(r), direct.energy_within(r), rtol=1e-5, atol=1e-7)
     api.configure(material, {"sss1": {"scatter_color": (0.2, 0.3, 0.4)}})       # stale: baked again
     assert api.layer_state(material, "sss1") == "STALE"
-    prepass.material_luts(material)
+    module("tables").material_luts(material)
     assert api.layer_state(material, "sss1") == "BAKED"
 
 

@@ -5,80 +5,8 @@ import math
 import bpy
 import numpy as np
 import pytest
-
-from .test_material_setup import module
-
-SUN = 3.0          # W/m², normal incidence: E = SUN, bake B = E/π
-MFP = 0.005        # mean free path (m) of the test layer: the 0.3 m slab is 60 mean free paths wide
-ALBEDO = (0.3, 0.5, 0.7)
-
-
-def empty_scene(world=False):
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
-    scene = bpy.context.scene
-    scene.world = None if not world else scene.world
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.render.resolution_x = scene.render.resolution_y = 32
-    return scene
-
-
-def add_camera(location=(0.0, 0.0, 1.0), rotation=(0.0, 0.0, 0.0), ortho=False):
-    bpy.ops.object.camera_add(location=location, rotation=rotation)
-    camera = bpy.context.active_object
-    if ortho:
-        camera.data.type = 'ORTHO'
-    bpy.context.scene.camera = camera
-    return camera
-
-
-def add_sun(strength=SUN, rotation=(0.0, 0.0, 0.0)):
-    bpy.ops.object.light_add(type='SUN', rotation=rotation)
-    sun = bpy.context.active_object
-    sun.data.energy = strength
-    sun.data.angle = 0.0
-    return sun
-
-
-def add_slab(size, cuts, name="Slab", location=(0.0, 0.0, 0.0)):
-    bpy.ops.mesh.primitive_grid_add(x_subdivisions=cuts, y_subdivisions=cuts, size=size, location=location)
-    slab = bpy.context.active_object
-    slab.name = name
-    return slab
-
-
-def swiss(obj, model="DIPOLE", albedo=ALBEDO, mfp=MFP, **layer1):
-    api = module("api")
-    sss1 = {"model": model, "scatter_color": albedo, "scatter_radius": (1.0, 1.0, 1.0), "radius_scale": mfp,
-            "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0}
-    sss1.update(layer1)
-    material = api.setup_material(obj, settings={"sss1": sss1, "specular1": {"weight": 0.0}}, allow_shared=True)
-    api.bake_profiles(material)
-    return material
-
-
-def attribute(obj, name):
-    data = obj.data.color_attributes[name].data
-    values = np.empty(len(data) * 4, np.float32)
-    data.foreach_get("color", values)
-    return values.reshape(-1, 4)[:, :3]
-
-
-def positions(obj):
-    co = np.empty(len(obj.data.vertices) * 3)
-    obj.data.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3)
-
-
-def rd_total(material, layer="sss1"):
-    api = module("api")
-    import importlib
-    profiles = importlib.import_module(api.__name__.rsplit(".", 2)[0] + ".profiles")
-    model, sigma_a, sigma_s_prime, eta, near = api.layer_profile(api.read_settings(material), layer)
-    assert not near                      # these tests use no single scattering: no near-source correction
-    return np.asarray(profiles.rd_total(model, sigma_a, sigma_s_prime, eta), float), profiles, \
-        (model, sigma_a, sigma_s_prime, eta)
+from .helpers import (MFP, SUN, add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions,
+                      rd_total, swiss)
 
 
 @pytest.fixture
@@ -109,14 +37,14 @@ def test_uniform_slab_gives_the_documented_formula_for_every_model(slab_scene):
         print("radiometry", model, "got", got, "expected", expected, "error", got / expected - 1.0,
               report["objects"]["Slab"]["samples"], "samples")
         np.testing.assert_allclose(got, expected, rtol=0.02)
-        assert slab["swiss_sss_prepass_hash"] == module("state").prepass_hash(module("api").read_settings(material))
+        assert slab["swiss_sss_prepass_hash"] == core("state").prepass_hash(module("api").read_settings(material))
     for a, b in (("BETTER_DIPOLE", "DIPOLE"), ("QD", "DIPOLE")):
         assert not np.allclose(totals[a], totals[b], rtol=0.02)            # the check means something
         np.testing.assert_allclose(values[a] / values[b], totals[a] / totals[b], rtol=0.02)
 
 
 def test_shadow_edge_follows_the_half_plane_response(swiss_sss):
-    prepass, pm = module("prepass"), module("prepass_math")
+    prepass, pm = module("prepass"), core("prepass_math")
     empty_scene()
     add_camera()
     add_sun()

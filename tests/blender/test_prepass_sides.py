@@ -3,10 +3,9 @@ import math
 
 import bpy
 import numpy as np
+from .helpers import (MFP, add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions,
+                      swiss)
 
-from .test_material_setup import module
-from .test_prepass_radiometry import (MFP, SUN, add_camera, add_slab, add_sun, attribute, empty_scene, positions,
-                                      swiss)
 
 THICKNESS = 0.002    # < MFP: light crosses the slab
 
@@ -97,7 +96,7 @@ def test_same_frame_twice_is_identical_and_an_animated_light_varies_smoothly(swi
 
 
 def test_exitance_of_a_closed_object_never_exceeds_the_power_entering(swiss_sss):
-    prepass, pm = module("prepass"), module("prepass_math")
+    prepass, pm = module("prepass"), core("prepass_math")
     empty_scene()
     add_camera((0.0, -1.0, 0.0), (math.pi / 2, 0.0, 0.0))
     add_sun(rotation=(0.5, 0.2, 0.0))

@@ -5,9 +5,8 @@ import os
 
 import bpy
 import numpy as np
+from .helpers import MFP, SUN, add_camera, add_sun, core, empty_scene, module, rd_total, swiss
 
-from .test_material_setup import module
-from .test_prepass_radiometry import MFP, SUN, add_camera, add_sun, empty_scene, rd_total, swiss
 
 OpenEXR = __import__("pytest").importorskip("OpenEXR")
 SIZE = 0.3
@@ -55,7 +54,7 @@ def render_aov(scene, path, name="sss1_front"):
 
 
 def test_a_coarse_quad_renders_the_shadow_edge_from_its_images(swiss_sss, tmp_path):
-    prepass, pm, nodes = module("prepass"), module("prepass_math"), module("nodes")
+    prepass, pm, nodes = module("prepass"), core("prepass_math"), module("nodes")
     scene, plane, material = half_shadowed(0)
     report = prepass.bake_prepass(objects=[plane], samples=1, write_cache_files=False)
     info = report["objects"]["Plane"]

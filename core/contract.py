@@ -1,0 +1,49 @@
+"""The public names of S(wi)SS, defined once (DESIGN.md §4 "AOV names", docs/material.md).
+
+The same names are used for the shader AOVs, the prepass point attributes, the EXR layers and the
+compositor group's sockets, so they are part of the contract with artists' files and pipelines.
+"""
+LAYERS = ("sss1", "sss2", "sss3")              # basic layer, second layer, back-scatter layer
+SPECULARS = ("specular1", "specular2")
+
+# SSS components in contract order: layer 1 front / back / single, layer 2 front, layer 3 back.
+SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
+# Every component a material can have (what its node group is built with), in contract order.
+MATERIAL_COMPONENTS = SSS_COMPONENTS + ("diffuse",) + SPECULARS
+# AOV names: the components plus sss_combined, the sum of the SSS components.
+AOV_NAMES = SSS_COMPONENTS + ("sss_combined", "diffuse") + SPECULARS
+
+COMPONENT_LAYER = {"sss1_front": "sss1", "sss1_back": "sss1", "sss1_single": "sss1",
+                   "sss2_front": "sss2", "sss3_back": "sss3"}
+# The settings field (layer, field) that weights each SSS component.
+COMPONENT_WEIGHT_SETTING = {"sss1_front": ("sss1", "weight"), "sss1_back": ("sss1", "back_weight"),
+                            "sss1_single": ("sss1", "single_weight"), "sss2_front": ("sss2", "weight"),
+                            "sss3_back": ("sss3", "weight")}
+
+# Profile tables: one per layer, plus layer 1's single scattering.
+SINGLE_TABLE = "sss1_single"
+TABLE_KEYS = ("sss1", SINGLE_TABLE, "sss2", "sss3")
+FRONT, BACK, ALL_SIDES = "front", "back", "all"
+# Which table each SSS component gathers, and from which samples (camera-relative side).
+COMPONENT_SOURCE = {"sss1_front": ("sss1", FRONT), "sss1_back": ("sss1", BACK),
+                    "sss1_single": (SINGLE_TABLE, ALL_SIDES), "sss2_front": ("sss2", FRONT),
+                    "sss3_back": ("sss3", BACK)}
+# Components whose light leaves on the side it entered: what the surface reflects (bake albedo).
+REFLECTED_COMPONENTS = ("sss1_front", "sss1_single", "sss2_front")
+
+# Mesh attributes and object properties the prepass writes.
+PREPASS_FLAG = "sss_prepass"           # FLOAT point attribute = 1 where the prepass wrote its results
+UV_ROUTE_FLAG = "sss_prepass_uv"       # FLOAT point attribute = 1 where the results come from images
+PREPASS_HASH_PROPERTY = "swiss_sss_prepass_hash"     # object: state.prepass_hash of the results
+PREPASS_SCENE_PROPERTY = "swiss_sss_prepass_scene"   # object: the scene fingerprint of the results
+
+# Blender stores datablock and node names in 64-byte buffers (63 bytes and the terminator).
+NAME_LIMIT_BYTES = 63
+
+
+def datablock_name(text):
+    """``text`` cut to what Blender keeps of a datablock name (63 UTF-8 bytes, whole characters)."""
+    data = text.encode("utf-8")
+    if len(data) <= NAME_LIMIT_BYTES:
+        return text
+    return data[:NAME_LIMIT_BYTES].decode("utf-8", errors="ignore")

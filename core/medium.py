@@ -1,0 +1,46 @@
+"""A layer's medium: its absorption and reduced scattering coefficients, from settings (no bpy).
+
+The one place where a settings dict meets the physics (``profiles``): the profile tables are
+baked from ``layer_medium``, the prepass and the tests read coefficients from it.
+"""
+import numpy as np
+
+from ._physics import profiles
+from .errors import SwissSSSError
+from .settings import includes_single, layer_mfp, model_key, near_source_allowed
+
+
+def layer_medium(settings, layer_key):
+    """(model, sigma_a (3,), sigma_s_prime (3,), eta, near_source) of a layer, 1/scene unit.
+
+    Artist input (colour = total diffuse reflectance, radius = mean free path) is inverted to
+    coefficients with the layer's own model (profiles.invert), so the model reproduces the artist's
+    colour. ``AUTO`` asks profiles.choose_model for the cheapest model within ``auto_tolerance``;
+    with artist input the colour is first inverted with QD (the most accurate model) to find the
+    medium, then again with the chosen model. The near-source correction is used only where
+    near_source_allowed says so (basic layer with single scattering, QD or Auto).
+    """
+    layer = settings[layer_key]
+    model = model_key(layer["model"])
+    eta = settings["ior"]
+    single = includes_single(settings, layer_key)
+    allowed = near_source_allowed(settings, layer_key)
+    near = allowed and model == "qd"
+
+    def inverted(with_model, with_near):
+        try:
+            return profiles.invert(with_model, np.array(layer["scatter_color"], float), layer_mfp(layer), eta,
+                                   include_single=single, near_source=with_near)
+        except ValueError as error:
+            raise SwissSSSError("{}: albedo inversion failed: {}".format(layer_key, error))
+
+    if layer["input_mode"] == "ARTIST":
+        sigma_a, sigma_s_prime = inverted("qd" if model == "auto" else model, near)
+    else:
+        sigma_a, sigma_s_prime = np.array(layer["sigma_a"], float), np.array(layer["sigma_s_prime"], float)
+    if model == "auto":
+        model, near, _ = profiles.choose_model(sigma_a, sigma_s_prime, eta, tolerance=settings["auto_tolerance"])
+        near = near and allowed
+        if layer["input_mode"] == "ARTIST" and (model != "qd" or near):
+            sigma_a, sigma_s_prime = inverted(model, near)
+    return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta, near

@@ -1,0 +1,55 @@
+"""Where batch renders write: the output folder check and the file names of a frame (no bpy).
+
+Used by the batch loop (``swiss_sss_addon.batch``), its command line (``swiss_sss_addon.cli``) and
+the Render S(wi)SS Frames operator, so all three refuse the same folders with the same message.
+"""
+import os
+import tempfile
+
+from .errors import OutputFolderError
+
+PARTIAL = ".partial"                    # a file being written: <name>.partial.exr until it is complete
+SCRATCH_PREFIX = ".swiss_sss_tmp_"      # + pid: the File Output's scratch folder of a running job
+
+
+def check_output_dir(path, unsaved_file=False, as_typed=None):
+    """The absolute output folder, created when missing and proven writable.
+
+    path: the folder as resolved (Blender's ``//`` already expanded). A relative result is refused:
+    in an unsaved file ``//`` stays relative to the process's working folder, which is not where a
+    user looks for the frames (``unsaved_file`` and ``as_typed`` only make that message precise).
+    Raises OutputFolderError naming the folder and the fix.
+    """
+    shown = as_typed if as_typed is not None else path
+    if path is None or not str(path).strip():
+        raise OutputFolderError("no output folder: choose an Output Folder")
+    path = str(path).strip()
+    if as_typed is not None and not os.path.isabs(path):
+        raise OutputFolderError("output folder {!r} is relative{}; save the file first or choose an absolute "
+                                "Output Folder".format(shown, " to the .blend file, which is not saved"
+                                                       if unsaved_file else ""))
+    path = os.path.abspath(path)
+    try:
+        os.makedirs(path, exist_ok=True)
+        handle, probe = tempfile.mkstemp(prefix=".swiss_sss_write_test_", dir=path)
+        os.close(handle)
+        os.remove(probe)
+    except OSError as error:
+        raise OutputFolderError("output folder {} is not writable ({})".format(path, error.strerror or error))
+    return path
+
+
+def frame_paths(output_dir, name, frame):
+    """{"passes", "beauty", "components"}: the three EXRs of one frame."""
+    base = os.path.join(output_dir, "{}_{:04d}".format(name, frame))
+    return {"passes": base + ".exr", "beauty": base + "_beauty.exr", "components": base + "_components.exr"}
+
+
+def partial_path(path):
+    """The name a file is written under until it is complete (``x.exr`` -> ``x.partial.exr``)."""
+    root, extension = os.path.splitext(path)
+    return root + PARTIAL + extension
+
+
+def scratch_dir(output_dir, pid=None):
+    return os.path.join(output_dir, "{}{}".format(SCRATCH_PREFIX, os.getpid() if pid is None else pid))

@@ -1,0 +1,87 @@
+"""The values of a material's S(wi)SS group inputs: weights, colours, the live-preview fit.
+
+``node_values`` maps a settings dict (and the material's baked tables, for the preview) to
+{group input name: value}; ``set_inputs`` writes them to a group node. The live preview is Cycles'
+Random Walk fitted per layer to the baked profile (``profiles.preview_fit``); before a table is
+baked it falls back to the artist colour (calibrated) and the layer's mean free path.
+"""
+import numpy as np
+
+from . import compat, lut_images, nodes
+from ..core import settings as plain_settings, state
+from ..core._physics import preview_fit, profiles
+
+
+def _random_walk_fit(total, mean_distance, ior):
+    return preview_fit.fit_moments(np.asarray(total, float), np.asarray(mean_distance, float), ior,
+                                   preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE])
+
+
+def _fallback_preview(settings, layer_key):
+    """Preview before a table is baked: the artist colour (calibrated) with the mean free path as is."""
+    layer = settings[layer_key]
+    table = preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE]
+    mfp = plain_settings.layer_mfp(layer)
+    if layer["input_mode"] == "ARTIST":
+        total = np.array(layer["scatter_color"])
+    else:
+        sigma_a, sigma_s_prime = np.array(layer["sigma_a"]), np.array(layer["sigma_s_prime"])
+        mfp = np.minimum(mfp, 1e12)      # a channel with σt′ = 0 (validation refuses it) stays finite
+        total = sigma_s_prime / np.maximum(sigma_a + sigma_s_prime, 1e-12)
+        try:
+            model = plain_settings.model_key(layer["model"])
+            total = np.asarray(profiles.rd_total("qd" if model == "auto" else model, sigma_a,
+                                                 sigma_s_prime, settings["ior"]), float)
+        except ValueError:  # outside what the model accepts: the single-scattering albedo stands in
+            pass
+    return preview_fit.calibrated_albedo(np.clip(total, 0.0, 1.0), settings["ior"], table), mfp
+
+
+def preview_parameters(material, settings, layer_key):
+    """(albedo (3,), mean free path (3,), source) of a layer's live preview; source 'fit' or 'fallback'.
+
+    'fit': from the baked table's total reflectance and mean scatter distance (profiles.preview_fit),
+    calibrated for this Blender's Random Walk; 'fallback': before the table is baked.
+    """
+    image = lut_images.table_image(material, layer_key)
+    if image is not None and image.get("swiss_sss_hash") == state.layer_hash(settings, layer_key) \
+            and "mean_distance" in image:
+        albedo, mfp, _ = _random_walk_fit(image["total"], image["mean_distance"], settings["ior"])
+        return albedo, np.maximum(mfp, 1e-6 * float(image["r_max"])), "fit"
+    albedo, mfp = _fallback_preview(settings, layer_key)
+    return albedo, mfp, "fallback"
+
+
+def set_inputs(node, values):
+    """Write {input name: value} to a group node's inputs (inputs it lacks are skipped; an RGB value
+    fills an RGBA socket with alpha 1)."""
+    sockets = {s.name: s for s in node.inputs}
+    for name, value in values.items():
+        socket = sockets.get(name)
+        if socket is None:
+            continue
+        if isinstance(value, (tuple, list, np.ndarray)):
+            value = tuple(float(v) for v in value)
+            if len(socket.default_value) == 4 and len(value) == 3:
+                value = value + (1.0,)
+        socket.default_value = value
+
+
+def node_values(material, settings):
+    """{group input name: value} that the material's group node gets (also used by tests)."""
+    values = {"Live Preview": 1.0 if settings["live_preview"] else 0.0, "IOR": settings["ior"]}
+    values.update({nodes.COMPONENT_WEIGHT[c]: plain_settings.component_weight(settings, c)
+                   for c in nodes.COMPONENT_WEIGHT})
+    components = plain_settings.components(settings)
+    for layer_key in nodes.preview_layers(components):
+        albedo, mfp, _ = preview_parameters(material, settings, layer_key)
+        label = nodes.LAYER_LABEL[layer_key]
+        values[label + " Preview Color"] = tuple(np.clip(albedo, 0.0, 1.0))
+        values[label + " Preview Radius"] = tuple(np.maximum(mfp, 0.0) * compat.RANDOM_WALK_RADIUS_PER_MFP)
+    values["Diffuse Color"] = settings["diffuse_color"]
+    values["Diffuse Weight"] = settings["diffuse_weight"]
+    for key, label in (("specular1", "Specular 1"), ("specular2", "Specular 2")):
+        specular = settings[key]
+        values.update({label + " Color": specular["color"], label + " Weight": specular["weight"],
+                       label + " Glossiness": specular["glossiness"], label + " IOR": specular["ior"]})
+    return values

@@ -1,0 +1,117 @@
+"""Step 2 of the prepass: Cycles bakes the irradiance at the samples of every object at once.
+
+DIFFUSE direct + indirect, no colour filter, to a FLOAT_COLOR point attribute of each temporary
+copy: B = E/π (BLENDER_NOTES.md §4). Meanwhile every S(wi)SS material renders as a Lambert of its
+albedo (``core.prepass_math.bake_albedo``) and the originals are hidden from rendering. Each
+temporary change registers its undo in ``restore`` (callables run in reverse by the job's cleanup),
+so the scene comes back as it was, also on error or cancel.
+"""
+import bpy
+import numpy as np
+
+from . import compat
+from ..core import prepass_math as pm
+from ..core.errors import SwissSSSError
+from .material import read_settings, swiss_materials
+from .tables import material_luts
+
+LAMBERT_NODE = "SwissSSS prepass Lambert"
+
+
+def bake_irradiance(context, items, all_items, samples, albedo, restore):
+    """Bake ``items`` (those not read from the cache); ``all_items`` are hidden from rendering."""
+    scene, view_layer = context.scene, context.view_layer
+    for item in items:
+        scene.collection.objects.link(item.temp)
+    swap_materials(scene, all_items, albedo, restore)
+    originals = [item.obj for item in all_items]
+    hidden = [(obj, obj.hide_render) for obj in originals]
+    restore.append(lambda: [setattr(o, "hide_render", h) for o, h in hidden])
+    for obj in originals:
+        obj.hide_render = True
+    selection = [(obj, obj.select_get(view_layer=view_layer)) for obj in view_layer.objects]
+    active = view_layer.objects.active
+    restore.append(lambda: _restore_selection(selection, active))
+    for obj in view_layer.objects:
+        if obj.select_get(view_layer=view_layer):
+            obj.select_set(False, view_layer=view_layer)
+    temps = [item.temp for item in items]
+    for obj in temps:
+        obj.select_set(True, view_layer=view_layer)
+    view_layer.objects.active = temps[0]
+    engine, samples = scene.render.engine, scene.cycles.samples
+    restore.append(lambda: (setattr(scene.render, "engine", engine),
+                                  setattr(scene.cycles, "samples", samples)))
+    scene.render.engine = 'CYCLES'
+    scene.cycles.samples = samples
+    with context.temp_override(scene=scene, view_layer=view_layer, active_object=temps[0],
+                                    object=temps[0], selected_objects=temps, selected_editable_objects=temps):
+        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'},
+                                     target='VERTEX_COLORS', use_selected_to_active=False, use_clear=True)
+    if 'FINISHED' not in result:
+        raise SwissSSSError("the Cycles bake did not finish ({})".format(result))
+    for item in items:
+        mesh = item.temp.data
+        attribute = mesh.color_attributes[item.bake_attribute]
+        values = np.empty(len(attribute.data) * 4, np.float32)
+        attribute.data.foreach_get("color", values)
+        item.irradiance = pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
+
+
+def _restore_selection(selection, active):
+    for obj, selected in selection:
+        try:
+            obj.select_set(selected)
+        except (ReferenceError, RuntimeError):
+            pass
+    bpy.context.view_layer.objects.active = active
+
+
+def swap_materials(scene, items, albedo, restore):
+    """Every S(wi)SS material of the scene renders as a Lambert of its albedo during the bake
+    ('material') or as white ('white')."""
+    used = {}
+    for obj in scene.objects:
+        for material in swiss_materials(obj):
+            used[material.name] = material
+    for material in used.values():
+        tree = material.node_tree
+        output = compat.material_output_node(tree)
+        created = output is None
+        if created:
+            output = tree.nodes.new("ShaderNodeOutputMaterial")
+        surface = compat.socket(output.inputs, "Surface")
+        previous = [(link.from_node.name, link.from_socket.identifier) for link in surface.links]
+        lambert = tree.nodes.new("ShaderNodeBsdfDiffuse")
+        lambert.name = lambert.label = LAMBERT_NODE
+        settings = read_settings(material)
+        colour = (1.0, 1.0, 1.0)
+        if albedo == "material":
+            item = next((i for i in items if i.material == material and i.luts), None)
+            luts = item.luts if item else None
+            if luts is None:
+                try:
+                    luts = material_luts(material, settings, bake=False)
+                except SwissSSSError:
+                    luts = None
+            if luts is not None:
+                colour = pm.bake_albedo(settings, {key: lut.total for key, lut in luts.items()})
+        compat.socket(lambert.inputs, "Color").default_value = colour + (1.0,)
+        tree.links.new(lambert.outputs[0], surface)
+        lambert_name, output_name = lambert.name, output.name
+
+        def undo(material=material, lambert_name=lambert_name, output_name=output_name,
+                 previous=previous, created=created):
+            tree = material.node_tree
+            node = tree.nodes.get(lambert_name)
+            if node is not None:
+                tree.nodes.remove(node)
+            output = tree.nodes.get(output_name)
+            if created and output is not None:
+                tree.nodes.remove(output)
+            elif output is not None:
+                for from_name, identifier in previous:
+                    if from_name in tree.nodes:
+                        tree.links.new(compat.socket(tree.nodes[from_name].outputs, identifier),
+                                       compat.socket(output.inputs, "Surface"))
+        restore.append(undo)

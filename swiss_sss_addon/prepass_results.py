@@ -1,0 +1,119 @@
+"""Step 5 of the prepass, the only one that changes the user's data: the results on the objects.
+
+Per object: FLOAT_COLOR point attributes named after the AOV contract, ``sss_prepass`` = 1, the
+prepass hash and the scene fingerprint on the object, and the cache file. Objects whose modifiers
+change the topology get their results through the transfer modifier (``prepass_transfer``); a
+coarse mesh with a UV map also gets one float image per component (the UV route, docs/prepass.md §6).
+"""
+import bpy
+import numpy as np
+
+from . import compat, nodes, prepass_transfer as transfer
+from ..core import exr, prepass_math as pm
+from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name
+from ..core.errors import ExrError
+from .material import group_nodes
+from .prepass_cache import cache_digest, cache_path
+from .scene_state import scene_fingerprint
+
+TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
+UV_NODE = "SwissSSS prepass UV"
+IMAGE_MARK = "swiss_sss_prepass_image"
+
+
+def commit(items, scene, folder, write_cache_files, warn, report):
+    """Write every item's results (cached or computed) to its object; report[name] = item.info."""
+    frame = scene.frame_current
+    for item in items:
+        obj, mesh = item.obj, item.obj.data
+        results = item.cached if item.cached is not None else item.results
+        count = len(mesh.vertices)
+        queried = results
+        if item.query_index is not None:
+            transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
+            results = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+        else:
+            transfer.remove(obj)
+        active_name = mesh.color_attributes.active_color_name if mesh.color_attributes.active_color else None
+        render_index = mesh.color_attributes.render_color_index
+        for component in item.components:
+            values = np.ones((count, 4), np.float32)
+            values[:, :3] = pm.sanitize(results[component])[:count]
+            attribute = mesh.color_attributes.get(component)
+            if attribute is None:
+                attribute = mesh.color_attributes.new(component, 'FLOAT_COLOR', 'POINT')
+            attribute.data.foreach_set("color", values.ravel())
+        flag = mesh.attributes.get(PREPASS_FLAG)
+        if flag is None:
+            flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
+        flag.data.foreach_set("value", np.ones(count, np.float32))
+        commit_uv(item, results)
+        if active_name is not None and active_name in mesh.color_attributes:
+            mesh.color_attributes.active_color = mesh.color_attributes[active_name]
+        if 0 <= render_index < len(mesh.color_attributes):
+            mesh.color_attributes.render_color_index = render_index
+        obj[PREPASS_HASH_PROPERTY] = item.digest
+        obj[PREPASS_SCENE_PROPERTY] = scene_fingerprint(scene, obj)
+        mesh.update()
+        item.info["components"] = list(item.components)
+        if write_cache_files and item.cached is None and item.components:
+            path = cache_path(folder, obj, frame)
+            try:
+                exr.write_cache(path, {c: queried[c] for c in item.components},
+                            cache_digest(item.digest, scene, obj), frame)
+                item.info["cache"] = path
+            except (ExrError, OSError, RuntimeError) as error:  # a cache is optional: warn, keep the results
+                warn("could not write the cache {}: {}".format(path, error))
+        report[obj.name] = item.info
+
+
+def commit_uv(item, results):
+    """UV route: one float image per component (packed, Non-Color), an Image Texture per component
+    in the material feeding the group's "<component> Texture" input, and ``sss_prepass_uv`` = 1
+    on the mesh; any other route sets that flag to 0 (the attributes are read again)."""
+    obj, mesh = item.obj, item.obj.data
+    flag = mesh.attributes.get(UV_ROUTE_FLAG)
+    if item.uv is None:
+        if flag is not None:
+            flag.data.foreach_set("value", np.zeros(len(mesh.vertices), np.float32))
+        return
+    if flag is None:
+        flag = mesh.attributes.new(UV_ROUTE_FLAG, 'FLOAT', 'POINT')
+    flag.data.foreach_set("value", np.ones(len(mesh.vertices), np.float32))
+    size, texels, first = item.uv["size"], item.uv["texels"], item.uv["first"]
+    tree = item.material.node_tree
+    group = group_nodes(item.material)[0]
+    uv_node = tree.nodes.get(UV_NODE)
+    if uv_node is None:
+        uv_node = tree.nodes.new("ShaderNodeUVMap")
+        uv_node.name = uv_node.label = UV_NODE
+        uv_node.location = (group.location.x - 600, group.location.y - 400)
+    uv_node.uv_map = item.uv["map"]
+    images = {}
+    for number, component in enumerate(item.components):
+        pixels = pm.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
+        name = datablock_name("SwissSSS {} {}".format(obj.name, component))
+        image = bpy.data.images.get(name)
+        if image is not None and (tuple(image.size) != (size, size) or not image.is_float):
+            bpy.data.images.remove(image)
+            image = None
+        if image is None:
+            image = bpy.data.images.new(name, size, size, alpha=False, float_buffer=True)
+        image.colorspace_settings.name = 'Non-Color'
+        image.pixels.foreach_set(pixels.ravel())
+        image.update()
+        image.pack()
+        image[IMAGE_MARK] = obj.name
+        node_name = TEXTURE_NODE + component
+        node = tree.nodes.get(node_name)
+        if node is None:
+            node = tree.nodes.new("ShaderNodeTexImage")
+            node.name = node.label = node_name
+            node.location = (group.location.x - 300, group.location.y - 300 * number - 400)
+        node.image, node.interpolation, node.extension = image, 'Linear', 'EXTEND'
+        tree.links.new(uv_node.outputs[0], node.inputs[0])
+        for target in group_nodes(item.material):
+            tree.links.new(compat.socket(node.outputs, "Color"),
+                           next(s for s in target.inputs if s.name == nodes.TEXTURE_INPUT.format(component)))
+        images[component] = image.name
+    item.info["images"] = images

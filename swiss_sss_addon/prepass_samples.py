@@ -1,0 +1,143 @@
+"""Step 1 of the prepass: the samples of one object, on a temporary copy of its evaluated mesh.
+
+The copy (modifiers, shape keys and animation applied) is refined by edge halving until the sample
+spacing chosen by ``core.prepass_math.choose_spacing`` is reached; its vertices are the samples
+(position, normal, a third of the adjacent triangle areas, front/back). The query points are the
+object's evaluated vertices (and, on the UV route, the texel centres of its UV map). Only the
+temporary copy is created and changed here; it is removed by the job's cleanup.
+"""
+import bmesh
+import bpy
+import numpy as np
+from mathutils import kdtree
+
+from . import prepass_transfer as transfer
+from ..core import prepass_math as pm, settings as plain_settings
+from ..core.contract import datablock_name
+from ..core.errors import SwissSSSError
+from .prepass_scene import mesh_arrays
+
+TEMP_PREFIX = "SwissSSS prepass "
+BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
+
+
+def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
+    """Fill ``item`` with samples and query points; the temporary object is appended to ``temps``.
+
+    uv_materials: {material name: object name} of the UV route so far (one object per material).
+    """
+    obj = item.obj
+    evaluated = obj.evaluated_get(depsgraph)
+    matrix = np.array(evaluated.matrix_world, dtype=np.float64)
+    mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=False, depsgraph=depsgraph)
+    mesh.name = datablock_name(TEMP_PREFIX + obj.name)
+    temp = bpy.data.objects.new(datablock_name(TEMP_PREFIX + obj.name), mesh)
+    temps.append(temp)
+    item.temp = temp
+    temp.matrix_world = evaluated.matrix_world
+    co, _normals, tris, material_index = mesh_arrays(mesh)
+    if tris.shape[0] == 0:
+        raise SwissSSSError("object {!r} has no faces after its modifiers: nothing to sample".format(obj.name))
+    world = pm.transform_points(matrix, co)
+    own = np.isin(material_index, item.slots).astype(np.float64)
+    item.query_positions = world
+    item.query_areas = pm.vertex_areas(world, tris, own)
+    base_count = len(obj.data.vertices)
+    same_topology = len(co) == base_count and len(mesh.polygons) == len(obj.data.polygons)
+    if same_topology:
+        item.route, item.query_index = "vertex", None
+    else:
+        # The evaluated topology differs (subdivision, mirror, ...): each base vertex takes the
+        # value of the evaluated vertex nearest to it (object space); Cycles interpolates between.
+        tree = kdtree.KDTree(len(co))
+        for index, point in enumerate(co):
+            tree.insert(point, index)
+        tree.balance()
+        base = np.empty(base_count * 3)
+        obj.data.vertices.foreach_get("co", base)
+        item.query_index = np.array([tree.find(p)[1] for p in base.reshape(-1, 3)], np.int64) \
+            if base_count else np.zeros(0, np.int64)
+        item.route = "geometry nodes transfer"
+        item.evaluated_points = co.copy()
+        warn("object {!r}: its modifiers change the topology ({} -> {} vertices); the results reach the "
+                  "render through the '{}' modifier".format(obj.name, base_count, len(co), transfer.MODIFIER_NAME))
+    # density
+    mfp = plain_settings.smallest_mean_free_path(item.settings)
+    distance = pm.nearest_distance_to_box(camera["location"], world) if camera else 0.0
+    footprint = pm.pixel_footprint(camera, distance)
+    mode = item.settings["illumination_source"]
+    spacing = pm.choose_spacing(mfp, footprint, mode, item.settings["illumination_density"])
+    edge = pm.sample_spacing(item.query_areas)
+    steps, capped = pm.subdivision_steps(edge, spacing, len(co), max_samples)
+    if capped:
+        warn("object {!r}: sample spacing {:.3g} not reached (mean edge {:.3g} after {} refinements, "
+                  "budget {} samples)".format(obj.name, spacing, edge / 2 ** steps, steps, max_samples))
+    item.uv = None
+    if item.route == "vertex":
+        plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials)
+    if steps:
+        bm = bmesh.new()
+        bm.from_mesh(mesh)
+        bmesh.ops.triangulate(bm, faces=[f for f in bm.faces if len(f.verts) > 4])
+        for _ in range(steps):
+            bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=1, use_grid_fill=True)
+        bm.to_mesh(mesh)
+        bm.free()
+        mesh.update()
+    item.info.update({"route": item.route, "queries": int(len(world)),
+                      "spacing": float(spacing), "mesh_spacing": float(edge), "refinements": int(steps),
+                      "footprint": float(footprint), "mfp_min": float(mfp)})
+    co, normals, tris, material_index = mesh_arrays(mesh)
+    item.positions = pm.transform_points(matrix, co)
+    item.normals = pm.transform_normals(matrix, normals)
+    item.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, item.slots).astype(np.float64))
+    item.sides = pm.classify_sides(item.positions, item.normals, camera)
+    item.info["samples"] = int(len(co))
+    item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
+    attribute = mesh.color_attributes.new(BAKE_ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
+    item.bake_attribute = attribute.name
+    mesh.color_attributes.active_color = attribute
+    for index, slot in enumerate(obj.material_slots):
+        if index < len(mesh.materials):
+            mesh.materials[index] = slot.material
+
+
+def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials):
+    """UV route (docs/prepass.md §6): on a mesh much coarser than the samples (vertex spacing >
+    UV_COARSE sample spacings) with a UV map, the results are also gathered at the texel centres
+    of an image per component, read by the node group through that UV map."""
+    obj = item.obj
+    if not edge > pm.UV_COARSE * spacing:
+        return
+    layers = obj.data.uv_layers
+    uv_layer = next((layer for layer in layers if layer.active_render), None) or layers.active
+    if uv_layer is None:
+        warn("object {!r}: its mesh is coarser than the SSS needs ({:.3g} vs {:.3g}) and has no UV map: "
+                  "the SSS is interpolated between its vertices".format(obj.name, edge, spacing))
+        return
+    other = uv_materials.get(item.material.name)
+    if other is not None:
+        warn("object {!r}: material {!r} already takes the UV route for {!r}; one object per material: "
+                  "the SSS is interpolated between its vertices".format(obj.name, item.material.name, other))
+        return
+    mesh.calc_loop_triangles()
+    loops = np.empty(len(mesh.loop_triangles) * 3, np.int64)
+    mesh.loop_triangles.foreach_get("loops", loops)
+    uv = np.empty(len(obj.data.loops) * 2, np.float64)
+    uv_layer.data.foreach_get("uv", uv)
+    keep = own > 0
+    uv_tris = uv.reshape(-1, 2)[loops.reshape(-1, 3)][keep]
+    world_tris = world[tris][keep]
+    size = pm.uv_image_size(uv_tris, world_tris, spacing)
+    if size is None:
+        warn("object {!r}: its UV map {!r} covers no area: the SSS is interpolated between its "
+                  "vertices".format(obj.name, uv_layer.name))
+        return
+    texels, points = pm.uv_texels(uv_tris, world_tris, size)
+    if not len(texels):
+        return
+    uv_materials[item.material.name] = obj.name
+    item.uv = {"map": uv_layer.name, "size": size, "texels": texels, "first": len(item.query_positions)}
+    item.query_positions = np.concatenate([item.query_positions, points])
+    item.route = "uv texture"
+    item.info.update({"uv_map": uv_layer.name, "uv_size": size, "texels": int(len(texels))})

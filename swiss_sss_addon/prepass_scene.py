@@ -1,0 +1,98 @@
+"""Scene queries of the prepass: which objects take part, their checks, the camera, mesh arrays.
+
+Everything here only reads Blender data; the checks raise SwissSSSError before anything changes.
+"""
+import numpy as np
+
+from . import compat
+from ..core import settings as plain_settings
+from ..core.contract import PREPASS_FLAG, SSS_COMPONENTS
+from ..core.errors import SwissSSSError
+from .material import read_settings, swiss_materials
+
+
+def prepass_objects(scene, view_layer, selected_only=False):
+    """Mesh objects of the view layer that use an S(wi)SS material and render."""
+    out = []
+    for obj in view_layer.objects:
+        if obj.type != 'MESH' or obj.hide_render or not swiss_materials(obj):
+            continue
+        if selected_only and not obj.select_get(view_layer=view_layer):
+            continue
+        out.append(obj)
+    return out
+
+
+def check_objects(scene, objects):
+    """[(object, material, slots)] of objects the prepass can take; SwissSSSError naming the first
+    that it cannot (not a mesh, linked, not in the scene, no or several S(wi)SS materials, a mesh
+    shared with another object, an attribute of ours taken by another type, invalid settings)."""
+    out, meshes = [], {}
+    for obj in objects:
+        if obj is None or obj.type != 'MESH':
+            raise SwissSSSError("object {!r} is not a mesh; the prepass writes mesh attributes".format(
+                getattr(obj, "name", obj)))
+        if compat.is_linked_data(obj) or compat.is_linked_data(obj.data):
+            raise SwissSSSError("object {!r} (or its mesh) is linked from a library and read-only".format(obj.name))
+        if scene.objects.get(obj.name) is not obj:
+            raise SwissSSSError("object {!r} is not in the scene {!r}".format(obj.name, scene.name))
+        found = swiss_materials(obj)
+        if not found:
+            raise SwissSSSError("object {!r} uses no enabled S(wi)SS material".format(obj.name))
+        if len(found) > 1:
+            raise SwissSSSError("object {!r} uses {} S(wi)SS materials ({}); the prepass supports one "
+                                "per object".format(obj.name, len(found), ", ".join(m.name for m in found)))
+        if obj.data.name in meshes:
+            raise SwissSSSError("objects {!r} and {!r} share the mesh {!r}; their results would overwrite "
+                                "each other: make the mesh single-user".format(meshes[obj.data.name], obj.name,
+                                                                               obj.data.name))
+        meshes[obj.data.name] = obj.name
+        for name in SSS_COMPONENTS:
+            existing = obj.data.attributes.get(name)
+            if existing is not None and (existing.data_type != 'FLOAT_COLOR' or existing.domain != 'POINT'):
+                raise SwissSSSError("mesh {!r} already has an attribute {!r} of type {} on {}; the prepass "
+                                    "needs that name for a FLOAT_COLOR point attribute: rename it".format(
+                                        obj.data.name, name, existing.data_type, existing.domain))
+        flag = obj.data.attributes.get(PREPASS_FLAG)
+        if flag is not None and (flag.data_type != 'FLOAT' or flag.domain != 'POINT'):
+            raise SwissSSSError("mesh {!r} has an attribute {!r} that is not a FLOAT point attribute".format(
+                obj.data.name, PREPASS_FLAG))
+        material, slots = next(iter(found.items()))
+        errors = plain_settings.validate(read_settings(material))
+        if errors:
+            raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
+        out.append((obj, material, slots))
+    return out
+
+
+def camera_info(scene, depsgraph):
+    """The active camera as plain data for prepass_math (None without a camera)."""
+    camera = scene.camera
+    if camera is None or camera.type != 'CAMERA':
+        return None
+    evaluated = camera.evaluated_get(depsgraph)
+    matrix = np.array(evaluated.matrix_world, dtype=np.float64)
+    forward = -matrix[:3, 2]
+    forward = forward / max(np.linalg.norm(forward), 1e-300)
+    data = evaluated.data
+    render = scene.render
+    resolution = max(render.resolution_x, render.resolution_y) * render.resolution_percentage / 100.0
+    return {"type": "ORTHO" if data.type == 'ORTHO' else "PERSP", "location": matrix[:3, 3].copy(),
+            "forward": forward, "fov": float(data.angle), "ortho_scale": float(data.ortho_scale),
+            "resolution": max(resolution, 1.0)}
+
+
+def mesh_arrays(mesh):
+    """(positions (V, 3), normals (V, 3), triangles (T, 3), material index (T,)) of a mesh, object space."""
+    n = len(mesh.vertices)
+    co = np.empty(n * 3, np.float64)
+    mesh.vertices.foreach_get("co", co)
+    normals = np.empty(n * 3, np.float64)
+    mesh.vertices.foreach_get("normal", normals)
+    mesh.calc_loop_triangles()
+    t = len(mesh.loop_triangles)
+    tris = np.empty(t * 3, np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    material_index = np.empty(t, np.int64)
+    mesh.loop_triangles.foreach_get("material_index", material_index)
+    return co.reshape(n, 3), normals.reshape(n, 3), tris.reshape(t, 3), material_index
