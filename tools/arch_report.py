@@ -48,6 +48,8 @@ def extension_modules(root=ROOT):
 
 
 def _package_of(module, path):
+    if module == "__init__":
+        return ""                       # the root __init__.py: the extension package itself
     return module if path.endswith("__init__.py") else module.rpartition(".")[0]
 
 
@@ -82,6 +84,7 @@ def imports_of(module, path, known):
             candidate = candidate.rpartition(".")[0]
         return candidate or None
 
+    seen = set()
     for node in ast.walk(tree):
         targets = []
         if isinstance(node, ast.Import):
@@ -109,8 +112,10 @@ def imports_of(module, path, known):
                     if target:
                         targets.append(target)
         for target in targets:
-            if target != module:
-                found.append((target, node.lineno, id(node) not in top_level, comment(node.lineno)))
+            lazy = id(node) not in top_level
+            if target != module and (target, lazy) not in seen:
+                seen.add((target, lazy))
+                found.append((target, node.lineno, lazy, comment(node.lineno)))
     return found
 
 
