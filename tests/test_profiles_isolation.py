@@ -2,6 +2,7 @@
 import os
 
 import numpy as np
+import pytest
 
 import profiles
 from isolation import run_json_without_blender
@@ -51,3 +52,38 @@ def test_reduced_scattering():
     import pytest
     with pytest.raises(ValueError, match="g"):
         profiles.reduced_scattering(1.0, 1.0)
+
+
+ROUTE_CODE = """
+import importlib, importlib.util, json, os, sys
+import numpy as np
+import pytest
+if {alias!r}:
+    spec = importlib.util.spec_from_file_location({alias!r}, os.path.join({root!r}, "__init__.py"),
+                                                  submodule_search_locations=[{root!r}])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[{alias!r}] = package
+    spec.loader.exec_module(package)
+prefix = {alias!r} + "." if {alias!r} else ""
+profiles = importlib.import_module(prefix + "profiles")
+gather = importlib.import_module(prefix + "profiles.gather")
+rng = np.random.default_rng(1)
+positions = rng.uniform(0, 1, (3000, 3))
+positions[:, 2] = 0
+lut = profiles.bake_lut("qd", np.ones(3), np.full(3, 50.0), 1.3)
+out = gather.gather(positions, np.full(3000, 1e-3), np.ones((3000, 3)), np.zeros(3000, np.int8), positions[:50],
+                    {{"a": lut}}, [("a", "all")], method="tree")
+print(json.dumps({{"numba": profiles.HAVE_NUMBA, "sum": float(out.sum())}}))
+"""
+
+
+def test_no_import_route_poisons_the_jit_cache_of_another(tmp_path):
+    """The batch script imports the checkout as ``swiss_sss_worktree``; with the same (empty) JIT
+    cache, a plain ``import profiles`` afterwards must still load and run its kernels."""
+    env = {"NUMBA_CACHE_DIR": str(tmp_path)}       # what _jit sets from SWISS_SSS_CACHE_DIR
+    worktree = _run(ROUTE_CODE.format(alias="swiss_sss_worktree", root=ROOT), **env)
+    plain = _run(ROUTE_CODE.format(alias="", root=ROOT), **env)
+    again = _run(ROUTE_CODE.format(alias="swiss_sss_worktree", root=ROOT), **env)
+    assert worktree["numba"] and plain["numba"]
+    assert plain["sum"] == pytest.approx(worktree["sum"], rel=1e-12) == again["sum"]
+    assert sorted(os.listdir(tmp_path)) == ["profiles", "swiss_sss_worktree.profiles"]
