@@ -37,6 +37,10 @@ UV_ROUTE_FLAG = "sss_prepass_uv"       # FLOAT point attribute = 1 where the res
 PREPASS_HASH_PROPERTY = "swiss_sss_prepass_hash"     # object: state.prepass_hash of the results
 PREPASS_SCENE_PROPERTY = "swiss_sss_prepass_scene"   # object: the scene fingerprint of the results
 
+# The render engine S(wi)SS renders with: its node group (Attribute, AOV Output, subsurface
+# preview) and the passes the compositor reads are Cycles'. EEVEE and Workbench render without them.
+RENDER_ENGINE = "CYCLES"
+
 # Blender stores datablock and node names in 64-byte buffers (63 bytes and the terminator).
 NAME_LIMIT_BYTES = 63
 

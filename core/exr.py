@@ -73,6 +73,17 @@ def read_channels(path):
     return channels
 
 
+def verify(path, required=()):
+    """Raise ExrError (naming the file and the fault) unless ``path`` is a complete, readable EXR
+    (every part's header, pixels and channels, read_channels) with channels of every layer or pass
+    named in ``required`` ("Combined": any ``*.Combined.*`` channel; "Image": ``Image.*``).
+    What batch resume checks before it skips a frame, and what the regrade tool reads."""
+    channels = read_channels(path)
+    for wanted in required:
+        if not any(wanted in name.split(".")[:-1] for name in channels):
+            raise ExrError("{}: no {} channels: not a finished S(wi)SS render".format(path, wanted))
+
+
 def split_name(name):
     """'ViewLayer.Diffuse Direct.R' -> ('ViewLayer', 'Diffuse Direct', 'R'); 'R' -> ('', '', 'R')."""
     head, _, channel = name.rpartition(".")
@@ -186,20 +197,42 @@ def write_cache(path, values, digest, frame):
 
 def read_cache(path, digest=None, count=None):
     """{component: (count, 3)} from a cache file, or None when absent, without OpenEXR, or made
-    with other inputs (another digest or vertex count)."""
+    with other inputs (another digest or vertex count).
+
+    A file that is there but cannot be trusted raises ExrError naming the file and what is wrong:
+    unreadable, truncated, empty or corrupt, a component without its channels, fewer values than
+    vertices, or NaN, infinite or negative values (the prepass then warns and recomputes).
+    """
     try:
         import OpenEXR
     except ImportError:  # no OpenEXR module: no cache, the prepass computes
         return None
     if not os.path.exists(path):
         return None
-    with OpenEXR.File(path, separate_channels=True) as exr:
-        header = exr.header()
-        n = int(header.get("swiss_sss_vertices", -1))
-        if (digest is not None and header.get("swiss_sss_hash") != digest) or (count is not None and n != count):
-            return None
-        channels = {name: channel.pixels for name, channel in exr.channels().items()}
-        out = {}
-        for name in str(header.get("swiss_sss_components", "")).split():
-            out[name] = np.stack([channels["{}.{}".format(name, c)].ravel()[:n] for c in "RGB"], axis=1)
+    try:
+        with OpenEXR.File(path, header_only=True) as exr:
+            header = exr.header()     # read inside the block: the header's values go with the file
+            n = int(header.get("swiss_sss_vertices", -1))
+            stored_digest = header.get("swiss_sss_hash")
+            components = str(header.get("swiss_sss_components", "")).split()
+    except Exception as error:  # OpenEXR raises RuntimeError / ValueError / others on bad data
+        raise ExrError("{}: not a readable prepass cache ({}: {})".format(
+            path, type(error).__name__, str(error).strip() or "no detail"))
+    if (digest is not None and stored_digest != digest) or (count is not None and n != count):
+        return None
+    channels = read_channels(path)       # raises ExrError for truncated or corrupt pixel data
+    if not components:
+        raise ExrError("{}: the prepass cache names no components".format(path))
+    out = {}
+    for name in components:
+        keys = ["{}.{}".format(name, c) for c in "RGB"]
+        missing = [k for k in keys if k not in channels]
+        if missing:
+            raise ExrError("{}: incomplete prepass cache: no channel {}".format(path, missing[0]))
+        values = np.stack([channels[k].ravel()[:max(n, 0)] for k in keys], axis=1)
+        if values.shape[0] != n:
+            raise ExrError("{}: the prepass cache holds {} values of {}, not {}".format(path, values.shape[0], name, n))
+        if not (np.all(np.isfinite(values)) and np.all(values >= 0)):
+            raise ExrError("{}: the prepass cache holds NaN, infinite or negative values in {}".format(path, name))
+        out[name] = values
     return out

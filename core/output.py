@@ -53,3 +53,32 @@ def partial_path(path):
 
 def scratch_dir(output_dir, pid=None):
     return os.path.join(output_dir, "{}{}".format(SCRATCH_PREFIX, os.getpid() if pid is None else pid))
+
+
+def _running(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:       # someone else's process: alive
+        return True
+    return True
+
+
+def stale_scratch_dirs(output_dir):
+    """Scratch folders of jobs that are no longer running (killed: their finally never ran)."""
+    out = []
+    for name in sorted(os.listdir(output_dir)) if os.path.isdir(output_dir) else ():
+        if not name.startswith(SCRATCH_PREFIX):
+            continue
+        try:
+            pid = int(name[len(SCRATCH_PREFIX):])
+        except ValueError:
+            continue
+        if pid != os.getpid() and not _running(pid):
+            out.append(os.path.join(output_dir, name))
+    return out
+
+
+# What an existing frame file must hold to count as finished (core.exr.verify).
+REQUIRED_LAYERS = {"passes": ("Combined",), "beauty": (), "components": ("Image",)}

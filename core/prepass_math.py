@@ -147,7 +147,7 @@ def choose_spacing(mfp_min, footprint, mode="AUTO", density=DEFAULT_SAMPLES_PER_
     a flat slab); the prepass removes that with ``lattice_factor``. MANUAL: mfp_min / density
     exactly (the override).
     """
-    mfp_min = float(mfp_min)
+    mfp_min = float(mfp_min) if mfp_min is not None else math.nan
     if not (mfp_min > 0 and math.isfinite(mfp_min)):
         raise ValueError("mfp_min: the smallest mean free path must be positive and finite")
     if mode == "MANUAL":

@@ -22,6 +22,14 @@ ILLUMINATION_SOURCES = ("AUTO", "MANUAL")
 IOR_RANGE = (1.0, 2.5)           # PHYSICS.md §8a: the Fresnel-moment fits break down beyond ~2.5
 SPECULAR_IOR_RANGE = (1.0, 5.0)
 G_LIMIT = 0.99                   # |g| < 1: g = ±1 is a delta phase function (σs = σs′/(1 − g) diverges)
+# Lengths and coefficients beyond this are not a medium but a clamped infinity: Blender stores an
+# ``inf`` typed into a property as the largest float32, 3.4e38, which then renders black SSS.
+MAX_LENGTH = 1e15                # scene units: a layer's mean free path (Scatter Radius × Radius Scale)
+MAX_COEFFICIENT = 1e15           # 1/scene unit: σa, σs′
+# Blender stores these settings as float32: a value at a documented bound comes back up to half a
+# float32 step beyond it (1e-6 is stored as 9.99999997e-7). Bounds are checked with that slack, so
+# a material never fails its own check after a round trip through its properties.
+FLOAT32_SLACK = 2.0 ** -23
 
 _LAYER_DEFAULTS = {
     "enabled": True, "model": "AUTO", "input_mode": "ARTIST",
@@ -57,6 +65,23 @@ def merged(base, changes):
     return out
 
 
+def as_stored(settings):
+    """A copy of a settings dict with every float as Blender stores it (float32), so that what is
+    validated is what the material will hold (a tiny radius that float32 rounds to 0 is refused
+    before it is written, not at the next bake). Booleans, strings and ints stay as they are."""
+    out = {}
+    for key, value in settings.items():
+        if isinstance(value, dict):
+            out[key] = as_stored(value)
+        elif isinstance(value, float):
+            out[key] = float(np.float32(value)) if math.isfinite(value) else value
+        elif isinstance(value, tuple) and all(isinstance(v, float) for v in value):
+            out[key] = tuple(float(np.float32(v)) if math.isfinite(v) else v for v in value)
+        else:
+            out[key] = value
+    return out
+
+
 def _finite_triple(value):
     try:
         triple = tuple(float(v) for v in value)
@@ -65,13 +90,21 @@ def _finite_triple(value):
     return triple if len(triple) == 3 and all(math.isfinite(v) for v in triple) else None
 
 
+def _within(number, low, high):
+    """low <= number <= high, with the float32 slack of FLOAT32_SLACK at each bound."""
+    return low - abs(low) * FLOAT32_SLACK <= number <= high + abs(high) * FLOAT32_SLACK
+
+
 def _check_number(errors, name, value, low, high):
+    if isinstance(value, bool):
+        errors.append("{} must be a number, not {!r}".format(name, value))
+        return
     try:
         number = float(value)
     except (TypeError, ValueError):
         errors.append("{} must be a number (got {!r})".format(name, value))
         return
-    if not (math.isfinite(number) and low <= number <= high):
+    if not (math.isfinite(number) and _within(number, low, high)):
         errors.append("{} must be within [{}, {}] (got {})".format(name, low, high, value))
 
 
@@ -112,8 +145,12 @@ def validate(settings):
             if radius is None or not all(r > 0.0 for r in radius):
                 errors.append("{}.scatter_radius must be > 0 in every channel (got {!r})".format(key, layer["scatter_radius"]))
             scale = layer["radius_scale"]
-            if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0.0):
+            if isinstance(scale, bool) or not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0.0):
                 errors.append("{}.radius_scale must be a length > 0 (got {!r})".format(key, scale))
+            elif radius is not None and max(radius) * scale > MAX_LENGTH:
+                errors.append("{}: the mean free path scatter_radius × radius_scale must be at most {:g} scene units "
+                              "(got {:g}; an infinite value typed into the panel is stored as 3.4e38)".format(
+                                  key, MAX_LENGTH, max(radius) * scale))
         else:
             sigma_a = _finite_triple(layer["sigma_a"])
             sigma_s_prime = _finite_triple(layer["sigma_s_prime"])
@@ -124,7 +161,11 @@ def validate(settings):
                 errors.append("{}.sigma_s_prime must be >= 0 in every channel (got {!r})".format(key, layer["sigma_s_prime"]))
             elif sigma_a is not None and not all(a + s > 0.0 for a, s in zip(sigma_a, sigma_s_prime)):
                 errors.append("{}: sigma_a + sigma_s_prime must be > 0 in every channel".format(key))
-            if g is None or not all(abs(v) <= G_LIMIT for v in g):
+            for name, values in (("sigma_a", sigma_a), ("sigma_s_prime", sigma_s_prime)):
+                if values is not None and max(values) > MAX_COEFFICIENT:
+                    errors.append("{}.{} must be at most {:g} per scene unit (got {:g}; an infinite value typed "
+                                  "into the panel is stored as 3.4e38)".format(key, name, MAX_COEFFICIENT, max(values)))
+            if g is None or not all(_within(v, -G_LIMIT, G_LIMIT) for v in g):
                 errors.append("{}.g must be within [-{}, {}] (got {!r})".format(key, G_LIMIT, G_LIMIT, layer["g"]))
     _check_color(errors, "diffuse_color", settings["diffuse_color"])
     _check_number(errors, "diffuse_weight", settings["diffuse_weight"], 0.0, 1.0)

@@ -22,8 +22,9 @@ import time
 import bpy
 
 from . import compat, compositor, passes, prepass as prepass_module
-from ..core import output
-from ..core.errors import BatchError
+from ..core import exr, output
+from ..core.contract import RENDER_ENGINE
+from ..core.errors import BatchError, ExrError
 from .material import scene_materials
 
 
@@ -77,6 +78,9 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     frames = list(frames)
     if not frames:
         raise BatchError("no frames to render")
+    if scene.render.engine != RENDER_ENGINE:
+        raise BatchError("scene {!r} renders with {}: S(wi)SS renders with Cycles only (its node group and "
+                         "passes); set Render Engine to Cycles".format(scene.name, scene.render.engine))
     output_dir = output.check_output_dir(output_dir)
     name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
     report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
@@ -90,6 +94,9 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
         prepass = None
     file_output = _file_output_node(scene)
     scratch = output.scratch_dir(output_dir)
+    for stale in output.stale_scratch_dirs(output_dir):   # left by a killed job
+        shutil.rmtree(stale, ignore_errors=True)
+        log("swiss_sss: removed {} (left by a job that no longer runs)".format(stale))
     restore = _remember(scene)
     kept_file_output_dir = compat.file_output_directory(file_output) if file_output is not None else None
     compat.set_multilayer_exr(scene.render.image_settings)
@@ -102,9 +109,12 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
             wanted = [k for k in paths if k != "components" or file_output is not None]
             report["files"][frame] = {k: paths[k] for k in wanted}
             if not overwrite and all(os.path.isfile(paths[k]) for k in wanted):
-                report["skipped"].append(frame)
-                log("swiss_sss: frame {} [{}/{}] already written, skipped".format(frame, index, total))
-                continue
+                broken = _broken_output(paths, wanted)
+                if broken is None:
+                    report["skipped"].append(frame)
+                    log("swiss_sss: frame {} [{}/{}] already written, skipped".format(frame, index, total))
+                    continue
+                log("swiss_sss: frame {} [{}/{}] rendered again: {}".format(frame, index, total, broken))
             try:
                 seconds = _render_frame(scene, frame, paths, prepass, file_output, scratch, log)
             except Exception as error:  # one bad frame must not stop the others; reported, exit 1
@@ -126,6 +136,16 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     log("swiss_sss: done: {} rendered, {} skipped, {} failed".format(
         len(report["rendered"]), len(report["skipped"]), len(report["failed"])))
     return report
+
+
+def _broken_output(paths, wanted):
+    """None when every existing file of a frame is a complete render, else what is wrong."""
+    for key in wanted:
+        try:
+            exr.verify(paths[key], output.REQUIRED_LAYERS[key])
+        except ExrError as error:
+            return str(error)
+    return None
 
 
 def _render_frame(scene, frame, paths, prepass, file_output, scratch, log):

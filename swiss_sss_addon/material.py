@@ -94,10 +94,10 @@ def check_editable(material):
 
 def _checked(material, changes):
     try:
-        settings = plain_settings.merged(read_settings(material), changes)
+        settings = plain_settings.as_stored(plain_settings.merged(read_settings(material), changes))
     except ValueError as error:
         raise SwissSSSError("material {!r}: {}".format(material.name, error))
-    errors = plain_settings.validate(settings)
+    errors = plain_settings.validate(settings)   # what the float32 properties will hold
     if errors:
         raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
     return settings
@@ -210,10 +210,10 @@ def setup_material(target=None, preset=None, settings=None, allow_shared=False, 
     base = preset_settings(preset, context.scene) if preset else plain_settings.merged(
         plain_settings.DEFAULTS, {"enabled": True})
     try:
-        wanted = plain_settings.merged(base, settings or {})
+        wanted = plain_settings.as_stored(plain_settings.merged(base, settings or {}))
     except ValueError as error:
         raise SwissSSSError(str(error))
-    errors = plain_settings.validate(wanted)
+    errors = plain_settings.validate(wanted)     # what the float32 properties will hold
     if errors:
         raise SwissSSSError("; ".join(errors))
 

@@ -33,10 +33,10 @@ import bpy
 from . import prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
-from ..core.contract import COMPONENT_SOURCE
-from ..core.errors import SwissSSSError
+from ..core.contract import COMPONENT_SOURCE, RENDER_ENGINE
+from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
-from .material import read_settings
+from .material import read_settings, swiss_materials
 from .prepass_scene import camera_info, check_objects, prepass_objects
 from .tables import material_luts
 
@@ -75,6 +75,9 @@ class PrepassJob:
         self.context = context or bpy.context
         self.scene = self.context.scene
         self.view_layer = self.context.view_layer
+        # Objects linked or removed through bpy.data (and the temporary copies of an earlier
+        # prepass) reach view_layer.objects only when the view layer is synced: sync once, here.
+        self.view_layer.update()
         self.samples = int(samples)
         self.use_cache, self.write_cache_files = use_cache, write_cache_files
         self.cache_dir = prepass_cache.cache_dir(cache_dir)
@@ -97,11 +100,23 @@ class PrepassJob:
         if objects is None:
             objects = prepass_objects(self.scene, self.view_layer, selected_only)
             if not objects:
-                raise SwissSSSError("no {}mesh object uses an enabled S(wi)SS material".format(
-                    "selected " if selected_only else ""))
+                raise SwissSSSError(_nothing_to_compute(self.view_layer, selected_only))
         items = [_Item(obj, material, slots) for obj, material, slots in check_objects(self.scene, objects)]
+        # A material whose SSS is switched off has nothing to gather: its objects are left out (they
+        # still cast shadows and bounce light in the bake), the others are computed.
+        for item in items:
+            if not item.components:
+                self.warn("object {!r}: material {!r} has no SSS component switched on (every layer disabled "
+                          "or its weights 0): nothing to compute, skipped".format(item.obj.name, item.material.name))
+        items = [item for item in items if item.components]
+        if not items:
+            raise SwissSSSError("nothing to compute: the S(wi)SS materials of {} have their SSS switched off; "
+                                "enable a layer or raise its weight".format(", ".join(repr(o.name) for o in objects)))
         if self.scene.camera is None:
             self.warn("no active camera: every sample counts as front (back components stay black)")
+        if self.scene.render.engine != RENDER_ENGINE:
+            self.warn("the scene renders with {}: the results show in Cycles only (set Render Engine to "
+                      "Cycles)".format(self.scene.render.engine))
         if not profiles.HAVE_NUMBA:
             self.warn("numba is not available ({}): the numpy path is used (same numbers, slower)".format(
                 profiles.NUMBA_ERROR))
@@ -149,10 +164,17 @@ class PrepassJob:
             yield self._progress("sampled {} ({} samples)".format(item.obj.name, item.info.get("samples", 0)))
 
     def _load_cache(self, item):
-        item.cached = exr.read_cache(prepass_cache.cache_path(self.cache_dir, item.obj, self.scene.frame_current),
-                                     prepass_cache.cache_digest(item.digest, self.scene, item.obj),
-                                     len(item.query_positions))
-        if item.cached is not None and not all(c in item.cached for c in item.components):
+        path = prepass_cache.cache_path(self.cache_dir, item.obj, self.scene.frame_current)
+        try:
+            item.cached = exr.read_cache(path, prepass_cache.cache_digest(item.digest, self.scene, item.obj),
+                                         len(item.query_positions))
+        except ExrError as error:     # a broken cache is never used: say so once, compute instead
+            self.warn("{}; recomputed (the cache is rewritten)".format(error))
+            item.cached = None
+        missing = [c for c in item.components if item.cached is not None and c not in item.cached]
+        if missing:
+            self.warn("{}: incomplete prepass cache: no {}; recomputed (the cache is rewritten)".format(
+                path, ", ".join(missing)))
             item.cached = None
         if item.cached is not None:
             item.info["from_cache"] = True
@@ -212,6 +234,19 @@ class PrepassJob:
             if mesh is not None and mesh.users == 0:
                 bpy.data.meshes.remove(mesh)
         self._temps.clear()
+
+
+def _nothing_to_compute(view_layer, selected_only):
+    """Why prepass_objects found no object, as the message the user sees."""
+    candidates = [o for o in view_layer.objects if o.type == 'MESH' and swiss_materials(o)]
+    hidden = [o.name for o in candidates if o.hide_render]
+    if hidden:
+        return ("no mesh object to compute: {} {} hidden from rendering (enable Render in the outliner's "
+                "restriction toggles, or pass objects=)".format(", ".join(repr(n) for n in hidden[:5]),
+                                                                "is" if len(hidden) == 1 else "are"))
+    if selected_only and candidates:
+        return "no selected mesh object uses an enabled S(wi)SS material (select one, or choose All)"
+    return "no mesh object uses an enabled S(wi)SS material (set one up with Set Up S(wi)SS Material)"
 
 
 def bake_prepass(context=None, objects=None, selected_only=False, **options):

@@ -1,0 +1,232 @@
+"""Fault injection, by fault class (docs/reliability.md): every case asserts what the user sees.
+
+A refusal names the field or the file and the fix, and leaves settings, nodes, scene and files as
+they were; anything accepted gives finite, right results. Each case was reproduced before its fix
+(issue 11).
+"""
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, snapshot, swiss,
+                      three_layer_scene)
+
+OpenEXR = pytest.importorskip("OpenEXR")
+
+
+def lit_slab(name="Slab", x=0.0):
+    slab = add_slab(0.05, 6, name=name, location=(x, 0.0, 0.0))
+    return slab, swiss(slab, "DIPOLE")
+
+
+def lit_scene():
+    empty_scene()
+    add_camera()
+    add_sun()
+
+
+def finite_front(obj):
+    values = attribute(obj, "sss1_front")
+    assert np.all(np.isfinite(values)) and np.all(values >= 0)
+    return values
+
+
+# -- scene faults ------------------------------------------------------------------------------------
+
+def test_repeated_prepass_and_objects_linked_or_removed_through_bpy_data(swiss_sss):
+    """Two prepasses in a row, then an object linked through bpy.data (not the operator), then one
+    removed: each call sees the scene as it is (the view layer was not synced: AttributeError)."""
+    prepass = module("prepass")
+    lit_scene()
+    slab, material = lit_slab()
+    prepass.bake_prepass(samples=1, write_cache_files=False)
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)
+    assert set(report["objects"]) == {"Slab"}
+    linked = bpy.data.objects.new("Linked", slab.data.copy())
+    linked.location.x = 0.2
+    bpy.context.scene.collection.objects.link(linked)
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)
+    assert set(report["objects"]) == {"Slab", "Linked"}          # the new object is not skipped
+    finite_front(linked)
+    bpy.data.objects.remove(linked)
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)
+    assert set(report["objects"]) == {"Slab"}
+
+
+def test_a_material_with_its_sss_switched_off_does_not_stop_the_others(swiss_sss):
+    prepass, api = module("prepass"), module("api")
+    lit_scene()
+    slab, _ = lit_slab()
+    off, off_material = lit_slab("Off", x=0.2)
+    api.configure(off_material, {"sss1": {"enabled": False}})
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)
+    assert set(report["objects"]) == {"Slab"}
+    assert any("'Off'" in w and "no SSS component switched on" in w for w in report["warnings"])
+    assert np.all(finite_front(slab).max(0) > 0)
+    api.configure(off_material, {"sss1": {"enabled": True, "weight": 0.0}})       # all weights 0: the same
+    with pytest.raises(api.SwissSSSError, match="nothing to compute.*'Off'.*enable a layer or raise its weight"):
+        prepass.bake_prepass(objects=[off], samples=1, write_cache_files=False)
+
+
+def test_an_object_hidden_from_rendering_is_named(swiss_sss):
+    prepass = module("prepass")
+    lit_scene()
+    slab, _ = lit_slab()
+    slab.hide_render = True
+    with pytest.raises(module("api").SwissSSSError, match="'Slab' is hidden from rendering"):
+        prepass.bake_prepass(samples=1, write_cache_files=False)
+
+
+def test_a_scene_that_does_not_render_with_cycles(swiss_sss, tmp_path):
+    """Workbench and EEVEE render without the node group's AOVs: the batch refuses and says so, the
+    prepass (which bakes with Cycles itself) warns."""
+    scene, _cube = three_layer_scene()
+    for engine in ('BLENDER_WORKBENCH', next(e for e in ('BLENDER_EEVEE_NEXT', 'BLENDER_EEVEE')
+                                              if e in scene.render.bl_rna.properties["engine"].enum_items.keys())):
+        scene.render.engine = engine
+        with pytest.raises(module("batch").BatchError, match="renders with {}.*set Render Engine to Cycles".format(engine)):
+            module("batch").render_frames(scene, [1], str(tmp_path), prepass=False, log=lambda m: None)
+        assert not os.listdir(tmp_path)
+    lit_scene()
+    lit_slab()
+    bpy.context.scene.render.engine = 'BLENDER_WORKBENCH'
+    report = module("prepass").bake_prepass(samples=1, write_cache_files=False)
+    assert any("renders with BLENDER_WORKBENCH" in w for w in report["warnings"])
+
+
+# -- invalid values through the property route (the panel) and the API ------------------------------
+
+@pytest.mark.parametrize("field, value, message", [
+    ("scatter_radius", (math.inf, 1.0, 1.0), "mean free path scatter_radius × radius_scale must be at most"),
+    ("radius_scale", math.inf, "mean free path scatter_radius × radius_scale must be at most"),
+])
+def test_infinity_typed_into_a_property_is_refused_at_bake(swiss_sss, field, value, message):
+    """Blender clamps inf to 3.4e38: it used to validate and render black SSS."""
+    api = module("api")
+    lit_scene()
+    _slab, material = lit_slab()
+    setattr(material.swiss_sss.sss1, field, value)                 # what the panel does
+    assert any(message in m for m in api.warnings_for(material, bpy.context.scene))
+    with pytest.raises(api.SwissSSSError, match=message):
+        api.bake_profiles(material)
+
+
+def test_physical_coefficients_at_infinity_are_refused(swiss_sss):
+    api = module("api")
+    lit_scene()
+    _slab, material = lit_slab()
+    before = snapshot(material)
+    with pytest.raises(api.SwissSSSError, match="sss1.sigma_a must be at most 1e\\+15 per scene unit"):
+        api.configure(material, {"sss1": {"input_mode": "PHYSICAL", "sigma_a": (3.4e38, 1.0, 1.0)}})
+    assert snapshot(material) == before
+
+
+def test_a_boolean_is_not_a_length(swiss_sss):
+    api = module("api")
+    lit_scene()
+    _slab, material = lit_slab()
+    before = snapshot(material)
+    with pytest.raises(api.SwissSSSError, match="sss1.radius_scale must be a length > 0 \\(got True\\)"):
+        api.configure(material, {"sss1": {"radius_scale": True}})
+    assert snapshot(material) == before
+
+
+@pytest.mark.parametrize("changes", [
+    {"lut_tolerance": 1e-6}, {"lut_tolerance": 0.1}, {"auto_tolerance": 1e-3},
+    {"sss1": {"input_mode": "PHYSICAL", "g": (0.99, -0.99, 0.99)}}, {"illumination_density": 1e-6},
+])
+def test_documented_bounds_survive_the_float32_round_trip(swiss_sss, changes):
+    """A value at a documented bound is stored as float32 and read back beyond it (1e-6 ->
+    9.99999997e-7): the material must still pass its own check and bake."""
+    api = module("api")
+    lit_scene()
+    _slab, material = lit_slab()
+    api.configure(material, changes)
+    assert core("settings").validate(api.read_settings(material)) == []
+    assert api.bake_profiles(material)
+
+
+def test_a_radius_float32_cannot_hold_is_refused_before_it_is_written(swiss_sss):
+    api = module("api")
+    lit_scene()
+    _slab, material = lit_slab()
+    before = snapshot(material)
+    with pytest.raises(api.SwissSSSError, match="sss1.scatter_radius must be > 0"):
+        api.configure(material, {"sss1": {"scatter_radius": (1e-46, 1.0, 1.0)}})   # float32: 0
+    assert snapshot(material) == before
+
+
+# -- corrupt, truncated, empty, incomplete and NaN-filled cache files ------------------------------
+
+def _cached_slab(tmp_path):
+    prepass = module("prepass")
+    lit_scene()
+    slab, _ = lit_slab()
+    report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path))
+    return slab, report["objects"]["Slab"]["cache"], finite_front(slab).copy()
+
+
+def _rewrite(path, transform):
+    exr = core("exr")
+    with OpenEXR.File(path, separate_channels=True) as handle:
+        header = handle.header()          # its values are only there while the file is open
+        count, digest, frame = int(header["swiss_sss_vertices"]), header["swiss_sss_hash"], header["swiss_sss_frame"]
+        values = {name: np.stack([handle.channels()["{}.{}".format(name, c)].pixels.ravel() for c in "RGB"], 1)
+                  for name in header["swiss_sss_components"].split()}
+    values = transform({k: v[:count].copy() for k, v in values.items()})
+    exr.write_cache(path, values, digest, frame)
+
+
+def _nan(values):
+    values["sss1_front"][0, 0] = np.nan
+    values["sss1_front"][1, 1] = np.inf
+    return values
+
+
+FAULTS = {
+    "truncated": lambda path: open(path, "r+b").truncate(os.path.getsize(path) // 2),
+    "empty": lambda path: open(path, "wb").close(),
+    "corrupt": lambda path: open(path, "wb").write(b"\x76\x2f\x31\x01" + bytes(range(256)) * 8),
+    "not an exr": lambda path: open(path, "w").write("hello"),
+    "nan and inf": lambda path: _rewrite(path, _nan),
+    "incomplete": lambda path: _rewrite(path, lambda v: {"other": v["sss1_front"]}),
+}
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_a_broken_cache_is_reported_once_and_recomputed(swiss_sss, tmp_path, fault):
+    prepass = module("prepass")
+    slab, path, fresh = _cached_slab(tmp_path)
+    FAULTS[fault](path)
+    report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
+    warnings = [w for w in report["warnings"] if path in w]
+    assert len(warnings) == 1 and "recomputed" in warnings[0], report["warnings"]
+    assert not report["objects"]["Slab"].get("from_cache")
+    np.testing.assert_allclose(finite_front(slab), fresh, rtol=1e-5)
+    again = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
+    assert again["objects"]["Slab"].get("from_cache") and not [w for w in again["warnings"] if path in w], (
+        again["warnings"], report["objects"]["Slab"].get("cache"))
+
+
+# -- killed and resumed jobs --------------------------------------------------------------------------
+
+def test_resume_renders_a_truncated_frame_again_and_cleans_a_dead_jobs_scratch(swiss_sss, tmp_path):
+    batch = module("batch")
+    scene, _cube = three_layer_scene()
+    out = str(tmp_path)
+    lines = []
+    report = batch.render_frames(scene, [1, 2], out, name="shot", prepass=False, log=lines.append)
+    assert report["rendered"] == [1, 2]
+    passes = report["files"][2]["passes"]
+    open(passes, "r+b").truncate(os.path.getsize(passes) * 2 // 3)
+    dead = os.path.join(out, ".swiss_sss_tmp_{}".format(2 ** 22 + 12345))    # no such process
+    os.makedirs(os.path.join(dead, "components"))
+    lines.clear()
+    again = batch.render_frames(scene, [1, 2], out, name="shot", prepass=False, log=lines.append)
+    assert again["rendered"] == [2] and again["skipped"] == [1], lines
+    assert any("frame 2" in line and "rendered again" in line and "shot_0002.exr" in line for line in lines), lines
+    assert not os.path.exists(dead)
+    core("exr").verify(passes, ("Combined",))
