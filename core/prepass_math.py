@@ -55,6 +55,30 @@ def vertex_areas(positions, triangles, weights=None):
     return out
 
 
+def signed_volume(positions, triangles):
+    """Volume enclosed by the triangles, signed by their orientation (divergence theorem:
+    Σ a · (b × c) / 6): > 0 when the normals point outward, < 0 when they point inward. Meaningful
+    for closed meshes; an open mesh gives the volume of the cone to the origin."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if triangles.size == 0:
+        return 0.0
+    a, b, c = (positions[triangles[:, k]] for k in range(3))
+    value = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return value if math.isfinite(value) else 0.0
+
+
+def normals_point_inward(positions, triangles):
+    """True for a closed mesh whose triangles wind inward (flipped normals): its signed volume is
+    negative and large against the bounding box (so an open sheet or a tiny sliver never counts)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    if positions.shape[0] < 4:
+        return False
+    extent = positions.max(axis=0) - positions.min(axis=0)
+    box = float(np.prod(extent))
+    return box > 0 and signed_volume(positions, triangles) < -0.01 * box
+
+
 def mean_edge_length(positions, triangles):
     """Mean edge length of the triangles (each triangle's three edges; 0 without triangles)."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)

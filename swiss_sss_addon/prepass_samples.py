@@ -6,6 +6,8 @@ spacing chosen by ``core.prepass_math.choose_spacing`` is reached; its vertices 
 object's evaluated vertices (and, on the UV route, the texel centres of its UV map). Only the
 temporary copy is created and changed here; it is removed by the job's cleanup.
 """
+import math
+
 import bmesh
 import bpy
 import numpy as np
@@ -39,6 +41,10 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     if tris.shape[0] == 0:
         raise SwissSSSError("object {!r} has no faces after its modifiers: nothing to sample".format(obj.name))
     world = pm.transform_points(matrix, co)
+    if pm.normals_point_inward(co, tris):      # object space: a mirroring transform keeps normals outward
+        warn("object {!r}: its normals point inward (negative enclosed volume), so the camera's front is "
+             "classified as back and the bake lights the inside: recalculate them (Edit Mode > Mesh > "
+             "Normals > Recalculate Outside)".format(obj.name))
     own = np.isin(material_index, item.slots).astype(np.float64)
     item.query_positions = world
     item.query_areas = pm.vertex_areas(world, tris, own)
@@ -74,7 +80,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
                   "budget {} samples)".format(obj.name, spacing, edge / 2 ** steps, steps, max_samples))
     item.uv = None
     if item.route == "vertex":
-        plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials)
+        plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_samples)
     if steps:
         bm = bmesh.new()
         bm.from_mesh(mesh)
@@ -102,7 +108,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
             mesh.materials[index] = slot.material
 
 
-def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials):
+def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_texels):
     """UV route (docs/prepass.md §6): on a mesh much coarser than the samples (vertex spacing >
     UV_COARSE sample spacings) with a UV map, the results are also gathered at the texel centres
     of an image per component, read by the node group through that UV map."""
@@ -134,6 +140,15 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
                   "vertices".format(obj.name, uv_layer.name))
         return
     texels, points = pm.uv_texels(uv_tris, world_tris, size)
+    if len(texels) > max_texels:
+        # The texels are gathered like samples: the same budget holds (a Manual density of 1e6 on a
+        # cube asked for 1.6M texels, 46 s and 1.1 GB). Coarser images, and say so.
+        wanted = size
+        size = max(pm.UV_MIN_SIZE, int(size * math.sqrt(max_texels / len(texels))))
+        texels, points = pm.uv_texels(uv_tris, world_tris, size)
+        warn("object {!r}: its UV image would be {} px for the sample spacing; {} px keeps it within the "
+             "budget of {} texels (max_samples), the SSS is interpolated at that resolution".format(
+                 obj.name, wanted, size, max_texels))
     if not len(texels):
         return
     uv_materials[item.material.name] = obj.name

@@ -114,3 +114,21 @@ def test_the_regrade_tool_reproduces_figure_1_from_the_demo_files(demo_out, tmp_
     mine, demo = exr.read_channels(str(out)), exr.read_channels(str(demo_out / "regraded.exr"))
     for name, pixels in demo.items():
         np.testing.assert_allclose(mine[name], pixels, rtol=1e-6, atol=1e-7, err_msg=name)
+
+
+def test_the_readme_regrade_command_runs_exactly_as_written(demo_out, tmp_path):
+    """The README's row for regraded.exr shows a command; run that text with bash from a folder laid
+    out like the repository after tools/demo.sh (out/demo, tools, .venv)."""
+    import re
+    from core import exr
+    readme = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    command = next(c for c in re.findall(r"`([^`]*swiss_regrade\.py[^`]*)`", readme) if "out/demo/regrade.json" in c)
+    os.makedirs(tmp_path / "out")
+    os.symlink(str(demo_out), str(tmp_path / "out" / "demo"))
+    for name in ("tools", "core", "profiles", ".venv"):
+        os.symlink(os.path.join(ROOT, name), str(tmp_path / name))
+    proc = subprocess.run(["bash", "-c", command], cwd=str(tmp_path), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, (command, proc.stderr)
+    mine, demo = exr.read_channels(str(tmp_path / "graded.exr")), exr.read_channels(str(demo_out / "regraded.exr"))
+    for name, pixels in demo.items():
+        np.testing.assert_allclose(mine[name], pixels, rtol=1e-6, atol=1e-7, err_msg=name)

@@ -149,3 +149,17 @@ def test_uv_texels_cover_a_mapped_quad_once_at_the_texel_centres():
     image = pm.uv_image(8, half, np.ones((len(half), 3)), dilate=2)
     assert image.shape == (8, 8, 4) and np.all(image[:, :6, :3] == 1) and np.all(image[:, 6:, :3] == 0)
     assert pm.uv_image_size(np.zeros((1, 3, 2)), world[:1], 0.25) is None
+
+
+def test_signed_volume_tells_inward_normals_of_a_closed_mesh():
+    corners = np.array([[x, y, z] for x in (0, 2) for y in (0, 3) for z in (0, 4)], float)
+    # a box of 2 x 3 x 4 (corner index 4x + 2y + z) with every face wound counter-clockwise seen from
+    # outside, e.g. the face x = 0 as 0 -> 1 -> 3 -> 2: (+z) x (+y) = -x
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    outward = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    assert pm.signed_volume(corners, outward) == pytest.approx(24.0)
+    inward = outward[:, ::-1]
+    assert pm.signed_volume(corners, inward) == pytest.approx(-24.0)
+    assert pm.normals_point_inward(corners, inward) and not pm.normals_point_inward(corners, outward)
+    sheet = outward[:2]                                   # one open face: never "inward"
+    assert not pm.normals_point_inward(corners, sheet[:, ::-1])

@@ -230,3 +230,45 @@ def test_resume_renders_a_truncated_frame_again_and_cleans_a_dead_jobs_scratch(s
     assert any("frame 2" in line and "rendered again" in line and "shot_0002.exr" in line for line in lines), lines
     assert not os.path.exists(dead)
     core("exr").verify(passes, ("Combined",))
+
+
+# -- degenerate and hostile geometry ------------------------------------------------------------------
+
+def test_inward_normals_are_named_with_the_fix(swiss_sss):
+    """A closed mesh with flipped normals rendered black SSS without a word."""
+    import bmesh
+    prepass = module("prepass")
+    lit_scene()
+    bpy.ops.mesh.primitive_cube_add(size=0.05)
+    cube = bpy.context.active_object
+    swiss(cube, "DIPOLE")
+
+    def inward_warnings():
+        report = prepass.bake_prepass(objects=[cube], samples=1, write_cache_files=False, max_samples=5000)
+        return [w for w in report["warnings"] if "normals point inward" in w]
+    assert inward_warnings() == []
+    cube.scale.x = -1.0                                   # mirrored: the normals stay outward
+    assert inward_warnings() == []
+    bm = bmesh.new()
+    bm.from_mesh(cube.data)
+    bmesh.ops.reverse_faces(bm, faces=bm.faces[:])
+    bm.to_mesh(cube.data)
+    bm.free()
+    found = inward_warnings()
+    assert len(found) == 1 and "'Cube'" in found[0] and "Recalculate Outside" in found[0]
+
+
+def test_the_uv_route_stays_within_the_sample_budget(swiss_sss):
+    """Manual density at its documented maximum on a coarse mesh with UVs asked for a 2048 px image
+    (1.6M texels gathered: 46 s, 1.1 GB on a cube); the texels now keep the sample budget, with a word."""
+    api, prepass = module("api"), module("prepass")
+    lit_scene()
+    bpy.ops.mesh.primitive_plane_add(size=0.05)
+    plane = bpy.context.active_object
+    material = swiss(plane, "DIPOLE")
+    api.configure(material, {"illumination_source": "MANUAL", "illumination_density": 1e6})
+    report = prepass.bake_prepass(objects=[plane], samples=1, write_cache_files=False, max_samples=3000)
+    info = report["objects"][plane.name]
+    assert info["route"] == "uv texture" and info["texels"] <= 3000
+    assert any("budget of 3000 texels" in w for w in report["warnings"]), report["warnings"]
+    finite_front(plane)
