@@ -114,23 +114,19 @@ def test_infinity_typed_into_a_property_is_refused_at_bake(swiss_sss, field, val
         api.bake_profiles(material)
 
 
-def test_physical_coefficients_at_infinity_are_refused(swiss_sss):
+@pytest.mark.parametrize("changes, message", [
+    ({"sss1": {"input_mode": "PHYSICAL", "sigma_a": (3.4e38, 1.0, 1.0)}},
+     "sss1.sigma_a must be at most 1e\\+15 per scene unit"),                      # a clamped infinity
+    ({"sss1": {"radius_scale": True}}, "sss1.radius_scale must be a length > 0 \\(got True\\)"),
+    ({"sss1": {"scatter_radius": (1e-46, 1.0, 1.0)}}, "sss1.scatter_radius must be > 0"),   # float32: 0
+], ids=["infinite coefficient", "boolean length", "radius float32 cannot hold"])
+def test_refused_values_change_nothing(swiss_sss, changes, message):
     api = module("api")
     lit_scene()
     _slab, material = lit_slab()
     before = snapshot(material)
-    with pytest.raises(api.SwissSSSError, match="sss1.sigma_a must be at most 1e\\+15 per scene unit"):
-        api.configure(material, {"sss1": {"input_mode": "PHYSICAL", "sigma_a": (3.4e38, 1.0, 1.0)}})
-    assert snapshot(material) == before
-
-
-def test_a_boolean_is_not_a_length(swiss_sss):
-    api = module("api")
-    lit_scene()
-    _slab, material = lit_slab()
-    before = snapshot(material)
-    with pytest.raises(api.SwissSSSError, match="sss1.radius_scale must be a length > 0 \\(got True\\)"):
-        api.configure(material, {"sss1": {"radius_scale": True}})
+    with pytest.raises(api.SwissSSSError, match=message):
+        api.configure(material, changes)
     assert snapshot(material) == before
 
 
@@ -147,16 +143,6 @@ def test_documented_bounds_survive_the_float32_round_trip(swiss_sss, changes):
     api.configure(material, changes)
     assert core("settings").validate(api.read_settings(material)) == []
     assert api.bake_profiles(material)
-
-
-def test_a_radius_float32_cannot_hold_is_refused_before_it_is_written(swiss_sss):
-    api = module("api")
-    lit_scene()
-    _slab, material = lit_slab()
-    before = snapshot(material)
-    with pytest.raises(api.SwissSSSError, match="sss1.scatter_radius must be > 0"):
-        api.configure(material, {"sss1": {"scatter_radius": (1e-46, 1.0, 1.0)}})   # float32: 0
-    assert snapshot(material) == before
 
 
 # -- corrupt, truncated, empty, incomplete and NaN-filled cache files ------------------------------
@@ -272,3 +258,55 @@ def test_the_uv_route_stays_within_the_sample_budget(swiss_sss):
     assert info["route"] == "uv texture" and info["texels"] <= 3000
     assert any("budget of 3000 texels" in w for w in report["warnings"]), report["warnings"]
     finite_front(plane)
+
+
+def test_a_killed_batch_job_leaves_no_finished_looking_file_and_resumes(swiss_sss, tmp_path):
+    """A real SIGKILL of a real batch process (python -m tools.swiss_render) in the middle of a
+    range: every frame file that exists is complete, and the same command afterwards finishes the
+    range, renders only what is missing and removes the dead job's scratch folder."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from .conftest import REPO_ROOT
+    three_layer_scene()
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    out = str(tmp_path / "frames")
+    command = [sys.executable, "-m", "tools.swiss_render", blend, "--out", out, "--frames", "1-4", "--no-prepass"]
+    job = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    first = os.path.join(out, "shot_0001.exr")
+    deadline = time.monotonic() + 180
+    while not os.path.exists(first) and job.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert job.poll() is None, "the job ended before it could be killed: " + job.stdout.read()[-2000:]
+    os.kill(job.pid, signal.SIGKILL)
+    job.wait(timeout=60)
+    assert job.returncode == -signal.SIGKILL
+    finished = sorted(n for n in os.listdir(out) if n.endswith(".exr") and ".partial" not in n)
+    assert finished and len(finished) < 12                       # killed inside the range
+    for name in finished:
+        core("exr").verify(os.path.join(out, name))              # nothing half-written under a final name
+    resumed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True, timeout=240)
+    assert resumed.returncode == 0, resumed.stdout[-2000:] + resumed.stderr[-2000:]
+    assert "removed" in resumed.stdout and ".swiss_sss_tmp_{}".format(job.pid) in resumed.stdout
+    assert "frame 1 [1/4] already written, skipped" in resumed.stdout
+    for frame in range(1, 5):
+        for suffix, required in (("", ("Combined",)), ("_beauty", ()), ("_components", ("Image",))):
+            core("exr").verify(os.path.join(out, "shot_{:04d}{}.exr".format(frame, suffix)), required)
+    assert not [n for n in os.listdir(out) if n.startswith(".swiss_sss_tmp_")]
+
+
+def test_non_ascii_folders_for_caches_and_frames(swiss_sss, tmp_path):
+    prepass, batch = module("prepass"), module("batch")
+    folder = tmp_path / "Ñandú ü 日本 é"
+    scene, _cube = three_layer_scene()
+    report = batch.render_frames(scene, [1], str(folder / "frames"), name="plan_ü", prepass=False, log=lambda m: None)
+    assert report["rendered"] == [1] and not report["failed"]
+    core("exr").verify(report["files"][1]["passes"], ("Combined",))
+    lit_scene()
+    slab, _ = lit_slab()
+    first = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(folder / "cache"))
+    assert os.path.isfile(first["objects"]["Slab"]["cache"])
+    again = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(folder / "cache"), use_cache=True)
+    assert again["objects"]["Slab"].get("from_cache") and not again["warnings"]
