@@ -310,3 +310,26 @@ def test_non_ascii_folders_for_caches_and_frames(swiss_sss, tmp_path):
     assert os.path.isfile(first["objects"]["Slab"]["cache"])
     again = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(folder / "cache"), use_cache=True)
     assert again["objects"]["Slab"].get("from_cache") and not again["warnings"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ('{"sss1": {"weight": NaN}}', "sss1.weight must be within \\[0.0, 1.0\\] \\(got nan\\)"),
+    ('{"sss1": {"weight": -Infinity}}', "sss1.weight must be within"),
+    ('{"ior": 1e400}', "ior must be within"),
+    ('{"ior": "glass"}', "ior must be a number"),
+    ('{"near_source": 1}', "near_source must be True or False"),
+    ('{"specular1": {"glossiness": true}}', "specular1.glossiness must be a number, not True"),
+    ('{"sss2": 0.5}', "setting 'sss2' must be a dict of its fields"),
+    ('{"sss1": {"colour": [1, 0, 0]}}', "unknown setting 'colour'"),
+    ('[1, 2]', "settings must be a JSON object"),
+    ('{"sss1": {', "settings is not valid JSON"),
+], ids=["nan", "-inf", "overflow", "string", "int for bool", "bool for number", "value for a group",
+        "unknown key", "not an object", "not json"])
+def test_the_configure_operator_refuses_every_bad_value_and_changes_nothing(swiss_sss, text, message):
+    lit_scene()
+    slab, material = lit_slab()
+    before = snapshot(material)
+    with bpy.context.temp_override(object=slab, active_object=slab, material=material):
+        with pytest.raises(RuntimeError, match=message):
+            bpy.ops.swiss_sss.configure(settings=text)
+    assert snapshot(material) == before
