@@ -12,7 +12,8 @@ side (``swiss_sss_addon/``) adapts these plain functions to bpy data.
 * ``presets``       artist and measured presets
 * ``state``         what makes a table or a prepass stale (hashes of the inputs)
 * ``lut_codec``     a profile table as the pixels of a float image and back
-* ``prepass_math``  sample areas, spacing, front/back, quadrature and energy corrections, UV route
+* ``prepass_math``  sample areas, spacing, front/back, quadrature and energy corrections, normals
+* ``uv_route``      results as images through a UV map: image size, texels, island growth
 * ``prepass_gather`` the gather of every component from the samples (orchestration of profiles.gather)
 * ``exr``           multilayer EXR reading/writing, pass names, the prepass cache files
 * ``recombine``     the recombination template of the compositor group (declarative)

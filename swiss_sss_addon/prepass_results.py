@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 
 from . import compat, nodes, prepass_transfer as transfer
-from ..core import exr, prepass_math as pm
+from ..core import exr, prepass_math as pm, uv_route
 from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name
 from ..core.errors import ExrError
 from .material import group_nodes
@@ -91,7 +91,7 @@ def commit_uv(item, results):
     uv_node.uv_map = item.uv["map"]
     images = {}
     for number, component in enumerate(item.components):
-        pixels = pm.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
+        pixels = uv_route.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
         name = datablock_name("SwissSSS {} {}".format(obj.name, component))
         image = bpy.data.images.get(name)
         if image is not None and (tuple(image.size) != (size, size) or not image.is_float):

@@ -14,7 +14,7 @@ import numpy as np
 from mathutils import kdtree
 
 from . import prepass_transfer as transfer
-from ..core import prepass_math as pm, settings as plain_settings
+from ..core import prepass_math as pm, settings as plain_settings, uv_route
 from ..core.contract import datablock_name
 from ..core.errors import SwissSSSError
 from .prepass_scene import mesh_arrays
@@ -113,7 +113,7 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
     UV_COARSE sample spacings) with a UV map, the results are also gathered at the texel centres
     of an image per component, read by the node group through that UV map."""
     obj = item.obj
-    if not edge > pm.UV_COARSE * spacing:
+    if not edge > uv_route.UV_COARSE * spacing:
         return
     layers = obj.data.uv_layers
     uv_layer = next((layer for layer in layers if layer.active_render), None) or layers.active
@@ -134,18 +134,18 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
     keep = own > 0
     uv_tris = uv.reshape(-1, 2)[loops.reshape(-1, 3)][keep]
     world_tris = world[tris][keep]
-    size = pm.uv_image_size(uv_tris, world_tris, spacing)
+    size = uv_route.uv_image_size(uv_tris, world_tris, spacing)
     if size is None:
         warn("object {!r}: its UV map {!r} covers no area: the SSS is interpolated between its "
                   "vertices".format(obj.name, uv_layer.name))
         return
-    texels, points = pm.uv_texels(uv_tris, world_tris, size)
+    texels, points = uv_route.uv_texels(uv_tris, world_tris, size)
     if len(texels) > max_texels:
         # The texels are gathered like samples: the same budget holds (a Manual density of 1e6 on a
         # cube asked for 1.6M texels, 46 s and 1.1 GB). Coarser images, and say so.
         wanted = size
-        size = max(pm.UV_MIN_SIZE, int(size * math.sqrt(max_texels / len(texels))))
-        texels, points = pm.uv_texels(uv_tris, world_tris, size)
+        size = max(uv_route.UV_MIN_SIZE, int(size * math.sqrt(max_texels / len(texels))))
+        texels, points = uv_route.uv_texels(uv_tris, world_tris, size)
         warn("object {!r}: its UV image would be {} px for the sample spacing; {} px keeps it within the "
              "budget of {} texels (max_samples), the SSS is interpolated at that resolution".format(
                  obj.name, wanted, size, max_texels))

@@ -19,5 +19,5 @@ print(" ".join(names))
 def test_every_core_module_imports_and_runs_without_blender():
     names = run_without_blender(CODE).split()
     for wanted in ("contract", "errors", "settings", "medium", "state", "presets", "lut_codec", "prepass_math",
-                   "prepass_gather", "exr", "recombine", "regrade", "output", "cli_args"):
+                   "prepass_gather", "uv_route", "exr", "recombine", "regrade", "output", "cli_args"):
         assert wanted in names

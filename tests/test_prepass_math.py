@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from core import prepass_math as pm
+from core import uv_route
 
 
 def _grid(n, size=1.0):
@@ -139,16 +140,16 @@ def test_sanitize_and_edge_response():
 def test_uv_texels_cover_a_mapped_quad_once_at_the_texel_centres():
     uv = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], float)
     world = np.array([[[0, 0, 0], [2, 0, 0], [2, 2, 0]], [[0, 0, 0], [2, 2, 0], [0, 2, 0]]], float)
-    assert pm.uv_image_size(uv, world, 0.25) == 16                    # 2 texels per sample spacing
-    texels, points = pm.uv_texels(uv, world, 8)
+    assert uv_route.uv_image_size(uv, world, 0.25) == 16                    # 2 texels per sample spacing
+    texels, points = uv_route.uv_texels(uv, world, 8)
     assert sorted(texels) == list(range(64))                            # every texel once
     row, column = np.divmod(texels, 8)
     np.testing.assert_allclose(points[:, 0], 2 * (column + 0.5) / 8)
     np.testing.assert_allclose(points[:, 1], 2 * (row + 0.5) / 8)      # row 0 = v near 0
     half = texels[column < 4]                                           # only the left half filled
-    image = pm.uv_image(8, half, np.ones((len(half), 3)), dilate=2)
+    image = uv_route.uv_image(8, half, np.ones((len(half), 3)), dilate=2)
     assert image.shape == (8, 8, 4) and np.all(image[:, :6, :3] == 1) and np.all(image[:, 6:, :3] == 0)
-    assert pm.uv_image_size(np.zeros((1, 3, 2)), world[:1], 0.25) is None
+    assert uv_route.uv_image_size(np.zeros((1, 3, 2)), world[:1], 0.25) is None
 
 
 def test_signed_volume_tells_inward_normals_of_a_closed_mesh():
