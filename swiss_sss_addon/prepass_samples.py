@@ -100,6 +100,10 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
     item.info["samples"] = int(len(co))
     item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
+    if camera is not None and camera["type"] != "ORTHO" and len(co) and \
+            pm.nearest_distance_to_box(camera["location"], item.positions) == 0.0 and item.info["back_fraction"] > 0.99:
+        warn("object {!r}: the camera is inside it, so every sample counts as back (front components stay "
+             "black): move the camera out, or render it without S(wi)SS".format(obj.name))
     attribute = mesh.color_attributes.new(BAKE_ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
     item.bake_attribute = attribute.name
     mesh.color_attributes.active_color = attribute

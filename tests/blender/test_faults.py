@@ -333,3 +333,21 @@ def test_the_configure_operator_refuses_every_bad_value_and_changes_nothing(swis
         with pytest.raises(RuntimeError, match=message):
             bpy.ops.swiss_sss.configure(settings=text)
     assert snapshot(material) == before
+
+
+def test_a_camera_inside_the_object_is_named(swiss_sss):
+    """Inside a closed object every sample faces away from the camera: all back, front SSS black."""
+    prepass = module("prepass")
+    empty_scene()
+    add_sun()
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.05)
+    ball = bpy.context.active_object
+    swiss(ball, "DIPOLE")
+    add_camera(location=(0.0, 0.0, 1.0))
+    outside = prepass.bake_prepass(objects=[ball], samples=1, write_cache_files=False, max_samples=3000)
+    assert not [w for w in outside["warnings"] if "camera is inside" in w]
+    bpy.context.scene.camera.location = (0.0, 0.0, 0.01)
+    inside = prepass.bake_prepass(objects=[ball], samples=1, write_cache_files=False, max_samples=3000)
+    found = [w for w in inside["warnings"] if "camera is inside" in w]
+    assert len(found) == 1 and "'Icosphere'" in found[0] and "move the camera out" in found[0]
+    assert inside["objects"]["Icosphere"]["back_fraction"] == 1.0
