@@ -19,13 +19,14 @@ import math
 
 import numpy as np
 
+from ._physics import gather
 from .contract import COMPONENT_SOURCE, REFLECTED_COMPONENTS
 from .settings import component_weight, components
 
 DEFAULT_SAMPLES_PER_MFP = 4.0       # Auto density: samples per smallest mean free path
 MAX_SAMPLES = 400_000               # per object: the temporary sample mesh is not refined beyond this
 MAX_SUBDIVISION_STEPS = 6           # each step halves the edges (x4 samples)
-FRONT, BACK = 0, 1                  # a sample's side code (int8) in the arrays given to profiles.gather
+FRONT, BACK = gather.FRONT, gather.BACK   # a sample's side code (int8), as profiles.gather reads it
 # The quadrature correction 1/lattice_factor is capped at 5x: a lattice far coarser than the
 # profile (factor -> 0) must not blow a sample's power up; at that coarseness the mesh is refined.
 LATTICE_FLOOR = 0.2

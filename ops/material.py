@@ -44,6 +44,8 @@ def _material(context):
 class SWISS_SSS_OT_setup_material(ReportingOperator, bpy.types.Operator):
     """Create or convert the active material to S(wi)SS; the existing nodes are kept"""
 
+    HINTS = {SharedMaterialError: SHARED_HINT}
+
     bl_idname = "swiss_sss.setup_material"
     bl_label = "Set Up S(wi)SS Material"
     bl_options = {'REGISTER', 'UNDO'}
@@ -90,8 +92,6 @@ class SWISS_SSS_OT_setup_material(ReportingOperator, bpy.types.Operator):
         try:
             material = api.setup_material(target, preset=None if self.preset == 'NONE' else self.preset,
                                           settings=settings, allow_shared=self.allow_shared, context=context)
-        except SharedMaterialError as error:
-            return self.refuse(error, SHARED_HINT)
         except self.REFUSALS as error:
             return self.refuse(error)
         return self.done("S(wi)SS set up on material {!r}".format(material.name))
@@ -99,6 +99,8 @@ class SWISS_SSS_OT_setup_material(ReportingOperator, bpy.types.Operator):
 
 class SWISS_SSS_OT_apply_preset(ReportingOperator, bpy.types.Operator):
     """Replace the material's S(wi)SS settings by a preset; a material not set up yet is set up"""
+
+    HINTS = {SharedMaterialError: SHARED_HINT}
 
     bl_idname = "swiss_sss.apply_preset"
     bl_label = "Apply S(wi)SS Preset"
@@ -116,8 +118,6 @@ class SWISS_SSS_OT_apply_preset(ReportingOperator, bpy.types.Operator):
             return {'CANCELLED'}
         try:
             load_api().apply_preset(_material(context), self.preset, context.scene)
-        except SharedMaterialError as error:
-            return self.refuse(error, SHARED_HINT)
         except self.REFUSALS as error:
             return self.refuse(error)
         return {'FINISHED'}

@@ -36,8 +36,8 @@ from ..core._physics import profiles
 from ..core.contract import COMPONENT_SOURCE, RENDER_ENGINE
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
-from .material import read_settings, swiss_materials
-from .prepass_scene import camera_info, check_objects, prepass_objects
+from .material import read_settings
+from .prepass_scene import camera_info, check_objects, nothing_to_compute, prepass_objects
 from .tables import material_luts
 
 DEFAULT_SAMPLES = 16
@@ -100,7 +100,7 @@ class PrepassJob:
         if objects is None:
             objects = prepass_objects(self.scene, self.view_layer, selected_only)
             if not objects:
-                raise SwissSSSError(_nothing_to_compute(self.view_layer, selected_only))
+                raise SwissSSSError(nothing_to_compute(self.view_layer, selected_only))
         items = [_Item(obj, material, slots) for obj, material, slots in check_objects(self.scene, objects)]
         # A material whose SSS is switched off has nothing to gather: its objects are left out (they
         # still cast shadows and bounce light in the bake), the others are computed.
@@ -234,19 +234,6 @@ class PrepassJob:
             if mesh is not None and mesh.users == 0:
                 bpy.data.meshes.remove(mesh)
         self._temps.clear()
-
-
-def _nothing_to_compute(view_layer, selected_only):
-    """Why prepass_objects found no object, as the message the user sees."""
-    candidates = [o for o in view_layer.objects if o.type == 'MESH' and swiss_materials(o)]
-    hidden = [o.name for o in candidates if o.hide_render]
-    if hidden:
-        return ("no mesh object to compute: {} {} hidden from rendering (enable Render in the outliner's "
-                "restriction toggles, or pass objects=)".format(", ".join(repr(n) for n in hidden[:5]),
-                                                                "is" if len(hidden) == 1 else "are"))
-    if selected_only and candidates:
-        return "no selected mesh object uses an enabled S(wi)SS material (select one, or choose All)"
-    return "no mesh object uses an enabled S(wi)SS material (set one up with Set Up S(wi)SS Material)"
 
 
 def bake_prepass(context=None, objects=None, selected_only=False, **options):

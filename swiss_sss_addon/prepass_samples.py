@@ -100,8 +100,8 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
     item.info["samples"] = int(len(co))
     item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
-    if camera is not None and camera["type"] != "ORTHO" and len(co) and \
-            pm.nearest_distance_to_box(camera["location"], item.positions) == 0.0 and item.info["back_fraction"] > 0.99:
+    if camera is not None and camera["type"] != "ORTHO" and len(co) and distance == 0.0 and \
+            item.info["back_fraction"] > 0.99:      # distance: camera to the object's box, from the density step
         warn("object {!r}: the camera is inside it, so every sample counts as back (front components stay "
              "black): move the camera out, or render it without S(wi)SS".format(obj.name))
     attribute = mesh.color_attributes.new(BAKE_ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
@@ -146,7 +146,7 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
     texels, points = uv_route.uv_texels(uv_tris, world_tris, size)
     if len(texels) > max_texels:
         # The texels are gathered like samples: the same budget holds (a Manual density of 1e6 on a
-        # cube asked for 1.6M texels, 46 s and 1.1 GB). Coarser images, and say so.
+        # cube asked for a 2048 px image). Coarser images, and say so.
         wanted = size
         size = max(uv_route.UV_MIN_SIZE, int(size * math.sqrt(max_texels / len(texels))))
         texels, points = uv_route.uv_texels(uv_tris, world_tris, size)

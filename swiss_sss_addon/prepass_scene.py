@@ -23,6 +23,19 @@ def prepass_objects(scene, view_layer, selected_only=False):
     return out
 
 
+def nothing_to_compute(view_layer, selected_only):
+    """Why prepass_objects found no object, as the message the user sees."""
+    candidates = [o for o in view_layer.objects if o.type == 'MESH' and swiss_materials(o)]
+    hidden = [o.name for o in candidates if o.hide_render]
+    if hidden:
+        return ("no mesh object to compute: {} {} hidden from rendering (enable Render in the outliner's "
+                "restriction toggles, or pass objects=)".format(", ".join(repr(n) for n in hidden[:5]),
+                                                                "is" if len(hidden) == 1 else "are"))
+    if selected_only and candidates:
+        return "no selected mesh object uses an enabled S(wi)SS material (select one, or choose All)"
+    return "no mesh object uses an enabled S(wi)SS material (set one up with Set Up S(wi)SS Material)"
+
+
 def check_objects(scene, objects):
     """[(object, material, slots)] of objects the prepass can take; SwissSSSError naming the first
     that it cannot (not a mesh, linked, not in the scene, no or several S(wi)SS materials, a mesh

@@ -246,7 +246,7 @@ def test_inward_normals_are_named_with_the_fix(swiss_sss):
 
 def test_the_uv_route_stays_within_the_sample_budget(swiss_sss):
     """Manual density at its documented maximum on a coarse mesh with UVs asked for a 2048 px image
-    (1.6M texels gathered: 46 s, 1.1 GB on a cube); the texels now keep the sample budget, with a word."""
+    whatever the budget; the texels now keep the sample budget, with a word."""
     api, prepass = module("api"), module("prepass")
     lit_scene()
     bpy.ops.mesh.primitive_plane_add(size=0.05)
