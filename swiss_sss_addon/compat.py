@@ -172,17 +172,21 @@ def configure_file_output(node, directory, file_name, layer_names):
             items.clear()
             for name in layer_names:
                 items.new('RGBA', name)
-    else:
-        node.base_path = os.path.join(directory, file_name)
-        slots = node.layer_slots
-        if [s.name for s in slots] != list(layer_names):
-            slots.clear()
-            for name in layer_names:
-                slots.new(name)
-    sockets = {}
-    for name in layer_names:
-        sockets[name] = next(s for s in node.inputs if s.name == name)
-    return sockets
+        return {name: next(s for s in node.inputs if s.name == name) for name in layer_names}
+    node.base_path = os.path.join(directory, file_name)
+    # 4.x: slots are renamed in place and only surplus ones removed: Blender 4.5 leaks every
+    # removed slot ("Not freed memory blocks: 1" at exit per slot, BLENDER_NOTES P10). A slot's
+    # socket keeps its old name until the tree updates, so sockets are matched by position.
+    slots = node.layer_slots
+    for index, name in enumerate(layer_names):
+        if index < len(slots):
+            if slots[index].name != name:
+                slots[index].name = name
+        else:
+            slots.new(name)
+    while len(slots) > len(layer_names):
+        slots.remove(node.inputs[len(slots) - 1])
+    return {name: node.inputs[index] for index, name in enumerate(layer_names)}
 
 
 def file_output_directory(node):

@@ -289,6 +289,8 @@ def test_a_killed_batch_job_leaves_no_finished_looking_file_and_resumes(swiss_ss
         core("exr").verify(os.path.join(out, name))              # nothing half-written under a final name
     resumed = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True, timeout=240)
     assert resumed.returncode == 0, resumed.stdout[-2000:] + resumed.stderr[-2000:]
+    # The job builds the compositor's File Output: 4.5 leaked each slot it removed (BLENDER_NOTES P10)
+    assert "Not freed memory blocks" not in resumed.stdout + resumed.stderr
     assert "removed" in resumed.stdout and ".swiss_sss_tmp_{}".format(job.pid) in resumed.stdout
     assert "frame 1 [1/4] already written, skipped" in resumed.stdout
     for frame in range(1, 5):
