@@ -24,6 +24,7 @@ IMAGE_MARK = "swiss_sss_prepass_image"
 def commit(items, scene, folder, write_cache_files, warn, report):
     """Write every item's results (cached or computed) to its object; report[name] = item.info."""
     frame = scene.frame_current
+    unwritten = []                     # (path, error): one warning for all, after the loop
     for item in items:
         obj, mesh = item.obj, item.obj.data
         results = item.cached if item.cached is not None else item.results
@@ -63,8 +64,14 @@ def commit(items, scene, folder, write_cache_files, warn, report):
                             cache_digest(item.digest, scene, obj), frame)
                 item.info["cache"] = path
             except (ExrError, OSError, RuntimeError) as error:  # a cache is optional: warn, keep the results
-                warn("could not write the cache {}: {}".format(path, error))
+                unwritten.append((path, getattr(error, "strerror", None) or str(error)))
         report[obj.name] = item.info
+    if unwritten:
+        path, reason = unwritten[0]
+        more = " and {} other object{}".format(len(unwritten) - 1, "s" if len(unwritten) > 2 else "") \
+            if len(unwritten) > 1 else ""
+        warn("could not write the prepass cache {}{} ({}): the results are in the scene, but the next run "
+             "with Use Cache computes them again; choose a writable Cache Folder".format(path, more, reason))
 
 
 def commit_uv(item, results):

@@ -2,8 +2,10 @@
 
 Imported by the tests (``from .helpers import ...``); no test lives here.
 """
+import contextlib
 import importlib
 import os
+import subprocess
 import tempfile
 import types
 
@@ -251,3 +253,33 @@ def draw_panel(panel_name, material, scene, engine="CYCLES"):
 
 def panel_labels(log):
     return [kwargs.get("text", "") for name, args, kwargs in log if name == "label"]
+
+
+def _writable(folder):
+    try:
+        probe = tempfile.NamedTemporaryFile(dir=folder, delete=True)
+    except OSError:
+        return False
+    probe.close()
+    return True
+
+
+@contextlib.contextmanager
+def read_only_folder(path):
+    """``path`` as a folder nobody can write into for the duration, then writable again. Mode 0555
+    stops a normal user; the tests usually run as root, which writes through permissions, so the
+    folder is then also made immutable (``chattr +i``, ext4/xfs/btrfs). Skipped only where
+    neither is possible (a filesystem without attributes, as root): the fault cannot be made."""
+    os.makedirs(path, exist_ok=True)
+    os.chmod(path, 0o555)
+    immutable = False
+    if _writable(path):
+        immutable = subprocess.run(["chattr", "+i", path], capture_output=True).returncode == 0
+    try:
+        if _writable(path):
+            pytest.skip("cannot make a read-only folder here (root on a filesystem without chattr)")
+        yield path
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", path], check=True)
+        os.chmod(path, 0o755)

@@ -11,8 +11,8 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, snapshot, swiss,
-                      three_layer_scene)
+from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, read_only_folder,
+                      snapshot, swiss, three_layer_scene)
 
 OpenEXR = pytest.importorskip("OpenEXR")
 
@@ -312,6 +312,52 @@ def test_non_ascii_folders_for_caches_and_frames(swiss_sss, tmp_path):
     assert os.path.isfile(first["objects"]["Slab"]["cache"])
     again = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(folder / "cache"), use_cache=True)
     assert again["objects"]["Slab"].get("from_cache") and not again["warnings"]
+
+
+def test_read_only_folders_for_caches_frames_and_regrades(swiss_sss, tmp_path):
+    """A frames folder nobody can write: the batch job (function and command line) is refused
+    before anything renders, naming the folder. A regrade into it: exit 2 naming the file. A cache
+    folder nobody can write: the prepass keeps its results and says once, for every object, that
+    the cache was not written and what to do. Nothing is left in the folder."""
+    import subprocess
+    import sys
+    from .conftest import REPO_ROOT
+    prepass, batch = module("prepass"), module("batch")
+    locked = str(tmp_path / "locked")
+    scene, _cube = three_layer_scene()
+    source = batch.render_frames(scene, [1], str(tmp_path / "ok"), prepass=False,
+                                 log=lambda m: None)["files"][1]["passes"]
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    with read_only_folder(locked):
+        kept = scene.render.filepath
+        frames = os.path.join(locked, "frames")
+        with pytest.raises(core("errors").OutputFolderError, match="output folder {} is not writable".format(frames)):
+            batch.render_frames(scene, [1], frames, prepass=False, log=lambda m: None)
+        assert scene.render.filepath == kept
+        job = subprocess.run([sys.executable, "-m", "tools.swiss_render", blend, "--out", locked, "--no-prepass"],
+                             cwd=REPO_ROOT, capture_output=True, text=True, timeout=240)
+        assert job.returncode == 2, job.stdout[-2000:] + job.stderr[-2000:]
+        assert "swiss_render: error: output folder {} is not writable".format(locked) in job.stderr
+
+        regraded = os.path.join(locked, "graded.exr")
+        graded = subprocess.run([sys.executable, "tools/swiss_regrade.py", source, "-o", regraded],
+                                cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+        assert graded.returncode == 2, graded.stderr
+        assert "swiss_regrade: error: {}: could not write".format(regraded) in graded.stderr
+
+        lit_scene()
+        first, _ = lit_slab("SlabA", x=-0.1)
+        second, _ = lit_slab("SlabB", x=0.1)
+        report = prepass.bake_prepass(objects=[first, second], samples=1, cache_dir=locked)
+        assert sorted(report["objects"]) == ["SlabA", "SlabB"]
+        finite_front(first), finite_front(second)
+        unwritten = [w for w in report["warnings"] if "could not write the prepass cache" in w]
+        assert len(unwritten) == 1, report["warnings"]
+        assert locked in unwritten[0] and "1 other object" in unwritten[0]
+        assert "choose a writable Cache Folder" in unwritten[0]
+        assert not any("cache" in info for info in report["objects"].values())
+        assert os.listdir(locked) == []
 
 
 @pytest.mark.parametrize("text, message", [
