@@ -197,10 +197,11 @@ def write_cache(path, values, digest, frame):
 
 def read_cache(path, digest=None, count=None):
     """{component: (count, 3)} from a cache file, or None when absent, without OpenEXR, or made
-    with other inputs (another digest or vertex count).
+    with other inputs (another digest).
 
     A file that is there but cannot be trusted raises ExrError naming the file and what is wrong:
-    unreadable, truncated, empty or corrupt, a component without its channels, fewer values than
+    unreadable, truncated, empty or corrupt, not a prepass cache (an EXR without its header), the
+    inputs' digest but another vertex count, a component without its channels, fewer values than
     vertices, or NaN, infinite or negative values (the prepass then warns and recomputes).
     """
     try:
@@ -218,8 +219,12 @@ def read_cache(path, digest=None, count=None):
     except Exception as error:  # OpenEXR raises RuntimeError / ValueError / others on bad data
         raise ExrError("{}: not a readable prepass cache ({}: {})".format(
             path, type(error).__name__, str(error).strip() or "no detail"))
-    if (digest is not None and stored_digest != digest) or (count is not None and n != count):
-        return None
+    if stored_digest is None:
+        raise ExrError("{}: not a S(wi)SS prepass cache (its header has no swiss_sss_hash)".format(path))
+    if digest is not None and stored_digest != digest:
+        return None                      # made with other inputs: an old cache, computed again
+    if count is not None and n != count:  # the inputs' digest but another mesh: copied or edited
+        raise ExrError("{}: the prepass cache is for {} vertices, the mesh has {}".format(path, n, count))
     channels = read_channels(path)       # raises ExrError for truncated or corrupt pixel data
     if not components:
         raise ExrError("{}: the prepass cache names no components".format(path))

@@ -179,6 +179,9 @@ FAULTS = {
     "not an exr": lambda path: open(path, "w").write("hello"),
     "nan and inf": lambda path: _rewrite(path, _nan),
     "incomplete": lambda path: _rewrite(path, lambda v: {"other": v["sss1_front"]}),
+    # foreign files: an EXR that is not a cache, and the inputs' digest over another mesh's values
+    "a plain exr": lambda path: core("exr").write_layers(path, {"": np.ones((4, 4, 4), np.float32)}),
+    "another vertex count": lambda path: _rewrite(path, lambda v: {k: a[:-1] for k, a in v.items()}),
 }
 
 
