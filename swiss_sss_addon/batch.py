@@ -22,10 +22,10 @@ import time
 import bpy
 
 from . import compat, compositor, passes, prepass as prepass_module
-from ..core import exr, output
+from ..core import exr, output, settings as plain_settings
 from ..core.contract import RENDER_ENGINE
 from ..core.errors import BatchError, ExrError
-from .material import scene_materials
+from .material import read_settings, scene_materials
 
 
 def extension_prepass(options=None):
@@ -81,6 +81,7 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     if scene.render.engine != RENDER_ENGINE:
         raise BatchError("scene {!r} renders with {}: S(wi)SS renders with Cycles only (its node group and "
                          "passes); set Render Engine to Cycles".format(scene.name, scene.render.engine))
+    _check_materials(scene)
     output_dir = output.check_output_dir(output_dir)
     name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
     report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
@@ -136,6 +137,16 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     log("swiss_sss: done: {} rendered, {} skipped, {} failed".format(
         len(report["rendered"]), len(report["skipped"]), len(report["failed"])))
     return report
+
+
+def _check_materials(scene):
+    """Refuse a job whose S(wi)SS materials hold settings that fail validation (e.g. NaN set by a
+    script or a driver): their group keeps older values, so the frames would not show the settings."""
+    for material in scene_materials(scene):
+        errors = plain_settings.validate(read_settings(material))
+        if errors:
+            raise BatchError("material {!r}: {}; fix it in the S(wi)SS panel (its warnings list every "
+                             "field)".format(material.name, "; ".join(errors[:3])))
 
 
 def _broken_output(paths, wanted):

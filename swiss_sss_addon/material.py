@@ -297,7 +297,8 @@ def restore_previous_surface(material):
 # -- live node values -----------------------------------------------------------------------------
 
 def sync(material):
-    """Bring the material's group (structure) and group-node values up to date with its settings."""
+    """Bring the material's group (structure) and group-node values up to date with its settings
+    when they are valid (else the group is left as it is)."""
     if material is None or material.node_tree is None or compat.is_linked_data(material):
         return
     settings = read_settings(material)
@@ -310,6 +311,11 @@ def sync(material):
         if output is not None and any(link.from_node == found[0] for link in compat.socket(output.inputs, "Surface").links):
             restore_previous_surface(material)
             found[0]["swiss_sss_disconnected"] = True
+        return
+    if plain_settings.validate(settings):
+        # A value no setting may hold (NaN from a script or driver, an infinite radius): the group
+        # keeps its last valid values, so no NaN reaches a render; the panel lists the error
+        # (scene_state.warnings_for) and baking, the prepass and batch renders refuse it.
         return
     components = plain_settings.components(settings)
     if found[0].node_tree is None or found[0].node_tree.get(nodes.SIGNATURE_KEY) != " ".join(components) \

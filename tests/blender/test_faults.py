@@ -11,8 +11,8 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, read_only_folder,
-                      snapshot, swiss, three_layer_scene)
+from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, group_node, input_values,
+                      module, read_only_folder, snapshot, swiss, three_layer_scene)
 
 OpenEXR = pytest.importorskip("OpenEXR")
 
@@ -112,6 +112,73 @@ def test_infinity_typed_into_a_property_is_refused_at_bake(swiss_sss, field, val
     assert any(message in m for m in api.warnings_for(material, bpy.context.scene))
     with pytest.raises(api.SwissSSSError, match=message):
         api.bake_profiles(material)
+
+
+def _float_fields(group, prefix=""):
+    """(dotted name, property group path, identifier, length) of every float setting."""
+    for prop in group.bl_rna.properties:
+        if prop.type == 'POINTER' and prop.identifier in ("sss1", "sss2", "sss3", "specular1", "specular2"):
+            yield from _float_fields(getattr(group, prop.identifier), prefix + prop.identifier + ".")
+        elif prop.type == 'FLOAT':
+            yield prefix + prop.identifier, group, prop.identifier, prop.array_length
+
+
+PHYSICAL_FIELDS = ("sigma_a", "sigma_s_prime", "g")      # a layer's coefficients in the PHYSICAL mode
+
+
+def _nan_problems(material, fields, checked, scene, cube, folder):
+    """Set NaN in each field in turn (the first channel of a vector); what went wrong, as lines.
+    Every field must leave the group's inputs as they were; the ``checked`` ones (those the
+    material uses) must also be named by the panel and refused by baking, the prepass and a batch job."""
+    api, batch, prepass = module("api"), module("batch"), module("prepass")
+    good = input_values(group_node(material))
+    problems = []
+    for name, group, identifier, length in fields:
+        kept = tuple(getattr(group, identifier)) if length else getattr(group, identifier)
+        setattr(group, identifier, (math.nan,) + kept[1:] if length else math.nan)     # the panel's route
+        now = input_values(group_node(material))
+        if now != good:
+            problems.append("{}: group inputs changed to {}".format(
+                name, {k: v for k, v in now.items() if v != good.get(k)}))
+        if checked(identifier):
+            if not any(name in w for w in api.warnings_for(material, scene)):
+                problems.append("{}: not in the panel's warnings".format(name))
+            for what, call, error in (
+                    ("bake", lambda: api.bake_profiles(material), api.SwissSSSError),
+                    ("prepass", lambda: prepass.bake_prepass(objects=[cube], samples=1, write_cache_files=False),
+                     api.SwissSSSError),
+                    ("batch", lambda: batch.render_frames(scene, [1], folder, prepass=False, log=lambda m: None),
+                     core("errors").BatchError)):
+                try:
+                    call()
+                    problems.append("{}: {} accepted NaN".format(name, what))
+                except error as refused:
+                    if name not in str(refused):
+                        problems.append("{}: {} refused without naming it: {}".format(name, what, refused))
+        setattr(group, identifier, kept)
+        if input_values(group_node(material)) != good:
+            problems.append("{}: inputs not back after the value was typed back".format(name))
+    return problems
+
+
+def test_nan_set_in_any_float_property_never_reaches_a_render(swiss_sss, tmp_path):
+    """Blender stores NaN in a float property (a script, a driver, an add-on): for every float
+    setting of the material, in both input modes, the group keeps its last valid values (no NaN in
+    any input); a setting the material uses is named by the panel and refused by baking, the
+    prepass and a batch job; typing the value back brings the inputs back."""
+    api = module("api")
+    scene, cube = three_layer_scene()
+    material = cube.active_material
+    api.bake_profiles(material)
+    fields = list(_float_fields(material.swiss_sss))
+    assert len(fields) >= 30                      # every layer, specular and global float
+    problems = _nan_problems(material, fields, lambda i: i not in PHYSICAL_FIELDS, scene, cube, str(tmp_path))
+    api.configure(material, {k: {"input_mode": "PHYSICAL"} for k in ("sss1", "sss2", "sss3")})
+    api.bake_profiles(material)
+    layer_fields = [f for f in fields if f[2] in PHYSICAL_FIELDS]
+    problems += _nan_problems(material, layer_fields, lambda i: True, scene, cube, str(tmp_path))
+    assert not problems, "\n".join(problems)
+    assert not os.listdir(tmp_path)
 
 
 @pytest.mark.parametrize("changes, message", [
