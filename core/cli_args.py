@@ -9,6 +9,7 @@ import argparse
 import os
 
 from . import output
+from .contract import MAX_BAKE_SAMPLES
 from .errors import OutputFolderError, UsageError
 
 PROG = "swiss_render"
@@ -78,8 +79,9 @@ def parse_args(argv):
         raise UsageError("no such .blend file: {}".format(args.blend))
     if args.samples is not None and args.samples < 1:
         raise UsageError("--samples must be >= 1 (got {})".format(args.samples))
-    if args.prepass_samples is not None and args.prepass_samples < 1:
-        raise UsageError("--prepass-samples must be >= 1 (got {})".format(args.prepass_samples))
+    if args.prepass_samples is not None and not 1 <= args.prepass_samples <= MAX_BAKE_SAMPLES:
+        raise UsageError("--prepass-samples must be within 1 to {} (got {})".format(MAX_BAKE_SAMPLES,
+                                                                                 args.prepass_samples))
     try:
         args.out = output.check_output_dir(args.out)
     except OutputFolderError as error:

@@ -40,6 +40,7 @@ PREPASS_SCENE_PROPERTY = "swiss_sss_prepass_scene"   # object: the scene fingerp
 # The render engine S(wi)SS renders with: its node group (Attribute, AOV Output, subsurface
 # preview) and the passes the compositor reads are Cycles'. EEVEE and Workbench render without them.
 RENDER_ENGINE = "CYCLES"
+MAX_BAKE_SAMPLES = 4096       # Cycles samples of the prepass's irradiance bake (its time grows linearly)
 
 # Blender stores datablock and node names in 64-byte buffers (63 bytes and the terminator).
 NAME_LIMIT_BYTES = 63

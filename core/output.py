@@ -12,30 +12,33 @@ PARTIAL = ".partial"                    # a file being written: <name>.partial.e
 SCRATCH_PREFIX = ".swiss_sss_tmp_"      # + pid: the File Output's scratch folder of a running job
 
 
-def check_output_dir(path, unsaved_file=False, as_typed=None):
+def check_output_dir(path, unsaved_file=False, as_typed=None, label="Output Folder"):
     """The absolute output folder, created when missing and proven writable.
 
     path: the folder as resolved (Blender's ``//`` already expanded). A relative result is refused:
     in an unsaved file ``//`` stays relative to the process's working folder, which is not where a
     user looks for the frames (``unsaved_file`` and ``as_typed`` only make that message precise).
+    label: the field's name in the user interface, for the messages.
     Raises OutputFolderError naming the folder and the fix.
     """
+    what = label.lower()
     shown = as_typed if as_typed is not None else path
     if path is None or not str(path).strip():
-        raise OutputFolderError("no output folder: choose an Output Folder")
+        raise OutputFolderError("no {}: choose {} {}".format(what, "an" if label[0] in "AEIOU" else "a", label))
     path = str(path).strip()
     if as_typed is not None and not os.path.isabs(path):
-        raise OutputFolderError("output folder {!r} is relative{}; save the file first or choose an absolute "
-                                "Output Folder".format(shown, " to the .blend file, which is not saved"
-                                                       if unsaved_file else ""))
+        raise OutputFolderError("{} {!r} is relative{}; save the file first or choose an absolute {}".format(
+            what, shown, " to the .blend file, which is not saved" if unsaved_file else "", label))
     path = os.path.abspath(path)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise OutputFolderError("{} {} is a file; choose a folder as {}".format(what, path, label))
     try:
         os.makedirs(path, exist_ok=True)
         handle, probe = tempfile.mkstemp(prefix=".swiss_sss_write_test_", dir=path)
         os.close(handle)
         os.remove(probe)
     except OSError as error:
-        raise OutputFolderError("output folder {} is not writable ({})".format(path, error.strerror or error))
+        raise OutputFolderError("{} {} is not writable ({})".format(what, path, error.strerror or error))
     return path
 
 

@@ -2,7 +2,10 @@
 import bpy
 from bpy.props import StringProperty
 
+from ..core.errors import OutputFolderError
 from ..swiss_sss_addon import load_api
+from ..swiss_sss_addon.compat import BLEND_RELATIVE_PATH
+from .reporting import ReportingOperator
 
 
 class SWISS_SSS_OT_setup_passes(bpy.types.Operator):
@@ -26,7 +29,7 @@ class SWISS_SSS_OT_setup_passes(bpy.types.Operator):
         return {'FINISHED'}
 
 
-class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
+class SWISS_SSS_OT_build_compositor(ReportingOperator, bpy.types.Operator):
     """Build the "S(wi)SS Recombine" compositor group and wire it to the output and a multilayer File Output"""
 
     bl_idname = "swiss_sss.build_compositor"
@@ -34,6 +37,7 @@ class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     file_output_dir: StringProperty(name="Components Folder", subtype='DIR_PATH', default="",
+                                    options=BLEND_RELATIVE_PATH,
                                     description="Where the File Output writes the components EXR "
                                                 "(empty: keep the current folder, or //swiss_sss_components)")
 
@@ -41,9 +45,14 @@ class SWISS_SSS_OT_build_compositor(bpy.types.Operator):
     def poll(cls, context):
         return getattr(context, "scene", None) is not None
 
+    REFUSALS = (OutputFolderError,)
+
     def execute(self, context):
-        report = load_api().build_compositor(context.scene, view_layer=context.view_layer,
-                                            file_output_dir=self.file_output_dir or None)
+        try:
+            report = load_api().build_compositor(context.scene, view_layer=context.view_layer,
+                                                file_output_dir=self.file_output_dir or None)
+        except self.REFUSALS as error:
+            return self.refuse(error)
         message = "compositor group {!r} wired".format(report["group"])
         if "Combined" in report["missing"]:
             self.report({'WARNING'}, message + "; the view layer renders no Combined pass")

@@ -7,6 +7,7 @@ from bpy.props import BoolProperty, IntProperty, StringProperty
 from ..core import output
 from ..core.errors import BatchError
 from ..swiss_sss_addon import load_api
+from ..swiss_sss_addon.compat import BLEND_RELATIVE_PATH
 from .reporting import ReportingOperator
 
 
@@ -18,6 +19,7 @@ class SWISS_SSS_OT_render(ReportingOperator, bpy.types.Operator):
     bl_options = {'REGISTER'}
 
     output_dir: StringProperty(name="Output Folder", subtype='DIR_PATH', default="//swiss_sss_render",
+                               options=BLEND_RELATIVE_PATH,
                                description="Where the EXRs go; // is the saved .blend's folder "
                                            "(an unsaved file needs an absolute folder)")
     # SKIP_SAVE: the dialog starts from the scene's current range each time.

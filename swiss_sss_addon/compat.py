@@ -12,6 +12,9 @@ from ..core.exr import PASS_LONG_NAMES
 
 VERSION = tuple(bpy.app.version)
 IS_5X = VERSION >= (5, 0, 0)
+# A folder property that takes Blender's "//" (relative to the .blend): 4.5 added the option and 5.x
+# warns without it ('does not support blend relative "//" prefix'); older versions do not know it.
+BLEND_RELATIVE_PATH = {'PATH_SUPPORTS_BLEND_RELATIVE'} if VERSION >= (4, 5, 0) else set()
 
 # Cycles' Random Walk subsurface reads its Radius input as 4π × mean free path up to Blender 5.2
 # (``bssrdf_setup_radius`` scaled it by 1/(4π)); Cycles commit e5f416414 ("Removing legacy scaling of

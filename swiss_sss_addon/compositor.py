@@ -10,6 +10,7 @@ import bpy
 
 from . import compat
 from ..core import recombine
+from ..core.output import check_output_dir
 
 NODE_MARK = "swiss_sss"
 VERSION_KEY = "swiss_sss_template_version"
@@ -183,7 +184,12 @@ def _render_layers_output(render_layers, name):
 
 def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
     """Instance the recombination group in the scene's compositor and wire it; returns a report
-    {"group", "linked", "missing", "file_output_dir"}. Idempotent; user nodes stay."""
+    {"group", "linked", "missing", "file_output_dir"}. Idempotent; user nodes stay. A
+    ``file_output_dir`` given is checked first (absolute once ``//`` is resolved, a folder, writable:
+    OutputFolderError otherwise, nothing changed)."""
+    if file_output_dir is not None:
+        file_output_dir = check_output_dir(bpy.path.abspath(file_output_dir), unsaved_file=not bpy.data.filepath,
+                                                  as_typed=file_output_dir, label="Components Folder")
     view_layer = view_layer or scene.view_layers[0]
     group = ensure_group()
     tree = compat.scene_compositor_tree(scene)

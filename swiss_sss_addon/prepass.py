@@ -26,6 +26,7 @@ Per object using an S(wi)SS material (one S(wi)SS material per object):
 Nothing of the user's data changes before every object is computed: a failure or a cancel leaves
 the scene as it was (temporary data removed, materials, visibility, selection and settings back).
 """
+import numbers
 import time
 
 import bpy
@@ -33,7 +34,7 @@ import bpy
 from . import prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
-from ..core.contract import COMPONENT_SOURCE, RENDER_ENGINE
+from ..core.contract import COMPONENT_SOURCE, MAX_BAKE_SAMPLES, RENDER_ENGINE
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
@@ -78,6 +79,9 @@ class PrepassJob:
         # Objects linked or removed through bpy.data (and the temporary copies of an earlier
         # prepass) reach view_layer.objects only when the view layer is synced: sync once, here.
         self.view_layer.update()
+        for name, value in (("samples", samples), ("max_samples", max_samples)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise SwissSSSError("{} must be a whole number (got {!r})".format(name, value))
         self.samples = int(samples)
         self.use_cache, self.write_cache_files = use_cache, write_cache_files
         self.cache_dir = prepass_cache.cache_dir(cache_dir)
@@ -89,8 +93,12 @@ class PrepassJob:
         self._restore = []             # callables, run in reverse by cleanup()
         self._temps = []
         self._uv_materials = {}        # material name -> the object taking the UV route with it
-        if self.samples < 1:
-            raise SwissSSSError("samples: the bake needs at least 1 sample (got {})".format(samples))
+        if not 1 <= self.samples <= MAX_BAKE_SAMPLES:
+            raise SwissSSSError("samples: the bake takes 1 to {} samples (got {}; its time grows with them, "
+                                "16 is the default)".format(MAX_BAKE_SAMPLES, samples))
+        if not 100 <= self.max_samples <= 10 * pm.MAX_SAMPLES:
+            raise SwissSSSError("max_samples: 100 to {} surface samples per object (got {}; memory and time "
+                                "grow with it)".format(10 * pm.MAX_SAMPLES, max_samples))
         if albedo not in ALBEDO_MODES:
             raise SwissSSSError("albedo: 'material' or 'white' (got {!r})".format(albedo))
         self.items = self._plan(objects, selected_only)

@@ -10,15 +10,26 @@ import tempfile
 
 import bpy
 
+from ..core.errors import SwissSSSError
 from .scene_state import scene_fingerprint
 
 CACHE_DIR_NAME = "swiss_sss_cache"
 
 
 def cache_dir(explicit=None):
-    """The cache folder: the one given, else //swiss_sss_cache beside a saved file, else the temp folder."""
+    """The cache folder: the one given, else //swiss_sss_cache beside a saved file, else the temp
+    folder. A folder given relative (``//`` in an unsaved file: the process's working folder) or
+    naming a file is refused (SwissSSSError); one that cannot be written is found when writing
+    (a cache is optional: the prepass warns)."""
     if explicit:
-        return bpy.path.abspath(explicit)
+        path = bpy.path.abspath(explicit)
+        if not os.path.isabs(path):
+            raise SwissSSSError("cache folder {!r} is relative{}; save the file first or choose an absolute "
+                                "Cache Folder".format(explicit, " to the .blend file, which is not saved"
+                                                      if explicit.startswith("//") else ""))
+        if os.path.exists(path) and not os.path.isdir(path):
+            raise SwissSSSError("cache folder {} is a file; choose a folder as Cache Folder".format(path))
+        return path
     if bpy.data.filepath:
         return bpy.path.abspath("//" + CACHE_DIR_NAME)
     return os.path.join(tempfile.gettempdir(), CACHE_DIR_NAME)

@@ -453,6 +453,74 @@ def test_the_configure_operator_refuses_every_bad_value_and_changes_nothing(swis
     assert snapshot(material) == before
 
 
+# -- every operator's properties: what Blender's own checks do not catch ---------------------------------
+
+def _scene_state(cube):
+    """What a refused operator must leave alone: the material, the mesh's attributes, the compositor."""
+    tree = module("compat").scene_compositor_tree(bpy.context.scene, create=False)
+    return (snapshot(cube.active_material), sorted(a.name for a in cube.data.attributes),
+            sorted(n.name for n in tree.nodes) if tree is not None else None)
+
+
+def test_every_operators_folder_property_is_checked_before_anything_changes(swiss_sss, tmp_path):
+    """Enums, booleans and numbers are checked by Blender (an unknown preset or scope raises a
+    TypeError listing the choices; Bake Samples is clamped to 1..4096). Folders are ours: a file
+    where a folder belongs, a ``//`` folder in an unsaved file (it would be the process's working
+    folder) and an unwritable one are refused naming the field, with nothing changed."""
+    scene, cube = three_layer_scene()
+    assert not bpy.data.filepath
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("x")
+    before = _scene_state(cube)
+    cases = [
+        (bpy.ops.swiss_sss.bake_prepass, {"cache_dir": str(a_file)},
+         "cache folder {} is a file; choose a folder as Cache Folder".format(a_file)),
+        (bpy.ops.swiss_sss.bake_prepass, {"cache_dir": "//cache"},
+         "cache folder '//cache' is relative to the .blend file, which is not saved; save the file first or "
+         "choose an absolute Cache Folder"),
+        (bpy.ops.swiss_sss.build_compositor, {"file_output_dir": str(a_file)},
+         "components folder {} is a file; choose a folder as Components Folder".format(a_file)),
+        (bpy.ops.swiss_sss.build_compositor, {"file_output_dir": "//components"},
+         "components folder '//components' is relative to the .blend file, which is not saved"),
+        (bpy.ops.swiss_sss.render, {"output_dir": str(a_file), "use_prepass": False},
+         "output folder {} is a file; choose a folder as Output Folder".format(a_file)),
+        (bpy.ops.swiss_sss.render, {"output_dir": "", "use_prepass": False}, "no output folder: choose an Output Folder"),
+    ]
+    for operator, properties, message in cases:
+        with pytest.raises(RuntimeError) as refused:
+            operator(**properties)
+        assert message in str(refused.value), (properties, str(refused.value))
+        assert _scene_state(cube) == before, properties
+    assert sorted(os.listdir(tmp_path)) == ["notes.txt"] and not os.path.exists("components")
+    with pytest.raises(TypeError, match='enum "NONE" not found in \\(\'ALL\', \'SELECTED\'\\)'):
+        bpy.ops.swiss_sss.bake_prepass(scope="NONE")
+    with pytest.raises(TypeError, match='enum "no such preset" not found in'):
+        bpy.ops.swiss_sss.apply_preset(preset="no such preset")
+    assert _scene_state(cube) == before
+    assert bpy.ops.swiss_sss.bake_prepass.get_rna_type().properties["samples"].hard_max == 4096
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"samples": 5000}, "samples: the bake takes 1 to 4096 samples \\(got 5000"),
+    ({"samples": 0}, "samples: the bake takes 1 to 4096 samples \\(got 0"),
+    ({"samples": 2.5}, "samples must be a whole number \\(got 2.5\\)"),
+    ({"samples": True}, "samples must be a whole number \\(got True\\)"),
+    ({"max_samples": 10}, "max_samples: 100 to 4000000 surface samples per object \\(got 10;"),
+], ids=["too many samples", "no sample", "fraction", "boolean", "tiny budget"])
+def test_prepass_numbers_out_of_their_range_are_refused(swiss_sss, options, message):
+    api, prepass = module("api"), module("prepass")
+    _scene, cube = three_layer_scene()
+    before = _scene_state(cube)
+    with pytest.raises(api.SwissSSSError, match=message):
+        prepass.bake_prepass(objects=[cube], write_cache_files=False, **options)
+    assert _scene_state(cube) == before
+
+
+def test_the_command_line_refuses_prepass_samples_beyond_the_limit(swiss_sss, tmp_path):
+    with pytest.raises(core("errors").UsageError, match="--prepass-samples must be within 1 to 4096 \\(got 9999\\)"):
+        core("cli_args").parse_args(["--out", str(tmp_path), "--prepass-samples", "9999"])
+
+
 def test_a_camera_inside_the_object_is_named(swiss_sss):
     """Inside a closed object every sample faces away from the camera: all back, front SSS black."""
     prepass = module("prepass")
