@@ -63,6 +63,9 @@ class SWISS_SSS_OT_render(ReportingOperator, bpy.types.Operator):
 
     def execute(self, context):
         scene = context.scene
+        if min(self.frame_start, self.frame_end) < -1:
+            return self.refuse("bad frame range: Start and End take frames >= 0, or -1 for the scene's range "
+                               "(got {} to {})".format(self.frame_start, self.frame_end))
         start = scene.frame_start if self.frame_start < 0 else self.frame_start
         end = (scene.frame_end if self.frame_start < 0 else start) if self.frame_end < 0 else self.frame_end
         if end < start:

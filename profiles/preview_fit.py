@@ -44,7 +44,7 @@ MIN_MFP_FRACTION = 1e-6
 # Rendered total reflectance of Cycles' Random Walk (Subsurface Scattering node, g = 0) against its
 # Color A, per IOR of the node: a 2 m thick, 100 m wide slab with mean free path 1 cm under a
 # uniform white world, orthographic camera, 16×16 px × 64 samples (noise < 0.002), Blender 4.5.15
-# and 5.3.0 (CPU). Reproduced by tests/blender/test_material_preview.py.
+# and 5.3.0 (CPU). Reproduced by tests/blender/test_material_preview.py on the pinned 4.5.17 and 5.3.1.
 CYCLES_RW_ALBEDO = (0.0, 0.05, 0.1, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.95, 0.99, 1.0)
 CYCLES_RW_REFLECTANCE = {
     "4.5": {1.01: (0.0, 0.0388, 0.0783, 0.1608, 0.2952, 0.4411, 0.5971, 0.7689, 0.8794, 0.8932, 0.8932, 0.8932),

@@ -18,8 +18,10 @@ find_python() {   # $1 = major.minor
 
 for t in "${targets[@]}"; do
   case "$t" in
-    45) py=$(find_python 3.11); bpyspec='bpy==4.5.*' ;;
-    53) py=$(find_python 3.13); bpyspec='bpy==5.3.*' ;;
+    # Pinned: the versions the suite passes on (docs quote what they were measured on). A new patch
+    # release is taken by changing the pin here and running the suite.
+    45) py=$(find_python 3.11); bpyspec='bpy==4.5.17' ;;
+    53) py=$(find_python 3.13); bpyspec='bpy==5.3.1' ;;
     *) echo "unknown target $t (use 45 or 53)" >&2; exit 2 ;;
   esac
   venv="$root/.venv/bpy$t"

@@ -485,6 +485,8 @@ def test_every_operators_folder_property_is_checked_before_anything_changes(swis
         (bpy.ops.swiss_sss.render, {"output_dir": str(a_file), "use_prepass": False},
          "output folder {} is a file; choose a folder as Output Folder".format(a_file)),
         (bpy.ops.swiss_sss.render, {"output_dir": "", "use_prepass": False}, "no output folder: choose an Output Folder"),
+        (bpy.ops.swiss_sss.render, {"output_dir": str(tmp_path), "frame_start": -7, "frame_end": -3},
+         "bad frame range: Start and End take frames >= 0, or -1 for the scene's range (got -7 to -3)"),
     ]
     for operator, properties, message in cases:
         with pytest.raises(RuntimeError) as refused:
