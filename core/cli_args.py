@@ -54,11 +54,20 @@ def build_parser():
     parser.add_argument("-o", "--out", required=True, help="output folder (created if missing)")
     parser.add_argument("-f", "--frames", help="frames: N, A-B or a comma list (default: the scene's range)")
     parser.add_argument("--overwrite", action="store_true", help="render frames whose files already exist")
-    parser.add_argument("--no-prepass", action="store_true", help="render with the results already stored")
+    modes = parser.add_mutually_exclusive_group()
+    modes.add_argument("--no-prepass", action="store_true", help="render with the results already stored")
+    modes.add_argument("--prepass-only", action="store_true",
+                       help="the farm's prepass task: per frame the prepass, its results written as caches into "
+                            "--out, nothing rendered (frames whose caches are valid are skipped)")
+    modes.add_argument("--from-prepass", metavar="DIR",
+                       help="the farm's render task: take every object's prepass from the caches a --prepass-only "
+                            "task wrote into DIR; a frame whose cache is missing or stale fails")
     parser.add_argument("--no-setup", action="store_true",
                         help="use the file's passes and compositor as they are (no setup_passes/build_compositor)")
     parser.add_argument("--samples", type=int, help="Cycles samples of the render (default: the file's)")
     parser.add_argument("--prepass-samples", type=int, help="Cycles samples of the prepass bake (default: its own)")
+    parser.add_argument("--max-samples", type=int,
+                        help="surface samples per object in the prepass (default: its own budget, 400000)")
     parser.add_argument("--scene", help="scene name (default: the active scene)")
     parser.add_argument("--name", help="file name prefix (default: the .blend's name)")
     return parser
@@ -82,6 +91,13 @@ def parse_args(argv):
     if args.prepass_samples is not None and not 1 <= args.prepass_samples <= MAX_BAKE_SAMPLES:
         raise UsageError("--prepass-samples must be within 1 to {} (got {})".format(MAX_BAKE_SAMPLES,
                                                                                  args.prepass_samples))
+    if args.max_samples is not None and args.max_samples < 100:
+        raise UsageError("--max-samples must be >= 100 (got {})".format(args.max_samples))
+    if args.from_prepass is not None:
+        if not os.path.isdir(args.from_prepass):
+            raise UsageError("--from-prepass {}: no such folder (the --out of the --prepass-only task)".format(
+                args.from_prepass))
+        args.from_prepass = os.path.abspath(args.from_prepass)
     try:
         args.out = output.check_output_dir(args.out)
     except OutputFolderError as error:

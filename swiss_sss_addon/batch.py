@@ -21,7 +21,7 @@ import time
 
 import bpy
 
-from . import compat, compositor, passes, prepass as prepass_module
+from . import compat, compositor, passes, prepass as prepass_module, prepass_cache
 from ..core import exr, output, settings as plain_settings
 from ..core.contract import RENDER_ENGINE
 from ..core.errors import BatchError, ExrError
@@ -137,6 +137,68 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     log("swiss_sss: done: {} rendered, {} skipped, {} failed".format(
         len(report["rendered"]), len(report["skipped"]), len(report["failed"])))
     return report
+
+
+def prepass_frames(scene, frames, cache_dir, overwrite=False, prepass_options=None, log=print):
+    """The prepass task of a farm job: per frame the prepass, its results written to ``cache_dir``
+    (one EXR per object and frame, keyed by the scene fingerprint: prepass_cache) and nothing
+    rendered; render_frames with ``prepass=from_cache(cache_dir)`` renders from them, in this
+    process or another. A frame whose caches are all valid is skipped unless ``overwrite``.
+    Returns {"computed": [...], "skipped": [...], "failed": {frame: message}, "files": {frame:
+    {object: path}}, "seconds": {frame: s}}."""
+    frames = list(frames)
+    if not frames:
+        raise BatchError("no frames to compute")
+    if scene.render.engine != RENDER_ENGINE:
+        raise BatchError("scene {!r} renders with {}: the S(wi)SS prepass bakes with Cycles; set Render Engine "
+                         "to Cycles".format(scene.name, scene.render.engine))
+    _check_materials(scene)
+    cache_dir = output.check_output_dir(cache_dir, label="Cache Folder")
+    options = dict(prepass_options or {}, cache_dir=cache_dir, use_cache=not overwrite, write_cache_files=True)
+    run = extension_prepass(options)
+    report = {"computed": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
+    restore = _remember(scene)
+    total = len(frames)
+    try:
+        for index, frame in enumerate(frames, 1):
+            scene.frame_set(frame)
+            start = time.perf_counter()
+            try:
+                result = run(scene, frame)
+                objects = result["objects"]
+                unwritten = sorted(name for name, info in objects.items()
+                                   if not (info.get("cache") or info.get("from_cache")))
+                if unwritten:
+                    raise RuntimeError("the prepass cache of {} was not written ({})".format(
+                        ", ".join(unwritten), "; ".join(w for w in result["warnings"] if "cache" in w) or "no reason"))
+            except Exception as error:  # one bad frame must not stop the others; reported, exit 1
+                message = "{}: {}".format(type(error).__name__, str(error).strip())
+                report["failed"][frame] = message
+                log("swiss_sss: frame {} [{}/{}] FAILED: {}".format(frame, index, total, message))
+                continue
+            seconds = time.perf_counter() - start
+            report["seconds"][frame] = seconds
+            report["files"][frame] = {name: prepass_cache.cache_path(cache_dir, scene.objects[name], frame)
+                                      for name in objects}
+            if all(info.get("from_cache") for info in objects.values()):
+                report["skipped"].append(frame)
+                log("swiss_sss: frame {} [{}/{}] prepass cached already, skipped".format(frame, index, total))
+            else:
+                report["computed"].append(frame)
+                log("swiss_sss: frame {} [{}/{}] prepass {:.2f} s -> {} ({} object{})".format(
+                    frame, index, total, seconds, cache_dir, len(objects), "" if len(objects) == 1 else "s"))
+    finally:
+        restore()
+    log("swiss_sss: done: {} computed, {} skipped, {} failed".format(
+        len(report["computed"]), len(report["skipped"]), len(report["failed"])))
+    return report
+
+
+def from_cache(cache_dir, options=None):
+    """A per-frame prepass for render_frames that takes every object's results from the caches a
+    prepass task wrote to ``cache_dir`` and refuses a frame whose cache is missing or stale
+    (SwissSSSError naming the object, the file and the command that writes it)."""
+    return extension_prepass(dict(options or {}, cache_dir=cache_dir, cache_only=True))
 
 
 def _check_materials(scene):

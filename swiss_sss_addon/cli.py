@@ -2,8 +2,8 @@
 
 Real Blender (the extension installed, or the working tree via the script):
 
-    blender -b shot.blend -P tools/swiss_render.py -- --out /renders/shot --frames 1-100
-    blender -b shot.blend --python-expr "import bl_ext.user_default.swiss_sss.swiss_sss_addon.cli as c; c.main()" -- --out DIR
+    blender -b shot.blend --python-exit-code 1 -P tools/swiss_render.py -- --out /renders/shot --frames 1-100
+    blender -b shot.blend --python-exit-code 1 --python-expr "import bl_ext.user_default.swiss_sss.swiss_sss_addon.cli as c, sys; sys.exit(c.main())" -- --out DIR
 
 The bpy module (``pip install bpy``), from the repository root:
 
@@ -15,6 +15,7 @@ status: 0 when every frame is written or skipped, 1 when a frame failed or the j
 """
 import os
 import sys
+import traceback
 
 import bpy
 
@@ -34,10 +35,16 @@ def run(args, log=print):
         raise UsageError("no scene {!r} in {}".format(args.scene, bpy.data.filepath))
     frames = args.frames if args.frames is not None else list(range(scene.frame_start, scene.frame_end + 1))
     name = args.name or os.path.splitext(os.path.basename(bpy.data.filepath or "untitled"))[0]
+    prepass_options = {key: value for key, value in (("samples", args.prepass_samples),
+                                                     ("max_samples", args.max_samples)) if value} or None
+    if args.prepass_only:
+        report = batch.prepass_frames(scene, frames, args.out, overwrite=args.overwrite,
+                                      prepass_options=prepass_options, log=log)
+        return EXIT_FRAME_FAILED if report["failed"] else EXIT_OK
+    prepass = batch.from_cache(args.from_prepass) if args.from_prepass else not args.no_prepass
     report = batch.render_frames(scene, frames, args.out, name=name, overwrite=args.overwrite,
-                                 prepass=not args.no_prepass, setup=not args.no_setup, samples=args.samples,
-                                 prepass_options={"samples": args.prepass_samples} if args.prepass_samples else None,
-                                 log=log)
+                                 prepass=prepass, setup=not args.no_setup, samples=args.samples,
+                                 prepass_options=prepass_options, log=log)
     return EXIT_FRAME_FAILED if report["failed"] else EXIT_OK
 
 
@@ -61,5 +68,9 @@ def main(argv=None, log=None, prepare=None):
         status = EXIT_USAGE
     except RuntimeError as error:  # an operator refused (bpy turns its ERROR report into RuntimeError)
         print("{}: error: {}".format(PROG, str(error).strip()), file=sys.stderr, flush=True)
+        status = EXIT_FRAME_FAILED
+    except Exception as error:  # anything else: nonzero even under `blender -b -P`, which exits 0 on an
+        traceback.print_exc()   # uncaught exception without --python-exit-code (a farm would mark it done)
+        print("{}: error: {}: {}".format(PROG, type(error).__name__, str(error).strip()), file=sys.stderr, flush=True)
         status = EXIT_FRAME_FAILED
     return status

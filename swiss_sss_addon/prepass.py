@@ -27,6 +27,7 @@ Nothing of the user's data changes before every object is computed: a failure or
 the scene as it was (temporary data removed, materials, visibility, selection and settings back).
 """
 import numbers
+import os
 import time
 
 import bpy
@@ -71,7 +72,7 @@ class PrepassJob:
     """
 
     def __init__(self, context=None, objects=None, selected_only=False, samples=DEFAULT_SAMPLES,
-                 use_cache=False, write_cache_files=True, cache_dir=None, albedo="material",
+                 use_cache=False, write_cache_files=True, cache_dir=None, cache_only=False, albedo="material",
                  conserve_energy=True, quadrature=True, method="auto", max_samples=pm.MAX_SAMPLES):
         self.context = context or bpy.context
         self.scene = self.context.scene
@@ -83,7 +84,12 @@ class PrepassJob:
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
                 raise SwissSSSError("{} must be a whole number (got {!r})".format(name, value))
         self.samples = int(samples)
-        self.use_cache, self.write_cache_files = use_cache, write_cache_files
+        # cache_only: the results come from the cache folder or not at all (a render task after a
+        # prepass task, maybe on another machine): a missing, stale or broken cache is refused.
+        self.cache_only = bool(cache_only)
+        self.use_cache, self.write_cache_files = use_cache or self.cache_only, write_cache_files and not cache_only
+        if self.cache_only and not cache_dir:
+            raise SwissSSSError("cache_only: give the cache folder the prepass task wrote (cache_dir)")
         self.cache_dir = prepass_cache.cache_dir(cache_dir)
         self.albedo, self.conserve_energy, self.method = albedo, conserve_energy, method
         self.quadrature = quadrature
@@ -173,17 +179,27 @@ class PrepassJob:
 
     def _load_cache(self, item):
         path = prepass_cache.cache_path(self.cache_dir, item.obj, self.scene.frame_current)
+        problem = None
         try:
             item.cached = exr.read_cache(path, prepass_cache.cache_digest(item.digest, self.scene, item.obj),
                                          len(item.query_positions))
+            if item.cached is None:
+                problem = "{}: {}".format(path, "no such file" if not os.path.exists(path) else
+                                          "made with other inputs (the scene or the material changed since)")
         except ExrError as error:     # a broken cache is never used: say so once, compute instead
-            self.warn("{}; recomputed (the cache is rewritten)".format(error))
-            item.cached = None
+            problem, item.cached = str(error), None
+            if not self.cache_only:
+                self.warn("{}; recomputed (the cache is rewritten)".format(error))
         missing = [c for c in item.components if item.cached is not None and c not in item.cached]
         if missing:
-            self.warn("{}: incomplete prepass cache: no {}; recomputed (the cache is rewritten)".format(
-                path, ", ".join(missing)))
+            problem = "{}: incomplete prepass cache: no {}".format(path, ", ".join(missing))
+            if not self.cache_only:
+                self.warn(problem + "; recomputed (the cache is rewritten)")
             item.cached = None
+        if item.cached is None and self.cache_only:
+            raise SwissSSSError("frame {}: object {!r} has no valid prepass cache ({}); run the prepass task for "
+                                "this frame first (swiss_render --prepass-only --out {})".format(
+                                    self.scene.frame_current, item.obj.name, problem, self.cache_dir))
         if item.cached is not None:
             item.info["from_cache"] = True
 

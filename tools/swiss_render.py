@@ -1,6 +1,6 @@
 """S(wi)SS batch render entry point, for a real Blender and for the bpy module.
 
-    blender -b shot.blend -P tools/swiss_render.py -- --out DIR --frames 1-3 [--overwrite] [--no-prepass]
+    blender -b shot.blend --python-exit-code 1 -P tools/swiss_render.py -- --out DIR --frames 1-3 [--overwrite] [--no-prepass]
     python -m tools.swiss_render shot.blend --out DIR --frames 1-3          (bpy module, repository root)
     python tools/swiss_render.py shot.blend --out DIR --frames 1-3
 

@@ -253,3 +253,66 @@ def test_batch_gives_the_compositor_device_back(swiss_sss, tmp_path):
                                            prepass=stand_in_prepass(cube, light, seen), log=lambda line: None)
     assert report["rendered"] == [1] and not report["failed"]
     assert scene.render.compositor_device == 'GPU'
+
+
+def _sss_passes(path):
+    _, passes = core("exr").read_passes(path)
+    return {name: passes[name][..., :3] for name in ("sss1_front", "sss2_front", "sss3_back", "sss_combined")}
+
+
+def test_prepass_and_render_as_separate_tasks(swiss_sss, tmp_path):
+    """A farm's two steps, each its own process: --prepass-only writes each frame's caches and
+    renders nothing; --from-prepass renders from them what the one-process path renders; a frame
+    whose cache is missing, or stale after the scene changed, fails with exit 1 naming the object
+    and the command that writes it."""
+    scene, cube, light = animated_light_scene()
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    cache, frames, one = (str(tmp_path / n) for n in ("cache", "frames", "one"))
+    common = ["--frames", "1-2", "--prepass-samples", "1", "--max-samples", "3000"]
+    prepass = _python_m(blend, "--out", cache, "--prepass-only", *common)
+    assert prepass.returncode == 0, prepass.stdout[-3000:] + prepass.stderr[-3000:]
+    assert "2 computed, 0 skipped, 0 failed" in prepass.stdout
+    written = sorted(os.path.relpath(os.path.join(d, f), cache) for d, _, fs in os.walk(cache) for f in fs)
+    assert written == ["Cube/000001.exr", "Cube/000002.exr"], written       # caches only, no frame
+    again = _python_m(blend, "--out", cache, "--prepass-only", *common)
+    assert again.returncode == 0 and "0 computed, 2 skipped" in again.stdout, again.stdout[-2000:]
+
+    render = _python_m(blend, "--out", frames, "--from-prepass", cache, "--frames", "1-2")
+    assert render.returncode == 0, render.stdout[-3000:] + render.stderr[-3000:]
+    both = _python_m(blend, "--out", one, *common)
+    assert both.returncode == 0, both.stdout[-3000:] + both.stderr[-3000:]
+    for frame in (1, 2):
+        split = _sss_passes(os.path.join(frames, "shot_{:04d}.exr".format(frame)))
+        whole = _sss_passes(os.path.join(one, "shot_{:04d}.exr".format(frame)))
+        for name in split:
+            assert split[name].max() > 0, (frame, name)
+            # same prepass inputs, same Cycles seed: equal up to the gather's float summation order
+            np.testing.assert_allclose(split[name], whole[name], rtol=1e-4, atol=1e-6, err_msg=name)
+
+    missing = _python_m(blend, "--out", frames, "--from-prepass", cache, "--frames", "3")
+    assert missing.returncode == 1
+    assert "frame 3 [1/1] FAILED" in missing.stdout and "object 'Cube' has no valid prepass cache" in missing.stdout
+    assert "Cube/000003.exr: no such file" in missing.stdout and "--prepass-only --out " + cache in missing.stdout
+    light.data.animation_data_clear()
+    light.data.energy = 50.0                                           # the lighting changed after the prepass
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    stale = _python_m(blend, "--out", frames, "--from-prepass", cache, "--frames", "1", "--overwrite")
+    assert stale.returncode == 1 and "made with other inputs" in stale.stdout, stale.stdout[-2000:]
+    assert _python_m(blend, "--out", frames, "--from-prepass", str(tmp_path / "nowhere")).returncode == 2
+
+
+def test_an_unexpected_exception_still_exits_nonzero(swiss_sss, tmp_path, monkeypatch, capsys):
+    """Under `blender -b -P` an uncaught exception exits 0 without --python-exit-code: the command
+    line turns every exception into exit 1 itself, with the traceback and one error line."""
+    cli, batch = module("cli"), module("batch")
+    blend = str(tmp_path / "shot.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+
+    def broken(*args, **kwargs):
+        raise KeyError("something nobody expected")
+
+    monkeypatch.setattr(batch, "render_frames", broken)
+    assert cli.main([blend, "--out", str(tmp_path / "o")]) == cli.EXIT_FRAME_FAILED
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "swiss_render: error: KeyError: 'something nobody expected'" in err
