@@ -229,3 +229,11 @@ def set_alpha_replace(node):
         node.mode = 'REPLACE_ALPHA'
     else:
         socket(node.inputs, "Type").default_value = 'Replace Alpha'
+
+
+
+def compositor_vector_math(tree):
+    """True when compositor trees take Vector Math nodes: Blender 4.5 and later; the 4.3 executable
+    refuses them ("Cannot add node of type ShaderNodeVectorMath"). By version, not by trying: a
+    refused ``nodes.new`` prints an error line of its own, and ``poll`` says False even on 4.5."""
+    return VERSION >= (4, 5, 0)

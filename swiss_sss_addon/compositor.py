@@ -20,7 +20,27 @@ DEFAULT_FILE_OUTPUT_NAME = "components_"
 COLUMN = 200.0
 
 
+# Blender below 4.5 has no Vector Math in compositor trees ("Cannot add node of type
+# ShaderNodeVectorMath", measured on the 4.3.2 executable): the same per-channel arithmetic is a
+# Mix node there (factor 1, unclamped; DARKEN is the minimum; a weight into a colour input is
+# (w, w, w)). A Mix DIVIDE by 0 keeps the dividend where Vector Math gives 0: both divisions here
+# (Emission / sss_combined, specular AOV / Glossy Color) only ever meet a 0 divisor where the
+# factor they scale is 0 too, so the results are the same.
+MIX_BLEND = {'ADD': 'ADD', 'SUBTRACT': 'SUBTRACT', 'MULTIPLY': 'MULTIPLY', 'DIVIDE': 'DIVIDE',
+             'SCALE': 'MULTIPLY', 'MINIMUM': 'DARKEN'}
+
+
 def _vector_math(tree, operation, a, b, location):
+    if not compat.compositor_vector_math(tree):
+        node = tree.nodes.new("CompositorNodeMixRGB")
+        node.blend_type = MIX_BLEND[operation]
+        node.use_clamp = False
+        node.location = location
+        node.hide = True
+        node.inputs[0].default_value = 1.0
+        tree.links.new(a, node.inputs[1])
+        tree.links.new(b, node.inputs[2])
+        return node.outputs[0]
     node = tree.nodes.new("ShaderNodeVectorMath")
     node.operation = operation
     node.location = location
@@ -46,6 +66,12 @@ def _as_color(tree, vector, location):
 
 def _constant(tree, value, location):
     """A constant vector (a Combine XYZ would do; an unlinked Vector Math input is simplest)."""
+    if not compat.compositor_vector_math(tree):
+        node = tree.nodes.new("CompositorNodeRGB")
+        node.location = location
+        node.hide = True
+        node.outputs[0].default_value = tuple(value) + (1.0,)
+        return node.outputs[0]
     node = tree.nodes.new("ShaderNodeVectorMath")
     node.operation = 'ADD'
     node.location = location

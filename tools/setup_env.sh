@@ -2,7 +2,7 @@
 # Create the two test environments: Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13),
 # each with bpy from PyPI plus the development dependencies. Idempotent: an environment whose
 # stamp matches the requirements is left alone.
-# Usage: tools/setup_env.sh [45|53 ...]     (default: both)
+# Usage: tools/setup_env.sh [45|53|blender ...]     (default: 45 53; blender = the real executable)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
@@ -16,13 +16,37 @@ find_python() {   # $1 = major.minor
   echo "no Python $want found (pyenv or PATH)" >&2; return 1
 }
 
+# The real executable: Debian 13's `blender` package (4.3.2) in a root filesystem made with mmdebstrap
+# (about 3 minutes and 1.3 GB; needs root and the Debian mirror), run through .venv/blender/blender.
+setup_blender() {
+  local dir="$root/.venv/blender" want="trixie blender python3-numpy"
+  if [ -x "$dir/rootfs/usr/bin/blender" ] && [ "$(cat "$dir/.stamp" 2>/dev/null)" = "$want" ]; then
+    echo "[setup_env] $dir up to date ($("$root/tools/blender_chroot.sh" --version 2>/dev/null | head -1))"; return 0
+  fi
+  if ! command -v mmdebstrap >/dev/null; then
+    echo "[setup_env] the real-executable environment needs mmdebstrap: apt-get install mmdebstrap" >&2; return 1
+  fi
+  if [ "$(id -u)" != 0 ]; then
+    echo "[setup_env] the real-executable environment needs root (mmdebstrap, chroot, bind mounts)" >&2; return 1
+  fi
+  echo "[setup_env] building $dir/rootfs: Debian 13 with its blender package (a few minutes)"
+  mkdir -p "$dir"; rm -rf "$dir/rootfs.partial"
+  mmdebstrap --quiet --variant=apt --include=blender,python3-numpy trixie "$dir/rootfs.partial" \
+    http://deb.debian.org/debian || { echo "[setup_env] mmdebstrap failed (is deb.debian.org reachable?)" >&2; return 1; }
+  ln -sf /proc/self/mounts "$dir/rootfs.partial/etc/mtab"      # Blender lists the mounted file systems
+  rm -rf "$dir/rootfs"; mv "$dir/rootfs.partial" "$dir/rootfs"
+  ln -sf "$root/tools/blender_chroot.sh" "$dir/blender"
+  echo "$want" > "$dir/.stamp"
+}
+
 for t in "${targets[@]}"; do
+  if [ "$t" = blender ]; then setup_blender || exit 1; continue; fi
   case "$t" in
     # Pinned: the versions the suite passes on (docs quote what they were measured on). A new patch
     # release is taken by changing the pin here and running the suite.
     45) py=$(find_python 3.11); bpyspec='bpy==4.5.17' ;;
     53) py=$(find_python 3.13); bpyspec='bpy==5.3.1' ;;
-    *) echo "unknown target $t (use 45 or 53)" >&2; exit 2 ;;
+    *) echo "unknown target $t (use 45, 53 or blender)" >&2; exit 2 ;;
   esac
   venv="$root/.venv/bpy$t"
   stamp="$venv/.stamp"
