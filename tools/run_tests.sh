@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Run the whole test suite on Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13).
 # Creates the environments on first use (tools/setup_env.sh). Extra arguments go to pytest.
-# Usage: tools/run_tests.sh [pytest args...] [test paths...]   SWISS_SSS_ENVS="45" limits the environments.
+# Usage: tools/run_tests.sh [pytest args...] [test paths...]   SWISS_SSS_ENVS="45" limits the environments;
+# SWISS_SSS_ENVS="blender" runs tests/executable with the real executable (not yet in the default set).
 # Without a test path (a file or folder, optionally with ::name) it runs tests/.
 set -uo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -17,6 +18,15 @@ for arg in "$@"; do
 done
 status=0
 for t in "${envs[@]}"; do
+  if [ "$t" = blender ]; then
+    # The real executable (tools/setup_env.sh blender); pytest itself runs in the 5.3 environment
+    # (OpenEXR to read the frames back, the bpy module to compare with).
+    echo "=================== the blender executable (.venv/blender/blender) ==================="
+    tools/setup_env.sh 53 >/dev/null || exit 1
+    SWISS_SSS_BLENDER="$root/.venv/blender/blender" timeout 2400 .venv/bpy53/bin/python -m pytest -q \
+      -p no:cacheprovider "$@" tests/executable || status=1
+    continue
+  fi
   echo "=================== Blender ${t:0:1}.${t:1} environment (.venv/bpy$t) ==================="
   # timeout: bpy 4.5 can hang at interpreter exit when a handler is left registered (BLENDER_NOTES P1)
   timeout 2400 ".venv/bpy$t/bin/python" -m pytest -q -p no:cacheprovider "$@" "${targets[@]}" || status=1
