@@ -2,6 +2,7 @@
 """Check every frame of a S(wi)SS batch job and write the regrade inputs (the farm's last step).
 
     python tools/swiss_verify.py /renders/shot/frames --frames 1-100 --blend /shots/shot.blend
+    blender -b --python-exit-code 1 -P tools/swiss_verify.py -- /renders/shot/frames --frames 1-100
 
 bpy-free (numpy and the OpenEXR module): each frame's three EXRs (passes, beauty, components) are
 read in full (core.exr.verify: every part, pixels and the Combined / Image layers) and their pixels
@@ -51,6 +52,8 @@ def main(argv=None):
     parser.add_argument("--blend", help="the .blend rendered (its name is the files' prefix; default: the "
                         "only prefix in the folder)")
     parser.add_argument("--name", help="the files' prefix (swiss_render --name)")
+    if argv is None and "--" in sys.argv:           # under Blender (-P this script -- ARGS): ours follow "--"
+        argv = sys.argv[sys.argv.index("--") + 1:]
     args = parser.parse_args(argv)
     try:
         frames = parse_frames(args.frames)
