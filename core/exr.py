@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 
+from . import exr_plain
 from .errors import ExrError
 
 # Cycles light passes by their 4.x short names -> 5.x long names.
@@ -177,8 +178,8 @@ CACHE_WIDTH = 1024      # values per row: a cache of N vertices is ceil(N / 1024
 def write_cache(path, values, digest, frame):
     """Per-vertex results {component: (N, 3)} as a float EXR: channels <component>.R/G/B,
     row-major, CACHE_WIDTH wide, with the digest, vertex count, frame and components in the header.
-    Written under a temporary name first."""
-    OpenEXR = _openexr()
+    Written by core.exr_plain (numpy alone: it works inside every Blender build) under a temporary
+    name first."""
     count = next(iter(values.values())).shape[0]
     width = max(1, min(CACHE_WIDTH, count))
     height = max(1, -(-count // width))
@@ -187,45 +188,38 @@ def write_cache(path, values, digest, frame):
         padded = np.zeros((height * width, 3), np.float32)
         padded[:count] = array[:, :3]
         for c, letter in enumerate("RGB"):
-            channels["{}.{}".format(name, letter)] = np.ascontiguousarray(padded[:, c].reshape(height, width))
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "swiss_sss_hash": digest, "swiss_sss_vertices": int(count), "swiss_sss_frame": int(frame),
-              "swiss_sss_components": " ".join(values)}
+            channels["{}.{}".format(name, letter)] = padded[:, c].reshape(height, width)
+    attributes = {"swiss_sss_hash": digest, "swiss_sss_vertices": int(count), "swiss_sss_frame": int(frame),
+                  "swiss_sss_components": " ".join(values)}
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    _write_atomically(path, header, channels)
+    exr_plain.write(path, attributes, channels)
 
 
 def read_cache(path, digest=None, count=None):
-    """{component: (count, 3)} from a cache file, or None when absent, without OpenEXR, or made
-    with other inputs (another digest).
+    """{component: (count, 3)} from a cache file, or None when absent or made with other inputs
+    (another digest).
 
     A file that is there but cannot be trusted raises ExrError naming the file and what is wrong:
-    unreadable, truncated, empty or corrupt, not a prepass cache (an EXR without its header), the
-    inputs' digest but another vertex count, a component without its channels, fewer values than
-    vertices, or NaN, infinite or negative values (the prepass then warns and recomputes).
+    unreadable, truncated, empty or corrupt, not a prepass cache (another EXR: compressed, or
+    without the S(wi)SS header), the inputs' digest but another vertex count, a component without
+    its channels, fewer values than vertices, or NaN, infinite or negative values (the prepass then
+    warns and recomputes).
     """
-    try:
-        import OpenEXR
-    except ImportError:  # no OpenEXR module: no cache, the prepass computes
-        return None
     if not os.path.exists(path):
         return None
     try:
-        with OpenEXR.File(path, header_only=True) as exr:
-            header = exr.header()     # read inside the block: the header's values go with the file
-            n = int(header.get("swiss_sss_vertices", -1))
-            stored_digest = header.get("swiss_sss_hash")
-            components = str(header.get("swiss_sss_components", "")).split()
-    except Exception as error:  # OpenEXR raises RuntimeError / ValueError / others on bad data
-        raise ExrError("{}: not a readable prepass cache ({}: {})".format(
-            path, type(error).__name__, str(error).strip() or "no detail"))
+        header, channels = exr_plain.read(path)
+    except ExrError as error:
+        raise ExrError("{}: not a readable prepass cache ({})".format(path, str(error).replace(path + ": ", "")))
+    stored_digest = header.get("swiss_sss_hash")
+    n = header.get("swiss_sss_vertices", -1)
+    components = str(header.get("swiss_sss_components", "")).split()
     if stored_digest is None:
         raise ExrError("{}: not a S(wi)SS prepass cache (its header has no swiss_sss_hash)".format(path))
     if digest is not None and stored_digest != digest:
         return None                      # made with other inputs: an old cache, computed again
     if count is not None and n != count:  # the inputs' digest but another mesh: copied or edited
         raise ExrError("{}: the prepass cache is for {} vertices, the mesh has {}".format(path, n, count))
-    channels = read_channels(path)       # raises ExrError for truncated or corrupt pixel data
     if not components:
         raise ExrError("{}: the prepass cache names no components".format(path))
     out = {}

@@ -41,7 +41,7 @@ def run(args, log=print):
         report = batch.prepass_frames(scene, frames, args.out, overwrite=args.overwrite,
                                       prepass_options=prepass_options, log=log)
         return EXIT_FRAME_FAILED if report["failed"] else EXIT_OK
-    prepass = batch.from_cache(args.from_prepass) if args.from_prepass else not args.no_prepass
+    prepass = batch.from_cache(args.from_prepass, prepass_options) if args.from_prepass else not args.no_prepass
     report = batch.render_frames(scene, frames, args.out, name=name, overwrite=args.overwrite,
                                  prepass=prepass, setup=not args.no_setup, samples=args.samples,
                                  prepass_options=prepass_options, log=log)

@@ -2,7 +2,7 @@
 # Create the two test environments: Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13),
 # each with bpy from PyPI plus the development dependencies. Idempotent: an environment whose
 # stamp matches the requirements is left alone.
-# Usage: tools/setup_env.sh [45|53|blender ...]     (default: 45 53; blender = the real executable)
+# Usage: tools/setup_env.sh [42|45|53|blender ...]     (default: 45 53; blender = the real executable)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
@@ -44,9 +44,10 @@ for t in "${targets[@]}"; do
   case "$t" in
     # Pinned: the versions the suite passes on (docs quote what they were measured on). A new patch
     # release is taken by changing the pin here and running the suite.
+    42) py=$(find_python 3.11); bpyspec='bpy==4.2.23' ;;     # the 4.2 LTS: the manifest's minimum
     45) py=$(find_python 3.11); bpyspec='bpy==4.5.17' ;;
     53) py=$(find_python 3.13); bpyspec='bpy==5.3.1' ;;
-    *) echo "unknown target $t (use 45, 53 or blender)" >&2; exit 2 ;;
+    *) echo "unknown target $t (use 42, 45, 53 or blender)" >&2; exit 2 ;;
   esac
   venv="$root/.venv/bpy$t"
   stamp="$venv/.stamp"

@@ -95,7 +95,9 @@ steps:
     actions:
       onRun:
         command: bash
-        args: ["{{Task.File.Run}}", "--from-prepass", "{{Param.OutputDir}}/prepass", "--out", "{{Param.OutputDir}}/frames"]
+        # the same surface-sample budget as the Prepass step: the caches hold one value per query point
+        args: ["{{Task.File.Run}}", "--from-prepass", "{{Param.OutputDir}}/prepass", "--out", "{{Param.OutputDir}}/frames",
+               "--max-samples", "{{Param.MaxSamples}}"]
     embeddedFiles:
     - name: Run
       type: TEXT

@@ -105,3 +105,19 @@ def test_frames_and_recombine_template_match_the_bpy_module(shot, tmp_path):
             exe, mod = means["exe", frame][key], means["module", frame][key]
             assert exe > 0 and abs(exe - mod) <= 0.05 * mod, (frame, key, exe, mod)   # noise of 16 spp
     assert means["exe", 2]["sss1_front"] > 2 * means["exe", 1]["sss1_front"]          # the light triples
+
+
+def test_the_openjd_job_runs_with_the_executable(shot, tmp_path):
+    """farm/openjd with Launcher=blender: every task is `blender -b FILE --python-exit-code 1 -P
+    tools/swiss_render.py -- …` on the real executable; Verify reads every frame back."""
+    openjd = os.path.join(os.path.dirname(sys.executable), "openjd")
+    out = str(tmp_path / "job")
+    values = ["BlendFile=" + shot, "OutputDir=" + out, "SwissSSSDir=" + ROOT, "FrameStart=1", "FrameEnd=2",
+              "ChunkSize=1", "Launcher=blender", "Executable=" + BLENDER, "CheckPython=" + sys.executable,
+              "PrepassSamples=2", "MaxSamples=2000"]
+    job = subprocess.run([openjd, "run", os.path.join(ROOT, "farm", "openjd", "template.yaml"), "--step", "Verify",
+                          "--run-dependencies"] + [a for v in values for a in ("-p", v)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=900)
+    assert job.returncode == 0, job.stdout[-4000:] + job.stderr[-2000:]
+    assert "swiss_verify: 2 of 2 frames complete" in job.stdout
+    assert "Blender 4." in job.stdout                  # the tasks ran the executable, not the bpy module
