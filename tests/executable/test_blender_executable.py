@@ -121,3 +121,28 @@ def test_the_openjd_job_runs_with_the_executable(shot, tmp_path):
     assert job.returncode == 0, job.stdout[-4000:] + job.stderr[-2000:]
     assert "swiss_verify: 2 of 2 frames complete" in job.stdout
     assert "Blender 4." in job.stdout                  # the tasks ran the executable, not the bpy module
+
+
+def test_the_platform_zip_installs_from_the_command_line_and_renders(shot, tmp_path):
+    """The linux-x64 zip (bundled numba, llvmlite, OpenEXR wheels) installed with `blender --command
+    extension install-file` into a fresh user folder, then the documented --python-expr command of
+    the installed extension: frames rendered, the bundled numba loaded, a clean exit."""
+    zips = tmp_path / "zips"
+    built = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "build_extension.py"), "--out", str(zips),
+                            "--platform", "linux-x64"], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert built.returncode == 0, built.stdout[-2000:] + built.stderr[-2000:]
+    (archive,) = [str(p) for p in zips.glob("swiss_sss-*-linux_x64.zip")]
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    install = subprocess.run([BLENDER, "--command", "extension", "install-file", "-r", "user_default", "-e", archive],
+                             cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert install.returncode == 0 and 'Installed "swiss_sss"' in install.stdout, install.stdout + install.stderr
+    out = str(tmp_path / "frames")
+    expr = "import bl_ext.user_default.swiss_sss.swiss_sss_addon.cli as c, sys; sys.exit(c.main())"
+    run = subprocess.run([BLENDER, "-b", shot, "--python-exit-code", "1", "--python-expr", expr, "--", "--out", out,
+                          "--frames", "1-2", "--prepass-samples", "1", "--max-samples", "2000"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    assert "2 rendered, 0 skipped, 0 failed" in run.stdout
+    assert "numba is not available" not in run.stdout + run.stderr                    # the bundled wheel loads
+    for frame in (1, 2):
+        exr.verify(os.path.join(out, "shot_{:04d}.exr".format(frame)), ("Combined",))
