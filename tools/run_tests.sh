@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Run the whole test suite on Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13).
+# Run the whole test suite on Blender 4.2 LTS, 4.5 LTS (Python 3.11) and 5.3 (Python 3.13) as the bpy
+# module, then tests/executable on the real blender executable (Debian 13's 4.3.2, tools/setup_env.sh blender).
 # Creates the environments on first use (tools/setup_env.sh). Extra arguments go to pytest.
-# Usage: tools/run_tests.sh [pytest args...] [test paths...]   SWISS_SSS_ENVS="45" limits the environments;
-# SWISS_SSS_ENVS="blender" runs tests/executable with the real executable (not yet in the default set).
+# Usage: tools/run_tests.sh [pytest args...] [test paths...]   SWISS_SSS_ENVS="45" limits the environments
+# (42, 45, 53, blender).
 # Without a test path (a file or folder, optionally with ::name) it runs tests/.
 set -uo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
-envs=(${SWISS_SSS_ENVS:-45 53})
+envs=(${SWISS_SSS_ENVS:-42 45 53 blender})
 tools/setup_env.sh "${envs[@]}" || exit 1
 targets=(tests)
 for arg in "$@"; do

@@ -2,11 +2,11 @@
 # Create the two test environments: Blender 4.5 LTS (Python 3.11) and Blender 5.3 (Python 3.13),
 # each with bpy from PyPI plus the development dependencies. Idempotent: an environment whose
 # stamp matches the requirements is left alone.
-# Usage: tools/setup_env.sh [42|45|53|blender ...]     (default: 45 53; blender = the real executable)
+# Usage: tools/setup_env.sh [42|45|53|blender ...]     (default: all; blender = the real executable)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$root"
-targets=("$@"); [ ${#targets[@]} -gt 0 ] || targets=(45 53)
+targets=("$@"); [ ${#targets[@]} -gt 0 ] || targets=(42 45 53 blender)
 
 find_python() {   # $1 = major.minor
   local want="$1" p
@@ -31,8 +31,13 @@ setup_blender() {
   fi
   echo "[setup_env] building $dir/rootfs: Debian 13 with its blender package (a few minutes)"
   mkdir -p "$dir"; rm -rf "$dir/rootfs.partial"
-  mmdebstrap --quiet --variant=apt --include=blender,python3-numpy trixie "$dir/rootfs.partial" \
-    http://deb.debian.org/debian || { echo "[setup_env] mmdebstrap failed (is deb.debian.org reachable?)" >&2; return 1; }
+  local try
+  for try in 1 2; do          # one retry: a mirror hiccup should not fail a CI run
+    rm -rf "$dir/rootfs.partial"
+    mmdebstrap --quiet --variant=apt --include=blender,python3-numpy trixie "$dir/rootfs.partial" \
+      http://deb.debian.org/debian && break
+    [ "$try" = 2 ] && { echo "[setup_env] mmdebstrap failed (is deb.debian.org reachable?)" >&2; return 1; }
+  done
   ln -sf /proc/self/mounts "$dir/rootfs.partial/etc/mtab"      # Blender lists the mounted file systems
   rm -rf "$dir/rootfs"; mv "$dir/rootfs.partial" "$dir/rootfs"
   ln -sf "$root/tools/blender_chroot.sh" "$dir/blender"
