@@ -8,7 +8,7 @@ the parameter-docs generator.
 
     handle = enable(bpy, "swiss_demo")          # -> handle.package == "bl_ext.swiss_demo.swiss_sss"
     ...
-    disable(bpy, handle)                         # add-on disabled (our handlers go), repository removed
+    disable(bpy, handle)                         # add-on disabled (our handlers go), repository removed (4.5+)
 """
 import hashlib
 import os
@@ -63,4 +63,8 @@ def disable(bpy, enabled, handle_error=None):
         addon_utils.disable(enabled.package, default_set=True, **options)
     finally:
         # Removing the repository disables its add-ons again: Blender prints "not enabled", harmless.
-        bpy.context.preferences.extensions.repos.remove(enabled.repo)
+        # Below 4.5 a repository removed (or disabled) makes the process crash at exit (SIGSEGV,
+        # measured on bpy 4.2.23, BLENDER_NOTES P14): it stays registered there, in this process's
+        # preferences only (the bpy module does not save them).
+        if tuple(bpy.app.version) >= (4, 5, 0):
+            bpy.context.preferences.extensions.repos.remove(enabled.repo)
