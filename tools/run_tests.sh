@@ -24,12 +24,22 @@ for t in "${envs[@]}"; do
     # (OpenEXR to read the frames back, the bpy module to compare with).
     echo "=================== the blender executable (.venv/blender/blender) ==================="
     tools/setup_env.sh 53 >/dev/null || exit 1
+    exe_targets=(tests/executable)
+    if [ ${#targets[@]} -eq 0 ]; then        # test paths given: this environment runs only its own
+      [[ " $* " == *" tests/executable"* ]] || { echo "(no tests/executable path given)"; continue; }
+      exe_targets=()
+    fi
     SWISS_SSS_BLENDER="$root/.venv/blender/blender" timeout 2400 .venv/bpy53/bin/python -m pytest -q \
-      -p no:cacheprovider "$@" tests/executable || status=1
+      -p no:cacheprovider "$@" "${exe_targets[@]}" || status=1
     continue
   fi
   echo "=================== Blender ${t:0:1}.${t:1} environment (.venv/bpy$t) ==================="
   # timeout: bpy 4.5 can hang at interpreter exit when a handler is left registered (BLENDER_NOTES P1)
-  timeout 2400 ".venv/bpy$t/bin/python" -m pytest -q -p no:cacheprovider "$@" "${targets[@]}" || status=1
+  timeout 2400 ".venv/bpy$t/bin/python" -m pytest -q -p no:cacheprovider "$@" "${targets[@]}"
+  rc=$?
+  if [ $rc -ne 0 ]; then
+    # 5 = nothing collected: only tests/executable paths were given (the bpy environments leave them out)
+    { [ $rc -eq 5 ] && [ ${#targets[@]} -eq 0 ]; } || status=1
+  fi
 done
 exit $status
