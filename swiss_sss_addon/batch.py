@@ -75,13 +75,8 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
     setup_passes and build_compositor first (both idempotent). Returns
     {"rendered": [...], "skipped": [...], "failed": {frame: message}, "files": {frame: paths},
     "seconds": {frame: (prepass, render)}}."""
-    frames = list(frames)
-    if not frames:
-        raise BatchError("no frames to render")
-    if scene.render.engine != RENDER_ENGINE:
-        raise BatchError("scene {!r} renders with {}: S(wi)SS renders with Cycles only (its node group and "
-                         "passes); set Render Engine to Cycles".format(scene.name, scene.render.engine))
-    _check_materials(scene)
+    frames = _check_job(scene, frames, "no frames to render",
+                        "S(wi)SS renders with Cycles only (its node group and passes)")
     output_dir = output.check_output_dir(output_dir)
     name = name or os.path.splitext(os.path.basename(bpy.data.filepath or ""))[0] or scene.name
     report = {"rendered": [], "skipped": [], "failed": {}, "files": {}, "seconds": {}}
@@ -146,13 +141,7 @@ def prepass_frames(scene, frames, cache_dir, overwrite=False, prepass_options=No
     process or another. A frame whose caches are all valid is skipped unless ``overwrite``.
     Returns {"computed": [...], "skipped": [...], "failed": {frame: message}, "files": {frame:
     {object: path}}, "seconds": {frame: s}}."""
-    frames = list(frames)
-    if not frames:
-        raise BatchError("no frames to compute")
-    if scene.render.engine != RENDER_ENGINE:
-        raise BatchError("scene {!r} renders with {}: the S(wi)SS prepass bakes with Cycles; set Render Engine "
-                         "to Cycles".format(scene.name, scene.render.engine))
-    _check_materials(scene)
+    frames = _check_job(scene, frames, "no frames to compute", "the S(wi)SS prepass bakes with Cycles")
     cache_dir = output.check_output_dir(cache_dir, label="Cache Folder")
     options = dict(prepass_options or {}, cache_dir=cache_dir, use_cache=not overwrite, write_cache_files=True)
     run = extension_prepass(options)
@@ -199,6 +188,19 @@ def from_cache(cache_dir, options=None):
     prepass task wrote to ``cache_dir`` and refuses a frame whose cache is missing or stale
     (SwissSSSError naming the object, the file and the command that writes it)."""
     return extension_prepass(dict(options or {}, cache_dir=cache_dir, cache_only=True))
+
+
+def _check_job(scene, frames, no_frames, why_cycles):
+    """The frames as a list, after what every batch job checks before it changes anything: frames
+    to do, Cycles as the engine, and S(wi)SS materials that pass their own validation."""
+    frames = list(frames)
+    if not frames:
+        raise BatchError(no_frames)
+    if scene.render.engine != RENDER_ENGINE:
+        raise BatchError("scene {!r} renders with {}: {}; set Render Engine to Cycles".format(
+            scene.name, scene.render.engine, why_cycles))
+    _check_materials(scene)
+    return frames
 
 
 def _check_materials(scene):
