@@ -87,9 +87,9 @@ def read(path):
     EXR of float channels; ExrError naming the file and the fault for any other file."""
     try:
         return _read(path)
-    except (struct.error, ValueError, IndexError, OverflowError, MemoryError) as error:
-        if isinstance(error, ExrError):
-            raise
+    except ExrError:
+        raise
+    except (struct.error, ValueError, IndexError, OverflowError, MemoryError) as error:   # bytes that lie
         raise ExrError("{}: corrupt EXR ({}: {})".format(path, type(error).__name__, error))
 
 

@@ -15,6 +15,10 @@ IS_5X = VERSION >= (5, 0, 0)
 # A folder property that takes Blender's "//" (relative to the .blend): 4.5 added the option and 5.x
 # warns without it ('does not support blend relative "//" prefix'); older versions do not know it.
 BLEND_RELATIVE_PATH = {'PATH_SUPPORTS_BLEND_RELATIVE'} if VERSION >= (4, 5, 0) else set()
+# Compositor trees take Vector Math nodes from 4.5 on; the 4.3 executable refuses them ("Cannot add
+# node of type ShaderNodeVectorMath"). By version, not by trying: a refused nodes.new prints an error
+# line of its own, and poll() says False even on 4.5.
+COMPOSITOR_VECTOR_MATH = VERSION >= (4, 5, 0)
 
 # Cycles' Random Walk subsurface reads its Radius input as 4π × mean free path up to Blender 5.2
 # (``bssrdf_setup_radius`` scaled it by 1/(4π)); Cycles commit e5f416414 ("Removing legacy scaling of
@@ -229,11 +233,3 @@ def set_alpha_replace(node):
         node.mode = 'REPLACE_ALPHA'
     else:
         socket(node.inputs, "Type").default_value = 'Replace Alpha'
-
-
-
-def compositor_vector_math(tree):
-    """True when compositor trees take Vector Math nodes: Blender 4.5 and later; the 4.3 executable
-    refuses them ("Cannot add node of type ShaderNodeVectorMath"). By version, not by trying: a
-    refused ``nodes.new`` prints an error line of its own, and ``poll`` says False even on 4.5."""
-    return VERSION >= (4, 5, 0)

@@ -31,7 +31,7 @@ MIX_BLEND = {'ADD': 'ADD', 'SUBTRACT': 'SUBTRACT', 'MULTIPLY': 'MULTIPLY', 'DIVI
 
 
 def _vector_math(tree, operation, a, b, location):
-    if not compat.compositor_vector_math(tree):
+    if not compat.COMPOSITOR_VECTOR_MATH:
         node = tree.nodes.new("CompositorNodeMixRGB")
         node.blend_type = MIX_BLEND[operation]
         node.use_clamp = False
@@ -66,7 +66,7 @@ def _as_color(tree, vector, location):
 
 def _constant(tree, value, location):
     """A constant vector (a Combine XYZ would do; an unlinked Vector Math input is simplest)."""
-    if not compat.compositor_vector_math(tree):
+    if not compat.COMPOSITOR_VECTOR_MATH:
         node = tree.nodes.new("CompositorNodeRGB")
         node.location = location
         node.hide = True

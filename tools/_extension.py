@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Enable this working tree as a Blender extension, exactly as Blender loads an installed one.
 
 A development repository is a folder that holds ``swiss_sss -> <repository root>``; registered
@@ -9,9 +10,13 @@ the parameter-docs generator.
     handle = enable(bpy, "swiss_demo")          # -> handle.package == "bl_ext.swiss_demo.swiss_sss"
     ...
     disable(bpy, handle)                         # add-on disabled (our handlers go), repository removed (4.5+)
+
+Run as `tools/_extension.py`, it checks that this checkout loads: it enables it, prints the
+package name and disables it again (exit 1 when it does not enable).
 """
 import hashlib
 import os
+import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -68,3 +73,16 @@ def disable(bpy, enabled, handle_error=None):
         # preferences only (the bpy module does not save them).
         if tuple(bpy.app.version) >= (4, 5, 0):
             bpy.context.preferences.extensions.repos.remove(enabled.repo)
+
+
+if __name__ == "__main__":  # started as written (tools/_extension.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
+    import bpy
+    try:
+        handle = enable(bpy, "swiss_check")
+    except RuntimeError as error:
+        sys.exit("_extension: {}".format(error))
+    print("enabled {} from {} (Blender {})".format(handle.package, ROOT, bpy.app.version_string))
+    disable(bpy, handle)

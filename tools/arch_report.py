@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """The extension's import structure, measured (docs/architecture.md).
 
     python tools/arch_report.py            # lines per module, import arrows, upward arrows, cycles

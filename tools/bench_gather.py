@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Benchmark of the hierarchical gather (profiles.gather, method="tree") against the brute force.
 
 Scene: a sphere of radius 100 mm (a head-sized closed surface) with N equal-area samples on a
@@ -25,7 +26,12 @@ import sys
 import time
 import tracemalloc
 
-import numpy as np
+if __name__ == "__main__":  # started as written (tools/bench_gather.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("numpy")
+
+import numpy as np  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

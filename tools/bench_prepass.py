@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Speed of the whole illumination-map prepass on the demo scene (tools/demo.py builds it), and its
 speed against accuracy.
 
@@ -36,6 +36,11 @@ import shutil
 import sys
 import tempfile
 import time
+
+if __name__ == "__main__":  # started as written (tools/bench_prepass.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swiss_bench_user_"))

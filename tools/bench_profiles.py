@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Speed versus accuracy of the profile models and their LUTs (issue 2's benchmark; not a test).
 
 For every model and setting (tolerance -> QD time bins and LUT size) it measures, on this machine:
@@ -22,7 +22,12 @@ import sys
 import time
 import warnings
 
-import numpy as np
+if __name__ == "__main__":  # started as written (tools/bench_profiles.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("numpy")
+
+import numpy as np  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

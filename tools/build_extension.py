@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Build the S(wi)SS extension zips with Blender's own packaging tool.
 
     python tools/build_extension.py --out DIR [--platform linux-x64 ... | --all] [--no-wheels]
@@ -27,7 +28,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import tomllib
+
+if __name__ == "__main__":  # started as written (tools/build_extension.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
+
+import tomllib  # noqa: E402
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MANIFEST_NAME = "blender_manifest.toml"

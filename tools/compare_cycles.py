@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """S(wi)SS against Cycles' own subsurface scattering on the demo scene, at equal render time.
 
 Three methods on the demo head (tools/demo.py: subdivided Suzanne 0.2 m, key + rim light, Cycles
@@ -29,6 +29,11 @@ import shutil
 import sys
 import tempfile
 import time
+
+if __name__ == "__main__":  # started as written (tools/compare_cycles.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swiss_compare_user_"))

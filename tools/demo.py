@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """The built-in demo: a skin-like head (subdivided Suzanne) with a three-layer S(wi)SS skin material,
 a key light in front and a rim light behind, rendered with Cycles on the CPU, and the paper's
 figures and Table 1 reproduced from those renders.
@@ -33,6 +33,11 @@ import shutil
 import sys
 import tempfile
 import time
+
+if __name__ == "__main__":  # started as written (tools/demo.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 USER_RESOURCES = tempfile.mkdtemp(prefix="swiss_demo_user_")

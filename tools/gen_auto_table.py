@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Regenerate profiles/auto.py's error table from the Monte Carlo dataset (tests/data).
 
 For every stress case (reduced albedo x eta, g = 0) it prints each model's energy-weighted shape
@@ -8,6 +8,11 @@ the ``SHAPE_ERROR`` literal of profiles/auto.py. tests/test_profiles_auto.py che
 import os
 import sys
 import warnings
+
+if __name__ == "__main__":  # started as written (tools/gen_auto_table.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("numpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

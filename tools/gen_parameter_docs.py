@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Write docs/parameters.md, the complete parameter reference, from the code itself.
 
 Runs under the real ``bpy`` (``.venv/bpy53/bin/python tools/gen_parameter_docs.py``; 4.5 gives
@@ -28,6 +28,11 @@ import math
 import os
 import sys
 import tempfile
+
+if __name__ == "__main__":  # started as written (tools/gen_parameter_docs.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tools"))

@@ -1,4 +1,4 @@
-#!/usr/bin/env python
+#!/usr/bin/env python3
 """Regenerate the Monte Carlo reference dataset tests/data/mc_profiles.{npz,json}.
 
 Runs ``tests.reference.montecarlo.simulate`` (MCML-style random walk, Wang, Jacques & Zheng 1995;
@@ -25,7 +25,12 @@ import sys
 import time
 import zlib
 
-import numpy as np
+if __name__ == "__main__":  # started as written (tools/gen_reference_data.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("numpy")
+
+import numpy as np  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)

@@ -24,13 +24,17 @@ for t in "${envs[@]}"; do
     # (OpenEXR to read the frames back, the bpy module to compare with).
     echo "=================== the blender executable (.venv/blender/blender) ==================="
     tools/setup_env.sh 53 >/dev/null || exit 1
-    exe_targets=(tests/executable)
-    if [ ${#targets[@]} -eq 0 ]; then        # test paths given: this environment runs only its own
-      [[ " $* " == *" tests/executable"* ]] || { echo "(no tests/executable path given)"; continue; }
-      exe_targets=()
-    fi
+    # Only tests/executable runs here (a bpy test in this process would leak bpy's environment, e.g.
+    # its OCIO config, into the executable): given test paths elsewhere are left to the bpy environments.
+    exe_args=() exe_paths=()
+    for arg in "$@"; do
+      if [[ "$arg" == tests/executable* ]]; then exe_paths+=("$arg")
+      elif [[ "$arg" == -* || ! -e "${arg%%::*}" ]]; then exe_args+=("$arg"); fi
+    done
+    if [ ${#targets[@]} -gt 0 ]; then exe_paths=(tests/executable)
+    elif [ ${#exe_paths[@]} -eq 0 ]; then echo "(no tests/executable path given)"; continue; fi
     SWISS_SSS_BLENDER="$root/.venv/blender/blender" timeout 2400 .venv/bpy53/bin/python -m pytest -q \
-      -p no:cacheprovider "$@" "${exe_targets[@]}" || status=1
+      -p no:cacheprovider "${exe_args[@]}" "${exe_paths[@]}" || status=1
     continue
   fi
   echo "=================== Blender ${t:0:1}.${t:1} environment (.venv/bpy$t) ==================="

@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """S(wi)SS batch render entry point, for a real Blender and for the bpy module.
 
     blender -b shot.blend --python-exit-code 1 -P tools/swiss_render.py -- --out DIR --frames 1-3 [--overwrite] [--no-prepass]
@@ -14,6 +15,11 @@ import importlib
 import importlib.util
 import os
 import sys
+
+if __name__ == "__main__":  # started as written (tools/swiss_render.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 WORKTREE_PACKAGE = "swiss_sss_worktree"

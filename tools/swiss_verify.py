@@ -16,6 +16,11 @@ import json
 import os
 import sys
 
+if __name__ == "__main__":  # started as written (tools/swiss_verify.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("numpy", "OpenEXR")
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
