@@ -1,3 +1,4 @@
+#!/usr/bin/env python3
 """Run a tools/ script under the project's Python when it is started as written (`tools/demo.py …`).
 
 The scripts' shebang is `#!/usr/bin/env python3`, the system's Python, which usually has neither
@@ -26,3 +27,7 @@ def ensure(*modules):
     sys.exit("{}: needs {} (not in {}): run tools/setup_env.sh 53, then {} {}".format(
         os.path.basename(sys.argv[0]), ", ".join(missing), sys.executable,
         os.path.relpath(PYTHON), " ".join([os.path.relpath(sys.argv[0])] + sys.argv[1:])))
+
+
+if __name__ == "__main__":  # `tools/_env.py`: which Python the scripts re-run with
+    print(PYTHON if os.path.isfile(PYTHON) else "no project environment: run tools/setup_env.sh 53")
