@@ -1,15 +1,16 @@
 """Registration, the entry layer: one ordered tuple of classes, registered in order and unregistered in reverse.
 
 It sits above everything it registers (``swiss_sss_addon.properties``, ``ops``, ``ui``); nothing
-below imports it. One handler: ``load_post`` re-syncs every S(wi)SS material of an opened file, so
+below imports it. Two handlers: ``load_post`` re-syncs every S(wi)SS material of an opened file, so
 a file from an older version of the extension (older node group) or another Blender (other Random
-Walk radius convention) is brought up to date. unregister() removes it again: bpy 4.5 hangs at exit
-while a Python handler is registered (BLENDER_NOTES P1).
+Walk radius convention) is brought up to date; ``render_pre`` (``swiss_sss_addon.render_guard``)
+keeps plain renders from rendering stale results. unregister() removes them again: bpy 4.5 hangs
+at exit while a Python handler is registered (BLENDER_NOTES P1).
 """
 import bpy
 
 from . import ops, ui
-from .swiss_sss_addon import load_api, properties
+from .swiss_sss_addon import load_api, properties, render_guard
 
 CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
 
@@ -26,12 +27,18 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Material.swiss_sss = bpy.props.PointerProperty(type=properties.SWISS_SSS_PG_settings)
+    bpy.types.Scene.swiss_sss = bpy.props.PointerProperty(type=properties.SWISS_SSS_PG_scene)
     bpy.app.handlers.load_post.append(sync_after_load)
+    render_guard.install()
+    bpy.types.TOPBAR_MT_render.append(ui.draw_render_menu)
 
 
 def unregister():
+    bpy.types.TOPBAR_MT_render.remove(ui.draw_render_menu)
+    render_guard.uninstall()
     while sync_after_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(sync_after_load)
+    del bpy.types.Scene.swiss_sss
     del bpy.types.Material.swiss_sss
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -41,6 +41,7 @@ PREPASS_SCENE_PROPERTY = "swiss_sss_prepass_scene"   # object: the scene fingerp
 # preview) and the passes the compositor reads are Cycles'. EEVEE and Workbench render without them.
 RENDER_ENGINE = "CYCLES"
 MAX_BAKE_SAMPLES = 4096       # Cycles samples of the prepass's irradiance bake (its time grows linearly)
+DEFAULT_BAKE_SAMPLES = 16     # ... and the default of every command that runs the prepass
 
 # Blender stores datablock and node names in 64-byte buffers (63 bytes and the terminator).
 NAME_LIMIT_BYTES = 63

@@ -7,7 +7,7 @@ it was. Headless (scripts, farms) ``execute`` runs every step at once.
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..core.contract import MAX_BAKE_SAMPLES
+from ..core.contract import DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES
 from ..swiss_sss_addon import load_api
 from ..swiss_sss_addon.compat import BLEND_RELATIVE_PATH
 from .reporting import ReportingOperator
@@ -23,7 +23,7 @@ class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
     scope: EnumProperty(name="Objects", default='ALL',
                         items=(('ALL', "All", "Every object of the view layer using an S(wi)SS material"),
                                ('SELECTED', "Selected", "Only the selected objects using an S(wi)SS material")))
-    samples: IntProperty(name="Bake Samples", default=16, min=1, soft_max=256, max=MAX_BAKE_SAMPLES,
+    samples: IntProperty(name="Bake Samples", default=DEFAULT_BAKE_SAMPLES, min=1, soft_max=256, max=MAX_BAKE_SAMPLES,
                          description="Cycles samples of the irradiance bake")
     use_cache: BoolProperty(name="Use Cache", default=False,
                             description="Reuse this frame's cached OpenEXR results when their inputs match")

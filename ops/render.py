@@ -1,4 +1,5 @@
-"""Operator ``swiss_sss.render``: frames with the per-frame prepass; a thin wrapper over batch."""
+"""Operators ``swiss_sss.render`` (frames with the per-frame prepass; a thin wrapper over batch) and
+``swiss_sss.render_image`` (the prepass, then Blender's own Render Image: F12 with current results)."""
 import os
 
 import bpy
@@ -85,4 +86,30 @@ class SWISS_SSS_OT_render(ReportingOperator, bpy.types.Operator):
         return self.done("{} frames rendered, {} skipped".format(len(report["rendered"]), len(report["skipped"])))
 
 
-CLASSES = (SWISS_SSS_OT_render,)
+class SWISS_SSS_OT_render_image(ReportingOperator, bpy.types.Operator):
+    """Run the S(wi)SS prepass for the current frame, then Render Image (F12): the render shows this frame's SSS"""
+
+    bl_idname = "swiss_sss.render_image"
+    bl_label = "S(wi)SS Prepass + Render Image"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None
+
+    def execute(self, context):
+        scene = context.scene
+        api = load_api()
+        if api.scene_materials(scene):
+            try:
+                report = api.bake_scene(scene, samples=scene.swiss_sss.prepass_samples, use_cache=True)
+            except self.REFUSALS as error:
+                return self.refuse(error)
+            for message in report["warnings"]:
+                self.report({'WARNING'}, message)
+        if context.window is not None and not bpy.app.background:
+            return bpy.ops.render.render('INVOKE_DEFAULT')
+        return bpy.ops.render.render(write_still=bool(scene.render.filepath))
+
+
+CLASSES = (SWISS_SSS_OT_render, SWISS_SSS_OT_render_image)

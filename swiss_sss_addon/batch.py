@@ -21,7 +21,7 @@ import time
 
 import bpy
 
-from . import compat, compositor, passes, prepass as prepass_module, prepass_cache
+from . import compat, compositor, passes, prepass as prepass_module, prepass_cache, render_guard
 from ..core import exr, output, settings as plain_settings
 from ..core.contract import RENDER_ENGINE
 from ..core.errors import BatchError, ExrError
@@ -34,8 +34,7 @@ def extension_prepass(options=None):
     def run(scene, frame):
         if not scene_materials(scene):
             return None
-        with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
-            return prepass_module.bake_prepass(context=bpy.context, **(options or {}))
+        return prepass_module.bake_scene(scene, **(options or {}))
     return run
 
 
@@ -112,7 +111,8 @@ def render_frames(scene, frames, output_dir, name=None, overwrite=False, prepass
                     continue
                 log("swiss_sss: frame {} [{}/{}] rendered again: {}".format(frame, index, total, broken))
             try:
-                seconds = _render_frame(scene, frame, paths, prepass, file_output, scratch, log)
+                with render_guard.suspended():     # the prepass is this loop's (or it was told: none)
+                    seconds = _render_frame(scene, frame, paths, prepass, file_output, scratch, log)
             except Exception as error:  # one bad frame must not stop the others; reported, exit 1
                 message = "{}: {}".format(type(error).__name__, str(error).strip())
                 report["failed"][frame] = message

@@ -35,14 +35,14 @@ import bpy
 from . import prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
-from ..core.contract import COMPONENT_SOURCE, MAX_BAKE_SAMPLES, RENDER_ENGINE
+from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
 from .prepass_scene import camera_info, check_objects, nothing_to_compute, prepass_objects
 from .tables import material_luts
 
-DEFAULT_SAMPLES = 16
+DEFAULT_SAMPLES = DEFAULT_BAKE_SAMPLES
 ALBEDO_MODES = ("material", "white")
 
 
@@ -258,6 +258,13 @@ class PrepassJob:
             if mesh is not None and mesh.users == 0:
                 bpy.data.meshes.remove(mesh)
         self._temps.clear()
+
+
+def bake_scene(scene, **options):
+    """The prepass of ``scene`` as every S(wi)SS command runs it (batch frames, plain renders): on
+    its first view layer, whatever the context's scene is; see PrepassJob for the options."""
+    with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
+        return bake_prepass(context=bpy.context, **options)
 
 
 def bake_prepass(context=None, objects=None, selected_only=False, **options):

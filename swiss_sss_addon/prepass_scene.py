@@ -12,10 +12,11 @@ from .material import read_settings, swiss_materials
 
 
 def prepass_objects(scene, view_layer, selected_only=False):
-    """Mesh objects of the view layer that use an S(wi)SS material and render."""
+    """Mesh objects of the view layer that use an S(wi)SS material and render. (An object removed
+    since the view layer was last synced reads as None there: skipped.)"""
     out = []
     for obj in view_layer.objects:
-        if obj.type != 'MESH' or obj.hide_render or not swiss_materials(obj):
+        if obj is None or obj.type != 'MESH' or obj.hide_render or not swiss_materials(obj):
             continue
         if selected_only and not obj.select_get(view_layer=view_layer):
             continue

@@ -1,14 +1,16 @@
-"""The settings PropertyGroup at ``material.swiss_sss`` (DESIGN.md §1).
+"""The settings PropertyGroups at ``material.swiss_sss`` (DESIGN.md §1) and ``scene.swiss_sss``
+(what plain renders do: swiss_sss_addon.render_guard).
 
 Defaults and limits come from ``core.settings`` so the UI, the Python API and the checks agree.
 Every edit calls ``material.settings_changed``: node values update live and what the edit affects is
 marked stale (the LUT hash no longer matches).
 """
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty
 
 from . import load_api
 from ..core import settings as plain_settings
+from ..core.contract import DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES
 
 _LAYER = plain_settings.DEFAULTS["sss1"]
 _SPEC = plain_settings.DEFAULTS["specular1"]
@@ -137,4 +139,28 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
                               description="Baked profile table of the back-scatter layer")
 
 
-CLASSES = (SWISS_SSS_PG_layer, SWISS_SSS_PG_specular, SWISS_SSS_PG_settings)
+PLAIN_RENDER_ITEMS = (
+    ('PREPASS', "Run the Prepass", "Headless renders (blender -b -a / -f, farm plug-ins, scripts) run the "
+                                   "prepass for each frame whose results are not current; a prepass that fails "
+                                   "fails the render (exit status 1). In the UI, where it cannot run inside the "
+                                   "render job, a warning names Render > S(wi)SS Prepass + Render Image"),
+    ('FAIL', "Fail the Frame", "Headless renders of a frame whose results are not current stop with exit status "
+                               "1 before the frame is written (a farm whose prepass is a task of its own). "
+                               "In the UI: a warning"),
+    ('OFF', "Render As Is", "Render the results the objects hold, current or not (scripts that write them)"),
+)
+
+
+class SWISS_SSS_PG_scene(bpy.types.PropertyGroup):
+    """What renders that are not S(wi)SS's own (F12, Render Animation, blender -b -a) do."""
+
+    plain_renders: EnumProperty(
+        name="Plain Renders", items=PLAIN_RENDER_ITEMS, default='PREPASS',
+        description="What a render outside the S(wi)SS render commands does when a frame's prepass results "
+                    "are missing or stale (made at another frame, with other lights, camera or tables)")
+    prepass_samples: IntProperty(
+        name="Prepass Samples", default=DEFAULT_BAKE_SAMPLES, min=1, soft_max=256, max=MAX_BAKE_SAMPLES,
+        description="Cycles samples of the irradiance bake when a plain render runs the prepass")
+
+
+CLASSES = (SWISS_SSS_PG_layer, SWISS_SSS_PG_specular, SWISS_SSS_PG_settings, SWISS_SSS_PG_scene)

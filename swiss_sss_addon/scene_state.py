@@ -2,7 +2,9 @@
 
 ``scene_fingerprint`` hashes what the results saw besides the tables (frame, camera, lights, world,
 the object's placement and modifiers); the prepass stores it on the object and in its cache key.
-``prepass_details`` compares both hashes for the panel; ``warnings_for`` lists what the panel warns of.
+``prepass_details`` compares both hashes for the panel; ``results_not_current`` lists, per object the
+prepass of a scene computes, why its results cannot be rendered as they are (plain renders,
+render_guard); ``warnings_for`` lists what the panel warns of.
 """
 import hashlib
 import json
@@ -10,9 +12,10 @@ import json
 import bpy
 
 from . import lut_images, material as materials
+from .prepass_scene import prepass_objects
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
-from ..core.contract import LAYERS, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
+from ..core.contract import LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
 
 def _rounded_values(values):
     return [float("{:.6g}".format(float(v))) for v in values]
@@ -79,6 +82,34 @@ def prepass_details(material, settings=None, scene=None):
                 ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob):
             return "STALE", "{}: the frame, camera, lights or the object changed since".format(ob.name)
     return ("DONE" if found else "NONE"), ""
+
+
+def results_not_current(scene, view_layer=None):
+    """[(object name, why)] for every object the prepass of ``scene`` computes (its first view layer
+    unless given: the one every S(wi)SS command uses) whose results are not those of this frame:
+    none written, made with other profile tables or components, or at another frame, camera, lights
+    or placement (the scene fingerprint). An object whose material has no SSS component switched on
+    has nothing to compute and is left out. Only reads Blender data."""
+    view_layer = view_layer or scene.view_layers[0]
+    out, digests = [], {}
+    for obj in prepass_objects(scene, view_layer):
+        material = next(iter(materials.swiss_materials(obj)))
+        if material.name not in digests:
+            settings = materials.read_settings(material)
+            computed = [c for c in plain_settings.components(settings) if c in SSS_COMPONENTS]
+            digests[material.name] = state.prepass_hash(settings) if computed else None
+        digest = digests[material.name]
+        if digest is None:
+            continue
+        attributes = obj.data.attributes
+        if PREPASS_FLAG not in attributes or not any(name in attributes for name in SSS_COMPONENTS):
+            out.append((obj.name, "no prepass results"))
+        elif obj.get(PREPASS_HASH_PROPERTY) != digest:
+            out.append((obj.name, "results made with other profile tables or components"))
+        elif obj.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, obj):
+            out.append((obj.name, "results made at another frame, or the camera, lights or the object changed "
+                                  "since"))
+    return out
 
 
 def prepass_state(material, settings=None, scene=None):

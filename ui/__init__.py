@@ -1,8 +1,9 @@
-"""Properties > Material panel for Cycles, with sub-panels in the order of the paper's interface."""
+"""Properties > Material panel for Cycles, with sub-panels in the order of the paper's interface;
+Properties > Render > S(wi)SS (what plain renders do) and the Render menu's S(wi)SS entries."""
 import bpy
 
 from ..core import state
-from ..swiss_sss_addon import load_api
+from ..swiss_sss_addon import load_api, render_guard
 
 ACTION_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
 NOT_SET_UP = "Not set up: press Set Up S(wi)SS Material"
@@ -189,6 +190,40 @@ class SWISS_SSS_PT_specular2(_SpecularPanel, bpy.types.Panel):
     specular_key = "specular2"
 
 
+class SWISS_SSS_PT_render(bpy.types.Panel):
+    """Properties > Render > S(wi)SS: what renders outside the S(wi)SS commands do."""
+    bl_label = "S(wi)SS"
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    bl_context = "render"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.engine == 'CYCLES' and getattr(context, "scene", None) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        settings = context.scene.swiss_sss
+        layout.prop(settings, "plain_renders")
+        layout.prop(settings, "prepass_samples")
+        column = layout.column(align=True)
+        column.operator("swiss_sss.render_image", icon='RENDER_STILL')
+        column.operator("swiss_sss.render", icon='RENDER_ANIMATION')
+        last = next((entry for entry in reversed(render_guard.history) if entry[1] != "shown in the UI"), None)
+        if last is not None and last[1] in ("stale in the UI", "failed"):
+            layout.label(text="Last render, frame {}: stale SSS (see the console)".format(last[0]), icon='ERROR')
+
+
+def draw_render_menu(menu, _context):
+    """Topbar > Render: the S(wi)SS entries below Blender's own."""
+    layout = menu.layout
+    layout.separator()
+    layout.operator("swiss_sss.render_image", icon='RENDER_STILL')
+    layout.operator("swiss_sss.render", icon='RENDER_ANIMATION')
+
+
 CLASSES = (SWISS_SSS_MT_presets, SWISS_SSS_PT_material, SWISS_SSS_PT_general, SWISS_SSS_PT_sss1,
            SWISS_SSS_PT_sss2, SWISS_SSS_PT_sss3, SWISS_SSS_PT_diffuse, SWISS_SSS_PT_specular1,
-           SWISS_SSS_PT_specular2)
+           SWISS_SSS_PT_specular2, SWISS_SSS_PT_render)

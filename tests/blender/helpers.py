@@ -115,7 +115,11 @@ THREE_LAYERS = {"sss1": {"weight": 0.5, "back_weight": 0.25, "single_weight": 0.
 
 
 def write_sss_attributes(obj, values=KNOWN_SSS, scale=1.0):
-    """What the prepass writes: the contract colour attributes and the sss_prepass flag."""
+    """What the prepass writes: the contract colour attributes and the sss_prepass flag. The
+    object's scenes render them as they are (Plain Renders: Render As Is), as a script that writes
+    its own results sets them; otherwise a render would run the prepass over them (render_guard)."""
+    for scene in obj.users_scene:
+        scene.swiss_sss.plain_renders = 'OFF'
     mesh = obj.data
     for name, colour in values.items():
         attribute = mesh.color_attributes.get(name) or mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
