@@ -17,9 +17,10 @@ find_python() {   # $1 = major.minor
 }
 
 # The real executable: Debian 13's `blender` package (4.3.2) in a root filesystem made with mmdebstrap
-# (about 3 minutes and 1.3 GB; needs root and the Debian mirror), run through .venv/blender/blender.
+# (about 3 minutes and 1.3 GB; needs root and the Debian mirror), run through .venv/blender/blender;
+# with Xvfb, so that the UI (F12 in a window) can be tested too (SWISS_SSS_XVFB=1).
 setup_blender() {
-  local dir="$root/.venv/blender" want="trixie blender python3-numpy"
+  local dir="$root/.venv/blender" want="trixie blender python3-numpy xvfb xauth"
   if [ -x "$dir/rootfs/usr/bin/blender" ] && [ "$(cat "$dir/.stamp" 2>/dev/null)" = "$want" ]; then
     echo "[setup_env] $dir up to date ($("$root/tools/blender_chroot.sh" --version 2>/dev/null | head -1))"; return 0
   fi
@@ -34,7 +35,7 @@ setup_blender() {
   local try
   for try in 1 2; do          # one retry: a mirror hiccup should not fail a CI run
     rm -rf "$dir/rootfs.partial"
-    mmdebstrap --quiet --variant=apt --include=blender,python3-numpy trixie "$dir/rootfs.partial" \
+    mmdebstrap --quiet --variant=apt --include=blender,python3-numpy,xvfb,xauth trixie "$dir/rootfs.partial" \
       http://deb.debian.org/debian && break
     [ "$try" = 2 ] && { echo "[setup_env] mmdebstrap failed (is deb.debian.org reachable?)" >&2; return 1; }
   done

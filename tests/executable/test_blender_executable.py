@@ -13,48 +13,9 @@ import pytest
 
 from core import exr
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-BLENDER = os.environ.get("SWISS_SSS_BLENDER", "")
+from .conftest import BLENDER, ROOT, blender
+
 SCRIPT = os.path.join(ROOT, "tools", "swiss_render.py")
-
-MAKE_SCENE = """
-import importlib, sys, bpy
-sys.path.insert(0, {tools!r})
-import swiss_render
-package = swiss_render._worktree_package()
-package.register()
-api = importlib.import_module(package.__name__ + ".swiss_sss_addon.api")
-scene = bpy.context.scene
-scene.render.engine = 'CYCLES'
-scene.cycles.device = 'CPU'
-scene.cycles.samples = 16
-scene.cycles.seed = 3
-scene.cycles.use_denoising = False         # Debian's build has no OpenImageDenoise
-scene.render.resolution_x = scene.render.resolution_y = 32
-scene.frame_start, scene.frame_end = 1, 2
-light = bpy.data.objects["Light"]
-for frame, energy in ((1, 300.0), (2, 900.0)):
-    light.data.energy = energy
-    light.data.keyframe_insert("energy", frame=frame)
-api.setup_material(bpy.data.objects["Cube"], preset="skin")
-bpy.ops.wm.save_as_mainfile(filepath={blend!r})
-package.unregister()
-"""
-
-
-def blender(*args, cwd=None, timeout=600):
-    return subprocess.run([BLENDER, "-b"] + list(args), cwd=cwd or ROOT, capture_output=True, text=True,
-                          timeout=timeout)
-
-
-@pytest.fixture(scope="module")
-def shot(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("exe")
-    blend = str(folder / "shot.blend")
-    made = blender("--python-exit-code", "1", "--python-expr",
-                   MAKE_SCENE.format(tools=os.path.join(ROOT, "tools"), blend=blend))
-    assert made.returncode == 0 and os.path.isfile(blend), made.stdout[-3000:] + made.stderr[-3000:]
-    return blend
 
 
 def test_the_executable_is_a_real_blender_below_4_5():
@@ -146,3 +107,27 @@ def test_the_platform_zip_installs_from_the_command_line_and_renders(shot, tmp_p
     assert "numba is not available" not in run.stdout + run.stderr                    # the bundled wheel loads
     for frame in (1, 2):
         exr.verify(os.path.join(out, "shot_{:04d}.exr".format(frame)), ("Combined",))
+
+    # What a stock farm plug-in runs (Deadline's Blender plug-in: -a): the installed extension's
+    # render guard runs the prepass per frame, so the frames equal swiss_render's within noise.
+    plain = str(tmp_path / "plain")           # docs/batch.md §6, as written there
+    animation = subprocess.run([BLENDER, "-b", shot, "--python-exit-code", "1", "-o", plain + "/plain_####",
+                                "-F", "OPEN_EXR_MULTILAYER", "-a"], cwd=ROOT, env=env, capture_output=True,
+                               text=True, timeout=600)
+    assert animation.returncode == 0, animation.stdout[-3000:] + animation.stderr[-3000:]
+    assert animation.stdout.count("prepass for a plain render") == 2, animation.stdout[-3000:]
+    for frame in (1, 2):
+        _, guarded = exr.read_passes(os.path.join(plain, "plain_{:04d}.exr".format(frame)))
+        _, own = exr.read_passes(os.path.join(out, "shot_{:04d}.exr".format(frame)))
+        mine, theirs = (float(p["Combined"][..., :3].mean()) for p in (guarded, own))
+        assert abs(mine - theirs) <= 0.05 * theirs, (frame, mine, theirs)          # noise of 16 spp
+    # Fail the Frame (a farm whose prepass is a task of its own): exit status 1, no frame written.
+    refused = str(tmp_path / "refused")
+    failing = subprocess.run([BLENDER, "-b", shot, "--python-exit-code", "1", "--python-expr",
+                              "import bpy; bpy.context.scene.swiss_sss.plain_renders = 'FAIL'",
+                              "-o", refused + "/f_####", "-a"],
+                             cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert failing.returncode == 1, failing.stdout[-3000:] + failing.stderr[-3000:]
+    assert "swiss_sss: frame 1 FAILED: the S(wi)SS prepass results are not current (Cube: no prepass results)" \
+        in failing.stderr and "tools/swiss_render.py" in failing.stderr, failing.stderr[-3000:]
+    assert not os.path.exists(refused) or os.listdir(refused) == []

@@ -1,0 +1,33 @@
+"""F12 in a real Blender window (Xvfb, Mesa's software OpenGL; ``SWISS_SSS_XVFB=1`` for the wrapper).
+
+In the UI the render handlers run in the render job's thread, where a prepass crashes Blender
+(measured, BLENDER_NOTES P15): F12 on stale results must render, warn in the console and with a
+popup, and change nothing; Render > S(wi)SS Prepass + Render Image runs the prepass on the main
+thread first and renders current results. The session itself is tests/executable/ui_session.py.
+"""
+import json
+import os
+import subprocess
+
+from .conftest import BLENDER, ROOT
+
+
+def test_f12_warns_and_prepass_render_image_renders_current_results(shot, tmp_path):
+    out = str(tmp_path / "ui.json")
+    env = dict(os.environ, SWISS_SSS_XVFB="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    run = subprocess.run([BLENDER, shot, "--python-exit-code", "1", "-P",
+                          os.path.join(ROOT, "tests", "executable", "ui_session.py"), "--", out],
+                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and os.path.isfile(out), run.stdout[-3000:] + run.stderr[-3000:]
+    with open(out) as handle:
+        report = json.load(handle)
+    f12, render_image = report["steps"]
+    assert report["threads"] == [False, False]          # both renders' handlers: the render thread
+    assert f12["before"]["not_current"] == [["Cube", "no prepass results"]]
+    actions = [entry[1] for entry in f12["after"]["history"]]
+    assert actions == ["stale in the UI", "shown in the UI"], f12["after"]["history"]
+    assert "Render > S(wi)SS Prepass + Render Image" in f12["after"]["history"][0][2]
+    assert "swiss_sss: warning: frame 1: the S(wi)SS prepass results are not current" in run.stdout
+    assert f12["after"]["not_current"] == f12["before"]["not_current"]       # nothing changed by F12
+    assert render_image["after"]["not_current"] == []
+    assert [entry[1] for entry in render_image["after"]["history"][len(actions):]] == ["current"]
