@@ -88,8 +88,8 @@ def results_not_current(scene, view_layer=None):
     """[(object name, why)] for every object the prepass of ``scene`` computes (its first view layer
     unless given: the one every S(wi)SS command uses) whose results are not those of this frame:
     none written, made with other profile tables or components, or at another frame, camera, lights
-    or placement (the scene fingerprint). An object whose material has no SSS component switched on
-    has nothing to compute and is left out. Only reads Blender data."""
+    or placement (the scene fingerprint). An object whose material has no SSS component switched on,
+    or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
     view_layer = view_layer or scene.view_layers[0]
     out, digests = [], {}
     for obj in prepass_objects(scene, view_layer):
@@ -97,7 +97,9 @@ def results_not_current(scene, view_layer=None):
         if material.name not in digests:
             settings = materials.read_settings(material)
             computed = [c for c in plain_settings.components(settings) if c in SSS_COMPONENTS]
-            digests[material.name] = state.prepass_hash(settings) if computed else None
+            # Live Preview renders Cycles' subsurface whatever the results are: nothing to be current.
+            digests[material.name] = state.prepass_hash(settings) if computed and not settings["live_preview"] \
+                else None
         digest = digests[material.name]
         if digest is None:
             continue

@@ -122,6 +122,7 @@ def test_save_reload_and_render(api, tmp_path):
         np.testing.assert_allclose(_lut_pixels(image), before[key], rtol=1e-6, err_msg=key)
         assert api.layer_state(material, key if key != "sss1_single" else "sss1") == "BAKED"
     assert set(api.bake_profiles(material).values()) == {"up to date"}
+    bpy.context.scene.swiss_sss.plain_renders = 'OFF'    # no prepass: the live preview renders
     pixels = render_tiny(bpy.context.scene)
     assert np.all(np.isfinite(pixels)) and np.all(pixels >= 0)
     assert pixels[..., :3].max() > 0.01  # the live preview (no prepass yet) renders the lit sphere
@@ -132,6 +133,7 @@ def test_render_without_prepass_and_with_prepass_flag_is_finite(api):
     scene, obj = _lit_scene()
     material = api.setup_material(obj, preset="marble")
     api.configure(material, {"specular1": {"weight": 0.0}})
+    scene.swiss_sss.plain_renders = 'OFF'                # rendered as they are, no prepass run
     preview = render_tiny(scene)
     flag = obj.data.attributes.new(module("nodes").PREPASS_FLAG, 'FLOAT', 'POINT')
     flag.data.foreach_set("value", np.ones(len(flag.data), np.float32))

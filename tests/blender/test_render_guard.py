@@ -96,6 +96,24 @@ def test_a_still_render_with_current_results_runs_no_prepass(swiss_sss, tmp_path
     assert api.results_not_current(scene) == []
 
 
+def test_live_preview_and_render_as_is_leave_the_results_alone(swiss_sss, tmp_path):
+    """Live Preview renders Cycles' subsurface, not the results: nothing to compute. Render As Is
+    renders what the objects hold."""
+    guard, api = module("render_guard"), module("api")
+    scene, cube = guarded_scene()
+    material = cube.material_slots[0].material
+    api.configure(material, {"live_preview": True})
+    assert api.results_not_current(scene) == []
+    api.configure(material, {"live_preview": False})
+    assert api.results_not_current(scene) == [(cube.name, "no prepass results")]
+    scene.swiss_sss.plain_renders = 'OFF'
+    start = len(guard.history)
+    scene.render.filepath = str(tmp_path / "as_is.exr")
+    bpy.ops.render.render(write_still=True)
+    assert [(f, a) for f, a, _ in guard.history[start:]] == [(3, "as is")]
+    assert api.results_not_current(scene) == [(cube.name, "no prepass results")]
+
+
 def test_the_render_commands_run_their_own_prepass_without_the_guard(swiss_sss, tmp_path):
     """render_frames with prepass=False renders the results the objects hold (the user chose
     that), even with Plain Renders at Run the Prepass: the same SSS as a plain render of them as
