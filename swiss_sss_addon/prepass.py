@@ -40,6 +40,7 @@ from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
 from .prepass_scene import camera_info, check_objects, nothing_to_compute, prepass_objects
+from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
 DEFAULT_SAMPLES = DEFAULT_BAKE_SAMPLES
@@ -60,6 +61,7 @@ class _Item:
         self.digest = state.prepass_hash(self.settings)
         self.luts = {}
         self.temp = None
+        self.fingerprint = None
         self.cached = None
         self.info = {}
 
@@ -108,6 +110,11 @@ class PrepassJob:
         if albedo not in ALBEDO_MODES:
             raise SwissSSSError("albedo: 'material' or 'white' (got {!r})".format(albedo))
         self.items = self._plan(objects, selected_only)
+        # What the results will be valid for: the scene as it is now, before the prepass's temporary
+        # copies, material swaps and hidden originals (the panel, plain renders and caches compare it).
+        shared = scene_digest(self.scene, self.view_layer)
+        for item in self.items:
+            item.fingerprint = scene_fingerprint(self.scene, item.obj, self.view_layer, shared=shared)
 
     def _plan(self, objects, selected_only):
         """Everything is checked before anything changes."""
@@ -181,7 +188,7 @@ class PrepassJob:
         path = prepass_cache.cache_path(self.cache_dir, item.obj, self.scene.frame_current)
         problem = None
         try:
-            item.cached = exr.read_cache(path, prepass_cache.cache_digest(item.digest, self.scene, item.obj),
+            item.cached = exr.read_cache(path, prepass_cache.cache_digest(item.digest, item.fingerprint),
                                          len(item.query_positions))
             if item.cached is None:
                 problem = "{}: {}".format(path, "no such file" if not os.path.exists(path) else

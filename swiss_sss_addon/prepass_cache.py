@@ -11,7 +11,6 @@ import tempfile
 import bpy
 
 from ..core.errors import SwissSSSError
-from .scene_state import scene_fingerprint
 
 CACHE_DIR_NAME = "swiss_sss_cache"
 
@@ -39,7 +38,8 @@ def cache_path(folder, obj, frame):
     return os.path.join(folder, bpy.path.clean_name(obj.name), "{:06d}.exr".format(int(frame)))
 
 
-def cache_digest(tables_digest, scene, obj):
-    """The key a cache file is valid for: the tables and components, and the scene fingerprint."""
-    text = "{}:{}".format(tables_digest, scene_fingerprint(scene, obj))
+def cache_digest(tables_digest, fingerprint):
+    """The key a cache file is valid for: the tables and components, and the object's scene
+    fingerprint (``scene_state.scene_fingerprint``)."""
+    text = "{}:{}".format(tables_digest, fingerprint)
     return hashlib.sha1(text.encode("utf-8")).hexdigest()

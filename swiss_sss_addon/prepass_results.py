@@ -14,7 +14,6 @@ from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_P
 from ..core.errors import ExrError
 from .material import group_nodes
 from .prepass_cache import cache_digest, cache_path
-from .scene_state import scene_fingerprint
 
 TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
 UV_NODE = "SwissSSS prepass UV"
@@ -54,14 +53,14 @@ def commit(items, scene, folder, write_cache_files, warn, report):
         if 0 <= render_index < len(mesh.color_attributes):
             mesh.color_attributes.render_color_index = render_index
         obj[PREPASS_HASH_PROPERTY] = item.digest
-        obj[PREPASS_SCENE_PROPERTY] = scene_fingerprint(scene, obj)
+        obj[PREPASS_SCENE_PROPERTY] = item.fingerprint       # the scene as the prepass began
         mesh.update()
         item.info["components"] = list(item.components)
         if write_cache_files and item.cached is None and item.components:
             path = cache_path(folder, obj, frame)
             try:
                 exr.write_cache(path, {c: queried[c] for c in item.components},
-                            cache_digest(item.digest, scene, obj), frame)
+                            cache_digest(item.digest, item.fingerprint), frame)
                 item.info["cache"] = path
             except (ExrError, OSError, RuntimeError) as error:  # a cache is optional: warn, keep the results
                 unwritten.append((path, getattr(error, "strerror", None) or str(error)))

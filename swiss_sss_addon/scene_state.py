@@ -10,9 +10,11 @@ import hashlib
 import json
 
 import bpy
+import numpy as np
 
 from . import lut_images, material as materials
 from .prepass_scene import prepass_objects
+from .prepass_samples import TEMP_PREFIX
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
 from ..core.contract import LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
@@ -21,40 +23,144 @@ def _rounded_values(values):
     return [float("{:.6g}".format(float(v))) for v in values]
 
 
-def scene_fingerprint(scene, obj):
-    """Hash of what a prepass result of ``obj`` depends on besides the tables: the frame, the
-    camera (front/back), the object's placement, mesh size and render modifiers, and every
-    render-visible light (placement, type, colour, energy, shape) and the world colour. Other
-    objects casting shadows are not covered (docs/prepass.md §9). Cheap: the panel calls it."""
-    def matrix(o):
-        return _rounded_values(v for row in o.matrix_world for v in row)
+def _matrix(obj):
+    return _rounded_values(v for row in obj.matrix_world for v in row)
+
+
+GEOMETRY_TYPES = {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT', 'CURVES', 'POINTCLOUD', 'VOLUME'}
+_NODE_BASE_PROPERTIES = None
+
+
+def _value(value):
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        return _rounded_values([value])[0]
+    try:
+        return _rounded_values(value)
+    except (TypeError, ValueError):
+        return getattr(value, "name", type(value).__name__)
+
+
+def _tree_digest(tree, depth=0):
+    """The nodes (type, name, mute, settings, unlinked input values, images, groups) and links of a
+    light's or the world's node tree: an edit of its shader changes the light the prepass bakes."""
+    global _NODE_BASE_PROPERTIES
+    if tree is None:
+        return None
+    if _NODE_BASE_PROPERTIES is None:
+        _NODE_BASE_PROPERTIES = {p.identifier for p in bpy.types.ShaderNode.bl_rna.properties}
+    nodes = []
+    for node in tree.nodes:
+        settings = [(p.identifier, _value(getattr(node, p.identifier, None))) for p in node.bl_rna.properties
+                    if p.identifier not in _NODE_BASE_PROPERTIES and not p.is_readonly
+                    and p.type in ('ENUM', 'BOOLEAN', 'INT', 'FLOAT')]
+        inputs = [_value(getattr(socket, "default_value", None)) for socket in node.inputs if not socket.is_linked]
+        entry = [node.bl_idname, node.name, bool(node.mute), settings, inputs]
+        image = getattr(node, "image", None)
+        if image is not None:
+            entry.append([image.name, image.filepath])
+        group = getattr(node, "node_tree", None)
+        if group is not None and depth < 8:
+            entry.append(_tree_digest(group, depth + 1))
+        nodes.append(entry)
+    links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier,
+                    bool(l.is_muted)) for l in tree.links)
+    return [sorted(nodes, key=lambda n: n[1]), links]
+
+
+def _hidden_by_collections(scene):
+    """Names of the objects in a collection hidden from rendering (exclusion: the view layer's
+    object list already leaves those out). One pass over the collections: ``users_collection``
+    per object scans them all (measured: 1,000 objects took 0.4 s that way)."""
+    hidden = set()
+    for collection in scene.collection.children_recursive:
+        if collection.hide_render:
+            hidden.update(o.name for o in collection.all_objects)
+    return hidden
+
+
+def _positions_digest(obj, depsgraph):
+    """A hash of every evaluated vertex position (deformation by armatures, shape keys, Geometry
+    Nodes with the same vertex count included). Only reads: the render thread calls it."""
+    data = obj.evaluated_get(depsgraph).data if depsgraph is not None else obj.data
+    positions = np.empty(3 * len(data.vertices), np.float32)
+    data.vertices.foreach_get("co", positions)
+    return hashlib.sha1(positions.tobytes()).hexdigest()
+
+
+SUBDIVIDING_MODIFIERS = {'SUBSURF', 'MULTIRES'}
+
+
+def _cheap_positions(obj, swiss_objects):
+    """Whether the digest hashes an object's evaluated vertices: always for the S(wi)SS objects
+    (their samples move with them); for another mesh unless a Subdivision or Multires modifier
+    subdivides it: reading such an evaluated mesh costs milliseconds (measured 2.7 ms for a cube
+    under Subdivision level 1, against 0.012 ms without, 5.3.1), too much for every object of a
+    large scene; their placement and evaluated bounds still count."""
+    if obj.name in swiss_objects:
+        return True
+    return obj.type == 'MESH' and not any(m.type in SUBDIVIDING_MODIFIERS and m.show_render for m in obj.modifiers)
+
+
+def scene_digest(scene, view_layer=None):
+    """The part of every object's fingerprint that the whole scene shares: frame, camera,
+    resolution; every render-visible light of the view layer (placement, data, node tree); the
+    world (colour, node tree); every render-visible object that can cast a shadow or bounce light
+    (placement and evaluated bounds; collection instances; every evaluated vertex of the S(wi)SS
+    objects and of meshes that no modifier subdivides: _cheap_positions). The order of the view layer's objects is part of it (stable while nothing is added). The view layer: its object list
+    (collection exclusion) and depsgraph (evaluated geometry); the scene's first when None."""
+    view_layer = view_layer or scene.view_layers[0]
+    depsgraph = view_layer.depsgraph
     parts = {"frame": scene.frame_current}
     camera = scene.camera
     if camera is not None:
         d = camera.data
-        parts["camera"] = [camera.name, matrix(camera), getattr(d, "type", ""), _rounded_values(
+        parts["camera"] = [camera.name, _matrix(camera), getattr(d, "type", ""), _rounded_values(
             [getattr(d, k, 0.0) for k in ("lens", "ortho_scale", "sensor_width", "sensor_height", "shift_x",
                                           "shift_y")])]
     render = scene.render
     parts["resolution"] = [render.resolution_x, render.resolution_y, render.resolution_percentage]
-    data = getattr(obj, "data", None)
-    parts["object"] = [matrix(obj), len(getattr(data, "vertices", ())),
-                       [(m.name, m.type, bool(m.show_render)) for m in obj.modifiers
-                        if m.name != TRANSFER_MODIFIER_NAME]]   # ours, not part of what the user set
-    lights = []
-    for light in scene.objects:
-        if light.type != 'LIGHT' or light.hide_render:
+    lights, names, numbers, hidden = [], [], [], _hidden_by_collections(scene)
+    swiss_objects = {o.name for o in prepass_objects(scene, view_layer)}
+    for other in view_layer.objects:
+        if other is None or other.hide_render or other.name in hidden or other.name.startswith(TEMP_PREFIX):
             continue
-        d = light.data
-        shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
-                                               "angle") if isinstance(getattr(d, k, None), (int, float))]
-        lights.append([light.name, d.type, matrix(light), _rounded_values(d.color), _rounded_values([d.energy]),
-                       _rounded_values(shape)])
+        if other.type == 'LIGHT':
+            d = other.data
+            shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
+                                                   "angle") if isinstance(getattr(d, k, None), (int, float))]
+            lights.append([other.name, d.type, _matrix(other), _rounded_values(d.color), _rounded_values([d.energy]),
+                           _rounded_values(shape), _tree_digest(d.node_tree) if getattr(d, "use_nodes", False)
+                           else None])
+        elif other.type in GEOMETRY_TYPES or (other.instance_type == 'COLLECTION' and other.instance_collection):
+            # Placement and evaluated bounds of everything that shadows or bounces light; the
+            # S(wi)SS objects' own vertices too (their samples move with them).
+            evaluated = other.evaluated_get(depsgraph) if depsgraph is not None else other
+            names.append([other.name, other.type, getattr(other.instance_collection, "name", None),
+                          _positions_digest(other, depsgraph) if _cheap_positions(other, swiss_objects) else None])
+            numbers.extend(v for row in other.matrix_world for v in row)
+            numbers.extend(v for corner in evaluated.bound_box for v in corner)
     parts["lights"] = sorted(lights)
+    parts["objects"] = [names, hashlib.sha1(np.asarray(numbers, np.float32).tobytes()).hexdigest()]
     world = scene.world
     if world is not None:
-        parts["world"] = _rounded_values(world.color)
+        parts["world"] = [_rounded_values(world.color),
+                          _tree_digest(world.node_tree) if world.use_nodes else None]
     return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def scene_fingerprint(scene, obj, view_layer=None, shared=None):
+    """Hash of what a prepass result of ``obj`` depends on besides the tables: ``scene_digest``
+    (``shared``, when the caller computed it once for several objects) and the object's own
+    placement, vertex count and render modifiers. Not covered: materials of other objects (their
+    bounce colour), textures of lights (docs/prepass.md §9)."""
+    shared = shared if shared is not None else scene_digest(scene, view_layer)
+    data = getattr(obj, "data", None)
+    own = [_matrix(obj), len(getattr(data, "vertices", ())),
+           [(m.name, m.type, bool(m.show_render)) for m in obj.modifiers
+            if m.name != TRANSFER_MODIFIER_NAME]]   # ours, not part of what the user set
+    return hashlib.sha1(json.dumps([shared, own]).encode("utf-8")).hexdigest()
 
 
 def prepass_details(material, settings=None, scene=None):
@@ -69,7 +175,7 @@ def prepass_details(material, settings=None, scene=None):
     settings = settings or materials.read_settings(material)
     digest = state.prepass_hash(settings)
     scene = scene if scene is not None else getattr(bpy.context, "scene", None)
-    found = False
+    found, shared = False, None
     for ob in materials.objects_using(material):
         data = getattr(ob, "data", None)
         attributes = getattr(data, "attributes", None)
@@ -78,20 +184,22 @@ def prepass_details(material, settings=None, scene=None):
         found = True
         if ob.get(PREPASS_HASH_PROPERTY) != digest:
             return "STALE", "{}: made with other profile tables or components".format(ob.name)
+        if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None:
+            shared = shared or scene_digest(scene)
         if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None and \
-                ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob):
-            return "STALE", "{}: the frame, camera, lights or the object changed since".format(ob.name)
+                ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob, shared=shared):
+            return "STALE", "{}: the frame, camera, lights, world or a shadowing object changed since".format(ob.name)
     return ("DONE" if found else "NONE"), ""
 
 
 def results_not_current(scene, view_layer=None):
     """[(object name, why)] for every object the prepass of ``scene`` computes (its first view layer
     unless given: the one every S(wi)SS command uses) whose results are not those of this frame:
-    none written, made with other profile tables or components, or at another frame, camera, lights
-    or placement (the scene fingerprint). An object whose material has no SSS component switched on,
+    none written, made with other profile tables or components, or in another scene state (frame,
+    camera, lights, world, the object's or a neighbour's placement or geometry: scene_fingerprint). An object whose material has no SSS component switched on,
     or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
     view_layer = view_layer or scene.view_layers[0]
-    out, digests = [], {}
+    out, digests, shared = [], {}, None
     for obj in prepass_objects(scene, view_layer):
         material = next(iter(materials.swiss_materials(obj)))
         if material.name not in digests:
@@ -106,11 +214,14 @@ def results_not_current(scene, view_layer=None):
         attributes = obj.data.attributes
         if PREPASS_FLAG not in attributes or not any(name in attributes for name in SSS_COMPONENTS):
             out.append((obj.name, "no prepass results"))
-        elif obj.get(PREPASS_HASH_PROPERTY) != digest:
+            continue
+        if obj.get(PREPASS_HASH_PROPERTY) != digest:
             out.append((obj.name, "results made with other profile tables or components"))
-        elif obj.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, obj):
-            out.append((obj.name, "results made at another frame, or the camera, lights or the object changed "
-                                  "since"))
+            continue
+        shared = shared or scene_digest(scene, view_layer)
+        if obj.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, obj, view_layer, shared=shared):
+            out.append((obj.name, "results made at another frame, or the camera, lights, world, the object or "
+                                  "an object near it changed since"))
     return out
 
 

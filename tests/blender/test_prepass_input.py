@@ -167,7 +167,7 @@ def test_cache_round_trip_and_reuse(swiss_sss, tmp_path):
     path = report["objects"][slab.name]["cache"]
     assert os.path.exists(path) and path.endswith("000001.exr")
     first = attribute(slab, "sss1_front").copy()
-    key = module("prepass_cache").cache_digest(slab["swiss_sss_prepass_hash"], bpy.context.scene, slab)
+    key = module("prepass_cache").cache_digest(slab["swiss_sss_prepass_hash"], slab["swiss_sss_prepass_scene"])
     cached = core("exr").read_cache(path, key, len(slab.data.vertices))
     np.testing.assert_array_equal(cached["sss1_front"].astype(np.float32), first)
     report = prepass.bake_prepass(objects=[slab], samples=1, cache_dir=str(tmp_path), use_cache=True)
