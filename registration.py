@@ -1,18 +1,22 @@
 """Registration, the entry layer: one ordered tuple of classes, registered in order and unregistered in reverse.
 
 It sits above everything it registers (``swiss_sss_addon.properties``, ``ops``, ``ui``); nothing
-below imports it. Two handlers: ``load_post`` re-syncs every S(wi)SS material of an opened file, so
+below imports it. Handlers: ``load_post`` re-syncs every S(wi)SS material of an opened file, so
 a file from an older version of the extension (older node group) or another Blender (other Random
 Walk radius convention) is brought up to date; ``render_pre`` (``swiss_sss_addon.render_guard``)
-keeps plain renders from rendering stale results. unregister() removes them again: bpy 4.5 hangs
-at exit while a Python handler is registered (BLENDER_NOTES P1).
+keeps plain renders from rendering stale results; ``depsgraph_update_post``, ``frame_change_post``
+and ``load_post`` count scene changes (``swiss_sss_addon.changes``: the panel's stale state).
+unregister() removes them again: bpy 4.5 hangs at exit while a Python handler is registered
+(BLENDER_NOTES P1).
 """
 import bpy
 
 from . import ops, ui
-from .swiss_sss_addon import load_api, properties, render_guard
+from .swiss_sss_addon import changes, load_api, properties, render_guard
 
 CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
+# After these the panel's stale state is computed again (changes, scene_state.panel_scene_digest).
+CHANGE_HANDLERS = ("depsgraph_update_post", "frame_change_post", "load_post")
 
 
 @bpy.app.handlers.persistent
@@ -29,6 +33,8 @@ def register():
     bpy.types.Material.swiss_sss = bpy.props.PointerProperty(type=properties.SWISS_SSS_PG_settings)
     bpy.types.Scene.swiss_sss = bpy.props.PointerProperty(type=properties.SWISS_SSS_PG_scene)
     bpy.app.handlers.load_post.append(sync_after_load)
+    for name in CHANGE_HANDLERS:
+        getattr(bpy.app.handlers, name).append(changes.scene_changed)
     render_guard.install()
     bpy.types.TOPBAR_MT_render.append(ui.draw_render_menu)
 
@@ -38,6 +44,10 @@ def unregister():
     render_guard.uninstall()
     while sync_after_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(sync_after_load)
+    for name in CHANGE_HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while changes.scene_changed in handlers:
+            handlers.remove(changes.scene_changed)
     del bpy.types.Scene.swiss_sss
     del bpy.types.Material.swiss_sss
     for cls in reversed(CLASSES):

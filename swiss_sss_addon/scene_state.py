@@ -12,7 +12,7 @@ import json
 import bpy
 import numpy as np
 
-from . import lut_images, material as materials
+from . import changes, lut_images, material as materials
 from .prepass_scene import prepass_objects
 from .prepass_samples import TEMP_PREFIX
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
@@ -150,6 +150,23 @@ def scene_digest(scene, view_layer=None):
     return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
 
 
+_panel_digests = {}           # (scene, view layer) -> (changes.generation(), scene_digest)
+
+
+def panel_scene_digest(scene, view_layer=None):
+    """scene_digest, computed again only after the scene changed (changes.scene_changed ran): the panel draws often, and the
+    digest of a large scene takes tens of milliseconds (tools/bench_fingerprint.py). Only the panel
+    uses it; the prepass, the cache and plain renders always compute the digest afresh."""
+    view_layer = view_layer or scene.view_layers[0]
+    key = (scene.name, view_layer.name)
+    hit = _panel_digests.get(key)
+    if hit is not None and hit[0] == changes.generation():
+        return hit[1]
+    digest = scene_digest(scene, view_layer)
+    _panel_digests[key] = (changes.generation(), digest)
+    return digest
+
+
 def scene_fingerprint(scene, obj, view_layer=None, shared=None):
     """Hash of what a prepass result of ``obj`` depends on besides the tables: ``scene_digest``
     (``shared``, when the caller computed it once for several objects) and the object's own
@@ -163,14 +180,15 @@ def scene_fingerprint(scene, obj, view_layer=None, shared=None):
     return hashlib.sha1(json.dumps([shared, own]).encode("utf-8")).hexdigest()
 
 
-def prepass_details(material, settings=None, scene=None):
+def prepass_details(material, settings=None, scene=None, panel=False):
     """(state, reason): state 'NONE' (no object has a prepass result), 'DONE' or 'STALE'; reason
     says what went stale ('' unless STALE).
 
     The prepass writes the attributes named after the AOV contract and stores
     ``state.prepass_hash(settings)`` on the object as ``PREPASS_HASH_PROPERTY`` (tables and
     components) and ``scene_fingerprint`` as ``PREPASS_SCENE_PROPERTY`` (frame, camera, lights,
-    placement). With ``scene`` None the context's scene is used.
+    placement). With ``scene`` None the context's scene is used; ``panel``: the scene part comes
+    from panel_scene_digest (recomputed after a change, not on every redraw).
     """
     settings = settings or materials.read_settings(material)
     digest = state.prepass_hash(settings)
@@ -185,7 +203,7 @@ def prepass_details(material, settings=None, scene=None):
         if ob.get(PREPASS_HASH_PROPERTY) != digest:
             return "STALE", "{}: made with other profile tables or components".format(ob.name)
         if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None:
-            shared = shared or scene_digest(scene)
+            shared = shared or (panel_scene_digest(scene) if panel else scene_digest(scene))
         if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None and \
                 ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob, shared=shared):
             return "STALE", "{}: the frame, camera, lights, world or a shadowing object changed since".format(ob.name)

@@ -82,7 +82,7 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
             if what != state.OFF:
                 icon = {'BAKED': 'CHECKMARK', 'STALE': 'ERROR', 'MISSING': 'CANCEL'}[what]
                 column.label(text="{} profile: {}".format(layer_key, what.lower()), icon=icon)
-        prepass, reason = api.prepass_details(material, plain, context.scene)
+        prepass, reason = api.prepass_details(material, plain, context.scene, panel=True)
         column.label(text="Prepass: {}".format({"NONE": "not run (live preview)", "DONE": "done",
                                                 "STALE": "stale"}[prepass]),
                      icon='CHECKMARK' if prepass == "DONE" else 'INFO')

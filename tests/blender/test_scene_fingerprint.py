@@ -103,3 +103,25 @@ def test_the_cache_is_not_reused_after_a_shadow_caster_moved(swiss_sss, tmp_path
     bpy.context.view_layer.update()
     moved = api.bake_prepass(samples=1, cache_dir=str(tmp_path), use_cache=True)
     assert not moved["objects"][slab.name].get("from_cache")
+
+
+def test_the_panel_computes_the_scene_part_again_only_after_a_change(swiss_sss, monkeypatch):
+    """The panel draws often; a large scene's digest takes tens of milliseconds
+    (tools/bench_fingerprint.py). Its state comes from a digest computed again after a depsgraph
+    update, and still turns stale when the light changes."""
+    api, scene_state = module("api"), module("scene_state")
+    scene, slab, caster, sun = lit_scene()
+    api.bake_prepass(samples=1, write_cache_files=False)
+    material = slab.material_slots[0].material
+    calls = []
+    real = scene_state.scene_digest
+    monkeypatch.setattr(scene_state, "scene_digest", lambda *a, **k: calls.append(1) or real(*a, **k))
+    bpy.context.view_layer.update()
+    assert api.prepass_details(material, scene=scene, panel=True)[0] == "DONE"
+    for _ in range(5):                                                  # redraws without a change
+        assert api.prepass_details(material, scene=scene, panel=True)[0] == "DONE"
+    assert len(calls) == 1
+    sun.data.energy *= 2.0
+    bpy.context.view_layer.update()                                     # depsgraph_update_post
+    assert api.prepass_details(material, scene=scene, panel=True)[0] == "STALE"
+    assert len(calls) == 2
