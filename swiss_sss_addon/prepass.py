@@ -61,7 +61,7 @@ class _Item:
         self.digest = state.prepass_hash(self.settings)
         self.luts = {}
         self.temp = None
-        self.fingerprint = None
+        self.shared = self.fingerprint = self.queried = None
         self.cached = None
         self.info = {}
 
@@ -114,6 +114,7 @@ class PrepassJob:
         # copies, material swaps and hidden originals (the panel, plain renders and caches compare it).
         shared = scene_digest(self.scene, self.view_layer)
         for item in self.items:
+            item.shared = shared
             item.fingerprint = scene_fingerprint(self.scene, item.obj, self.view_layer, shared=shared)
 
     def _plan(self, objects, selected_only):
@@ -234,7 +235,7 @@ class PrepassJob:
 
     def _step_commit(self):
         start = time.perf_counter()
-        prepass_results.commit(self.items, self.scene, self.cache_dir, self.write_cache_files, self.warn,
+        prepass_results.commit(self.items, self.scene, self.view_layer, self.cache_dir, self.write_cache_files, self.warn,
                                self.report["objects"])
         self.report["commit_s"] = time.perf_counter() - start
         yield 1.0, "done"

@@ -14,53 +14,34 @@ from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_P
 from ..core.errors import ExrError
 from .material import group_nodes
 from .prepass_cache import cache_digest, cache_path
+from .scene_state import scene_fingerprint
 
 TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
 UV_NODE = "SwissSSS prepass UV"
 IMAGE_MARK = "swiss_sss_prepass_image"
 
 
-def commit(items, scene, folder, write_cache_files, warn, report):
+def commit(items, scene, view_layer, folder, write_cache_files, warn, report):
     """Write every item's results (cached or computed) to its object; report[name] = item.info."""
     frame = scene.frame_current
     unwritten = []                     # (path, error): one warning for all, after the loop
     for item in items:
-        obj, mesh = item.obj, item.obj.data
-        results = item.cached if item.cached is not None else item.results
-        count = len(mesh.vertices)
-        queried = results
-        if item.query_index is not None:
-            transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
-            results = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
-        else:
-            transfer.remove(obj)
-        active_name = mesh.color_attributes.active_color_name if mesh.color_attributes.active_color else None
-        render_index = mesh.color_attributes.render_color_index
-        for component in item.components:
-            values = np.ones((count, 4), np.float32)
-            values[:, :3] = pm.sanitize(results[component])[:count]
-            attribute = mesh.color_attributes.get(component)
-            if attribute is None:
-                attribute = mesh.color_attributes.new(component, 'FLOAT_COLOR', 'POINT')
-            attribute.data.foreach_set("color", values.ravel())
-        flag = mesh.attributes.get(PREPASS_FLAG)
-        if flag is None:
-            flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
-        flag.data.foreach_set("value", np.ones(count, np.float32))
-        commit_uv(item, results)
-        if active_name is not None and active_name in mesh.color_attributes:
-            mesh.color_attributes.active_color = mesh.color_attributes[active_name]
-        if 0 <= render_index < len(mesh.color_attributes):
-            mesh.color_attributes.render_color_index = render_index
+        _write_results(item)
+    # The fingerprint: the scene as the prepass began (item.shared), and each object as it is now
+    # that its transfer modifier is in place (appending that Geometry Nodes modifier changed the
+    # evaluated object's bounds, measured on 5.3.1: the first prepass read as stale at once).
+    view_layer.update()
+    for item in items:
+        obj = item.obj
+        item.fingerprint = scene_fingerprint(scene, obj, view_layer, shared=item.shared)
         obj[PREPASS_HASH_PROPERTY] = item.digest
-        obj[PREPASS_SCENE_PROPERTY] = item.fingerprint       # the scene as the prepass began
-        mesh.update()
+        obj[PREPASS_SCENE_PROPERTY] = item.fingerprint
         item.info["components"] = list(item.components)
         if write_cache_files and item.cached is None and item.components:
             path = cache_path(folder, obj, frame)
             try:
-                exr.write_cache(path, {c: queried[c] for c in item.components},
-                            cache_digest(item.digest, item.fingerprint), frame)
+                exr.write_cache(path, {c: item.queried[c] for c in item.components},
+                                cache_digest(item.digest, item.fingerprint), frame)
                 item.info["cache"] = path
             except (ExrError, OSError, RuntimeError) as error:  # a cache is optional: warn, keep the results
                 unwritten.append((path, getattr(error, "strerror", None) or str(error)))
@@ -71,6 +52,39 @@ def commit(items, scene, folder, write_cache_files, warn, report):
             if len(unwritten) > 1 else ""
         warn("could not write the prepass cache {}{} ({}): the results are in the scene, but the next run "
              "with Use Cache computes them again; choose a writable Cache Folder".format(path, more, reason))
+
+
+def _write_results(item):
+    """One object's attributes, flag, transfer modifier and UV images."""
+    obj, mesh = item.obj, item.obj.data
+    results = item.cached if item.cached is not None else item.results
+    count = len(mesh.vertices)
+    queried = results
+    if item.query_index is not None:
+        transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
+        results = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+    else:
+        transfer.remove(obj)
+    active_name = mesh.color_attributes.active_color_name if mesh.color_attributes.active_color else None
+    render_index = mesh.color_attributes.render_color_index
+    for component in item.components:
+        values = np.ones((count, 4), np.float32)
+        values[:, :3] = pm.sanitize(results[component])[:count]
+        attribute = mesh.color_attributes.get(component)
+        if attribute is None:
+            attribute = mesh.color_attributes.new(component, 'FLOAT_COLOR', 'POINT')
+        attribute.data.foreach_set("color", values.ravel())
+    flag = mesh.attributes.get(PREPASS_FLAG)
+    if flag is None:
+        flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
+    flag.data.foreach_set("value", np.ones(count, np.float32))
+    commit_uv(item, results)
+    if active_name is not None and active_name in mesh.color_attributes:
+        mesh.color_attributes.active_color = mesh.color_attributes[active_name]
+    if 0 <= render_index < len(mesh.color_attributes):
+        mesh.color_attributes.render_color_index = render_index
+    mesh.update()
+    item.queried = queried
 
 
 def commit_uv(item, results):

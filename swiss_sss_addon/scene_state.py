@@ -92,14 +92,12 @@ def _positions_digest(obj, depsgraph):
 SUBDIVIDING_MODIFIERS = {'SUBSURF', 'MULTIRES'}
 
 
-def _cheap_positions(obj, swiss_objects):
-    """Whether the digest hashes an object's evaluated vertices: always for the S(wi)SS objects
-    (their samples move with them); for another mesh unless a Subdivision or Multires modifier
-    subdivides it: reading such an evaluated mesh costs milliseconds (measured 2.7 ms for a cube
-    under Subdivision level 1, against 0.012 ms without, 5.3.1), too much for every object of a
-    large scene; their placement and evaluated bounds still count."""
-    if obj.name in swiss_objects:
-        return True
+def _cheap_positions(obj):
+    """Whether the digest hashes a shadow caster's evaluated vertices: for a mesh unless a
+    Subdivision or Multires modifier subdivides it: reading such an evaluated mesh costs
+    milliseconds (measured 2.7 ms for a cube under Subdivision level 1, against 0.012 ms without,
+    5.3.1), too much for every object of a large scene; its placement and evaluated bounds still
+    count."""
     return obj.type == 'MESH' and not any(m.type in SUBDIVIDING_MODIFIERS and m.show_render for m in obj.modifiers)
 
 
@@ -107,8 +105,8 @@ def scene_digest(scene, view_layer=None):
     """The part of every object's fingerprint that the whole scene shares: frame, camera,
     resolution; every render-visible light of the view layer (placement, data, node tree); the
     world (colour, node tree); every render-visible object that can cast a shadow or bounce light
-    (placement and evaluated bounds; collection instances; every evaluated vertex of the S(wi)SS
-    objects and of meshes that no modifier subdivides: _cheap_positions). The order of the view layer's objects is part of it (stable while nothing is added). The view layer: its object list
+    (placement and evaluated bounds; collection instances; every evaluated vertex of meshes that no
+    modifier subdivides: _cheap_positions; the S(wi)SS objects' geometry is in their own part). The order of the view layer's objects is part of it (stable while nothing is added). The view layer: its object list
     (collection exclusion) and depsgraph (evaluated geometry); the scene's first when None."""
     view_layer = view_layer or scene.view_layers[0]
     depsgraph = view_layer.depsgraph
@@ -136,10 +134,13 @@ def scene_digest(scene, view_layer=None):
         elif other.type in GEOMETRY_TYPES or (other.instance_type == 'COLLECTION' and other.instance_collection):
             # Placement and evaluated bounds of everything that shadows or bounces light; the
             # S(wi)SS objects' own vertices too (their samples move with them).
+            numbers.extend(v for row in other.matrix_world for v in row)
+            if other.name in swiss_objects:       # its geometry is in its own part (scene_fingerprint)
+                names.append([other.name, other.type])
+                continue
             evaluated = other.evaluated_get(depsgraph) if depsgraph is not None else other
             names.append([other.name, other.type, getattr(other.instance_collection, "name", None),
-                          _positions_digest(other, depsgraph) if _cheap_positions(other, swiss_objects) else None])
-            numbers.extend(v for row in other.matrix_world for v in row)
+                          _positions_digest(other, depsgraph) if _cheap_positions(other) else None])
             numbers.extend(v for corner in evaluated.bound_box for v in corner)
     parts["lights"] = sorted(lights)
     parts["objects"] = [names, hashlib.sha1(np.asarray(numbers, np.float32).tobytes()).hexdigest()]
@@ -170,13 +171,16 @@ def panel_scene_digest(scene, view_layer=None):
 def scene_fingerprint(scene, obj, view_layer=None, shared=None):
     """Hash of what a prepass result of ``obj`` depends on besides the tables: ``scene_digest``
     (``shared``, when the caller computed it once for several objects) and the object's own
-    placement, vertex count and render modifiers. Not covered: materials of other objects (their
+    placement, vertex count, render modifiers and evaluated vertices (shape keys, armatures,
+    modifier settings). Not covered: materials of other objects (their
     bounce colour), textures of lights (docs/prepass.md §9)."""
+    view_layer = view_layer or scene.view_layers[0]
     shared = shared if shared is not None else scene_digest(scene, view_layer)
     data = getattr(obj, "data", None)
     own = [_matrix(obj), len(getattr(data, "vertices", ())),
            [(m.name, m.type, bool(m.show_render)) for m in obj.modifiers
-            if m.name != TRANSFER_MODIFIER_NAME]]   # ours, not part of what the user set
+            if m.name != TRANSFER_MODIFIER_NAME],   # ours, not part of what the user set
+           _positions_digest(obj, view_layer.depsgraph) if obj.type == 'MESH' else None]
     return hashlib.sha1(json.dumps([shared, own]).encode("utf-8")).hexdigest()
 
 

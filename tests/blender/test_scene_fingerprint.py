@@ -125,3 +125,17 @@ def test_the_panel_computes_the_scene_part_again_only_after_a_change(swiss_sss, 
     bpy.context.view_layer.update()                                     # depsgraph_update_post
     assert api.prepass_details(material, scene=scene, panel=True)[0] == "STALE"
     assert len(calls) == 2
+
+
+def test_an_object_whose_modifiers_change_its_topology_is_current_after_its_prepass(swiss_sss):
+    """The prepass adds its transfer modifier to such an object; the results are still current
+    (the fingerprint is taken before, and the modifier moves no vertex)."""
+    api = module("api")
+    scene, slab, caster, sun = lit_scene()
+    slab.modifiers.new("Subdivision", 'SUBSURF').levels = 1
+    bpy.context.view_layer.update()
+    report = api.bake_prepass(samples=1, write_cache_files=False)
+    assert report["objects"][slab.name]["route"] != "vertex"
+    assert slab.modifiers[-1].name == module("prepass_transfer").MODIFIER_NAME
+    bpy.context.view_layer.update()
+    assert api.results_not_current(scene) == []
