@@ -1,7 +1,9 @@
 """What a prepass result of an object depends on in the scene, and whether it is still current.
 
-``scene_fingerprint`` hashes what the results saw besides the tables (frame, camera, lights, world,
-the object's placement and modifiers); the prepass stores it on the object and in its cache key.
+``scene_fingerprint`` hashes what the results saw besides the tables: ``scene_digest`` (frame,
+camera, lights and world with their node trees, every render-visible object's placement and
+evaluated shape, visibility) and the object's own placement, modifiers and evaluated vertices; the
+prepass stores it on the object and in its cache key (docs/prepass.md §1).
 ``prepass_details`` compares both hashes for the panel; ``results_not_current`` lists, per object the
 prepass of a scene computes, why its results cannot be rendered as they are (plain renders,
 render_guard); ``warnings_for`` lists what the panel warns of.
@@ -106,8 +108,9 @@ def scene_digest(scene, view_layer=None):
     resolution; every render-visible light of the view layer (placement, data, node tree); the
     world (colour, node tree); every render-visible object that can cast a shadow or bounce light
     (placement and evaluated bounds; collection instances; every evaluated vertex of meshes that no
-    modifier subdivides: _cheap_positions; the S(wi)SS objects' geometry is in their own part). The order of the view layer's objects is part of it (stable while nothing is added). The view layer: its object list
-    (collection exclusion) and depsgraph (evaluated geometry); the scene's first when None."""
+    modifier subdivides: _cheap_positions; the S(wi)SS objects' geometry is in their own part), in
+    the view layer's order. The view layer: its object list (collection exclusion) and depsgraph
+    (evaluated geometry, read as it is: never evaluated here); the scene's first when None."""
     view_layer = view_layer or scene.view_layers[0]
     depsgraph = view_layer.depsgraph
     parts = {"frame": scene.frame_current}
