@@ -29,8 +29,8 @@ import time
 import bpy
 
 RENDER_COMMANDS = ("render S(wi)SS frames with `blender -b shot.blend --python-exit-code 1 -P tools/swiss_render.py "
-                   "-- --out DIR` (docs/batch.md) or the farm templates farm/openjd, farm/flamenco, or set Render "
-                   "Properties > S(wi)SS > Plain Renders to Run the Prepass")
+                   "-- --out DIR` (docs/batch.md) or the farm templates farm/openjd, farm/flamenco")
+RUN_THE_PREPASS = ", or set Render Properties > S(wi)SS > Plain Renders to Run the Prepass"
 UI_ADVICE = ("a render started from the UI cannot run the prepass (its handlers run in Blender's render thread): "
              "use Render > S(wi)SS Prepass + Render Image, or Render S(wi)SS Frames for a frame range")
 HISTORY_LIMIT = 200
@@ -62,13 +62,13 @@ def _describe(stale):
     return "the S(wi)SS prepass results are not current ({}{})".format(shown, more)
 
 
-def _fail(frame, reason):
+def _fail(frame, reason, advice=""):
     """The frame fails: the process ends with status 1 before it is written. ``os._exit``, not
     ``sys.exit``: from a render handler sys.exit ends the process on the 4.3.2 executable, but
     hangs the bpy module 4.5.17 and crashes bpy 4.2.23 at exit (measured, BLENDER_NOTES P15); the
     frames written before are complete files (written and closed before their render returned)."""
     _note(frame, "failed", reason)
-    message = "swiss_sss: frame {} FAILED: {}; {}".format(frame, reason, RENDER_COMMANDS)
+    message = "swiss_sss: frame {} FAILED: {}; {}{}".format(frame, reason, RENDER_COMMANDS, advice)
     print(message, flush=True)
     print(message, file=sys.stderr, flush=True)
     os._exit(1)
@@ -105,7 +105,7 @@ def _headless(scene, mode, settings):
         _note(frame, "current")
         return
     if mode == 'FAIL':
-        _fail(frame, _describe(stale) + " and Plain Renders is set to Fail the Frame")
+        _fail(frame, _describe(stale) + " and Plain Renders is set to Fail the Frame", RUN_THE_PREPASS)
     samples = settings.prepass_samples if settings is not None else prepass.DEFAULT_SAMPLES
     start = time.perf_counter()
     try:
