@@ -1,4 +1,5 @@
-"""Step 2 of the prepass: Cycles bakes the irradiance at the samples of every object at once.
+"""Step 2 of the prepass: Cycles bakes the irradiance at the samples of every object at once, with
+the prepass's bake samples and one fixed seed (the same noise pattern every frame).
 
 DIFFUSE direct + indirect, no colour filter, to a FLOAT_COLOR point attribute of each temporary
 copy: B = E/π (BLENDER_NOTES.md §4). Meanwhile every S(wi)SS material renders as a Lambert of its
@@ -16,6 +17,9 @@ from .material import read_settings, swiss_materials
 from .tables import material_luts
 
 LAMBERT_NODE = "SwissSSS prepass Lambert"
+
+
+BAKE_SEED = 0
 
 
 def bake_irradiance(context, items, all_items, samples, albedo, restore):
@@ -39,11 +43,16 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore):
     for obj in temps:
         obj.select_set(True, view_layer=view_layer)
     view_layer.objects.active = temps[0]
-    engine, samples = scene.render.engine, scene.cycles.samples
-    restore.append(lambda: (setattr(scene.render, "engine", engine),
-                                  setattr(scene.cycles, "samples", samples)))
+    cycles = scene.cycles
+    kept = (scene.render.engine, cycles.samples, cycles.seed, cycles.use_animated_seed)
+    restore.append(lambda: (setattr(scene.render, "engine", kept[0]), setattr(cycles, "samples", kept[1]),
+                            setattr(cycles, "seed", kept[2]), setattr(cycles, "use_animated_seed", kept[3])))
     scene.render.engine = 'CYCLES'
-    scene.cycles.samples = samples
+    cycles.samples = samples                 # the prepass's bake samples, not the render's
+    # One noise pattern for every frame, whatever the render's seed: an animated seed would
+    # re-randomise the bake's noise per frame, and the SSS would flicker (tools/bench_temporal.py).
+    cycles.seed = BAKE_SEED
+    cycles.use_animated_seed = False
     with context.temp_override(scene=scene, view_layer=view_layer, active_object=temps[0],
                                     object=temps[0], selected_objects=temps, selected_editable_objects=temps):
         result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'},

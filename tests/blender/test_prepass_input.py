@@ -329,3 +329,48 @@ def test_prepass_goes_stale_when_the_lighting_camera_object_or_frame_changes(swi
     # a weight change is not a scene change, and the old state function agrees
     api.configure(material, {"sss1": {"weight": 0.5}})
     assert api.prepass_state(material) == "DONE"
+
+
+def _area_lit_slab():
+    """A slab under a large, close area light: a noisy bake (soft shadows need many samples)."""
+    empty_scene()
+    add_camera()
+    bpy.ops.object.light_add(type='AREA', location=(0.0, 0.0, 0.05))
+    light = bpy.context.active_object
+    light.data.energy, light.data.size = 2.0, 0.2
+    slab = add_slab(0.05, 16)
+    swiss(slab, "DIPOLE")
+    bpy.context.scene.cycles.samples = 1          # the render's samples: the bake must not use them
+    return slab
+
+
+def test_the_bake_samples_given_are_the_bakes(swiss_sss):
+    """Monte Carlo noise falls as 1/sqrt(samples): the irradiance error against a 1024-sample bake is
+    about 4x smaller at 16 samples than at 1. (Before this test the bake used the scene's render
+    samples whatever the prepass was given: both errors were the same.)"""
+    prepass = module("prepass")
+    slab = _area_lit_slab()
+    values = {}
+    for samples in (1, 16, 1024):
+        prepass.bake_prepass(objects=[slab], samples=samples, write_cache_files=False)
+        values[samples] = attribute(slab, "sss1_front")[:, :3].copy()
+    error = {s: float(np.sqrt(np.mean((values[s] - values[1024]) ** 2))) for s in (1, 16)}
+    assert bpy.context.scene.cycles.samples == 1                       # given back
+    assert error[1] > 2.0 * error[16] > 0, error                       # 4x expected; 2x leaves noise room
+
+
+def test_the_bake_noise_does_not_follow_the_render_seed(swiss_sss):
+    """With the render's seed animated (or changed), a static scene's prepass is bit-identical from
+    frame to frame: the bake uses its own fixed seed (no flicker from re-randomised noise)."""
+    prepass = module("prepass")
+    slab = _area_lit_slab()
+    scene = bpy.context.scene
+    scene.cycles.use_animated_seed = True
+    results = []
+    for frame, seed in ((1, 3), (2, 3), (3, 11)):
+        scene.frame_set(frame)
+        scene.cycles.seed = seed
+        prepass.bake_prepass(objects=[slab], samples=2, write_cache_files=False)
+        results.append(attribute(slab, "sss1_front").copy())
+    assert all(np.array_equal(results[0], r) for r in results[1:])
+    assert scene.cycles.use_animated_seed and scene.cycles.seed == 11   # given back
