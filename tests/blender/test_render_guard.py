@@ -31,7 +31,7 @@ def guarded_scene():
         if attribute is not None:
             cube.data.attributes.remove(attribute)
     scene.swiss_sss.plain_renders = 'PREPASS'
-    scene.swiss_sss.prepass_samples = 4
+    scene.swiss_sss.prepass_samples = 16       # bake noise ~0.5 % (4.2.23: frame 2's pattern differs)
     scene.world = None                  # the light is the only source: the SSS is proportional to it
     light = bpy.data.objects["Light"]
     for frame in (1, 3):
