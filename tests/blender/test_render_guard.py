@@ -127,6 +127,7 @@ def test_the_render_commands_run_their_own_prepass_without_the_guard(swiss_sss, 
     assert report["rendered"] == [1] and guard.history[start:] == []
     _, own = core("exr").read_passes(report["files"][1]["passes"])
     scene.swiss_sss.plain_renders = 'OFF'
+    scene.render.use_compositing = False     # the compositor's File Output would write beside an unsaved file
     scene.frame_set(1)
     scene.render.filepath = str(tmp_path / "as_is.exr")
     bpy.ops.render.render(write_still=True)
