@@ -32,6 +32,15 @@ RANDOM_WALK_RADIUS_PER_MFP = 1.0 if VERSION >= (5, 3, 0) else 4.0 * math.pi
 RANDOM_WALK_TABLE = "5.3" if IS_5X else "4.5"
 
 
+def shading_nodes(id_block):
+    """The node tree a light or the world shades with, or None. 5.x always shades with it and
+    deprecates ``use_nodes`` ("expected to be removed in Blender 6.0", warned on every read)."""
+    tree = getattr(id_block, "node_tree", None)
+    if tree is None or (not IS_5X and not id_block.use_nodes):
+        return None
+    return tree
+
+
 def ensure_node_tree(material):
     """The material's shader node tree; 4.x needs ``use_nodes`` (deprecated on 5.x, always on)."""
     if material.node_tree is None or not IS_5X:

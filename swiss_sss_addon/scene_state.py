@@ -14,7 +14,7 @@ import json
 import bpy
 import numpy as np
 
-from . import changes, lut_images, material as materials
+from . import changes, compat, lut_images, material as materials
 from .prepass_scene import prepass_objects
 from .prepass_samples import TEMP_PREFIX
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
@@ -132,8 +132,7 @@ def scene_digest(scene, view_layer=None):
             shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
                                                    "angle") if isinstance(getattr(d, k, None), (int, float))]
             lights.append([other.name, d.type, _matrix(other), _rounded_values(d.color), _rounded_values([d.energy]),
-                           _rounded_values(shape), _tree_digest(d.node_tree) if getattr(d, "use_nodes", False)
-                           else None])
+                           _rounded_values(shape), _tree_digest(compat.shading_nodes(d))])
         elif other.type in GEOMETRY_TYPES or (other.instance_type == 'COLLECTION' and other.instance_collection):
             # Placement and evaluated bounds of everything that shadows or bounces light; the
             # S(wi)SS objects' own vertices too (their samples move with them).
@@ -149,8 +148,7 @@ def scene_digest(scene, view_layer=None):
     parts["objects"] = [names, hashlib.sha1(np.asarray(numbers, np.float32).tobytes()).hexdigest()]
     world = scene.world
     if world is not None:
-        parts["world"] = [_rounded_values(world.color),
-                          _tree_digest(world.node_tree) if world.use_nodes else None]
+        parts["world"] = [_rounded_values(world.color), _tree_digest(compat.shading_nodes(world))]
     return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
 
 
