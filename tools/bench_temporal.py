@@ -134,10 +134,7 @@ def run_sequence(bpy, api, exr, kind, args, folder, log):
                          "flicker": rms(dv - dr) / scale,
                          "error": rms(tested[f][name] - reference[f][name]) / scale})
     identical = all(np.array_equal(t[name], tested[0][name]) for t in tested for name in components)
-    first = exr.read_channels(frames_rgb[0])
-    second = exr.read_channels(os.path.join(folder, "{}_seed2.exr".format(kind)))
-    rgb = lambda ch: np.stack([ch[n] for n in sorted(ch) if n.rpartition(".")[2] in "RGB"][:3], -1)  # noqa: E731
-    a, b = rgb(first), rgb(second)
+    a, b = _rgb(exr, frames_rgb[0]), _rgb(exr, os.path.join(folder, "{}_seed2.exr".format(kind)))
     mask = a.sum(-1) > 0.02 * a.sum(-1).max()
     noise = rms((a - b)[mask]) / math.sqrt(2.0) / float(np.mean(a[mask]))
     return rows, {"bit_identical": identical, "render_noise": noise, "components": components,
@@ -205,10 +202,10 @@ def main(argv=None):
 
 
 def _rgb(exr, path):
+    """(H, W, 3) linear RGB of a single-layer EXR, whatever its channels' prefix."""
     channels = exr.read_channels(path)
-    names = sorted(n for n in channels if n.rpartition(".")[2] in ("R", "G", "B"))
-    return np.stack([channels[n] for n in names], -1)[..., ::-1] if names[0].endswith("B") else \
-        np.stack([channels[n] for n in names], -1)
+    by_suffix = {name.rpartition(".")[2]: values for name, values in channels.items()}
+    return np.stack([by_suffix[c] for c in "RGB"], -1)
 
 
 def _chart(rows, summary, path):
