@@ -53,3 +53,17 @@ def prepass_hash(settings):
     parts = [layer_hash(settings, key) for key in LAYERS if layer_needed(settings, key)]
     parts.append(" ".join(c for c in components(settings) if c in SSS_COMPONENTS))
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()
+
+
+def object_prepass_hash(parts):
+    """The prepass hash of an object from its S(wi)SS materials, ``parts`` = [(slot indices, settings)]
+    in slot order: with one material it is that material's ``prepass_hash`` (the same key as an
+    object had before several materials were allowed); with several, a hash of each material's hash
+    and the slots it covers (a material moved to another slot changes which faces hold what).
+    Materials with no SSS component switched on are not computed and are left out."""
+    digests = [(list(slots), prepass_hash(settings)) for slots, settings in parts
+               if any(c in SSS_COMPONENTS for c in components(settings))]
+    if len(digests) == 1:
+        return digests[0][1]
+    text = "|".join("{}:{}".format(",".join(str(s) for s in slots), digest) for slots, digest in digests)
+    return hashlib.sha1(("materials|" + text).encode("utf-8")).hexdigest()

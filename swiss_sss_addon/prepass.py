@@ -31,6 +31,7 @@ import os
 import time
 
 import bpy
+import numpy as np
 
 from . import prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
@@ -39,7 +40,7 @@ from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAM
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
-from .prepass_scene import camera_info, check_objects, nothing_to_compute, prepass_objects
+from .prepass_scene import camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects
 from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
@@ -51,19 +52,52 @@ def log(message):
     print("S(wi)SS prepass: " + message, flush=True)
 
 
-class _Item:
-    """One object's plan and intermediate data."""
+class _Part:
+    """One S(wi)SS material of an object: the faces of its slots, its tables, its queries."""
 
-    def __init__(self, obj, material, slots):
-        self.obj, self.material, self.slots = obj, material, slots
+    def __init__(self, material, slots):
+        self.material, self.slots = material, list(slots)
         self.settings = read_settings(material)
         self.components = [c for c in plain_settings.components(self.settings) if c in COMPONENT_SOURCE]
-        self.digest = state.prepass_hash(self.settings)
         self.luts = {}
+        self.uv = None
+        self.vertices = None        # the evaluated vertices it is gathered at (None: every vertex)
+        self.first = self.count = 0  # its rows in the object's queries
+        self.areas = None
+
+
+class _Item:
+    """One object's plan and intermediate data: its materials (parts), samples, queries, results."""
+
+    def __init__(self, obj, parts, warn):
+        self.obj = obj
+        self.parts = []
+        for material, slots in parts:
+            part = _Part(material, slots)
+            if part.components:
+                self.parts.append(part)
+            else:
+                warn("object {!r}: material {!r} has no SSS component switched on (every layer disabled or its "
+                     "weights 0): nothing to compute for its faces".format(obj.name, material.name))
+        # The union of the materials' components, in the contract's order; a part without one of
+        # them contributes zeros to it (its faces read 0, as a single material without it would).
+        self.components = [c for c in COMPONENT_SOURCE if any(c in p.components for p in self.parts)]
+        self.digest = state.object_prepass_hash([(p.slots, p.settings) for p in self.parts])
+        self.slots = sorted(s for p in self.parts for s in p.slots)
+        self.shared_mesh = False
         self.temp = None
         self.shared = self.fingerprint = self.queried = None
         self.cached = None
         self.info = {}
+
+    @property
+    def material(self):
+        """The first S(wi)SS material (the one an object with one material has)."""
+        return self.parts[0].material
+
+    @property
+    def several(self):
+        return len(self.parts) > 1
 
 
 class PrepassJob:
@@ -123,14 +157,14 @@ class PrepassJob:
             objects = prepass_objects(self.scene, self.view_layer, selected_only)
             if not objects:
                 raise SwissSSSError(nothing_to_compute(self.view_layer, selected_only))
-        items = [_Item(obj, material, slots) for obj, material, slots in check_objects(self.scene, objects)]
+        items = [_Item(obj, parts, self.warn) for obj, parts in check_objects(self.scene, objects)]
         # A material whose SSS is switched off has nothing to gather: its objects are left out (they
         # still cast shadows and bounce light in the bake), the others are computed.
         for item in items:
-            if not item.components:
-                self.warn("object {!r}: material {!r} has no SSS component switched on (every layer disabled "
-                          "or its weights 0): nothing to compute, skipped".format(item.obj.name, item.material.name))
-        items = [item for item in items if item.components]
+            if not item.parts:
+                self.warn("object {!r}: nothing to compute, skipped (it still casts shadows)".format(item.obj.name))
+            item.shared_mesh = mesh_shared(item.obj)
+        items = [item for item in items if item.parts]
         if not items:
             raise SwissSSSError("nothing to compute: the S(wi)SS materials of {} have their SSS switched off; "
                                 "enable a layer or raise its weight".format(", ".join(repr(o.name) for o in objects)))
@@ -169,8 +203,9 @@ class PrepassJob:
 
     def _step_tables(self):
         for item in self.items:
-            item.luts = material_luts(item.material, item.settings)
-            yield self._progress("tables of {}".format(item.material.name))
+            for part in item.parts:
+                part.luts = material_luts(part.material, part.settings)
+                yield self._progress("tables of {}".format(part.material.name))
 
     def _step_samples(self):
         depsgraph = self.context.evaluated_depsgraph_get()
@@ -224,13 +259,23 @@ class PrepassJob:
     def _step_gather(self):
         for item in self.items:
             if item.cached is None:
-                gather = ComponentGather(item.positions, item.areas, item.irradiance, item.sides, item.query_positions,
-                                         item.luts, item.components, conserve_energy=self.conserve_energy,
-                                         quadrature=self.quadrature, method=self.method)
-                for fraction in gather.steps():
-                    yield self._progress("gathering {} {:.0%}".format(item.obj.name, fraction), fraction)
-                item.results = gather.results
-                item.info.update(gather.info)
+                item.results = {c: np.zeros((len(item.query_positions), 3)) for c in item.components}
+                for part in item.parts:
+                    # The part's areas count its own faces only: a sample of another material's faces
+                    # carries none and is left out (light does not cross a material boundary).
+                    rows = slice(part.first, part.first + part.count)
+                    gather = ComponentGather(item.positions, part.areas, item.irradiance, item.sides,
+                                             item.query_positions[rows],
+                                             part.luts, part.components, conserve_energy=self.conserve_energy,
+                                             quadrature=self.quadrature, method=self.method)
+                    for fraction in gather.steps():
+                        yield self._progress("gathering {} {:.0%}".format(item.obj.name, fraction), fraction)
+                    for component in part.components:
+                        item.results[component][rows] = gather.results[component]
+                    info = dict(gather.info)
+                    if item.several:
+                        item.info.setdefault("materials", {})[part.material.name] = info
+                    item.info.update(info)
             self._done += 1
 
     def _step_commit(self):

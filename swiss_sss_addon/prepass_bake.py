@@ -96,8 +96,8 @@ def swap_materials(scene, items, albedo, restore):
         settings = read_settings(material)
         colour = (1.0, 1.0, 1.0)
         if albedo == "material":
-            item = next((i for i in items if i.material == material and i.luts), None)
-            luts = item.luts if item else None
+            part = next((p for i in items for p in i.parts if p.material == material and p.luts), None)
+            luts = part.luts if part else None
             if luts is None:
                 try:
                     luts = material_luts(material, settings, bake=False)

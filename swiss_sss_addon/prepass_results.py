@@ -14,6 +14,7 @@ from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_P
 from ..core.errors import ExrError
 from .material import group_nodes
 from .prepass_cache import cache_digest, cache_path
+from .prepass_samples import corner_arrays
 from .scene_state import scene_fingerprint
 
 TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
@@ -58,33 +59,70 @@ def _write_results(item):
     """One object's attributes, flag, transfer modifier and UV images."""
     obj, mesh = item.obj, item.obj.data
     results = item.cached if item.cached is not None else item.results
-    count = len(mesh.vertices)
     queried = results
-    if item.query_index is not None:
-        transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
-        results = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+    if item.several:
+        # Several materials: per face corner, each corner its own material's result at its vertex.
+        evaluated = corner_results(item, results, item.corner_vertex, item.corner_slot)
+        if item.query_index is not None:
+            transfer.write(obj, item.evaluated_points[item.corner_vertex], evaluated, domain='CORNER')
+            base_vertex, base_slot = corner_arrays(mesh)       # the base mesh's fallback
+            evaluated = corner_results(item, results, item.query_index[base_vertex], base_slot)
+        else:
+            transfer.remove(obj)
+        domain = 'CORNER'
     else:
-        transfer.remove(obj)
-    active_name = mesh.color_attributes.active_color_name if mesh.color_attributes.active_color else None
-    render_index = mesh.color_attributes.render_color_index
+        if item.query_index is not None:
+            transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
+            evaluated = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+        else:
+            transfer.remove(obj)
+            evaluated = results
+        domain = 'POINT'
+    count = len(mesh.vertices) if domain == 'POINT' else len(mesh.loops)
+    colors = mesh.color_attributes
+    active_name = colors.active_color_name if colors.active_color else None
+    render_name = colors[colors.render_color_index].name if 0 <= colors.render_color_index < len(colors) else None
     for component in item.components:
         values = np.ones((count, 4), np.float32)
-        values[:, :3] = pm.sanitize(results[component])[:count]
-        attribute = mesh.color_attributes.get(component)
+        values[:, :3] = pm.sanitize(evaluated[component])[:count]
+        attribute = colors.get(component)
+        if attribute is not None and attribute.domain != domain:   # the object's number of materials changed
+            colors.remove(attribute)
+            attribute = None
         if attribute is None:
-            attribute = mesh.color_attributes.new(component, 'FLOAT_COLOR', 'POINT')
+            attribute = colors.new(component, 'FLOAT_COLOR', domain)
         attribute.data.foreach_set("color", values.ravel())
     flag = mesh.attributes.get(PREPASS_FLAG)
     if flag is None:
         flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
-    flag.data.foreach_set("value", np.ones(count, np.float32))
-    commit_uv(item, results)
-    if active_name is not None and active_name in mesh.color_attributes:
-        mesh.color_attributes.active_color = mesh.color_attributes[active_name]
-    if 0 <= render_index < len(mesh.color_attributes):
-        mesh.color_attributes.render_color_index = render_index
+    flag.data.foreach_set("value", np.ones(len(mesh.vertices), np.float32))
+    commit_uv(item, evaluated)
+    if active_name is not None and active_name in colors:
+        colors.active_color = colors[active_name]
+    if render_name is not None and render_name in colors:
+        colors.render_color_index = list(colors).index(colors[render_name])
     mesh.update()
     item.queried = queried
+
+
+def corner_results(item, results, corner_vertex, corner_slot):
+    """{component: (corners, 3)}: each corner the result of its face's material at its vertex
+    (``corner_vertex``: evaluated vertex indices), 0 where its slot holds no S(wi)SS material."""
+    rows = np.full(len(corner_vertex), -1, np.int64)
+    size = 1 + max([int(corner_vertex.max()) if len(corner_vertex) else 0] +
+                   [int(p.vertices.max()) for p in item.parts if len(p.vertices)])
+    for part in item.parts:
+        row_of = np.full(size, -1, np.int64)
+        row_of[part.vertices] = part.first + np.arange(len(part.vertices))
+        mine = np.isin(corner_slot, part.slots)
+        rows[mine] = row_of[corner_vertex[mine]]
+    found = rows >= 0
+    out = {}
+    for component in item.components:
+        values = np.zeros((len(rows), 3), np.float64)
+        values[found] = np.asarray(results[component])[rows[found], :3]
+        out[component] = values
+    return out
 
 
 def commit_uv(item, results):
@@ -93,14 +131,15 @@ def commit_uv(item, results):
     on the mesh; any other route sets that flag to 0 (the attributes are read again)."""
     obj, mesh = item.obj, item.obj.data
     flag = mesh.attributes.get(UV_ROUTE_FLAG)
-    if item.uv is None:
+    uv = item.parts[0].uv if not item.several else None
+    if uv is None:
         if flag is not None:
             flag.data.foreach_set("value", np.zeros(len(mesh.vertices), np.float32))
         return
     if flag is None:
         flag = mesh.attributes.new(UV_ROUTE_FLAG, 'FLOAT', 'POINT')
     flag.data.foreach_set("value", np.ones(len(mesh.vertices), np.float32))
-    size, texels, first = item.uv["size"], item.uv["texels"], item.uv["first"]
+    size, texels, first = uv["size"], uv["texels"], uv["first"]
     tree = item.material.node_tree
     group = group_nodes(item.material)[0]
     uv_node = tree.nodes.get(UV_NODE)
@@ -108,7 +147,7 @@ def commit_uv(item, results):
         uv_node = tree.nodes.new("ShaderNodeUVMap")
         uv_node.name = uv_node.label = UV_NODE
         uv_node.location = (group.location.x - 600, group.location.y - 400)
-    uv_node.uv_map = item.uv["map"]
+    uv_node.uv_map = uv["map"]
     images = {}
     for number, component in enumerate(item.components):
         pixels = uv_route.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))

@@ -17,9 +17,8 @@ from . import prepass_transfer as transfer
 from ..core import prepass_math as pm, settings as plain_settings, uv_route
 from ..core.contract import datablock_name
 from ..core.errors import SwissSSSError
-from .prepass_scene import mesh_arrays
+from .prepass_scene import TEMP_PREFIX, mesh_arrays
 
-TEMP_PREFIX = "SwissSSS prepass "
 BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
 
 
@@ -50,8 +49,20 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     item.query_areas = pm.vertex_areas(world, tris, own)
     base_count = len(obj.data.vertices)
     same_topology = len(co) == base_count and len(mesh.polygons) == len(obj.data.polygons)
-    if same_topology:
+    if item.several:
+        # Face corners: which vertex and which material slot each corner of the evaluated mesh has
+        # (the results are written per corner, so a vertex on a material boundary holds each side's).
+        item.corner_vertex, item.corner_slot = corner_arrays(mesh)
+    if same_topology and not item.shared_mesh:
         item.route, item.query_index = "vertex", None
+    elif same_topology:
+        # A linked duplicate: the mesh is shared, so the results live on a carrier of this object's
+        # own and reach the render through the transfer modifier (one per object).
+        item.query_index = np.arange(base_count, dtype=np.int64)
+        item.route = "geometry nodes transfer"
+        item.evaluated_points = co.copy()
+        warn("object {!r}: its mesh {!r} is shared with another object (a linked duplicate); its results reach "
+             "the render through the '{}' modifier".format(obj.name, obj.data.name, transfer.MODIFIER_NAME))
     else:
         # The evaluated topology differs (subdivision, mirror, ...): each base vertex takes the
         # value of the evaluated vertex nearest to it (object space); Cycles interpolates between.
@@ -67,20 +78,25 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
         item.evaluated_points = co.copy()
         warn("object {!r}: its modifiers change the topology ({} -> {} vertices); the results reach the "
                   "render through the '{}' modifier".format(obj.name, base_count, len(co), transfer.MODIFIER_NAME))
-    # density
-    mfp = plain_settings.smallest_mean_free_path(item.settings)
+    # density: the finest spacing any of its materials asks for
     distance = pm.nearest_distance_to_box(camera["location"], world) if camera else 0.0
     footprint = pm.pixel_footprint(camera, distance)
-    mode = item.settings["illumination_source"]
-    spacing = pm.choose_spacing(mfp, footprint, mode, item.settings["illumination_density"])
+    mfp = min(plain_settings.smallest_mean_free_path(part.settings) for part in item.parts)
+    spacing = min(pm.choose_spacing(plain_settings.smallest_mean_free_path(part.settings), footprint,
+                                    part.settings["illumination_source"], part.settings["illumination_density"])
+                  for part in item.parts)
     edge = pm.sample_spacing(item.query_areas)
     steps, capped = pm.subdivision_steps(edge, spacing, len(co), max_samples)
     if capped:
         warn("object {!r}: sample spacing {:.3g} not reached (mean edge {:.3g} after {} refinements, "
                   "budget {} samples)".format(obj.name, spacing, edge / 2 ** steps, steps, max_samples))
-    item.uv = None
-    if item.route == "vertex":
-        plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_samples)
+    plan_queries(item, world, tris, material_index)
+    if item.route == "vertex" and not item.several:
+        plan_uv_route(item, item.parts[0], mesh, world, tris, own, spacing, edge, warn, uv_materials, max_samples)
+    elif item.route == "vertex" and edge > uv_route.UV_COARSE * spacing:
+        warn("object {!r}: its mesh is coarser than the SSS needs ({:.3g} vs {:.3g}) and it has several S(wi)SS "
+             "materials, which take no UV images: the SSS is interpolated between its vertices (a Subdivision "
+             "modifier gives it the detail)".format(obj.name, edge, spacing))
     if steps:
         bm = bmesh.new()
         bm.from_mesh(mesh)
@@ -96,7 +112,8 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     co, normals, tris, material_index = mesh_arrays(mesh)
     item.positions = pm.transform_points(matrix, co)
     item.normals = pm.transform_normals(matrix, normals)
-    item.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, item.slots).astype(np.float64))
+    for part in item.parts:
+        part.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, part.slots).astype(np.float64))
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
     item.info["samples"] = int(len(co))
     item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
@@ -112,7 +129,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
             mesh.materials[index] = slot.material
 
 
-def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_texels):
+def plan_uv_route(item, part, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_texels):
     """UV route (docs/prepass.md §6): on a mesh much coarser than the samples (vertex spacing >
     UV_COARSE sample spacings) with a UV map, the results are also gathered at the texel centres
     of an image per component, read by the node group through that UV map."""
@@ -125,10 +142,10 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
         warn("object {!r}: its mesh is coarser than the SSS needs ({:.3g} vs {:.3g}) and has no UV map: "
                   "the SSS is interpolated between its vertices".format(obj.name, edge, spacing))
         return
-    other = uv_materials.get(item.material.name)
+    other = uv_materials.get(part.material.name)
     if other is not None:
         warn("object {!r}: material {!r} already takes the UV route for {!r}; one object per material: "
-                  "the SSS is interpolated between its vertices".format(obj.name, item.material.name, other))
+                  "the SSS is interpolated between its vertices".format(obj.name, part.material.name, other))
         return
     mesh.calc_loop_triangles()
     loops = np.empty(len(mesh.loop_triangles) * 3, np.int64)
@@ -155,8 +172,36 @@ def plan_uv_route(item, mesh, world, tris, own, spacing, edge, warn, uv_material
                  obj.name, wanted, size, max_texels))
     if not len(texels):
         return
-    uv_materials[item.material.name] = obj.name
-    item.uv = {"map": uv_layer.name, "size": size, "texels": texels, "first": len(item.query_positions)}
+    uv_materials[part.material.name] = obj.name
+    part.uv = {"map": uv_layer.name, "size": size, "texels": texels, "first": len(item.query_positions)}
     item.query_positions = np.concatenate([item.query_positions, points])
+    part.count = len(item.query_positions)
     item.route = "uv texture"
     item.info.update({"uv_map": uv_layer.name, "uv_size": size, "texels": int(len(texels))})
+
+
+def plan_queries(item, world, tris, material_index):
+    """Where each material is gathered: with one material, at every evaluated vertex; with several,
+    at the vertices of its own faces (a boundary vertex once per material), one block of rows each."""
+    if not item.several:
+        part = item.parts[0]
+        part.vertices, part.first, part.count = None, 0, len(world)
+        return
+    blocks, first = [], 0
+    for part in item.parts:
+        part.vertices = np.unique(tris[np.isin(material_index, part.slots)])
+        part.first, part.count = first, len(part.vertices)
+        first += part.count
+        blocks.append(world[part.vertices])
+    item.query_positions = np.concatenate(blocks) if blocks else np.zeros((0, 3))
+
+
+def corner_arrays(mesh):
+    """(vertex index, material slot) of every face corner of a mesh."""
+    corner_vertex = np.empty(len(mesh.loops), np.int64)
+    mesh.loops.foreach_get("vertex_index", corner_vertex)
+    face_slot = np.empty(len(mesh.polygons), np.int64)
+    mesh.polygons.foreach_get("material_index", face_slot)
+    loop_total = np.empty(len(mesh.polygons), np.int64)
+    mesh.polygons.foreach_get("loop_total", loop_total)
+    return corner_vertex, np.repeat(face_slot, loop_total)

@@ -2,6 +2,7 @@
 
 Everything here only reads Blender data; the checks raise SwissSSSError before anything changes.
 """
+import bpy
 import numpy as np
 
 from . import compat
@@ -9,6 +10,9 @@ from ..core import settings as plain_settings
 from ..core.contract import PREPASS_FLAG, SSS_COMPONENTS
 from ..core.errors import SwissSSSError
 from .material import read_settings, swiss_materials
+
+RESULT_DOMAINS = ("POINT", "CORNER")   # one S(wi)SS material on the object: point; several: face corner
+TEMP_PREFIX = "SwissSSS prepass "      # the prepass's temporary copies (prepass_samples)
 
 
 def prepass_objects(scene, view_layer, selected_only=False):
@@ -38,10 +42,11 @@ def nothing_to_compute(view_layer, selected_only):
 
 
 def check_objects(scene, objects):
-    """[(object, material, slots)] of objects the prepass can take; SwissSSSError naming the first
-    that it cannot (not a mesh, linked, not in the scene, no or several S(wi)SS materials, a mesh
-    shared with another object, an attribute of ours taken by another type, invalid settings)."""
-    out, meshes = [], {}
+    """[(object, [(material, slots)])] of objects the prepass can take (the S(wi)SS materials in slot
+    order); SwissSSSError naming the first that it cannot (not a mesh, linked, not in the scene, no
+    S(wi)SS material, an attribute of ours taken by another type, invalid settings). Objects may
+    use several S(wi)SS materials and may share their mesh (linked duplicates)."""
+    out = []
     for obj in objects:
         if obj is None or obj.type != 'MESH':
             raise SwissSSSError("object {!r} is not a mesh; the prepass writes mesh attributes".format(
@@ -53,30 +58,31 @@ def check_objects(scene, objects):
         found = swiss_materials(obj)
         if not found:
             raise SwissSSSError("object {!r} uses no enabled S(wi)SS material".format(obj.name))
-        if len(found) > 1:
-            raise SwissSSSError("object {!r} uses {} S(wi)SS materials ({}); the prepass supports one "
-                                "per object".format(obj.name, len(found), ", ".join(m.name for m in found)))
-        if obj.data.name in meshes:
-            raise SwissSSSError("objects {!r} and {!r} share the mesh {!r}; their results would overwrite "
-                                "each other: make the mesh single-user".format(meshes[obj.data.name], obj.name,
-                                                                               obj.data.name))
-        meshes[obj.data.name] = obj.name
         for name in SSS_COMPONENTS:
             existing = obj.data.attributes.get(name)
-            if existing is not None and (existing.data_type != 'FLOAT_COLOR' or existing.domain != 'POINT'):
+            if existing is not None and (existing.data_type != 'FLOAT_COLOR' or existing.domain not in RESULT_DOMAINS):
                 raise SwissSSSError("mesh {!r} already has an attribute {!r} of type {} on {}; the prepass "
-                                    "needs that name for a FLOAT_COLOR point attribute: rename it".format(
-                                        obj.data.name, name, existing.data_type, existing.domain))
+                                    "needs that name for a FLOAT_COLOR point or face-corner attribute: rename "
+                                    "it".format(obj.data.name, name, existing.data_type, existing.domain))
         flag = obj.data.attributes.get(PREPASS_FLAG)
         if flag is not None and (flag.data_type != 'FLOAT' or flag.domain != 'POINT'):
             raise SwissSSSError("mesh {!r} has an attribute {!r} that is not a FLOAT point attribute".format(
                 obj.data.name, PREPASS_FLAG))
-        material, slots = next(iter(found.items()))
-        errors = plain_settings.validate(read_settings(material))
-        if errors:
-            raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
-        out.append((obj, material, slots))
+        parts = sorted(found.items(), key=lambda pair: pair[1][0])
+        for material, _slots in parts:
+            errors = plain_settings.validate(read_settings(material))
+            if errors:
+                raise SwissSSSError("material {!r}: {}".format(material.name, "; ".join(errors)))
+        out.append((obj, parts))
     return out
+
+
+def mesh_shared(obj):
+    """True when another object (not a prepass temporary) uses the object's mesh: a linked duplicate,
+    whose results cannot live on the shared mesh."""
+    mesh = obj.data
+    return any(other is not obj and other.data == mesh and not other.name.startswith(TEMP_PREFIX)
+               for other in bpy.data.objects if other.type == 'MESH')
 
 
 def camera_info(scene, depsgraph):

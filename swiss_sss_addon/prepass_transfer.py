@@ -19,17 +19,22 @@ GROUP_VERSION = 1
 MODIFIER_NAME = "S(wi)SS Prepass"
 MARK = "swiss_sss_prepass_transfer"
 CARRIER_PREFIX = "SwissSSS prepass data "
+DOMAIN_KEY = "swiss_sss_domain"
 
 
 def _enabled(sockets, name):
     return next(s for s in sockets if s.name == name and s.enabled)
 
 
-def ensure_group(obj, carrier):
-    """The object's transfer group (one per object: its Object Info node names the carrier)."""
+def ensure_group(obj, carrier, domain='POINT'):
+    """The object's transfer group (one per object: its Object Info node names the carrier).
+
+    domain 'POINT': each evaluated vertex takes the carrier point nearest to it; 'CORNER' (an
+    object with several S(wi)SS materials): each evaluated face corner takes the carrier point of
+    its index (the carrier holds one point per corner of the evaluated mesh the prepass saw)."""
     name = datablock_name("{} {}".format(GROUP_NAME, obj.name))
     group = bpy.data.node_groups.get(name)
-    if group is not None and group.get(MARK) == GROUP_VERSION:
+    if group is not None and group.get(MARK) == GROUP_VERSION and group.get(DOMAIN_KEY, 'POINT') == domain:
         info = next(n for n in group.nodes if n.bl_idname == "GeometryNodeObjectInfo")
         info.inputs["Object"].default_value = carrier
         return group
@@ -45,11 +50,15 @@ def ensure_group(obj, carrier):
     info = n.new("GeometryNodeObjectInfo")
     info.transform_space = 'ORIGINAL'
     info.inputs["Object"].default_value = carrier
-    position = n.new("GeometryNodeInputPosition")
-    nearest = n.new("GeometryNodeSampleNearest")
-    nearest.domain = 'POINT'
-    links.new(info.outputs["Geometry"], nearest.inputs[0])
-    links.new(position.outputs[0], _enabled(nearest.inputs, "Sample Position"))
+    if domain == 'POINT':
+        position = n.new("GeometryNodeInputPosition")
+        nearest = n.new("GeometryNodeSampleNearest")
+        nearest.domain = 'POINT'
+        links.new(info.outputs["Geometry"], nearest.inputs[0])
+        links.new(position.outputs[0], _enabled(nearest.inputs, "Sample Position"))
+        index = nearest.outputs["Index"]
+    else:
+        index = n.new("GeometryNodeInputIndex").outputs[0]
     geometry = group_in.outputs[0]
     for x, name in enumerate(SSS_COMPONENTS + (PREPASS_FLAG,)):
         data_type = 'FLOAT' if name == PREPASS_FLAG else 'FLOAT_COLOR'
@@ -60,9 +69,9 @@ def ensure_group(obj, carrier):
         sample.data_type, sample.domain = data_type, 'POINT'
         links.new(info.outputs["Geometry"], sample.inputs["Geometry"])
         links.new(_enabled(read.outputs, "Attribute"), _enabled(sample.inputs, "Value"))
-        links.new(nearest.outputs["Index"], sample.inputs["Index"])
+        links.new(index, sample.inputs["Index"])
         store = n.new("GeometryNodeStoreNamedAttribute")
-        store.data_type, store.domain = data_type, 'POINT'
+        store.data_type, store.domain = data_type, domain
         store.inputs["Name"].default_value = name
         links.new(geometry, store.inputs["Geometry"])
         links.new(_enabled(sample.outputs, "Value"), _enabled(store.inputs, "Value"))
@@ -71,6 +80,7 @@ def ensure_group(obj, carrier):
         geometry = store.outputs["Geometry"]
     links.new(geometry, group_out.inputs[0])
     group[MARK] = GROUP_VERSION
+    group[DOMAIN_KEY] = domain
     return group
 
 
@@ -84,9 +94,11 @@ def carrier_for(obj, create=True):
     return carrier
 
 
-def write(obj, points, values):
-    """Store ``values`` {component: (V, 3)} at ``points`` (V, 3) (the evaluated vertices, object
-    space) on the object's carrier (vertices only) and keep the transfer modifier last in its stack."""
+def write(obj, points, values, domain='POINT'):
+    """Store ``values`` {component: (V, 3)} at ``points`` (V, 3) on the object's carrier (vertices
+    only) and keep the transfer modifier last in its stack. domain 'POINT': the points are the
+    evaluated vertices (object space); 'CORNER': one point per evaluated face corner, in corner
+    order (at its vertex)."""
     carrier = carrier_for(obj)
     old = carrier.data
     mesh = bpy.data.meshes.new(datablock_name(CARRIER_PREFIX + obj.name))
@@ -106,7 +118,7 @@ def write(obj, points, values):
     modifier = obj.modifiers.get(MODIFIER_NAME)
     if modifier is None or modifier.type != 'NODES':
         modifier = obj.modifiers.new(MODIFIER_NAME, 'NODES')
-    modifier.node_group = ensure_group(obj, carrier)
+    modifier.node_group = ensure_group(obj, carrier, domain)
     while obj.modifiers[-1] != modifier:
         index = list(obj.modifiers).index(modifier)
         obj.modifiers.move(index, len(obj.modifiers) - 1)

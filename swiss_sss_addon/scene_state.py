@@ -195,8 +195,7 @@ def prepass_details(material, settings=None, scene=None, panel=False):
     placement). With ``scene`` None the context's scene is used; ``panel``: the scene part comes
     from panel_scene_digest (recomputed after a change, not on every redraw).
     """
-    settings = settings or materials.read_settings(material)
-    digest = state.prepass_hash(settings)
+    settings_of = {material.name: settings or materials.read_settings(material)}
     scene = scene if scene is not None else getattr(bpy.context, "scene", None)
     found, shared = False, None
     for ob in materials.objects_using(material):
@@ -205,7 +204,7 @@ def prepass_details(material, settings=None, scene=None, panel=False):
         if attributes is None or not any(name in attributes for name in SSS_COMPONENTS):
             continue
         found = True
-        if ob.get(PREPASS_HASH_PROPERTY) != digest:
+        if ob.get(PREPASS_HASH_PROPERTY) != object_digest(ob, settings_of)[0]:
             return "STALE", "{}: made with other profile tables or components".format(ob.name)
         if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None:
             shared = shared or (panel_scene_digest(scene) if panel else scene_digest(scene))
@@ -222,17 +221,12 @@ def results_not_current(scene, view_layer=None):
     camera, lights, world, the object's or a neighbour's placement or geometry: scene_fingerprint). An object whose material has no SSS component switched on,
     or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
     view_layer = view_layer or scene.view_layers[0]
-    out, digests, shared = [], {}, None
+    out, settings_of, shared = [], {}, None
     for obj in prepass_objects(scene, view_layer):
-        material = next(iter(materials.swiss_materials(obj)))
-        if material.name not in digests:
-            settings = materials.read_settings(material)
-            computed = [c for c in plain_settings.components(settings) if c in SSS_COMPONENTS]
-            # Live Preview renders Cycles' subsurface whatever the results are: nothing to be current.
-            digests[material.name] = state.prepass_hash(settings) if computed and not settings["live_preview"] \
-                else None
-        digest = digests[material.name]
-        if digest is None:
+        digest, read = object_digest(obj, settings_of)
+        # Live Preview renders Cycles' subsurface whatever the results are: nothing to be current.
+        if not any(not s["live_preview"] and any(c in SSS_COMPONENTS for c in plain_settings.components(s))
+                   for s in read):
             continue
         attributes = obj.data.attributes
         if PREPASS_FLAG not in attributes or not any(name in attributes for name in SSS_COMPONENTS):
@@ -246,6 +240,19 @@ def results_not_current(scene, view_layer=None):
             out.append((obj.name, "results made at another frame, or the camera, lights, world, the object or "
                                   "an object near it changed since"))
     return out
+
+
+def object_digest(obj, settings_of=None):
+    """(the prepass hash the object's results must carry, [settings of its S(wi)SS materials]):
+    ``state.object_prepass_hash`` of its S(wi)SS materials in slot order. ``settings_of``
+    {material name: settings} caches what was read (one read per material per call)."""
+    settings_of = {} if settings_of is None else settings_of
+    parts = []
+    for material, slots in sorted(materials.swiss_materials(obj).items(), key=lambda pair: pair[1][0]):
+        if material.name not in settings_of:
+            settings_of[material.name] = materials.read_settings(material)
+        parts.append((slots, settings_of[material.name]))
+    return state.object_prepass_hash(parts), [settings for _slots, settings in parts]
 
 
 def prepass_state(material, settings=None, scene=None):

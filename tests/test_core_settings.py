@@ -65,3 +65,19 @@ def test_only_profile_inputs_change_the_hash():
                      {"sss1": {"scatter_color": (0.5, 0.8, 0.8)}}, {"sss1": {"radius_scale": 0.002}},
                      {"sss1": {"single_weight": 0.1}}, {"auto_tolerance": 0.2}):
         assert state.layer_hash(validation.merged(base, relevant), "sss1") != digest, relevant
+
+
+def test_an_objects_prepass_hash_follows_its_materials_and_their_slots():
+    skin = validation.DEFAULTS
+    lips = validation.merged(skin, {"sss1": {"scatter_color": (0.8, 0.2, 0.2)}})
+    off = validation.merged(skin, {"sss1": {"enabled": False}, "sss2": {"enabled": False},
+                                   "sss3": {"enabled": False}})
+    # one material: that material's own hash (the key objects had before several were allowed)
+    assert state.object_prepass_hash([([0], skin)]) == state.prepass_hash(skin)
+    both = state.object_prepass_hash([([0], skin), ([1], lips)])
+    assert both not in (state.prepass_hash(skin), state.prepass_hash(lips))
+    # the materials swapped between the slots: other faces hold other results
+    assert state.object_prepass_hash([([0], lips), ([1], skin)]) != both
+    assert state.object_prepass_hash([([0], skin), ([1, 2], lips)]) != both
+    # a material with its SSS switched off is not computed: it does not count
+    assert state.object_prepass_hash([([0], skin), ([1], off)]) == state.prepass_hash(skin)
