@@ -37,9 +37,11 @@ def register():
         getattr(bpy.app.handlers, name).append(changes.scene_changed)
     render_guard.install()
     bpy.types.TOPBAR_MT_render.append(ui.draw_render_menu)
+    bpy.types.VIEW3D_MT_object_apply.append(ui.draw_object_apply_menu)
 
 
 def unregister():
+    bpy.types.VIEW3D_MT_object_apply.remove(ui.draw_object_apply_menu)
     bpy.types.TOPBAR_MT_render.remove(ui.draw_render_menu)
     render_guard.uninstall()
     while sync_after_load in bpy.app.handlers.load_post:

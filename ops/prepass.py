@@ -110,4 +110,32 @@ class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
         self._end(context)
 
 
-CLASSES = (SWISS_SSS_OT_bake_prepass,)
+class SWISS_SSS_OT_make_instances_real(ReportingOperator, bpy.types.Operator):
+    """Replace the instances of S(wi)SS objects by linked duplicates, so the prepass gives each its own illumination"""
+
+    bl_idname = "swiss_sss.make_instances_real"
+    bl_label = "S(wi)SS Make Instances Real"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    scope: EnumProperty(name="Instancers", items=(('ALL', "All", "Every instancer of an S(wi)SS object"),
+                                                  ('SELECTED', "Selected", "The selected instancers")),
+                        default='ALL')
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None and getattr(context, "view_layer", None) is not None
+
+    def execute(self, context):
+        api = load_api()
+        try:
+            instancers = None if self.scope == 'ALL' else list(context.selected_objects)
+            made = api.make_instances_real(context.scene, context.view_layer, instancers, context=context)
+        except self.REFUSALS as error:
+            return self.refuse(error)
+        if not made:
+            return self.done("no instances of S(wi)SS objects to make real", 'WARNING')
+        return self.done("made {} object{} real ({}); run the prepass".format(
+            sum(made.values()), "" if sum(made.values()) == 1 else "s", ", ".join(sorted(made))))
+
+
+CLASSES = (SWISS_SSS_OT_bake_prepass, SWISS_SSS_OT_make_instances_real)

@@ -33,7 +33,7 @@ import time
 import bpy
 import numpy as np
 
-from . import prepass_bake, prepass_cache, prepass_results, prepass_samples
+from . import instances, prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE
@@ -156,7 +156,9 @@ class PrepassJob:
         if objects is None:
             objects = prepass_objects(self.scene, self.view_layer, selected_only)
             if not objects:
-                raise SwissSSSError(nothing_to_compute(self.view_layer, selected_only))
+                rows = instances.instanced(self.context.evaluated_depsgraph_get())
+                raise SwissSSSError(nothing_to_compute(self.view_layer, selected_only) +
+                                    ("; " + instances.warning(rows) if rows else ""))
         items = [_Item(obj, parts, self.warn) for obj, parts in check_objects(self.scene, objects)]
         # A material whose SSS is switched off has nothing to gather: its objects are left out (they
         # still cast shadows and bounce light in the bake), the others are computed.
@@ -168,6 +170,9 @@ class PrepassJob:
         if not items:
             raise SwissSSSError("nothing to compute: the S(wi)SS materials of {} have their SSS switched off; "
                                 "enable a layer or raise its weight".format(", ".join(repr(o.name) for o in objects)))
+        instanced = instances.instanced(self.context.evaluated_depsgraph_get())
+        if instanced:
+            self.warn(instances.warning(instanced))
         if self.scene.camera is None:
             self.warn("no active camera: every sample counts as front (back components stay black)")
         if self.scene.render.engine != RENDER_ENGINE:

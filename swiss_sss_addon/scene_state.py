@@ -14,9 +14,8 @@ import json
 import bpy
 import numpy as np
 
-from . import changes, compat, lut_images, material as materials
-from .prepass_scene import prepass_objects
-from .prepass_samples import TEMP_PREFIX
+from . import changes, compat, instances, lut_images, material as materials
+from .prepass_scene import TEMP_PREFIX, prepass_objects
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
 from ..core.contract import LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
@@ -272,4 +271,22 @@ def warnings_for(material, scene):
             messages.extend("{}: {}".format(layer_key, w) for w in image["warnings"].split("\n") if w)
     errors = plain_settings.validate(settings)
     messages.extend(errors)
+    if scene is not None:
+        rows = [row for row in panel_instances(scene) if material in materials.swiss_materials(bpy.data.objects[row[0]])]
+        if rows:
+            messages.append(instances.warning(rows, limit=2))
     return messages
+
+
+_panel_instances = {}         # scene name -> (changes.generation(), instances.instanced rows)
+
+
+def panel_instances(scene):
+    """instances.instanced for the panel, found again only after the scene changed."""
+    hit = _panel_instances.get(scene.name)
+    if hit is not None and hit[0] == changes.generation():
+        return hit[1]
+    depsgraph = scene.view_layers[0].depsgraph
+    rows = [row for row in instances.instanced(depsgraph) if row[0] in bpy.data.objects] if depsgraph else []
+    _panel_instances[scene.name] = (changes.generation(), rows)
+    return rows

@@ -224,6 +224,12 @@ def draw_render_menu(menu, _context):
     layout.operator("swiss_sss.render", icon='RENDER_ANIMATION')
 
 
+def draw_object_apply_menu(menu, _context):
+    """3D Viewport > Object > Apply: S(wi)SS Make Instances Real below Blender's own entries."""
+    menu.layout.separator()
+    menu.layout.operator("swiss_sss.make_instances_real")
+
+
 CLASSES = (SWISS_SSS_MT_presets, SWISS_SSS_PT_material, SWISS_SSS_PT_general, SWISS_SSS_PT_sss1,
            SWISS_SSS_PT_sss2, SWISS_SSS_PT_sss3, SWISS_SSS_PT_diffuse, SWISS_SSS_PT_specular1,
            SWISS_SSS_PT_specular2, SWISS_SSS_PT_render)

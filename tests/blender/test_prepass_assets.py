@@ -216,3 +216,127 @@ def test_linked_duplicates_get_their_own_illumination(swiss_sss, tmp_path):
     print("linked duplicates: lit / plateau", lit / plateau, "shadowed / plateau", shadowed / plateau)
     assert np.all(np.abs(lit / plateau - 1.0) < 0.05)       # the lit plane: the flat plateau
     assert np.all(shadowed / plateau < 0.02)                # in the shadow: no sun, a black world
+
+
+def _skin_source(collection_name="Character"):
+    """A 16×16 plane with an S(wi)SS material in a collection excluded from the view layer (it
+    renders only through its instances), a camera, a sun and a black occluder over x < 0."""
+    scene = empty_scene()
+    add_camera((0.0, 0.0, 0.6))
+    add_sun()
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=16, y_subdivisions=16, size=SIZE)
+    source = bpy.context.active_object
+    source.name = "Skin"
+    material = _material(source, "Skin", A)
+    collection = bpy.data.collections.new(collection_name)
+    scene.collection.children.link(collection)
+    collection.objects.link(source)
+    for other in list(source.users_collection):
+        if other != collection:
+            other.objects.unlink(source)
+    bpy.context.view_layer.layer_collection.children[collection.name].exclude = True
+    bpy.ops.mesh.primitive_plane_add(size=0.4, location=(-0.16, 0.0, 0.2))
+    occluder = bpy.context.active_object
+    occluder.visible_camera = False
+    black = bpy.data.materials.new("Black")
+    module("compat").ensure_node_tree(black)
+    bsdf = next(n for n in black.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
+    occluder.data.materials.append(black)
+    return scene, source, collection, material
+
+
+def _lit_and_shadowed(scene, material, path):
+    _expected, plateau = half_plane(material, np.zeros(1))
+    row = render_aov(scene, path)[16]
+    x = pixel_x(scene)
+    lit = row[(x > 0.1) & (x < 0.22)].mean(axis=0) / plateau
+    shadowed = row[(x < -0.1) & (x > -0.22)].mean(axis=0) / plateau
+    return lit, shadowed
+
+
+def test_collection_instances_are_refused_with_the_fix_then_made_real(swiss_sss, tmp_path):
+    prepass, api, errors = module("prepass"), module("api"), core("errors")
+    scene, source, collection, material = _skin_source()
+    for name, x in (("Shadowed", -0.16), ("Lit", 0.16)):
+        empty = bpy.data.objects.new(name, None)
+        empty.instance_type, empty.instance_collection = 'COLLECTION', collection
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+    rows = api.instanced(bpy.context.evaluated_depsgraph_get())
+    assert rows == [("Skin", "Lit", "COLLECTION", 1), ("Skin", "Shadowed", "COLLECTION", 1)]
+    assert any("instanced" in m and "'Skin' 1 time by 'Lit'" in m for m in api.warnings_for(material, scene))
+    with pytest.raises(errors.SwissSSSError, match="every instance renders its source's results.*make them real"):
+        prepass.bake_prepass(samples=1, write_cache_files=False)
+    made = api.make_instances_real(scene, bpy.context.view_layer)
+    assert made == {"Lit": 1, "Shadowed": 1}
+    assert api.instanced(bpy.context.evaluated_depsgraph_get()) == []
+    copies = [o for o in scene.objects if o.get("swiss_sss_realised")]
+    assert len(copies) == 2 and all(o.data is source.data for o in copies)    # linked duplicates
+    report = prepass.bake_prepass(samples=1, write_cache_files=False)
+    assert sorted(report["objects"]) == sorted(o.name for o in copies)
+    lit, shadowed = _lit_and_shadowed(scene, material, os.path.join(str(tmp_path), "ci.exr"))
+    print("collection instances made real: lit", lit, "shadowed", shadowed)
+    assert np.all(np.abs(lit - 1.0) < 0.05) and np.all(shadowed < 0.02)
+    # moving the instancer moves its copy (parented), and the results go stale
+    bpy.data.objects["Lit"].location.y += 0.01
+    bpy.context.view_layer.update()
+    assert module("scene_state").results_not_current(scene)
+
+
+def test_geometry_nodes_instances_are_made_real(swiss_sss, tmp_path):
+    prepass, api = module("prepass"), module("api")
+    scene, source, collection, material = _skin_source()
+    mesh = bpy.data.meshes.new("Points")
+    mesh.vertices.add(2)
+    mesh.vertices.foreach_set("co", [-0.16, 0.0, 0.0, 0.16, 0.0, 0.0])
+    host = bpy.data.objects.new("Host", mesh)
+    scene.collection.objects.link(host)
+    tree = bpy.data.node_groups.new("Scatter", 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='INPUT', socket_type='NodeSocketGeometry')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    group_in, group_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    on_points, info = tree.nodes.new("GeometryNodeInstanceOnPoints"), tree.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = source
+    info.inputs["As Instance"].default_value = True
+    tree.links.new(group_in.outputs[0], on_points.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs[0], group_out.inputs[0])
+    host.modifiers.new("Scatter", 'NODES').node_group = tree
+    bpy.context.view_layer.update()
+    assert [row[2:] for row in api.instanced(bpy.context.evaluated_depsgraph_get())] == [("GEOMETRY_NODES", 2)]
+    assert api.make_instances_real(scene, bpy.context.view_layer) == {"Host": 2}
+    assert api.instanced(bpy.context.evaluated_depsgraph_get()) == []
+    assert host.modifiers[-1].name == module("instances").REMOVE_MODIFIER
+    prepass.bake_prepass(samples=1, write_cache_files=False)
+    lit, shadowed = _lit_and_shadowed(scene, material, os.path.join(str(tmp_path), "gn.exr"))
+    print("Geometry Nodes instances made real: lit", lit, "shadowed", shadowed)
+    assert np.all(np.abs(lit - 1.0) < 0.05) and np.all(shadowed < 0.02)
+
+
+def test_particle_instances_are_made_real(swiss_sss):
+    api = module("api")
+    scene, source, collection, material = _skin_source()
+    bpy.ops.mesh.primitive_plane_add(size=0.5, location=(0.0, 0.0, -0.1))
+    emitter = bpy.context.active_object
+    emitter.name = "Emitter"
+    modifier = emitter.modifiers.new("Hair", 'PARTICLE_SYSTEM')
+    particles = modifier.particle_system.settings
+    particles.type, particles.count, particles.render_type = 'HAIR', 3, 'OBJECT'
+    particles.instance_object = source
+    bpy.context.view_layer.update()
+    assert api.instanced(bpy.context.evaluated_depsgraph_get()) == [("Skin", "Emitter", "PARTICLES", 3)]
+    assert api.make_instances_real(scene, bpy.context.view_layer) == {"Emitter": 3}
+    assert api.instanced(bpy.context.evaluated_depsgraph_get()) == []
+    assert not modifier.show_render
+    assert len(module("prepass_scene").prepass_objects(scene, bpy.context.view_layer)) == 3
+
+
+def test_an_instancer_that_cannot_be_made_real_changes_nothing(swiss_sss):
+    api, errors = module("api"), core("errors")
+    scene, source, collection, material = _skin_source()
+    count = len(bpy.data.objects)
+    with pytest.raises(errors.SwissSSSError, match="makes no instances"):
+        api.make_instances_real(scene, bpy.context.view_layer, [scene.camera])
+    assert len(bpy.data.objects) == count
