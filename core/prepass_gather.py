@@ -11,6 +11,7 @@ a cap so that no sample gives out more than the profile's total (thin and concav
 tables are those of ``core.contract.COMPONENT_SOURCE``; all components of one table share one tree
 (``profiles.gather.Gatherer``), queried in chunks so that a caller can show progress.
 """
+import hashlib
 import time
 
 import numpy as np
@@ -27,7 +28,7 @@ class ComponentGather:
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
-                 quadrature=True, method="auto"):
+                 quadrature=True, method="auto", lattice_cache=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
@@ -38,6 +39,10 @@ class ComponentGather:
         self.conserve_energy, self.quadrature, self.method = conserve_energy, quadrature, method
         self.results = {}
         self.info = {}
+        # {(id(lut), digest of the sample spacings): (lut, factors)}, shared by the gathers of one
+        # prepass: linked duplicates and instances made real have the same samples, the factors
+        # (a deterministic function of the table and the spacings) are computed once for all.
+        self.lattice_cache = {} if lattice_cache is None else lattice_cache
 
     def _by_table(self):
         """{table key: [(component, side)]} in the order the components come."""
@@ -49,8 +54,14 @@ class ComponentGather:
 
     def _lattice(self, lut):
         # The quadrature factor from the gather itself (exact sums): it follows its near-field rule.
-        return pm.lattice_factors(lut, np.sqrt(self.areas),
-                                  gather=lambda *args: profile_gather.gather(*args, method="brute"))
+        spacings = np.sqrt(self.areas)
+        key = (id(lut), hashlib.sha1(np.ascontiguousarray(spacings, np.float64).tobytes()).hexdigest())
+        hit = self.lattice_cache.get(key)
+        if hit is not None and hit[0] is lut:
+            return hit[1]
+        factors = pm.lattice_factors(lut, spacings, gather=lambda *args: profile_gather.gather(*args, method="brute"))
+        self.lattice_cache[key] = (lut, factors)
+        return factors
 
     def corrected_irradiance(self, by_table):
         """{table key: (N, 3) irradiance × energy scale}; records the capped fraction per table."""

@@ -69,16 +69,11 @@ class _Part:
 class _Item:
     """One object's plan and intermediate data: its materials (parts), samples, queries, results."""
 
-    def __init__(self, obj, parts, warn):
+    def __init__(self, obj, parts):
         self.obj = obj
-        self.parts = []
-        for material, slots in parts:
-            part = _Part(material, slots)
-            if part.components:
-                self.parts.append(part)
-            else:
-                warn("object {!r}: material {!r} has no SSS component switched on (every layer disabled or its "
-                     "weights 0): nothing to compute for its faces".format(obj.name, material.name))
+        self.parts = [_Part(material, slots) for material, slots in parts]
+        self.off = [part.material.name for part in self.parts if not part.components]
+        self.parts = [part for part in self.parts if part.components]
         # The union of the materials' components, in the contract's order; a part without one of
         # them contributes zeros to it (its faces read 0, as a single material without it would).
         self.components = [c for c in COMPONENT_SOURCE if any(c in p.components for p in self.parts)]
@@ -135,6 +130,7 @@ class PrepassJob:
         self._restore = []             # callables, run in reverse by cleanup()
         self._temps = []
         self._uv_materials = {}        # material name -> the object taking the UV route with it
+        self._lattice_cache = {}       # ComponentGather's quadrature factors, shared by all objects
         if not 1 <= self.samples <= MAX_BAKE_SAMPLES:
             raise SwissSSSError("samples: the bake takes 1 to {} samples (got {}; its time grows with them, "
                                 "16 is the default)".format(MAX_BAKE_SAMPLES, samples))
@@ -159,12 +155,14 @@ class PrepassJob:
                 rows = instances.instanced(self.context.evaluated_depsgraph_get())
                 raise SwissSSSError(nothing_to_compute(self.view_layer, selected_only) +
                                     ("; " + instances.warning(rows) if rows else ""))
-        items = [_Item(obj, parts, self.warn) for obj, parts in check_objects(self.scene, objects)]
+        items = [_Item(obj, parts) for obj, parts in check_objects(self.scene, objects)]
         # A material whose SSS is switched off has nothing to gather: its objects are left out (they
         # still cast shadows and bounce light in the bake), the others are computed.
         for item in items:
-            if not item.parts:
-                self.warn("object {!r}: nothing to compute, skipped (it still casts shadows)".format(item.obj.name))
+            for name in item.off:
+                self.warn("object {!r}: material {!r} has no SSS component switched on (every layer disabled or "
+                          "its weights 0): nothing to compute{}".format(
+                              item.obj.name, name, " for its faces" if item.parts else ", skipped"))
             item.shared_mesh = mesh_shared(item.obj)
         items = [item for item in items if item.parts]
         if not items:
@@ -207,10 +205,13 @@ class PrepassJob:
         return (self._done + fraction) / self._total, message
 
     def _step_tables(self):
+        tables = {}                    # one read per material: its objects share the tables
         for item in self.items:
             for part in item.parts:
-                part.luts = material_luts(part.material, part.settings)
-                yield self._progress("tables of {}".format(part.material.name))
+                if part.material.name not in tables:
+                    tables[part.material.name] = material_luts(part.material, part.settings)
+                    yield self._progress("tables of {}".format(part.material.name))
+                part.luts = tables[part.material.name]
 
     def _step_samples(self):
         depsgraph = self.context.evaluated_depsgraph_get()
@@ -272,7 +273,8 @@ class PrepassJob:
                     gather = ComponentGather(item.positions, part.areas, item.irradiance, item.sides,
                                              item.query_positions[rows],
                                              part.luts, part.components, conserve_energy=self.conserve_energy,
-                                             quadrature=self.quadrature, method=self.method)
+                                             quadrature=self.quadrature, method=self.method,
+                                             lattice_cache=self._lattice_cache)
                     for fraction in gather.steps():
                         yield self._progress("gathering {} {:.0%}".format(item.obj.name, fraction), fraction)
                     for component in part.components:

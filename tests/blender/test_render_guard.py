@@ -150,8 +150,8 @@ SUBPROCESS = textwrap.dedent("""
     api.setup_material(cube, preset="skin")
     scene.swiss_sss.plain_renders = {mode!r}
     scene.swiss_sss.prepass_samples = 1
-    if {share!r}:                                  # a prepass that must refuse: two objects, one mesh
-        twin = cube.copy(); scene.collection.objects.link(twin)
+    if {share!r}:                     # a prepass that must refuse: a contract name taken by a user attribute
+        cube.data.attributes.new("sss1_front", 'FLOAT', 'EDGE')
     scene.render.filepath = os.path.join({out!r}, "f_")
     bpy.ops.render.render(animation=True)
     print("RENDER RETURNED")
@@ -161,7 +161,7 @@ SUBPROCESS = textwrap.dedent("""
 
 @pytest.mark.parametrize("mode, share, reason", [
     ('FAIL', False, "Plain Renders is set to Fail the Frame"),
-    ('PREPASS', True, "the prepass failed: SwissSSSError: objects"),
+    ('PREPASS', True, "the prepass failed: SwissSSSError: mesh 'Cube' already has an attribute 'sss1_front'"),
 ])
 def test_a_frame_without_current_results_fails_the_process(tmp_path, mode, share, reason):
     """Fail the Frame, or a prepass that refuses: the process ends with status 1 before frame 1 is
