@@ -28,13 +28,16 @@ class ComponentGather:
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
-                 quadrature=True, method="auto", lattice_cache=None):
+                 quadrature=True, method="auto", lattice_cache=None, entry_scale=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
         self.positions, self.areas = np.asarray(positions)[keep], np.asarray(areas)[keep]
         self.power, self.sides = np.asarray(irradiance)[keep], np.asarray(sides)[keep]
         self.queries = np.asarray(queries)
+        # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
+        # texture); the energy cap and the quadrature factors stay those of the geometry.
+        self.entry_scale = {key: np.asarray(value, np.float64)[keep] for key, value in (entry_scale or {}).items()}
         self.luts, self.components = luts, list(components)
         self.conserve_energy, self.quadrature, self.method = conserve_energy, quadrature, method
         self.results = {}
@@ -78,15 +81,16 @@ class ComponentGather:
                                              {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
                                              method=self.method)
         for number, key in enumerate(by_table):
+            power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
             if weights is not None:
                 lattice = self._lattice(self.luts[key]) if self.quadrature else None
                 scale = pm.energy_scale(weights[:, number], self.luts[key].total, lattice)
                 capped[key] = float(np.mean(scale < 0.999))
-                out[key] = self.power * scale
+                out[key] = power * scale
             elif self.quadrature:
-                out[key] = self.power / np.clip(self._lattice(self.luts[key]), pm.LATTICE_FLOOR, 1.0)
+                out[key] = power / np.clip(self._lattice(self.luts[key]), pm.LATTICE_FLOOR, 1.0)
             else:
-                out[key] = self.power
+                out[key] = power
         self.info["energy_capped_fraction"] = capped
         self.info["energy_s"] = time.perf_counter() - start
         return out

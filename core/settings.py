@@ -34,7 +34,7 @@ FLOAT32_SLACK = 2.0 ** -23
 _LAYER_DEFAULTS = {
     "enabled": True, "model": "AUTO", "input_mode": "ARTIST",
     "scatter_color": (0.8, 0.8, 0.8), "scatter_radius": (1.0, 1.0, 1.0), "radius_scale": 0.001,
-    "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0,
+    "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0, "pre_scatter": 0.5,
     "sigma_a": (1.0, 1.0, 1.0), "sigma_s_prime": (100.0, 100.0, 100.0), "g": (0.0, 0.0, 0.0),
 }
 
@@ -135,7 +135,7 @@ def validate(settings):
         layer = settings[key]
         _check_choice(errors, key + ".model", layer["model"], MODELS)
         _check_choice(errors, key + ".input_mode", layer["input_mode"], INPUT_MODES)
-        for weight in ("weight", "back_weight", "single_weight"):
+        for weight in ("weight", "back_weight", "single_weight", "pre_scatter"):
             _check_number(errors, "{}.{}".format(key, weight), layer[weight], 0.0, 1.0)
         if not layer["enabled"]:
             continue

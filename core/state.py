@@ -49,9 +49,12 @@ def layer_hash(settings, layer_key):
 def prepass_hash(settings):
     """Hash of every needed layer's table inputs and of the SSS components the prepass computes: a
     prepass made with other tables, or without a component now switched on (a weight raised from
-    0), is stale. Weights that stay non-zero do not change it."""
+    0), or with another Pre-Scatter share, is stale. Weights that stay non-zero do not change it."""
     parts = [layer_hash(settings, key) for key in LAYERS if layer_needed(settings, key)]
     parts.append(" ".join(c for c in components(settings) if c in SSS_COMPONENTS))
+    # How much of a layer's scatter-colour map acts before the gather (docs/material.md): it changes
+    # what is gathered where a map is linked.
+    parts.append(" ".join("{:.6g}".format(settings[key]["pre_scatter"]) for key in LAYERS if layer_needed(settings, key)))
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()
 
 

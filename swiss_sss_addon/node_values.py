@@ -52,6 +52,20 @@ def preview_parameters(material, settings, layer_key):
     return albedo, mfp, "fallback"
 
 
+def map_reference(material, settings, layer_key):
+    """The colour the layer's profile gives a flat, uniformly lit region: its baked table's total
+    reflectance (what the prepass divides a Scatter Map by), before the bake the artist colour (or
+    the physical medium's total). A Scatter Map of this colour changes nothing."""
+    image = lut_images.table_image(material, layer_key)
+    if image is not None and image.get("swiss_sss_hash") == state.layer_hash(settings, layer_key) and "total" in image:
+        return tuple(float(v) for v in np.clip(np.asarray(image["total"], float)[:3], 0.0, 1.0))
+    layer = settings[layer_key]
+    if layer["input_mode"] == "ARTIST":
+        return tuple(float(v) for v in layer["scatter_color"])
+    sigma_a, sigma_s_prime = np.array(layer["sigma_a"]), np.array(layer["sigma_s_prime"])
+    return tuple(float(v) for v in np.clip(sigma_s_prime / np.maximum(sigma_a + sigma_s_prime, 1e-12), 0.0, 1.0))
+
+
 def set_inputs(node, values):
     """Write {input name: value} to a group node's inputs (inputs it lacks are skipped; an RGB value
     fills an RGBA socket with alpha 1)."""
@@ -78,6 +92,12 @@ def node_values(material, settings):
         label = nodes.LAYER_LABEL[layer_key]
         values[label + " Preview Color"] = tuple(np.clip(albedo, 0.0, 1.0))
         values[label + " Preview Radius"] = tuple(np.maximum(mfp, 0.0) * compat.RANDOM_WALK_RADIUS_PER_MFP)
+    for layer_key, label in nodes.LAYER_LABEL.items():
+        if plain_settings.layer_needed(settings, layer_key):
+            reference = map_reference(material, settings, layer_key)
+            values[label + " Map Reference"] = reference
+            values[label + " Scatter Map"] = reference        # unlinked: the ratio is 1
+            values[label + " Pre-Scatter"] = settings[layer_key]["pre_scatter"]
     values["Diffuse Color"] = settings["diffuse_color"]
     values["Diffuse Weight"] = settings["diffuse_weight"]
     for key, label in (("specular1", "Specular 1"), ("specular2", "Specular 2")):

@@ -40,7 +40,7 @@ from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as 
                              SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 
-GROUP_VERSION = 2
+GROUP_VERSION = 3
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -54,6 +54,7 @@ SHORT_CODE = {"sss1_front": "1F", "sss1_back": "1B", "sss1_single": "1S", "sss2_
               "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2"}  # group names stay short
 LAYER_LABEL = {"sss1": "SSS1", "sss2": "SSS2", "sss3": "SSS3"}
 
+MAP_FLOOR = 1e-4         # a layer colour darker than this in a channel counts as this (Scatter Map ratio)
 GLOSSINESS_FLOOR = 1e-4  # 1 − g is clamped here before the −3.5 power: no division by zero at g = 1
 
 
@@ -156,6 +157,23 @@ class _Builder:
         self.link(b, node.inputs[1])
         return compat.socket(node.outputs, "Vector")
 
+    def map_factor(self, texture, reference, exponent, column):
+        """(texture / reference)^exponent per channel: a scatter-colour map's share, relative to the
+        colour the layer's profile gives a flat region (the reference is floored at MAP_FLOOR)."""
+        floor = self.node("ShaderNodeVectorMath", column, operation='MAXIMUM')
+        self.link(reference, floor.inputs[0])
+        floor.inputs[1].default_value = (MAP_FLOOR,) * 3
+        ratio = self.node("ShaderNodeVectorMath", column, operation='DIVIDE')
+        self.link(texture, ratio.inputs[0])
+        self.link(compat.socket(floor.outputs, "Vector"), ratio.inputs[1])
+        split = self.node("ShaderNodeSeparateXYZ", column + 1)
+        self.link(compat.socket(ratio.outputs, "Vector"), split.inputs[0])
+        join = self.node("ShaderNodeCombineXYZ", column + 2)
+        for channel in range(3):
+            positive = self.math('MAXIMUM', split.outputs[channel], 0.0, column + 1)
+            self.link(self.math('POWER', positive, exponent, column + 2), join.inputs[channel])
+        return join.outputs[0]
+
     def add_colors(self, a, b, column):
         node = self.node("ShaderNodeVectorMath", column, operation='ADD')
         self.link(a, node.inputs[0])
@@ -226,7 +244,15 @@ def _inputs(group, components):
         panel = compat.new_interface_panel(group, label)
         for component in parts:
             number(COMPONENT_WEIGHT[component], 1.0, 0.0, 1.0, "Weight of " + component, panel, 'FACTOR')
-        color(label + " Tint", (1.0, 1.0, 1.0), "Multiplies the layer (texture it for variation)", panel)
+        color(label + " Tint", (1.0, 1.0, 1.0), "Multiplies the layer after scattering", panel)
+        color(label + " Scatter Map", (0.8, 0.8, 0.8), "Link a texture to colour the layer: a flat region renders "
+              "the texture's colour; Pre-Scatter says how much of it acts before scattering (S(wi)SS sets the "
+              "unlinked value to the layer's own colour)", panel)
+        color(label + " Map Reference", (0.8, 0.8, 0.8), "Set by S(wi)SS: the colour the layer's profile gives a "
+              "flat region (its table's total reflectance); the map acts as Scatter Map / this", panel)
+        number(label + " Pre-Scatter", 0.5, 0.0, 1.0, "Set by S(wi)SS from the layer's Pre-Scatter: the map's share "
+               "(as an exponent) applied to the light entering, in the prepass; the rest tints the exit", panel,
+               'FACTOR')
         if layer in preview_layers(components):
             color(label + " Preview Color", (0.8, 0.8, 0.8), "Random Walk albedo fitted to the profile", panel)
             item = new(group, label + " Preview Radius", 'INPUT', 'NodeSocketVector', parent=panel,
@@ -263,6 +289,7 @@ def _build(group, components):
     # Exact SSS from the prepass attributes.
     sss_sum = None
     route = None
+    post_scatter = {}
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
@@ -276,7 +303,12 @@ def _build(group, components):
         b.link(compat.socket(attribute.outputs, "Color"), mix.inputs[6])
         b.link(source[TEXTURE_INPUT.format(component)], mix.inputs[7])
         label = LAYER_LABEL[COMPONENT_LAYER[component]]
-        tinted = b.multiply_colors(mix.outputs[2], source[label + " Tint"], 2)
+        if label not in post_scatter:     # the map's share at the exit: (map / reference)^(1 − pre)
+            exponent = b.math('SUBTRACT', 1.0, source[label + " Pre-Scatter"], 1, clamp=True)
+            post_scatter[label] = b.multiply_colors(
+                source[label + " Tint"], b.map_factor(source[label + " Scatter Map"], source[label + " Map Reference"],
+                                                      exponent, 1), 3)
+        tinted = b.multiply_colors(mix.outputs[2], post_scatter[label], 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
         b.aov(component, weighted, 4)
         b.link(weighted, out(component))
@@ -295,7 +327,10 @@ def _build(group, components):
     for layer in preview_layers(components):
         label = LAYER_LABEL[layer]
         subsurface = b.node("ShaderNodeSubsurfaceScattering", 6, label=label + " preview", falloff='RANDOM_WALK')
-        albedo = b.multiply_colors(source[label + " Preview Color"], source[label + " Tint"], 5)
+        # The preview scatters on its own: the whole map ratio colours its albedo.
+        ratio = b.map_factor(source[label + " Scatter Map"], source[label + " Map Reference"], 1.0, 3)
+        albedo = b.multiply_colors(b.multiply_colors(source[label + " Preview Color"], source[label + " Tint"], 5),
+                                   ratio, 5)
         b.link(albedo, compat.socket(subsurface.inputs, "Color"))
         b.link(source[label + " Preview Radius"], compat.socket(subsurface.inputs, "Radius"))
         compat.socket(subsurface.inputs, "Scale").default_value = 1.0

@@ -33,7 +33,7 @@ import time
 import bpy
 import numpy as np
 
-from . import instances, prepass_bake, prepass_cache, prepass_results, prepass_samples
+from . import instances, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE
@@ -60,6 +60,8 @@ class _Part:
         self.settings = read_settings(material)
         self.components = [c for c in plain_settings.components(self.settings) if c in COMPONENT_SOURCE]
         self.luts = {}
+        self.maps = prepass_bake.scatter_maps(material, self.settings)   # {layer: socket} acting before the gather
+        self.map_values = {}        # {layer: (samples, 3)} the maps' colours at the samples (the bake)
         self.uv = None
         self.vertices = None        # the evaluated vertices it is gathered at (None: every vertex)
         self.first = self.count = 0  # its rows in the object's queries
@@ -93,6 +95,21 @@ class _Item:
     @property
     def several(self):
         return len(self.parts) > 1
+
+
+def entry_scale(part):
+    """{table key: (samples, 3)} the factor on the light entering each of the part's tables: a
+    layer's Scatter Map (T) relative to the colour its profile gives a flat region (C, the table's
+    total), to the power Pre-Scatter: (T / C)^pre. The node group applies (T / C)^(1 − pre) at the
+    exit, so a flat region of colour T renders T whatever the split (docs/material.md)."""
+    out = {}
+    for layer_key, values in part.map_values.items():
+        reference = np.maximum(np.asarray(part.luts[layer_key].total, float), nodes.MAP_FLOOR)
+        factor = np.maximum(values / reference, 0.0) ** part.settings[layer_key]["pre_scatter"]
+        for table_key in part.luts:
+            if table_key == layer_key or table_key.startswith(layer_key + "_"):
+                out[table_key] = factor
+    return out
 
 
 class PrepassJob:
@@ -274,7 +291,7 @@ class PrepassJob:
                                              item.query_positions[rows],
                                              part.luts, part.components, conserve_energy=self.conserve_energy,
                                              quadrature=self.quadrature, method=self.method,
-                                             lattice_cache=self._lattice_cache)
+                                             lattice_cache=self._lattice_cache, entry_scale=entry_scale(part))
                     for fraction in gather.steps():
                         yield self._progress("gathering {} {:.0%}".format(item.obj.name, fraction), fraction)
                     for component in part.components:

@@ -10,13 +10,17 @@ so the scene comes back as it was, also on error or cancel.
 import bpy
 import numpy as np
 
-from . import compat
+from . import compat, nodes
 from ..core import prepass_math as pm
+from ..core.contract import LAYERS
 from ..core.errors import SwissSSSError
-from .material import read_settings, swiss_materials
+from ..core.settings import layer_needed
+from .material import group_nodes, read_settings, swiss_materials
 from .tables import material_luts
 
 LAMBERT_NODE = "SwissSSS prepass Lambert"
+EMISSION_NODE = "SwissSSS prepass map"
+MAP_ATTRIBUTE = "swiss_sss_prepass_map_{}"      # + layer key: the Scatter Map at the samples
 
 
 BAKE_SEED = 0
@@ -60,11 +64,93 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore):
     if 'FINISHED' not in result:
         raise SwissSSSError("the Cycles bake did not finish ({})".format(result))
     for item in items:
+        item.irradiance = _read(item.temp.data, item.bake_attribute)
+    for layer_key in LAYERS:
+        mapped = [(item, part) for item in items for part in item.parts if layer_key in part.maps]
+        if mapped:
+            _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore)
+
+
+def _read(mesh, name):
+    attribute = mesh.color_attributes[name]
+    values = np.empty(len(attribute.data) * 4, np.float32)
+    attribute.data.foreach_get("color", values)
+    return pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
+
+
+def scatter_maps(material, settings):
+    """{layer key: the socket linked into the group's "<SSSn> Scatter Map" input} of the layers that
+    need the map before the gather (a texture linked there and Pre-Scatter > 0)."""
+    groups = group_nodes(material)
+    if not groups:
+        return {}
+    out = {}
+    for layer_key in LAYERS:
+        if not layer_needed(settings, layer_key) or settings[layer_key]["pre_scatter"] <= 0.0:
+            continue
+        name = nodes.LAYER_LABEL[layer_key] + " Scatter Map"
+        socket = next((s for s in groups[0].inputs if s.name == name), None)
+        if socket is not None and socket.is_linked:
+            out[layer_key] = socket.links[0].from_socket
+    return out
+
+
+def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore):
+    """The layer's Scatter Map texture at every sample: an Emission bake (1 sample: it is exact) of
+    what feeds the map input, each S(wi)SS material's Surface on it meanwhile (black without a map)."""
+    name = MAP_ATTRIBUTE.format(layer_key)
+    for item in items:
         mesh = item.temp.data
-        attribute = mesh.color_attributes[item.bake_attribute]
-        values = np.empty(len(attribute.data) * 4, np.float32)
-        attribute.data.foreach_get("color", values)
-        item.irradiance = pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
+        attribute = mesh.color_attributes.get(name) or mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
+        mesh.color_attributes.active_color = attribute
+    sources = {part.material.name: part.maps[layer_key] for _item, part in mapped}
+    for material in _scene_swiss_materials(scene):
+        tree = material.node_tree
+        output = compat.material_output_node(tree)
+        emission = tree.nodes.new("ShaderNodeEmission")
+        emission.name = emission.label = EMISSION_NODE
+        compat.socket(emission.inputs, "Strength").default_value = 1.0
+        colour = compat.socket(emission.inputs, "Color")
+        colour.default_value = (0.0, 0.0, 0.0, 1.0)
+        source = sources.get(material.name)
+        if source is not None:
+            tree.links.new(source, colour)
+        tree.links.new(emission.outputs[0], compat.socket(output.inputs, "Surface"))
+        restore.append(lambda material=material, node_name=emission.name: _remove_node(material, node_name))
+    samples = scene.cycles.samples
+    scene.cycles.samples = 1
+    try:
+        with context.temp_override(scene=scene, view_layer=view_layer, active_object=temps[0], object=temps[0],
+                                   selected_objects=temps, selected_editable_objects=temps):
+            result = bpy.ops.object.bake(type='EMIT', target='VERTEX_COLORS', use_selected_to_active=False,
+                                         use_clear=True)
+    finally:
+        scene.cycles.samples = samples
+    if 'FINISHED' not in result:
+        raise SwissSSSError("the Cycles bake of the {} Scatter Map did not finish ({})".format(layer_key, result))
+    for item, part in mapped:
+        part.map_values[layer_key] = _read(item.temp.data, name)
+    # the Lambert stand-ins again, for a later map bake's restore order (each undo removes its node)
+    for material in _scene_swiss_materials(scene):
+        _remove_node(material, EMISSION_NODE)
+        lambert = material.node_tree.nodes.get(LAMBERT_NODE)
+        output = compat.material_output_node(material.node_tree)
+        if lambert is not None and output is not None:
+            material.node_tree.links.new(lambert.outputs[0], compat.socket(output.inputs, "Surface"))
+
+
+def _remove_node(material, node_name):
+    node = material.node_tree.nodes.get(node_name)
+    if node is not None:
+        material.node_tree.nodes.remove(node)
+
+
+def _scene_swiss_materials(scene):
+    used = {}
+    for obj in scene.objects:
+        for material in swiss_materials(obj):
+            used[material.name] = material
+    return list(used.values())
 
 
 def _restore_selection(selection, active):
@@ -79,11 +165,7 @@ def _restore_selection(selection, active):
 def swap_materials(scene, items, albedo, restore):
     """Every S(wi)SS material of the scene renders as a Lambert of its albedo during the bake
     ('material') or as white ('white')."""
-    used = {}
-    for obj in scene.objects:
-        for material in swiss_materials(obj):
-            used[material.name] = material
-    for material in used.values():
+    for material in _scene_swiss_materials(scene):
         tree = material.node_tree
         output = compat.material_output_node(tree)
         created = output is None

@@ -60,6 +60,11 @@ class SWISS_SSS_PG_layer(bpy.types.PropertyGroup):
     single_weight: FloatProperty(name="Single Scatter Weight", min=0.0, max=1.0, subtype='FACTOR',
                                  default=_LAYER["single_weight"], update=_changed,
                                  description="Weight of the single-scattering term")
+    pre_scatter: FloatProperty(
+        name="Pre-Scatter", min=0.0, max=1.0, default=_LAYER["pre_scatter"], subtype='FACTOR', update=_changed,
+        description="Where a texture linked to the group's Scatter Map input acts: 1 scales the light entering "
+                    "(colour bleeds along the profile), 0 tints the light leaving (crisp texture), 0.5 splits "
+                    "it (the square root each)")
     sigma_a: FloatVectorProperty(
         name="Absorption σa", size=3, min=0.0, soft_max=1e4, precision=4, default=_LAYER["sigma_a"],
         update=_changed, description="Absorption coefficient per RGB channel, 1/scene unit")

@@ -132,6 +132,7 @@ def _draw_layer(layout, layer, basic):
     if basic:
         layout.prop(layer, "back_weight")
         layout.prop(layer, "single_weight")
+    layout.prop(layer, "pre_scatter")
 
 
 class _LayerPanel(_SubPanel):
