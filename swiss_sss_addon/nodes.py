@@ -19,6 +19,9 @@ Inside, per present component (DESIGN.md §2, §4):
   and 5.3, so the result attributes themselves cannot tell.)
 * Lambert diffuse added to the SSS; then two glossy (GGX) layers mixed over it by Fresnel(IOR) ×
   weight, specular 2 first, specular 1 on top.
+* Scatter Map per layer (docs/material.md §3): a colour input a texture is linked to; the exit is
+  tinted by (Scatter Map / Map Reference)^(1 − Pre-Scatter), the prepass applies the rest to the
+  light entering, so a flat region of the map's colour renders that colour.
 * UV route (docs/prepass.md §6): per SSS component a colour input "<component> Texture", which the
   prepass links to an Image Texture of its results on a coarse mesh with a UV map; the group mixes
   it over the attribute by the FLOAT point attribute ``sss_prepass_uv`` (0 where missing), so other
