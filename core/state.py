@@ -59,13 +59,19 @@ def prepass_hash(settings):
 
 
 def object_prepass_hash(parts):
-    """The prepass hash of an object from its S(wi)SS materials, ``parts`` = [(slot indices, settings)]
-    in slot order: with one material it is that material's ``prepass_hash`` (the same key as an
-    object had before several materials were allowed); with several, a hash of each material's hash
-    and the slots it covers (a material moved to another slot changes which faces hold what).
-    Materials with no SSS component switched on are not computed and are left out."""
-    digests = [(list(slots), prepass_hash(settings)) for slots, settings in parts
-               if any(c in SSS_COMPONENTS for c in components(settings))]
+    """The prepass hash of an object from its S(wi)SS materials, ``parts`` = [(slot indices,
+    settings[, map signature])] in slot order: with one material it is that material's
+    ``prepass_hash`` (the same key as an object had before several materials were allowed); with
+    several, a hash of each material's hash and the slots it covers (a material moved to another slot
+    changes which faces hold what). A material's map signature (the textures feeding its pre-scatter
+    Scatter Maps, '' without) joins its hash. Materials with no SSS component switched on are not
+    computed and are left out."""
+    def digest(settings, signature):
+        own = prepass_hash(settings)
+        return own if not signature else hashlib.sha1((own + "|maps:" + signature).encode("utf-8")).hexdigest()
+
+    digests = [(list(part[0]), digest(part[1], part[2] if len(part) > 2 else "")) for part in parts
+               if any(c in SSS_COMPONENTS for c in components(part[1]))]
     if len(digests) == 1:
         return digests[0][1]
     text = "|".join("{}:{}".format(",".join(str(s) for s in slots), digest) for slots, digest in digests)

@@ -173,5 +173,32 @@ class SWISS_SSS_OT_bake_profiles(ReportingOperator, bpy.types.Operator):
         return self.done("baked {}".format(", ".join(baked)) if baked else "profiles are up to date")
 
 
+class SWISS_SSS_OT_convert_principled(ReportingOperator, bpy.types.Operator):
+    """Make an S(wi)SS copy of the active Principled BSDF material with the same look (radius conventions, textures, coat); the original is kept"""
+
+    bl_idname = "swiss_sss.convert_principled"
+    bl_label = "Convert from Principled BSDF"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    assign: BoolProperty(name="Assign", default=True,
+                         description="Put the new material in the object's slots that used the original")
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "object", None) is not None or getattr(context, "material", None) is not None
+
+    def execute(self, context):
+        api = load_api()
+        target = context.object if getattr(context, "object", None) is not None else context.material
+        try:
+            material, notes = api.convert_principled(target, assign=self.assign, context=context)
+        except self.REFUSALS as error:
+            return self.refuse(error)
+        for note in notes:
+            self.report({'WARNING'}, note)
+        return self.done("S(wi)SS material {!r} made from {!r} (the original is kept); run Bake Prepass".format(
+            material.name, material.get("swiss_sss_converted_from", "")))
+
+
 CLASSES = (SWISS_SSS_OT_setup_material, SWISS_SSS_OT_apply_preset, SWISS_SSS_OT_configure,
-           SWISS_SSS_OT_bake_profiles)
+           SWISS_SSS_OT_bake_profiles, SWISS_SSS_OT_convert_principled)

@@ -17,6 +17,7 @@ from ..core.errors import LinkedDataError, SharedMaterialError, SwissSSSError
 from ..core.medium import layer_medium
 from .batch import render_frames
 from .compositor import build_compositor
+from .convert import convert_principled
 from .instances import instanced, make_instances_real
 from .lut_images import LUT_IMAGE_PROPERTY, lut_image_name
 from .material import (apply_preset, configure, group_nodes, is_swiss_material, kept_settings, objects_using,
@@ -31,7 +32,7 @@ from .tables import bake_profiles, layer_state, material_luts
 
 __all__ = [
     "LAYER_KEYS", "LUT_IMAGE_PROPERTY", "PrepassJob", "prepass_log", "LinkedDataError", "SharedMaterialError", "SwissSSSError", "apply_preset",
-    "bake_prepass", "bake_profiles", "bake_scene", "build_compositor", "configure", "group_nodes", "is_swiss_material",
+    "bake_prepass", "bake_profiles", "bake_scene", "build_compositor", "configure", "convert_principled", "group_nodes", "is_swiss_material",
     "instanced", "kept_settings", "make_instances_real", "layer_medium", "layer_state", "lut_image_name", "material_luts", "node_values",
     "objects_using", "preset_catalogue", "preset_settings", "prepass_details", "preview_parameters", "prepass_state", "read_settings",
     "render_frames", "results_not_current", "restore_previous_surface", "roughness_of", "scene_fingerprint", "scene_materials",

@@ -236,6 +236,10 @@ def _inputs(group, components):
         color(TEXTURE_INPUT.format(component), (0.0, 0.0, 0.0),
               "Set by the prepass (UV route): its image of {}, used where the object's {} is 1".format(
                   component, UV_ROUTE_FLAG))
+    normal = new(group, "Normal", 'INPUT', 'NodeSocketVector',
+                 description="Shading normal of the diffuse, specular and preview layers (link a Normal Map or "
+                             "Bump node); unlinked, the surface's own normal")
+    normal.hide_value = True
     number("Live Preview", 0.0, 0.0, 1.0, "1: Cycles' Random Walk fitted per layer; 0: the prepass result "
            "(objects without a prepass result always use the preview)", subtype='FACTOR')
     number("IOR", 1.3, 1.0, 2.5, "Index of refraction of the medium")
@@ -289,6 +293,18 @@ def _build(group, components):
     def out(name):
         return next(s for s in group_out.inputs if s.name == name)
 
+    # The shading normal: the "Normal" input where linked (a zero vector where not), else the surface's.
+    geometry = b.node("ShaderNodeNewGeometry", 0)
+    length = b.node("ShaderNodeVectorMath", 0, operation='LENGTH')
+    b.link(source["Normal"], length.inputs[0])
+    linked = b.math('GREATER_THAN', compat.socket(length.outputs, "Value"), 1e-6, 1)
+    choose = b.node("ShaderNodeMix", 1, label="shading normal", data_type='VECTOR')
+    choose.clamp_factor = True
+    b.link(linked, choose.inputs[0])
+    b.link(compat.socket(geometry.outputs, "Normal"), choose.inputs[4])
+    b.link(source["Normal"], choose.inputs[5])
+    shading_normal = choose.outputs[1]
+
     # Exact SSS from the prepass attributes.
     sss_sum = None
     route = None
@@ -338,6 +354,7 @@ def _build(group, components):
         b.link(source[label + " Preview Radius"], compat.socket(subsurface.inputs, "Radius"))
         compat.socket(subsurface.inputs, "Scale").default_value = 1.0
         b.link(source["IOR"], compat.socket(subsurface.inputs, "IOR"))
+        b.link(shading_normal, compat.socket(subsurface.inputs, "Normal"))
         weight = source[COMPONENT_WEIGHT["sss1_front" if layer == "sss1" else
                                          ("sss2_front" if layer == "sss2" else "sss3_back")]] \
             if (layer != "sss1" or "sss1_front" in components) else source["SSS1 Back Weight"]
@@ -351,6 +368,7 @@ def _build(group, components):
         b.link(albedo, out("diffuse"))
         lambert = b.node("ShaderNodeBsdfDiffuse", 6, label="Lambert")
         b.link(albedo, compat.socket(lambert.inputs, "Color"))
+        b.link(shading_normal, compat.socket(lambert.inputs, "Normal"))
         diffuse = lambert.outputs[0]
 
     if exact is not None and preview is not None:
@@ -375,8 +393,10 @@ def _build(group, components):
         glossy = b.node("ShaderNodeBsdfGlossy", 8, label=label, distribution='GGX')
         b.link(source[label + " Color"], compat.socket(glossy.inputs, "Color"))
         b.link(roughness, compat.socket(glossy.inputs, "Roughness"))
+        b.link(shading_normal, compat.socket(glossy.inputs, "Normal"))
         fresnel = b.node("ShaderNodeFresnel", 6, label=label + " Fresnel")
         b.link(source[label + " IOR"], compat.socket(fresnel.inputs, "IOR"))
+        b.link(shading_normal, compat.socket(fresnel.inputs, "Normal"))
         factor = b.math('MULTIPLY', compat.socket(fresnel.outputs, "Fac"), source[label + " Weight"], 7, clamp=True)
         specular_value = b.scale_color(source[label + " Color"], factor, 8)
         b.aov(key, specular_value, 8)

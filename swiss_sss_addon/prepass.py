@@ -33,7 +33,7 @@ import time
 import bpy
 import numpy as np
 
-from . import instances, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples
+from . import instances, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples, scatter_maps
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE
@@ -60,7 +60,8 @@ class _Part:
         self.settings = read_settings(material)
         self.components = [c for c in plain_settings.components(self.settings) if c in COMPONENT_SOURCE]
         self.luts = {}
-        self.maps = prepass_bake.scatter_maps(material, self.settings)   # {layer: socket} acting before the gather
+        self.maps = scatter_maps.scatter_maps(material, self.settings)   # {layer: socket} acting before the gather
+        self.map_signature = scatter_maps.map_signature(material, self.settings)
         self.map_values = {}        # {layer: (samples, 3)} the maps' colours at the samples (the bake)
         self.uv = None
         self.vertices = None        # the evaluated vertices it is gathered at (None: every vertex)
@@ -79,7 +80,7 @@ class _Item:
         # The union of the materials' components, in the contract's order; a part without one of
         # them contributes zeros to it (its faces read 0, as a single material without it would).
         self.components = [c for c in COMPONENT_SOURCE if any(c in p.components for p in self.parts)]
-        self.digest = state.object_prepass_hash([(p.slots, p.settings) for p in self.parts])
+        self.digest = state.object_prepass_hash([(p.slots, p.settings, p.map_signature) for p in self.parts])
         self.slots = sorted(s for p in self.parts for s in p.slots)
         self.shared_mesh = False
         self.temp = None

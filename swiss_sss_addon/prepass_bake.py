@@ -10,12 +10,11 @@ so the scene comes back as it was, also on error or cancel.
 import bpy
 import numpy as np
 
-from . import compat, nodes
+from . import compat
 from ..core import prepass_math as pm
 from ..core.contract import LAYERS
 from ..core.errors import SwissSSSError
-from ..core.settings import layer_needed
-from .material import group_nodes, read_settings, swiss_materials
+from .material import read_settings, swiss_materials
 from .tables import material_luts
 
 LAMBERT_NODE = "SwissSSS prepass Lambert"
@@ -76,23 +75,6 @@ def _read(mesh, name):
     values = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", values)
     return pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
-
-
-def scatter_maps(material, settings):
-    """{layer key: the socket linked into the group's "<SSSn> Scatter Map" input} of the layers that
-    need the map before the gather (a texture linked there and Pre-Scatter > 0)."""
-    groups = group_nodes(material)
-    if not groups:
-        return {}
-    out = {}
-    for layer_key in LAYERS:
-        if not layer_needed(settings, layer_key) or settings[layer_key]["pre_scatter"] <= 0.0:
-            continue
-        name = nodes.LAYER_LABEL[layer_key] + " Scatter Map"
-        socket = next((s for s in groups[0].inputs if s.name == name), None)
-        if socket is not None and socket.is_linked:
-            out[layer_key] = socket.links[0].from_socket
-    return out
 
 
 def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore):

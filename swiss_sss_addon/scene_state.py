@@ -14,7 +14,7 @@ import json
 import bpy
 import numpy as np
 
-from . import changes, compat, instances, lut_images, material as materials
+from . import changes, compat, instances, lut_images, material as materials, scatter_maps
 from .prepass_scene import TEMP_PREFIX, prepass_objects
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
@@ -194,7 +194,8 @@ def prepass_details(material, settings=None, scene=None, panel=False):
     placement). With ``scene`` None the context's scene is used; ``panel``: the scene part comes
     from panel_scene_digest (recomputed after a change, not on every redraw).
     """
-    settings_of = {material.name: settings or materials.read_settings(material)}
+    settings = settings or materials.read_settings(material)
+    settings_of = {material.name: (settings, scatter_maps.map_signature(material, settings))}
     scene = scene if scene is not None else getattr(bpy.context, "scene", None)
     found, shared = False, None
     for ob in materials.objects_using(material):
@@ -249,9 +250,11 @@ def object_digest(obj, settings_of=None):
     parts = []
     for material, slots in sorted(materials.swiss_materials(obj).items(), key=lambda pair: pair[1][0]):
         if material.name not in settings_of:
-            settings_of[material.name] = materials.read_settings(material)
-        parts.append((slots, settings_of[material.name]))
-    return state.object_prepass_hash(parts), [settings for _slots, settings in parts]
+            settings = materials.read_settings(material)
+            settings_of[material.name] = (settings, scatter_maps.map_signature(material, settings))
+        settings, signature = settings_of[material.name]
+        parts.append((slots, settings, signature))
+    return state.object_prepass_hash(parts), [settings for _slots, settings, _signature in parts]
 
 
 def prepass_state(material, settings=None, scene=None):

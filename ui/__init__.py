@@ -67,6 +67,8 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
             box = layout.box()
             box.label(text=NOT_SET_UP, icon='INFO')
             box.label(text="(the checkbox and settings alone add no node group)")
+            if any(n.bl_idname == "ShaderNodeBsdfPrincipled" for n in getattr(material.node_tree, "nodes", ())):
+                box.operator("swiss_sss.convert_principled", icon='DUPLICATE')
             users = api.objects_using(material)
             if len(users) > 1:
                 box.label(text="Used by {} objects: setting it up converts all of them".format(len(users)),

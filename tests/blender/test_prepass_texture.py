@@ -131,13 +131,26 @@ def test_the_scatter_map_bleeds_before_the_gather_and_tints_after(swiss_sss, tmp
         assert abs(row[one, 2] / hard - 1.0) < 0.02
 
 
-def test_pre_scatter_makes_the_prepass_stale(swiss_sss):
+def test_pre_scatter_and_the_maps_texture_make_the_prepass_stale(swiss_sss, tmp_path):
+    """The split and the texture feeding a pre-scatter map change what is gathered: the stale state
+    and the cache key see both (a cache made with another texture is not reused)."""
     prepass, scene_state, api = module("prepass"), module("scene_state"), module("api")
     scene, plane, material = textured_plane(0.5)
-    prepass.bake_prepass(objects=[plane], samples=1, write_cache_files=False)
+    prepass.bake_prepass(objects=[plane], samples=1, use_cache=True, cache_dir=str(tmp_path))
+    assert scene_state.prepass_state(material, scene=scene) == "DONE"
+    mix = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeMix")
+    mix.inputs[6].default_value = (0.2, 0.8, 0.2, 1.0)                    # green instead of red
+    assert scene_state.prepass_state(material, scene=scene) == "STALE"
+    assert scene_state.results_not_current(scene)
+    report = prepass.bake_prepass(objects=[plane], samples=1, use_cache=True, cache_dir=str(tmp_path))
+    assert not report["objects"]["Plane"].get("from_cache")                # computed again, not the red cache
     assert scene_state.prepass_state(material, scene=scene) == "DONE"
     api.configure(material, {"sss1": {"pre_scatter": 0.2}})
     assert scene_state.prepass_state(material, scene=scene) == "STALE"
+    api.configure(material, {"sss1": {"pre_scatter": 0.0}})               # post only: the texture no longer counts
+    prepass.bake_prepass(objects=[plane], samples=1, write_cache_files=False)
+    mix.inputs[6].default_value = (0.9, 0.1, 0.1, 1.0)
+    assert scene_state.prepass_state(material, scene=scene) == "DONE"
 
 
 def test_an_unlinked_scatter_map_changes_nothing(swiss_sss):
@@ -150,7 +163,7 @@ def test_an_unlinked_scatter_map_changes_nothing(swiss_sss):
     api.sync(material)
     assert tuple(group.inputs["SSS1 Scatter Map"].default_value)[:3] == \
         tuple(group.inputs["SSS1 Map Reference"].default_value)[:3]
-    assert module("prepass_bake").scatter_maps(material, api.read_settings(material)) == {}
+    assert module("scatter_maps").scatter_maps(material, api.read_settings(material)) == {}
 
 
 def test_a_flat_region_renders_the_maps_colour_at_every_split(swiss_sss, tmp_path):
