@@ -319,3 +319,32 @@ def test_numba_and_numpy_build_the_same_tree(monkeypatch):
     scale = np.abs(b.rows).max(axis=0)                       # dipoles cancel to ~0: compare on the column scale
     np.testing.assert_allclose(a.rows, b.rows, rtol=1e-12, atol=1e-12 * scale.max())
     np.testing.assert_allclose(a.rows[:, :7], b.rows[:, :7], rtol=1e-12)
+
+
+def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
+    """Each query's sum runs on one thread in a fixed order, so the parallel gather does not depend
+    on how many threads share the queries (issue 13: same results to the last bit)."""
+    numba = pytest.importorskip("numba")
+    assert profiles.HAVE_NUMBA, profiles.NUMBA_ERROR
+    rng = np.random.default_rng(3)
+    n = 20000
+    positions = rng.uniform(0.0, 0.3, (n, 3))
+    positions[:, 2] = 0.0
+    lut = profiles.bake_lut("qd", np.array([1.0, 2.0, 4.0]), np.full(3, 150.0), 1.3)
+    areas = np.full(n, 0.3 ** 2 / n)
+    irradiance = rng.uniform(0.5, 1.5, (n, 3))
+    sides = (rng.uniform(size=n) < 0.3).astype(np.int8)
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread on this machine: no thread counts to compare")
+    previous = numba.get_num_threads()
+    out = {}
+    try:
+        for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS), numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(threads)
+            out[threads] = G.gather(positions, areas, irradiance, sides, positions, {"a": lut},
+                                    [("a", "front"), ("a", "back")], method="tree", parallel=True)
+    finally:
+        numba.set_num_threads(previous)
+    first = out[1]
+    for threads, values in out.items():
+        assert np.array_equal(values, first), threads
