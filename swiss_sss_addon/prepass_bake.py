@@ -14,7 +14,7 @@ from . import compat
 from ..core import prepass_math as pm
 from ..core.contract import LAYERS
 from ..core.errors import SwissSSSError
-from .material import read_settings, swiss_materials
+from .material import read_settings, scene_materials
 from .tables import material_luts
 
 LAMBERT_NODE = "SwissSSS prepass Lambert"
@@ -86,7 +86,7 @@ def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, resto
         attribute = mesh.color_attributes.get(name) or mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
         mesh.color_attributes.active_color = attribute
     sources = {part.material.name: part.maps[layer_key] for _item, part in mapped}
-    for material in _scene_swiss_materials(scene):
+    for material in scene_materials(scene):
         tree = material.node_tree
         output = compat.material_output_node(tree)
         emission = tree.nodes.new("ShaderNodeEmission")
@@ -113,7 +113,7 @@ def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, resto
     for item, part in mapped:
         part.map_values[layer_key] = _read(item.temp.data, name)
     # the Lambert stand-ins again, for a later map bake's restore order (each undo removes its node)
-    for material in _scene_swiss_materials(scene):
+    for material in scene_materials(scene):
         _remove_node(material, EMISSION_NODE)
         lambert = material.node_tree.nodes.get(LAMBERT_NODE)
         output = compat.material_output_node(material.node_tree)
@@ -126,13 +126,6 @@ def _remove_node(material, node_name):
     if node is not None:
         material.node_tree.nodes.remove(node)
 
-
-def _scene_swiss_materials(scene):
-    used = {}
-    for obj in scene.objects:
-        for material in swiss_materials(obj):
-            used[material.name] = material
-    return list(used.values())
 
 
 def _restore_selection(selection, active):
@@ -147,7 +140,7 @@ def _restore_selection(selection, active):
 def swap_materials(scene, items, albedo, restore):
     """Every S(wi)SS material of the scene renders as a Lambert of its albedo during the bake
     ('material') or as white ('white')."""
-    for material in _scene_swiss_materials(scene):
+    for material in scene_materials(scene):
         tree = material.node_tree
         output = compat.material_output_node(tree)
         created = output is None
