@@ -64,6 +64,9 @@ def build_parser():
                             "task wrote into DIR; a frame whose cache is missing or stale fails")
     parser.add_argument("--no-setup", action="store_true",
                         help="use the file's passes and compositor as they are (no setup_passes/build_compositor)")
+    parser.add_argument("--exact-specular", action="store_true",
+                        help="exact specular1/specular2 passes: each view layer is rendered a second time "
+                             "(Render Properties > S(wi)SS > Exact Specular Passes; not with --no-setup)")
     parser.add_argument("--samples", type=int, help="Cycles samples of the render (default: the file's)")
     parser.add_argument("--prepass-samples", type=int, help="Cycles samples of the prepass bake (default: its own)")
     parser.add_argument("--max-samples", type=int,
@@ -93,6 +96,9 @@ def parse_args(argv):
                                                                                  args.prepass_samples))
     if args.max_samples is not None and args.max_samples < 100:
         raise UsageError("--max-samples must be >= 100 (got {})".format(args.max_samples))
+    if args.exact_specular and (args.no_setup or args.prepass_only):
+        raise UsageError("--exact-specular sets up the companion view layers of a render: not with {}".format(
+            "--no-setup" if args.no_setup else "--prepass-only"))
     if args.from_prepass is not None:
         if not os.path.isdir(args.from_prepass):
             raise UsageError("--from-prepass {}: no such folder (the --out of the --prepass-only task)".format(

@@ -20,6 +20,22 @@ COMPONENT_WEIGHT_SETTING = {"sss1_front": ("sss1", "weight"), "sss1_back": ("sss
                             "sss1_single": ("sss1", "single_weight"), "sss2_front": ("sss2", "weight"),
                             "sss3_back": ("sss3", "weight")}
 
+# Exact specular layers (docs/compositing.md §3a): Cycles has one glossy pass for both layers, so a
+# companion view layer renders the view layer again with specular 2's light muted (its glossy BSDF
+# black, its Fresnel × weight mix kept, so everything else is the same light): its glossy pass is
+# specular 1's light exactly, and specular 2's is the beauty's glossy minus it. The material's node
+# group reads the View Layer attribute below (0, i.e. not muted, where a view layer does not set it).
+SPECULAR_MUTE_ATTRIBUTE = "swiss_sss_mute_specular2"
+SPECULAR_VIEW_LAYER_KEY = "swiss_sss_specular_of"        # view-layer property: the view layer it serves
+SPECULAR_VIEW_LAYER_SUFFIX = "_swiss_specular1"          # no dots or spaces: one EXR/Nuke layer name
+
+
+def specular_view_layer_name(view_layer_name):
+    """Name of the companion view layer of ``view_layer_name`` (within Blender's 63 bytes)."""
+    keep = NAME_LIMIT_BYTES - len(SPECULAR_VIEW_LAYER_SUFFIX)
+    return view_layer_name.encode("utf-8")[:keep].decode("utf-8", errors="ignore") + SPECULAR_VIEW_LAYER_SUFFIX
+
+
 # Profile tables: one per layer, plus layer 1's single scattering.
 SINGLE_TABLE = "sss1_single"
 TABLE_KEYS = ("sss1", SINGLE_TABLE, "sss2", "sss3")

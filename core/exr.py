@@ -14,6 +14,7 @@ import os
 import numpy as np
 
 from . import exr_plain
+from .contract import SPECULAR_VIEW_LAYER_SUFFIX
 from .errors import ExrError
 
 # Cycles light passes by their 4.x short names -> 5.x long names.
@@ -109,13 +110,15 @@ def _stack(channels):
     return np.stack([channels[c] for c in names], axis=-1), tuple(names)
 
 
-def read_passes(path, view_layer=None):
+def read_passes(path, view_layer=None, layers=None):
     """(view layer name, {pass short name or AOV name: (H, W, C) float32}) of one view layer.
 
     The view layer is the one asked for, else the first (sorted) that has a Combined pass; the
-    'Composite' layer of a composited render is never chosen."""
-    layers = layers_of(read_channels(path))
-    candidates = sorted(name for name, passes in layers.items() if "Combined" in passes and name != "Composite")
+    'Composite' layer of a composited render and the companion view layers of exact specular
+    passes are never chosen. ``layers``: layers_of(read_channels(path)) when already read."""
+    layers = layers_of(read_channels(path)) if layers is None else layers
+    candidates = sorted(name for name, passes in layers.items() if "Combined" in passes and name != "Composite"
+                        and not name.endswith(SPECULAR_VIEW_LAYER_SUFFIX))
     if view_layer is not None:
         if view_layer not in layers:
             raise ExrError("{}: no view layer {!r} (found: {})".format(path, view_layer, ", ".join(

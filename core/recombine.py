@@ -6,21 +6,34 @@ so the compositor and the tool compute the same thing (docs/compositing.md):
     T          = Emission / sss_combined            per channel, 0 where sss_combined = 0
     c_sss_k    = AOV_k × T                          k in sss1_front … sss3_back
     c_diffuse  = (Diffuse Direct + Diffuse Indirect) × Diffuse Color
-    c_specular = (Glossy Direct + Glossy Indirect) × Glossy Color
+    c_specular = (Glossy Direct + Glossy Indirect) × Glossy Color   (graded per layer: below)
     c_rest     = Combined − Σ c_sss_k − c_diffuse − c_specular
     Image      = Σ weight_i × tint_i × c_i          over every component, rest included
     Check      = Image − Combined                   (0 at unit weights, up to float rounding)
 
 Image carries Combined's alpha; the components and Check have alpha 1.
 
-specular1 / specular2 (outputs and EXR layers, not separately weighted) split the graded specular
-by closure weight: the glossy colour pass G is the sum of the two layers' closure weights and the
-AOVs hold s1 = colour1·F1·w1 and s2 = colour2·F2·w2, of which the beauty sees s2·(1 − F1·w1), so
+The glossy light L = (Glossy Direct + Glossy Indirect) × Glossy Color holds both specular layers
+(and other objects' glossy). Their shares by closure weight: the glossy colour pass G is the sum
+of the two layers' closure weights and the AOVs hold s1 = colour1·F1·w1 and s2 = colour2·F2·w2,
+of which the beauty sees s2·(1 − F1·w1), so
 
     share1 = min(s1 / G, 1)      share2 = min(s2 / G, 1 − share1)     (0 where G = 0)
 
-exact in weight; in light only when both layers receive the same light per unit weight (same
-roughness), otherwise an approximation. Glossy light of other objects stays in ``specular`` only.
+Each layer's light L1, L2, by one of two routes:
+
+    exact (Exact Specular = 1; the companion view layer renders specular 2 muted, its glossy
+           passes GD', GI', GC'):   L1 = (share1 + share2) × (GD' + GI') × GC'
+                                    L2 = (share1 + share2) × L − L1
+    split (Exact Specular = 0):     L1 = share1 × L        L2 = share2 × L
+
+The exact route is exact for any roughness (up to the two renders' noise); the split is exact in
+weight, in light only when both layers receive the same light per unit weight (same roughness).
+(share1 + share2 is 1 on S(wi)SS pixels and 0 elsewhere: other objects' glossy stays out of
+both.) The graded glossy, exact at unit weights by construction (the terms vanish):
+
+    c_specular = (L + (W1·tint1 − 1) × L1 + (W2·tint2 − 1) × L2) × W × tint
+    specular1  = L1 × W1 × tint1 × W × tint          specular2 likewise
 
 Why T: the SSS is emission in the beauty, seen through the specular layers (the material mixes the
 glossy layers over it by Fresnel × weight), so Cycles' Emission pass holds Σ AOV_k scaled by the
@@ -33,7 +46,8 @@ unit weights give Combined back by construction.
 from .contract import COMPONENT_LAYER, LAYERS, SPECULARS, SSS_COMPONENTS
 
 GROUP_NAME = "S(wi)SS Recombine"
-TEMPLATE_VERSION = 3  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs
+TEMPLATE_VERSION = 4  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs; 4: exact
+#                       specular route, specular1/specular2 weights
 
 # The components the compositor separates: the SSS components, then diffuse, the glossy light of
 # both specular layers together, and the rest of the beauty.
@@ -55,11 +69,20 @@ PASS_INPUTS = (
     ("specular2", "specular2", True),
 )
 
+# Inputs from the companion view layer of exact specular passes (socket name, Cycles pass), and
+# the switch between the exact and the split route.
+SPECULAR1_INPUTS = (("Specular 1 Glossy Direct", "GlossDir"), ("Specular 1 Glossy Indirect", "GlossInd"),
+                    ("Specular 1 Glossy Color", "GlossCol"))
+EXACT_SPECULAR_INPUT = "Exact Specular"
+
+# What an artist weights and tints: the components, and within specular each layer's share.
+GRADED = COMPONENTS + SPECULARS
+
 # Panels of weights and tints, in interface order.
 PANELS = tuple(("SSS Layer {}".format(number), tuple(c for c in SSS_COMPONENTS if COMPONENT_LAYER[c] == layer))
                for number, layer in enumerate(LAYERS, 1)) + (
     ("Diffuse", ("diffuse",)),
-    ("Specular", ("specular",)),
+    ("Specular", ("specular",) + SPECULARS),
     ("Rest of the Beauty", ("rest",)),
 )
 
@@ -84,8 +107,8 @@ def tint_socket(component):
 
 
 def default_grade():
-    """{component: (weight, (r, g, b) tint)} at unit weights and white tints."""
-    return {c: (1.0, (1.0, 1.0, 1.0)) for c in COMPONENTS}
+    """{component: (weight, (r, g, b) tint)} at unit weights and white tints (every GRADED name)."""
+    return {c: (1.0, (1.0, 1.0, 1.0)) for c in GRADED}
 
 
 def passes_needed(components):

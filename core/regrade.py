@@ -22,7 +22,7 @@ import numpy as np
 
 from . import exr
 from . import recombine
-from .contract import SSS_COMPONENTS
+from .contract import SPECULARS, SSS_COMPONENTS, specular_view_layer_name
 from .errors import ExrError, GradeError
 
 PROG = "swiss_regrade"
@@ -57,24 +57,50 @@ def missing_inputs(passes):
     return [name for name, source, _ in recombine.PASS_INPUTS if source not in passes]
 
 
-def regrade(passes, grade=None):
+def specular_lights(passes, specular_passes=None):
+    """(L1, L2): each specular layer's light, exact from the companion view layer's passes when
+    given, else split by closure weight (core.recombine docstring; the compositor's operations)."""
+    shape = passes["Combined"].shape
+    light = (exr.rgb(passes, "GlossDir", shape) + exr.rgb(passes, "GlossInd", shape)) * exr.rgb(passes, "GlossCol",
+                                                                                                  shape)
+    gloss_colour = exr.rgb(passes, "GlossCol", shape)
+    share1 = np.minimum(_safe_divide(exr.rgb(passes, "specular1", shape), gloss_colour), np.float32(1.0))
+    share2 = np.minimum(_safe_divide(exr.rgb(passes, "specular2", shape), gloss_colour), np.float32(1.0) - share1)
+    split1, split2 = light * share1, light * share2
+    if specular_passes is None:
+        return split1, split2
+    ours = share1 + share2
+    light1 = (exr.rgb(specular_passes, "GlossDir", shape) + exr.rgb(specular_passes, "GlossInd", shape)) * exr.rgb(
+        specular_passes, "GlossCol", shape)
+    exact1 = ours * light1
+    exact2 = ours * light - exact1
+    one = np.float32(1.0)
+    return split1 + (exact1 - split1) * one, split2 + (exact2 - split2) * one
+
+
+def regrade(passes, grade=None, specular_passes=None):
     """{layer: (H, W, 3) float32}: Image (H, W, 4, with Combined's alpha), Combined, Check and the
-    weighted, tinted components."""
+    weighted, tinted components. ``specular_passes``: the companion view layer's passes (exact
+    specular layers), None for the split by closure weight."""
     grade = dict(recombine.default_grade(), **(grade or {}))
     raw = components(passes)
+    layer_light = dict(zip(SPECULARS, specular_lights(passes, specular_passes)))
+    gains = {key: np.float32(grade[key][0]) * np.asarray(grade[key][1][:3], np.float32) for key in SPECULARS}
     out = {}
     image = None
     for name in recombine.COMPONENTS:
         weight, tint = grade[name]
-        graded = (raw[name] * np.float32(weight)) * np.asarray(tint[:3], np.float32)
+        light = raw[name]
+        if name == "specular":
+            for key in SPECULARS:
+                light = light + (gains[key] - np.float32(1.0)) * layer_light[key]
+        graded = (light * np.float32(weight)) * np.asarray(tint[:3], np.float32)
         out[name] = graded
         image = graded if image is None else image + graded
-    shape = passes["Combined"].shape
-    gloss_colour = exr.rgb(passes, "GlossCol", shape)
-    share1 = np.minimum(_safe_divide(exr.rgb(passes, "specular1", shape), gloss_colour), np.float32(1.0))
-    share2 = np.minimum(_safe_divide(exr.rgb(passes, "specular2", shape), gloss_colour), np.float32(1.0) - share1)
-    out["specular1"] = out["specular"] * share1
-    out["specular2"] = out["specular"] * share2
+    weight, tint = grade["specular"]
+    for key in SPECULARS:
+        value = (layer_light[key] * np.float32(grade[key][0])) * np.asarray(grade[key][1][:3], np.float32)
+        out[key] = (value * np.float32(weight)) * np.asarray(tint[:3], np.float32)
     combined = exr.rgb(passes, "Combined")
     sss = None
     for name in SSS_COMPONENTS:
@@ -98,8 +124,8 @@ def _number(text, what):
 
 
 def _component(name):
-    if name not in recombine.COMPONENTS:
-        raise GradeError("unknown component {!r} (components: {})".format(name, ", ".join(recombine.COMPONENTS)))
+    if name not in recombine.GRADED:
+        raise GradeError("unknown component {!r} (components: {})".format(name, ", ".join(recombine.GRADED)))
     return name
 
 
@@ -155,11 +181,15 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
     directory = os.path.dirname(os.path.abspath(output_path))
     if not os.path.isdir(directory):
         raise GradeError("the output folder {} does not exist".format(directory))
-    layer, passes = exr.read_passes(input_path, view_layer)
-    out = regrade(passes, grade)
+    layers = exr.layers_of(exr.read_channels(input_path))
+    layer, passes = exr.read_passes(input_path, view_layer, layers)
+    companion = specular_view_layer_name(layer)
+    specular_passes = exr.read_passes(input_path, companion, layers)[1] if companion in layers else None
+    out = regrade(passes, grade, specular_passes)
     ordered = {name: out[name] for name in recombine.FILE_OUTPUT_LAYERS}
     exr.write_layers(output_path, ordered)
-    return {"view_layer": layer, "missing": missing_inputs(passes), "layers": list(ordered)}
+    return {"view_layer": layer, "missing": missing_inputs(passes), "layers": list(ordered),
+            "exact_specular": specular_passes is not None}
 
 
 def build_parser():
@@ -169,7 +199,7 @@ def build_parser():
     parser.add_argument("-o", "--output", required=True, help="the regraded EXR to write")
     parser.add_argument("--grade", help="JSON file {component: {\"weight\": w, \"tint\": [r, g, b]}}")
     parser.add_argument("--weight", action="append", default=[], metavar="COMPONENT=W",
-                        help="weight of a component (repeatable); components: " + ", ".join(recombine.COMPONENTS))
+                        help="weight of a component (repeatable); components: " + ", ".join(recombine.GRADED))
     parser.add_argument("--tint", action="append", default=[], metavar="COMPONENT=R,G,B",
                         help="tint of a component (repeatable)")
     parser.add_argument("--view-layer", help="view layer to read (default: the first with a Combined pass)")
@@ -196,8 +226,9 @@ def main(argv=None):
     if not args.quiet:
         if report["missing"]:
             print("{}: not in the EXR, counted as black: {}".format(PROG, ", ".join(report["missing"])))
-        print("{}: wrote {} ({} layers, view layer {!r})".format(PROG, args.output, len(report["layers"]),
-                                                                report["view_layer"]))
+        print("{}: wrote {} ({} layers, view layer {!r}, specular layers {})".format(
+            PROG, args.output, len(report["layers"]), report["view_layer"],
+            "exact" if report["exact_specular"] else "split by closure weight"))
     return 0
 
 

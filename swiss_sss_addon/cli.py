@@ -33,6 +33,8 @@ def run(args, log=print):
     scene = bpy.context.scene if args.scene is None else bpy.data.scenes.get(args.scene)
     if scene is None:
         raise UsageError("no scene {!r} in {}".format(args.scene, bpy.data.filepath))
+    if args.exact_specular:                   # this process's copy of the file; the .blend is not saved
+        scene.swiss_sss.exact_specular = True
     frames = args.frames if args.frames is not None else list(range(scene.frame_start, scene.frame_end + 1))
     name = args.name or os.path.splitext(os.path.basename(bpy.data.filepath or "untitled"))[0]
     prepass_options = {key: value for key, value in (("samples", args.prepass_samples),

@@ -8,8 +8,9 @@ Output node writes every component into one multilayer EXR under its contract na
 """
 import bpy
 
-from . import compat
+from . import compat, passes
 from ..core import recombine
+from ..core.contract import SPECULARS
 from ..core.output import check_output_dir
 
 NODE_MARK = "swiss_sss"
@@ -105,6 +106,13 @@ def _declare_interface(group):
         item = new(group, name, 'INPUT', 'NodeSocketColor', parent=passes,
                    description="{} {} from Render Layers".format("AOV" if is_aov else "Cycles pass", source))
         item.default_value = (0.0, 0.0, 0.0, 1.0)
+    for name, source in recombine.SPECULAR1_INPUTS:
+        item = new(group, name, 'INPUT', 'NodeSocketColor', parent=passes,
+                   description="Cycles pass {} of the companion view layer (specular 2 muted)".format(source))
+        item.default_value = (0.0, 0.0, 0.0, 1.0)
+    item = new(group, recombine.EXACT_SPECULAR_INPUT, 'INPUT', 'NodeSocketFloat', parent=passes,
+               description="1: specular1/specular2 from the companion view layer (exact); 0: split by closure weight")
+    item.default_value, item.min_value, item.max_value = 0.0, 0.0, 1.0
     for label, components in recombine.PANELS:
         panel = compat.new_interface_panel(group, label)
         for component in components:
@@ -138,23 +146,50 @@ def _build_group(group):
     separated = _sum(tree, [raw[c] for c in recombine.COMPONENTS if c != "rest"], 2 * COLUMN, 0)
     raw["rest"] = _vector_math(tree, 'SUBTRACT', src["Combined"], separated, (3 * COLUMN, -300))
 
+    # Each specular layer's light (core.recombine docstring): shares by closure weight, then the
+    # exact route (companion view layer) or the split, chosen by the Exact Specular input.
+    one = _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -550))
+    share1 = _vector_math(tree, 'DIVIDE', src["specular1"], src["Glossy Color"], (2 * COLUMN, -500))
+    share1 = _vector_math(tree, 'MINIMUM', share1, one, (2 * COLUMN + 40, -530))
+    left = _vector_math(tree, 'SUBTRACT', one, share1, (2 * COLUMN + 80, -560))
+    share2 = _vector_math(tree, 'DIVIDE', src["specular2"], src["Glossy Color"], (2 * COLUMN, -600))
+    share2 = _vector_math(tree, 'MINIMUM', share2, left, (2 * COLUMN + 120, -600))
+    split1 = _vector_math(tree, 'MULTIPLY', raw["specular"], share1, (3 * COLUMN, -520))
+    split2 = _vector_math(tree, 'MULTIPLY', raw["specular"], share2, (3 * COLUMN, -620))
+    ours = _vector_math(tree, 'ADD', share1, share2, (2 * COLUMN + 160, -650))
+    light1 = _vector_math(tree, 'ADD', src["Specular 1 Glossy Direct"], src["Specular 1 Glossy Indirect"],
+                          (2 * COLUMN, -700))
+    light1 = _vector_math(tree, 'MULTIPLY', light1, src["Specular 1 Glossy Color"], (2 * COLUMN + 40, -720))
+    exact1 = _vector_math(tree, 'MULTIPLY', ours, light1, (3 * COLUMN, -700))
+    exact2 = _vector_math(tree, 'SUBTRACT', _vector_math(tree, 'MULTIPLY', ours, raw["specular"], (3 * COLUMN, -760)),
+                          exact1, (3 * COLUMN + 40, -780))
+    layer_light = {}
+    for key, split, exact, y in (("specular1", split1, exact1, -820), ("specular2", split2, exact2, -860)):
+        step = _vector_math(tree, 'SCALE', _vector_math(tree, 'SUBTRACT', exact, split, (3 * COLUMN + 80, y)),
+                            src[recombine.EXACT_SPECULAR_INPUT], (3 * COLUMN + 120, y))
+        layer_light[key] = _vector_math(tree, 'ADD', split, step, (3 * COLUMN + 160, y))
+
     graded = {}
     for row, name in enumerate(recombine.COMPONENTS):
-        scaled = _vector_math(tree, 'SCALE', raw[name], src[recombine.weight_socket(name)],
+        light = raw[name]
+        if name == "specular":     # L + (W1·tint1 − 1) × L1 + (W2·tint2 − 1) × L2: exact at unit weights
+            for key in SPECULARS:
+                gain = _vector_math(tree, 'SCALE', src[recombine.tint_socket(key)], src[recombine.weight_socket(key)],
+                                    (4 * COLUMN - 80, -400))
+                gain = _vector_math(tree, 'SUBTRACT', gain, one, (4 * COLUMN - 60, -420))
+                light = _vector_math(tree, 'ADD', light, _vector_math(tree, 'MULTIPLY', gain, layer_light[key],
+                                                                      (4 * COLUMN - 40, -440)), (4 * COLUMN - 20, -460))
+        scaled = _vector_math(tree, 'SCALE', light, src[recombine.weight_socket(name)],
                               (4 * COLUMN, 200 - row * 50.0))
         graded[name] = _vector_math(tree, 'MULTIPLY', scaled, src[recombine.tint_socket(name)],
                                     (5 * COLUMN, 200 - row * 50.0))
         _output(tree, graded[name], dst[name])
-    # specular1 / specular2: the graded specular split by closure weight (template docstring).
-    share1 = _vector_math(tree, 'DIVIDE', src["specular1"], src["Glossy Color"], (5 * COLUMN, -500))
-    share1 = _vector_math(tree, 'MINIMUM', share1, _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -550)),
-                          (5 * COLUMN + 40, -530))
-    left = _vector_math(tree, 'SUBTRACT', _constant(tree, (1.0, 1.0, 1.0), (4 * COLUMN, -600)), share1,
-                        (5 * COLUMN + 80, -560))
-    share2 = _vector_math(tree, 'DIVIDE', src["specular2"], src["Glossy Color"], (5 * COLUMN, -600))
-    share2 = _vector_math(tree, 'MINIMUM', share2, left, (5 * COLUMN + 120, -600))
-    for name, share, y in (("specular1", share1, -520), ("specular2", share2, -620)):
-        _output(tree, _vector_math(tree, 'MULTIPLY', graded["specular"], share, (6 * COLUMN, y)), dst[name])
+    for key, y in (("specular1", -520), ("specular2", -620)):
+        value = _vector_math(tree, 'SCALE', layer_light[key], src[recombine.weight_socket(key)], (5 * COLUMN, y))
+        value = _vector_math(tree, 'MULTIPLY', value, src[recombine.tint_socket(key)], (5 * COLUMN + 40, y))
+        value = _vector_math(tree, 'SCALE', value, src[recombine.weight_socket("specular")], (5 * COLUMN + 80, y))
+        value = _vector_math(tree, 'MULTIPLY', value, src[recombine.tint_socket("specular")], (5 * COLUMN + 120, y))
+        _output(tree, value, dst[key])
 
     image = _sum(tree, [graded[c] for c in recombine.COMPONENTS], 6 * COLUMN, 200)
     # The Image keeps Combined's alpha (transparent film); components and Check have alpha 1.
@@ -208,6 +243,33 @@ def _render_layers_output(render_layers, name):
     return socket if socket is not None and socket.enabled else None
 
 
+def _wire_specular_companion(tree, scene, view_layer, node, location):
+    """A Render Layers node of the view layer's companion (exact specular passes) into the group,
+    and Exact Specular = 1; without a companion our node is removed and Exact Specular = 0."""
+    companion = passes.specular_companion(scene, view_layer)
+    render_layers = _marked(tree, "render_layers_specular")
+    switch = node.inputs[recombine.EXACT_SPECULAR_INPUT]
+    if companion is None:
+        if render_layers is not None:
+            tree.nodes.remove(render_layers)
+        switch.default_value = 0.0
+        return False
+    if render_layers is None:
+        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers_specular", location)
+    render_layers.scene = scene
+    render_layers.layer = companion.name
+    render_layers.label = "S(wi)SS specular 1 ({})".format(view_layer.name)
+    outputs = [_render_layers_output(render_layers, compat.pass_socket_name(source))
+               for _name, source in recombine.SPECULAR1_INPUTS]
+    if any(output is None for output in outputs):     # a pass turned off by hand: the split route
+        switch.default_value = 0.0
+        return False
+    for (name, _source), output in zip(recombine.SPECULAR1_INPUTS, outputs):
+        tree.links.new(output, node.inputs[name])
+    switch.default_value = 1.0
+    return True
+
+
 def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
     """Instance the recombination group in the scene's compositor and wire it; returns a report
     {"group", "linked", "missing", "file_output_dir"}. Idempotent; user nodes stay. A
@@ -246,6 +308,7 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
             continue
         tree.links.new(output, node.inputs[name])
         linked.append(name)
+    exact = _wire_specular_companion(tree, scene, view_layer, node, (x, -400.0))
 
     out_node, out_socket = compat.scene_output_socket(tree)
     previous = out_socket.links[0].from_socket if out_socket.is_linked else None
@@ -270,5 +333,5 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
         source = render_layers.outputs["Image"] if layer == "Combined" else node.outputs[layer]
         if not (socket.is_linked and socket.links[0].from_socket == source):
             tree.links.new(source, socket)
-    return {"group": group.name, "linked": linked, "missing": missing,
+    return {"group": group.name, "linked": linked, "missing": missing, "exact_specular": exact,
             "file_output_dir": compat.file_output_directory(file_output)}

@@ -18,7 +18,9 @@ Inside, per present component (DESIGN.md §2, §4):
   where it is missing. (A missing colour attribute's Alpha reads 1 in Cycles, measured on 4.5
   and 5.3, so the result attributes themselves cannot tell.)
 * Lambert diffuse added to the SSS; then two glossy (GGX) layers mixed over it by Fresnel(IOR) ×
-  weight, specular 2 first, specular 1 on top.
+  weight, specular 2 first, specular 1 on top. Specular 2's glossy colour is × (1 − the View Layer
+  attribute ``swiss_sss_mute_specular2``): the companion view layer of exact specular passes
+  (docs/compositing.md §3a) sets it to 1, every other view layer reads 0.
 * Scatter Map per layer (docs/material.md §3): a colour input a texture is linked to; the exit is
   tinted by (Scatter Map / Map Reference)^(1 − Pre-Scatter), the prepass applies the rest to the
   light entering, so a flat region of the map's colour renders that colour.
@@ -40,10 +42,10 @@ import bpy
 
 from . import compat
 from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as ALL_COMPONENTS, PREPASS_FLAG,
-                             SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
+                             SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 
-GROUP_VERSION = 3
+GROUP_VERSION = 4  # 4: specular 2 muted by a View Layer attribute (exact specular passes)
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -391,7 +393,14 @@ def _build(group, components):
         alpha_squared = b.math('DIVIDE', 2.0, phong_plus_two, 7)  # divisor >= 2: no division by zero
         roughness = b.math('POWER', alpha_squared, 0.25, 7)
         glossy = b.node("ShaderNodeBsdfGlossy", 8, label=label, distribution='GGX')
-        b.link(source[label + " Color"], compat.socket(glossy.inputs, "Color"))
+        glossy_color = source[label + " Color"]
+        if key == "specular2":
+            # Muted (black, its mix kept) in the companion view layer of exact specular passes.
+            mute = b.node("ShaderNodeAttribute", 5, label=SPECULAR_MUTE_ATTRIBUTE, attribute_type='VIEW_LAYER',
+                          attribute_name=SPECULAR_MUTE_ATTRIBUTE)
+            keep = b.math('SUBTRACT', 1.0, compat.socket(mute.outputs, "Fac"), 6, clamp=True)
+            glossy_color = b.scale_color(glossy_color, keep, 7)
+        b.link(glossy_color, compat.socket(glossy.inputs, "Color"))
         b.link(roughness, compat.socket(glossy.inputs, "Roughness"))
         b.link(shading_normal, compat.socket(glossy.inputs, "Normal"))
         fresnel = b.node("ShaderNodeFresnel", 6, label=label + " Fresnel")

@@ -11,10 +11,19 @@ on the Cycles passes the recombination reads (core.recombine.passes_needed):
 * specular1/2: Glossy Direct / Indirect / Color and the ``specular1``/``specular2`` AOVs.
 
 Idempotent, additive: it never turns a pass off and never removes or retypes a user's AOV.
+
+Exact specular passes (scene option ``swiss_sss.exact_specular``, docs/compositing.md §3a): when
+the scene's materials have both specular layers, each view layer gets a companion view layer
+(``<name>_swiss_specular1``, marked ``swiss_sss_specular_of``) that renders the same collections
+with specular 2 muted (the View Layer attribute ``swiss_sss_mute_specular2`` = 1) and only the
+glossy passes; its settings follow its view layer at every call. With the option off (or one
+specular layer) our companions are removed; nothing else is.
 """
 from . import material as materials
+from ..core.errors import SwissSSSError
 from ..core import recombine, settings as plain_settings
-from ..core.contract import MATERIAL_COMPONENTS, SSS_COMPONENTS
+from ..core.contract import (MATERIAL_COMPONENTS, SPECULAR_MUTE_ATTRIBUTE, SPECULAR_VIEW_LAYER_KEY, SPECULARS,
+                             SSS_COMPONENTS, specular_view_layer_name)
 
 VIEW_LAYER_PASS = {
     "Emit": "use_pass_emit", "DiffDir": "use_pass_diffuse_direct", "DiffInd": "use_pass_diffuse_indirect",
@@ -42,13 +51,107 @@ def needed(scene):
     return passes, aovs
 
 
-def setup_passes(scene, view_layers=None):
-    """Enable what the scene's S(wi)SS materials need on its view layers (all by default).
+# What a companion view layer copies from its view layer (those its Blender version has).
+COPIED_SETTINGS = ("use", "samples", "use_sky", "use_solid", "use_strand", "use_volumes", "use_motion_blur",
+                   "pass_alpha_threshold", "material_override", "world_override")
+COPIED_COLLECTION_FLAGS = ("exclude", "holdout", "indirect_only")
+GLOSSY_PASSES = ("GlossDir", "GlossInd", "GlossCol")
 
-    Returns {"components", "passes_enabled", "aovs_added"} of what this call changed."""
+
+def is_specular_companion(view_layer):
+    """Whether ``view_layer`` is the companion of exact specular passes (ours, not the artist's)."""
+    return view_layer.get(SPECULAR_VIEW_LAYER_KEY) is not None
+
+
+def main_view_layers(scene):
+    """The scene's view layers without our companions."""
+    return [v for v in scene.view_layers if not is_specular_companion(v)]
+
+
+def specular_companion(scene, view_layer):
+    """The companion view layer of ``view_layer`` (None when exact specular passes are off)."""
+    return next((v for v in scene.view_layers if v.get(SPECULAR_VIEW_LAYER_KEY) == view_layer.name), None)
+
+
+def exact_specular_wanted(scene, components=None):
+    """The scene asks for exact specular passes and its materials have both specular layers."""
+    options = getattr(scene, "swiss_sss", None)
+    components = scene_components(scene) if components is None else components
+    return bool(getattr(options, "exact_specular", False)) and all(k in components for k in SPECULARS)
+
+
+def _copy_collection_flags(source, target):
+    for name in COPIED_COLLECTION_FLAGS:
+        if getattr(target, name) != getattr(source, name):
+            setattr(target, name, getattr(source, name))
+    children = {child.name: child for child in target.children}
+    for child in source.children:
+        if child.name in children:
+            _copy_collection_flags(child, children[child.name])
+
+
+def _sync_companion(view_layer, companion):
+    for name in COPIED_SETTINGS:
+        if hasattr(view_layer, name) and getattr(companion, name) != getattr(view_layer, name):
+            setattr(companion, name, getattr(view_layer, name))
+    cycles = getattr(companion, "cycles", None)
+    if cycles is not None and getattr(cycles, "use_denoising", False):
+        cycles.use_denoising = False          # only its glossy passes are read; denoising touches Combined
+    if getattr(companion, "use_freestyle", False):
+        companion.use_freestyle = False       # lines land in Combined only
+    _copy_collection_flags(view_layer.layer_collection, companion.layer_collection)
+    for name in GLOSSY_PASSES:
+        setattr(companion, VIEW_LAYER_PASS[name], True)
+    companion[SPECULAR_MUTE_ATTRIBUTE] = 1.0
+    companion[SPECULAR_VIEW_LAYER_KEY] = view_layer.name
+
+
+def sync_specular_companions(scene, components=None):
+    """Create, update or remove the companion view layers of exact specular passes; returns
+    (names made or kept, names removed)."""
+    wanted = exact_specular_wanted(scene, components)
+    mains = {v.name: v for v in main_view_layers(scene)}
+    kept, removed = [], []
+    for view_layer in [v for v in scene.view_layers if is_specular_companion(v)]:
+        served = mains.get(view_layer.get(SPECULAR_VIEW_LAYER_KEY))
+        if not wanted or served is None or view_layer.name != specular_view_layer_name(served.name):
+            removed.append(view_layer.name)
+            scene.view_layers.remove(view_layer)
+    if wanted:
+        for view_layer in mains.values():
+            companion = specular_companion(scene, view_layer)
+            if companion is None:
+                name = specular_view_layer_name(view_layer.name)
+                if name in scene.view_layers:
+                    raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
+                                        "companion of {!r}: rename it".format(name, view_layer.name))
+                companion = scene.view_layers.new(name)
+            _sync_companion(view_layer, companion)
+            kept.append(companion.name)
+    return kept, removed
+
+
+def setup_passes(scene, view_layers=None):
+    """Enable what the scene's S(wi)SS materials need on its view layers (all by default; our
+    companion view layers get only what exact specular passes read), and create, update or remove
+    the companions (sync_specular_companions).
+
+    Returns {"components", "passes_enabled", "aovs_added", "specular_layers",
+    "specular_layers_removed"} of what this call changed."""
     passes, aovs = needed(scene)
+    components = scene_components(scene)
+    if exact_specular_wanted(scene, components):
+        taken = {v.name: v for v in scene.view_layers}
+        for view_layer in main_view_layers(scene):           # checked before anything changes
+            other = taken.get(specular_view_layer_name(view_layer.name))
+            if other is not None and other.get(SPECULAR_VIEW_LAYER_KEY) != view_layer.name:
+                raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
+                                    "companion of {!r}: rename it".format(other.name, view_layer.name))
     enabled, added = [], []
-    for view_layer in (view_layers or list(scene.view_layers)):
+    kept, removed = sync_specular_companions(scene, components)
+    for view_layer in (view_layers or main_view_layers(scene)):
+        if is_specular_companion(view_layer):
+            continue
         for name in passes:
             attribute = VIEW_LAYER_PASS[name]
             if not getattr(view_layer, attribute):
@@ -60,4 +163,5 @@ def setup_passes(scene, view_layers=None):
                 aov = view_layer.aovs.add()
                 aov.name, aov.type = name, 'COLOR'
                 added.append((view_layer.name, name))
-    return {"components": scene_components(scene), "passes_enabled": enabled, "aovs_added": added}
+    return {"components": components, "passes_enabled": enabled, "aovs_added": added, "specular_layers": kept,
+            "specular_layers_removed": removed}

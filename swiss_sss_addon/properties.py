@@ -166,6 +166,11 @@ class SWISS_SSS_PG_scene(bpy.types.PropertyGroup):
     prepass_samples: IntProperty(
         name="Prepass Samples", default=DEFAULT_BAKE_SAMPLES, min=1, soft_max=256, max=MAX_BAKE_SAMPLES,
         description="Cycles samples of the irradiance bake when a plain render runs the prepass")
+    exact_specular: BoolProperty(
+        name="Exact Specular Passes", default=False,
+        description="Separate the two specular layers' light exactly for any roughness: each view layer is "
+                    "rendered a second time (a companion view layer with specular 2 muted), about twice the "
+                    "render time. Off: specular1/specular2 split the glossy pass by closure weight")
 
 
 CLASSES = (SWISS_SSS_PG_layer, SWISS_SSS_PG_specular, SWISS_SSS_PG_settings, SWISS_SSS_PG_scene)

@@ -211,6 +211,7 @@ class SWISS_SSS_PT_render(bpy.types.Panel):
         settings = context.scene.swiss_sss
         layout.prop(settings, "plain_renders")
         layout.prop(settings, "prepass_samples")
+        layout.prop(settings, "exact_specular")
         column = layout.column(align=True)
         column.operator("swiss_sss.render_image", icon='RENDER_STILL')
         column.operator("swiss_sss.render", icon='RENDER_ANIMATION')
