@@ -42,23 +42,27 @@ class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
         return load_api().PrepassJob(context, selected_only=self.scope == 'SELECTED', samples=self.samples,
                                   use_cache=self.use_cache, cache_dir=self.cache_dir or None)
 
-    def _finished(self, job):
-        objects = job.report["objects"]
-        for message in job.warnings:
+    def _finished(self, report):
+        objects = report["objects"]
+        for message in report["warnings"]:
             self.report({'WARNING'}, message)
         self.report({'INFO'}, "S(wi)SS prepass: {} object{} done".format(len(objects), "" if len(objects) == 1 else "s"))
 
     def execute(self, context):
         try:
-            job = self._make_job(context)
-            job.run()
+            report = load_api().bake_prepass(context, selected_only=self.scope == 'SELECTED', samples=self.samples,
+                                             use_cache=self.use_cache, cache_dir=self.cache_dir or None)
         except self.REFUSALS as error:
             return self.refuse(error)
-        self._finished(job)
+        self._finished(report)
         return {'FINISHED'}
 
     def invoke(self, context, event):
         if context.window_manager is None or context.window is None:
+            return self.execute(context)
+        # Objects whose prepass sees another view layer than the context's: one job per view
+        # layer, each inside its own context override, so not modal (bake_prepass runs them).
+        if load_api().view_layer_jobs(context, selected_only=self.scope == 'SELECTED') is not None:
             return self.execute(context)
         try:
             self._job = self._make_job(context)
@@ -92,7 +96,7 @@ class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
             fraction, message = next(self._steps)
         except StopIteration:
             self._end(context)
-            self._finished(self._job)
+            self._finished(self._job.report)
             return {'FINISHED'}
         except self.REFUSALS as error:
             self._end(context)

@@ -26,7 +26,7 @@ from .material import (apply_preset, configure, group_nodes, is_swiss_material, 
 from .node_values import node_values, preview_parameters
 from .nodes import roughness_of
 from .passes import setup_passes
-from .prepass import PrepassJob, bake_prepass, bake_scene, log as prepass_log
+from .prepass import PrepassJob, bake_prepass, bake_scene, log as prepass_log, view_layer_jobs
 from .scene_state import prepass_details, prepass_state, results_not_current, scene_fingerprint, warnings_for
 from .tables import bake_profiles, layer_state, material_luts
 
@@ -36,5 +36,5 @@ __all__ = [
     "instanced", "kept_settings", "make_instances_real", "layer_medium", "layer_state", "lut_image_name", "material_luts", "node_values",
     "objects_using", "preset_catalogue", "preset_settings", "prepass_details", "preview_parameters", "prepass_state", "read_settings",
     "render_frames", "results_not_current", "restore_previous_surface", "roughness_of", "scene_fingerprint", "scene_materials",
-    "settings_changed", "setup_material", "setup_passes", "swiss_materials", "sync", "warnings_for",
+    "settings_changed", "setup_material", "setup_passes", "swiss_materials", "sync", "view_layer_jobs", "warnings_for",
 ]

@@ -8,14 +8,17 @@ Output node writes every component into one multilayer EXR under its contract na
 """
 import bpy
 
-from . import compat, passes
+from . import compat, passes, prepass_scene
 from ..core import recombine
-from ..core.contract import SPECULARS
+from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS
 from ..core.output import check_output_dir
 
 NODE_MARK = "swiss_sss"
 VERSION_KEY = "swiss_sss_template_version"
 PREVIOUS_OUTPUT_KEY = "swiss_sss_previous_output"
+VIEW_LAYER_KEY = "swiss_sss_view_layer"       # our per-view-layer nodes: the view layer's name
+PER_VIEW_LAYER_ROLES = ("render_layers", "recombine", "render_layers_specular")
+ROW = 1000.0                                  # our nodes of each further view layer go this much lower
 DEFAULT_FILE_OUTPUT_DIR = "//swiss_sss_components"
 DEFAULT_FILE_OUTPUT_NAME = "components_"
 COLUMN = 200.0
@@ -222,13 +225,20 @@ def ensure_group():
     return group
 
 
-def _marked(tree, role):
-    return next((n for n in tree.nodes if n.get(NODE_MARK) == role), None)
+def _marked(tree, role, view_layer=None):
+    """Our node of ``role`` (for ``view_layer``'s name when given; a node marked before view layers
+    were (no name) counts as the first's: build_compositor names it)."""
+    nodes = [n for n in tree.nodes if n.get(NODE_MARK) == role]
+    if view_layer is None:
+        return nodes[0] if nodes else None
+    return next((n for n in nodes if n.get(VIEW_LAYER_KEY) == view_layer), None)
 
 
-def _new_marked(tree, idname, role, location):
+def _new_marked(tree, idname, role, location, view_layer=None):
     node = tree.nodes.new(idname)
     node[NODE_MARK] = role
+    if view_layer is not None:
+        node[VIEW_LAYER_KEY] = view_layer
     node.location = location
     return node
 
@@ -247,7 +257,7 @@ def _wire_specular_companion(tree, scene, view_layer, node, location):
     """A Render Layers node of the view layer's companion (exact specular passes) into the group,
     and Exact Specular = 1; without a companion our node is removed and Exact Specular = 0."""
     companion = passes.specular_companion(scene, view_layer)
-    render_layers = _marked(tree, "render_layers_specular")
+    render_layers = _marked(tree, "render_layers_specular", view_layer.name)
     switch = node.inputs[recombine.EXACT_SPECULAR_INPUT]
     if companion is None:
         if render_layers is not None:
@@ -255,7 +265,8 @@ def _wire_specular_companion(tree, scene, view_layer, node, location):
         switch.default_value = 0.0
         return False
     if render_layers is None:
-        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers_specular", location)
+        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers_specular", location,
+                                    view_layer.name)
     render_layers.scene = scene
     render_layers.layer = companion.name
     render_layers.label = "S(wi)SS specular 1 ({})".format(view_layer.name)
@@ -270,49 +281,100 @@ def _wire_specular_companion(tree, scene, view_layer, node, location):
     return True
 
 
-def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
-    """Instance the recombination group in the scene's compositor and wire it; returns a report
-    {"group", "linked", "missing", "file_output_dir"}. Idempotent; user nodes stay. A
-    ``file_output_dir`` given is checked first (absolute once ``//`` is resolved, a folder, writable:
-    OutputFolderError otherwise, nothing changed)."""
-    if file_output_dir is not None:
-        file_output_dir = check_output_dir(bpy.path.abspath(file_output_dir), unsaved_file=not bpy.data.filepath,
-                                                  as_typed=file_output_dir, label="Components Folder")
-    view_layer = view_layer or scene.view_layers[0]
-    group = ensure_group()
-    tree = compat.scene_compositor_tree(scene)
-    scene.render.use_compositing = True
-    x = _free_x(tree)  # where new nodes of ours go: right of the user's nodes
+def wired_view_layers(scene):
+    """The view layers build_compositor wires: every rendered view layer (``use`` on, our
+    companions left out) that renders an S(wi)SS object; the first view layer when none does."""
+    layers = [v for v in prepass_scene.rendered_view_layers(scene) if prepass_scene.prepass_objects(scene, v)]
+    return layers or scene.view_layers[:1]
 
-    render_layers = _marked(tree, "render_layers")
+
+def file_output_layers(view_layer_names):
+    """The File Output's layer names: core.recombine.FILE_OUTPUT_LAYERS for one view layer,
+    ``<view layer>.<layer>`` for each of several (the render EXR's own naming, so the EXR readers
+    and core.exr.read_passes(path, view_layer) find each view layer's layers)."""
+    if len(view_layer_names) == 1:
+        return list(recombine.FILE_OUTPUT_LAYERS)
+    return ["{}.{}".format(name, layer) for name in view_layer_names for layer in recombine.FILE_OUTPUT_LAYERS]
+
+
+def _wire_view_layer(tree, group, scene, view_layer, x, y, legacy):
+    """Our Render Layers and Recombine nodes of one view layer (made or reused), the passes linked;
+    returns (group node, render layers node, linked, missing, exact specular)."""
+    name = view_layer.name
+    render_layers = _marked(tree, "render_layers", name)
+    node = _marked(tree, "recombine", name)
+    if legacy:       # nodes of a file wired before view layers were: the first view layer's
+        render_layers = render_layers or next((n for n in tree.nodes if n.get(NODE_MARK) == "render_layers"
+                                               and n.get(VIEW_LAYER_KEY) is None), None)
+        node = node or next((n for n in tree.nodes if n.get(NODE_MARK) == "recombine"
+                             and n.get(VIEW_LAYER_KEY) is None), None)
     if render_layers is None:
-        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers", (x, 0))
+        render_layers = _new_marked(tree, compat.COMPOSITOR_RLAYERS_NODE, "render_layers", (x, y), name)
+    render_layers[VIEW_LAYER_KEY] = name
     render_layers.scene = scene
-    render_layers.layer = view_layer.name
-    node = _marked(tree, "recombine")
+    render_layers.layer = name
     if node is None:
-        node = _new_marked(tree, compat.COMPOSITOR_GROUP_NODE, "recombine", (x + 300.0, 0))
+        node = _new_marked(tree, compat.COMPOSITOR_GROUP_NODE, "recombine", (x + 300.0, y), name)
         node.width = 240.0
+    node[VIEW_LAYER_KEY] = name
     if node.node_tree is not group:
         node.node_tree = group
-    node.label = recombine.GROUP_NAME
+    node.label = "{} ({})".format(recombine.GROUP_NAME, name)
 
     for socket in node.inputs:
         for link in list(socket.links):
             tree.links.remove(link)
     linked, missing = [], []
-    for name, source, is_aov in recombine.PASS_INPUTS:
+    for socket_name, source, is_aov in recombine.PASS_INPUTS:
         output = _render_layers_output(render_layers, source if is_aov else compat.pass_socket_name(source))
         if output is None:
-            missing.append(name)
+            missing.append(socket_name)
             continue
-        tree.links.new(output, node.inputs[name])
-        linked.append(name)
-    exact = _wire_specular_companion(tree, scene, view_layer, node, (x, -400.0))
+        tree.links.new(output, node.inputs[socket_name])
+        linked.append(socket_name)
+    exact = _wire_specular_companion(tree, scene, view_layer, node, (x, y - 400.0))
+    return node, render_layers, linked, missing, exact
+
+
+def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
+    """Instance the recombination group in the scene's compositor, once per view layer that
+    renders an S(wi)SS object (wired_view_layers), and wire it; ``view_layer``'s Image (else the
+    first's) goes to the scene's output, and one File Output writes every view layer's layers
+    (file_output_layers). Returns {"group", "linked", "missing", "exact_specular" (of the output's
+    view layer), "view_layers": {name: {"linked", "missing", "exact_specular"}}, "file_output_dir"}.
+    Idempotent; user nodes stay; our nodes of view layers no longer wired are removed. A
+    ``file_output_dir`` given is checked first (absolute once ``//`` is resolved, a folder,
+    writable: OutputFolderError otherwise, nothing changed)."""
+    if file_output_dir is not None:
+        file_output_dir = check_output_dir(bpy.path.abspath(file_output_dir), unsaved_file=not bpy.data.filepath,
+                                                  as_typed=file_output_dir, label="Components Folder")
+    if view_layer is not None and passes.is_specular_companion(view_layer):     # the view layer it serves
+        view_layer = scene.view_layers.get(view_layer[SPECULAR_VIEW_LAYER_KEY])
+    layers = wired_view_layers(scene)
+    if view_layer is not None and view_layer.name not in {v.name for v in layers}:
+        layers.insert(0, view_layer)          # asked for by name: wired, even without S(wi)SS objects
+    shown = view_layer or layers[0]
+    group = ensure_group()
+    tree = compat.scene_compositor_tree(scene)
+    scene.render.use_compositing = True
+    x = _free_x(tree)  # where new nodes of ours go: right of the user's nodes
+
+    names = [v.name for v in layers]
+    for node in [n for n in tree.nodes if n.get(NODE_MARK) in PER_VIEW_LAYER_ROLES
+                 and n.get(VIEW_LAYER_KEY) is not None and n.get(VIEW_LAYER_KEY) not in names]:
+        tree.nodes.remove(node)               # ours, for a view layer no longer wired
+    wired, report = {}, {}
+    for index, layer in enumerate(layers):
+        node, render_layers, linked, missing, exact = _wire_view_layer(tree, group, scene, layer, x, -ROW * index,
+                                                                       legacy=index == 0)
+        wired[layer.name] = (node, render_layers)
+        report[layer.name] = {"linked": linked, "missing": missing, "exact_specular": exact}
+    node = wired[shown.name][0]
 
     out_node, out_socket = compat.scene_output_socket(tree)
     previous = out_socket.links[0].from_socket if out_socket.is_linked else None
-    if previous is not None and previous.node != node:
+    ours = previous is not None and previous.node.get(NODE_MARK) == "recombine"
+    if previous is not None and not ours:
         node[PREVIOUS_OUTPUT_KEY] = "{}\t{}".format(previous.node.name, previous.identifier)
     if not (previous is not None and previous.node == node and previous.name == "Image"):
         tree.links.new(node.outputs["Image"], out_socket)
@@ -327,11 +389,15 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     directory = file_output_dir if file_output_dir is not None else (
         compat.file_output_directory(file_output) if file_output.get("swiss_sss_configured") else
         DEFAULT_FILE_OUTPUT_DIR)
-    sockets = compat.configure_file_output(file_output, directory, file_name, recombine.FILE_OUTPUT_LAYERS)
+    sockets = compat.configure_file_output(file_output, directory, file_name, file_output_layers(names))
     file_output["swiss_sss_configured"] = 1
-    for layer, socket in sockets.items():
-        source = render_layers.outputs["Image"] if layer == "Combined" else node.outputs[layer]
+    for layer_name, socket in sockets.items():
+        view_layer_name, _, layer = layer_name.rpartition(".") if len(names) > 1 else ("", "", layer_name)
+        group_node, render_layers = wired[view_layer_name or names[0]]
+        source = render_layers.outputs["Image"] if layer == "Combined" else group_node.outputs[layer]
         if not (socket.is_linked and socket.links[0].from_socket == source):
             tree.links.new(source, socket)
-    return {"group": group.name, "linked": linked, "missing": missing, "exact_specular": exact,
+    shown_report = report[shown.name]
+    return {"group": group.name, "linked": shown_report["linked"], "missing": shown_report["missing"],
+            "exact_specular": shown_report["exact_specular"], "view_layers": report,
             "file_output_dir": compat.file_output_directory(file_output)}

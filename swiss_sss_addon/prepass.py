@@ -40,7 +40,8 @@ from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAM
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
-from .prepass_scene import camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects
+from .prepass_scene import (camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects,
+                            prepass_view_layers, view_layer_of)
 from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
@@ -339,14 +340,54 @@ class PrepassJob:
 
 
 def bake_scene(scene, **options):
-    """The prepass of ``scene`` as every S(wi)SS command runs it (batch frames, plain renders): on
-    its first view layer, whatever the context's scene is; see PrepassJob for the options."""
-    with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
-        return bake_prepass(context=bpy.context, **options)
+    """The prepass of ``scene`` as every S(wi)SS command runs it (batch frames, plain renders),
+    whatever the context's scene is: every S(wi)SS object a render of the scene renders, in any of
+    its rendered view layers (prepass_scene.prepass_view_layers). See PrepassJob for the options."""
+    groups = prepass_view_layers(scene)
+    objects = [obj for _layer, members in groups for obj in members] or None   # none: the job says why
+    view_layer = groups[0][0] if groups else scene.view_layers[0]
+    with bpy.context.temp_override(scene=scene, view_layer=view_layer):
+        return bake_prepass(context=bpy.context, objects=objects, **options)
+
+
+def view_layer_jobs(context, objects=None, selected_only=False):
+    """None when one job in the context's view layer computes ``objects`` (or the view layer's
+    objects) with the view layer each one's prepass sees; else [(view layer, [objects])], one job
+    each (bake_prepass runs them). Only reads Blender data."""
+    scene, current = context.scene, context.view_layer
+    if objects is None:
+        current.update()
+        objects = prepass_objects(scene, current, selected_only)
+    groups = {}
+    for obj in objects:
+        layer = view_layer_of(scene, obj, fallback=current)
+        groups.setdefault(layer.name, (layer, []))[1].append(obj)
+    if not groups or list(groups) == [current.name]:
+        return None
+    return list(groups.values())
 
 
 def bake_prepass(context=None, objects=None, selected_only=False, **options):
     """Run the prepass for the current frame; see PrepassJob for the options. Returns a report:
-    {"objects": {name: info}, "warnings": [...], "frame": n}."""
-    job = PrepassJob(context, objects, selected_only, **options)
-    return job.run()
+    {"objects": {name: info}, "warnings": [...], "frame": n}.
+
+    Each object's prepass sees the lights and shadow casters of the first rendered view layer that
+    renders it (prepass_scene.view_layer_of; the context's view layer for an object no rendered
+    view layer renders): with several view layers, one job per view layer, reports merged."""
+    context = context or bpy.context
+    groups = view_layer_jobs(context, objects, selected_only)
+    if groups is None:
+        return PrepassJob(context, objects, selected_only, **options).run()
+    merged = None
+    for layer, members in groups:
+        with context.temp_override(view_layer=layer):
+            report = PrepassJob(bpy.context, members, selected_only, **options).run()
+        if merged is None:
+            merged = report
+            continue
+        merged["objects"].update(report["objects"])
+        merged["warnings"].extend(w for w in report["warnings"] if w not in merged["warnings"])
+        for key, value in report.items():
+            if key.endswith("_s") and isinstance(value, (int, float)):
+                merged[key] = merged.get(key, 0.0) + value
+    return merged

@@ -28,6 +28,53 @@ def prepass_objects(scene, view_layer, selected_only=False):
     return out
 
 
+def rendered_view_layers(scene):
+    """The view layers a render of ``scene`` renders that are the artist's (``use`` on; our
+    companion view layers of exact specular passes left out), in the scene's order; the first
+    view layer when none is on."""
+    from .passes import main_view_layers       # passes -> material; imported here: no cycle at load
+    main = main_view_layers(scene)
+    return [v for v in main if v.use] or main[:1]
+
+
+def prepass_view_layers(scene, selected_only=False):
+    """[(view layer, [objects])]: every S(wi)SS object a render of ``scene`` renders, once, with the
+    first rendered view layer that renders it: its prepass sees that view layer's lights and
+    shadow casters (docs/compositing.md §6). View layers left with no object are left out."""
+    seen, out = set(), []
+    for view_layer in rendered_view_layers(scene):
+        view_layer.update()           # its object list follows collection exclusion once synced
+        objects = [o for o in prepass_objects(scene, view_layer, selected_only) if o.name not in seen]
+        seen.update(o.name for o in objects)
+        if objects:
+            out.append((view_layer, objects))
+    return out
+
+
+def view_layer_of(scene, obj, fallback=None):
+    """The view layer whose lights and shadow casters ``obj``'s prepass sees (prepass_view_layers);
+    ``fallback`` (else the scene's first) when no rendered view layer renders it."""
+    for view_layer in rendered_view_layers(scene):
+        if renders(view_layer, obj):
+            return view_layer
+    return fallback or scene.view_layers[0]
+
+
+def renders(view_layer, obj):
+    """Whether ``view_layer`` holds ``obj``: it is in a collection the view layer does not exclude
+    (read from the layer collections, so right even before the view layer is synced)."""
+    users = {c.as_pointer() for c in obj.users_collection}
+    stack = [view_layer.layer_collection]
+    while stack:
+        layer_collection = stack.pop()
+        if layer_collection.exclude:
+            continue
+        if layer_collection.collection.as_pointer() in users:
+            return True
+        stack.extend(layer_collection.children)
+    return False
+
+
 def nothing_to_compute(view_layer, selected_only):
     """Why prepass_objects found no object, as the message the user sees."""
     candidates = [o for o in view_layer.objects if o.type == 'MESH' and swiss_materials(o)]

@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 
 from . import changes, compat, instances, lut_images, material as materials, scatter_maps
-from .prepass_scene import TEMP_PREFIX, prepass_objects
+from .prepass_scene import TEMP_PREFIX, prepass_objects, prepass_view_layers, view_layer_of
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
 from ..core.contract import LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
@@ -173,8 +173,9 @@ def scene_fingerprint(scene, obj, view_layer=None, shared=None):
     (``shared``, when the caller computed it once for several objects) and the object's own
     placement, vertex count, render modifiers and evaluated vertices (shape keys, armatures,
     modifier settings). Not covered: materials of other objects (their
-    bounce colour), textures of lights (docs/prepass.md §9)."""
-    view_layer = view_layer or scene.view_layers[0]
+    bounce colour), textures of lights (docs/prepass.md §9). The view layer: the one the object's
+    prepass sees when None (prepass_scene.view_layer_of)."""
+    view_layer = view_layer or view_layer_of(scene, obj)
     shared = shared if shared is not None else scene_digest(scene, view_layer)
     data = getattr(obj, "data", None)
     own = [_matrix(obj), len(getattr(data, "vertices", ())),
@@ -197,7 +198,7 @@ def prepass_details(material, settings=None, scene=None, panel=False):
     settings = settings or materials.read_settings(material)
     settings_of = {material.name: (settings, scatter_maps.map_signature(material, settings))}
     scene = scene if scene is not None else getattr(bpy.context, "scene", None)
-    found, shared = False, None
+    found, shared = False, {}
     for ob in materials.objects_using(material):
         data = getattr(ob, "data", None)
         attributes = getattr(data, "attributes", None)
@@ -207,22 +208,34 @@ def prepass_details(material, settings=None, scene=None, panel=False):
         if ob.get(PREPASS_HASH_PROPERTY) != object_digest(ob, settings_of)[0]:
             return "STALE", "{}: made with other profile tables or components".format(ob.name)
         if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None:
-            shared = shared or (panel_scene_digest(scene) if panel else scene_digest(scene))
-        if scene is not None and ob.get(PREPASS_SCENE_PROPERTY) is not None and \
-                ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob, shared=shared):
-            return "STALE", "{}: the frame, camera, lights, world or a shadowing object changed since".format(ob.name)
+            view_layer = view_layer_of(scene, ob)
+            if view_layer.name not in shared:
+                shared[view_layer.name] = (panel_scene_digest(scene, view_layer) if panel else
+                                           scene_digest(scene, view_layer))
+            if ob.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, ob, view_layer,
+                                                                    shared=shared[view_layer.name]):
+                return "STALE", "{}: the frame, camera, lights, world or a shadowing object changed since".format(ob.name)
     return ("DONE" if found else "NONE"), ""
 
 
 def results_not_current(scene, view_layer=None):
-    """[(object name, why)] for every object the prepass of ``scene`` computes (its first view layer
-    unless given: the one every S(wi)SS command uses) whose results are not those of this frame:
+    """[(object name, why)] for every object the prepass of ``scene`` computes (every rendered view
+    layer's, each with the view layer its prepass sees: prepass_scene.prepass_view_layers; only
+    ``view_layer``'s when given) whose results are not those of this frame:
     none written, made with other profile tables or components, or in another scene state (frame,
     camera, lights, world, the object's or a neighbour's placement or geometry: scene_fingerprint). An object whose material has no SSS component switched on,
     or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
-    view_layer = view_layer or scene.view_layers[0]
+    if view_layer is None:
+        out = []
+        for layer, objects in prepass_view_layers(scene):
+            out.extend(_not_current(scene, layer, objects))
+        return out
+    return _not_current(scene, view_layer, prepass_objects(scene, view_layer))
+
+
+def _not_current(scene, view_layer, objects):
     out, settings_of, shared = [], {}, None
-    for obj in prepass_objects(scene, view_layer):
+    for obj in objects:
         digest, read = object_digest(obj, settings_of)
         # Live Preview renders Cycles' subsurface whatever the results are: nothing to be current.
         if not any(not s["live_preview"] and any(c in SSS_COMPONENTS for c in plain_settings.components(s))
