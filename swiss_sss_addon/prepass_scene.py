@@ -40,7 +40,7 @@ def rendered_view_layers(scene):
 def prepass_view_layers(scene, selected_only=False):
     """[(view layer, [objects])]: every S(wi)SS object a render of ``scene`` renders, once, with the
     first rendered view layer that renders it: its prepass sees that view layer's lights and
-    shadow casters (docs/compositing.md §6). View layers left with no object are left out."""
+    shadow casters (docs/compositing.md §5). View layers left with no object are left out."""
     seen, out = set(), []
     for view_layer in rendered_view_layers(scene):
         view_layer.update()           # its object list follows collection exclusion once synced

@@ -1,4 +1,4 @@
-"""Every view layer (issue 16 item 3, docs/compositing.md §6): passes, prepass, compositor and batch.
+"""Every view layer (issue 16 item 3, docs/compositing.md §5): passes, prepass, compositor and batch.
 
 Two S(wi)SS cubes in two collections, each excluded from the other's view layer ("Front" renders the
 left cube, "Back" the right one), one sun; a third view layer that does not render is left alone.
