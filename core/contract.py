@@ -36,6 +36,18 @@ def specular_view_layer_name(view_layer_name):
     return view_layer_name.encode("utf-8")[:keep].decode("utf-8", errors="ignore") + SPECULAR_VIEW_LAYER_SUFFIX
 
 
+# Per-light-group SSS passes (docs/compositing.md §3b): for every Cycles light group of a view layer,
+# each SSS component's share of that group's light, named like Cycles' own "Combined_<group>" (light
+# group names are letters, digits and "_" in Blender, up to 63 characters). The same name is the
+# prepass attribute, the shader AOV and the EXR layer; "sss_combined_<group>" is the group's sum.
+LIGHT_GROUP_NAME_MAX = 63 - len("sss_combined_")   # so every name stays within Blender's 63 bytes
+
+
+def light_group_name(component, group):
+    """The attribute / AOV name of ``component``'s share of light group ``group``."""
+    return "{}_{}".format(component, group)
+
+
 # Profile tables: one per layer, plus layer 1's single scattering.
 SINGLE_TABLE = "sss1_single"
 TABLE_KEYS = ("sss1", SINGLE_TABLE, "sss2", "sss3")

@@ -46,8 +46,8 @@ unit weights give Combined back by construction.
 from .contract import COMPONENT_LAYER, LAYERS, SPECULARS, SSS_COMPONENTS
 
 GROUP_NAME = "S(wi)SS Recombine"
-TEMPLATE_VERSION = 4  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs; 4: exact
-#                       specular route, specular1/specular2 weights
+TEMPLATE_VERSION = 5  # 2: Image carries Combined's alpha; 3: specular1/specular2 outputs; 4: exact
+#                       specular route, specular1/specular2 weights; 5: light group change inputs
 
 # The components the compositor separates: the SSS components, then diffuse, the glossy light of
 # both specular layers together, and the rest of the beauty.
@@ -74,6 +74,23 @@ PASS_INPUTS = (
 SPECULAR1_INPUTS = (("Specular 1 Glossy Direct", "GlossDir"), ("Specular 1 Glossy Indirect", "GlossInd"),
                     ("Specular 1 Glossy Color", "GlossCol"))
 EXACT_SPECULAR_INPUT = "Exact Specular"
+
+# Per-light-group SSS (docs/compositing.md §3b): the view layer's "S(wi)SS Light Groups" group
+# computes, per SSS component k, the change its group weights make, in AOV units,
+#     Δ_k = Σ_g (weight_g · tint_g − 1) × AOV_{k,g}          (AOV_{k,g}: the pass <k>_<g>)
+# and the Recombine group grades (AOV_k + Δ_k) × T instead of AOV_k × T, while "rest" is still
+# Combined minus the unchanged components: unit group weights give the beauty back exactly, and the
+# light in no group (AOV_k − Σ_g AOV_{k,g}) keeps the component's own weight.
+LIGHT_GROUP_PREFIX = "@"            # grade keys of light groups: "@key" (the regrade tool, grade JSON)
+
+
+def light_group_change_socket(component):
+    return component + " Light Group Change"
+
+
+def light_group_key(group):
+    return LIGHT_GROUP_PREFIX + group
+
 
 # What an artist weights and tints: the components, and within specular each layer's share.
 GRADED = COMPONENTS + SPECULARS

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import exr
 from . import recombine
-from .contract import SPECULARS, SSS_COMPONENTS, specular_view_layer_name
+from .contract import SPECULARS, SSS_COMPONENTS, light_group_name, specular_view_layer_name
 from .errors import ExrError, GradeError
 
 PROG = "swiss_regrade"
@@ -78,12 +78,30 @@ def specular_lights(passes, specular_passes=None):
     return split1 + (exact1 - split1) * one, split2 + (exact2 - split2) * one
 
 
+def light_groups(passes):
+    """The light groups whose SSS passes an EXR holds (its sss_combined_<group> AOVs), sorted."""
+    prefix = "sss_combined_"
+    return sorted(name[len(prefix):] for name in passes if name.startswith(prefix) and len(name) > len(prefix))
+
+
 def regrade(passes, grade=None, specular_passes=None):
     """{layer: (H, W, 3) float32}: Image (H, W, 4, with Combined's alpha), Combined, Check and the
     weighted, tinted components. ``specular_passes``: the companion view layer's passes (exact
     specular layers), None for the split by closure weight."""
     grade = dict(recombine.default_grade(), **(grade or {}))
     raw = components(passes)
+    shape = passes["Combined"].shape
+    groups = light_groups(passes)
+    transmitted = _safe_divide(exr.rgb(passes, "Emit", shape), exr.rgb(passes, "sss_combined", shape))
+    group_gain = {}
+    for group in groups:
+        weight, tint = grade.get(recombine.light_group_key(group), (1.0, (1.0, 1.0, 1.0, 1.0)))
+        group_gain[group] = np.asarray(tint[:3], np.float32) * np.float32(weight)
+    change = {}                                # Δ_k of core.recombine, in the compositor's order
+    for name in SSS_COMPONENTS:
+        for group in groups:
+            term = (group_gain[group] - np.float32(1.0)) * exr.rgb(passes, light_group_name(name, group), shape)
+            change[name] = term if name not in change else change[name] + term
     layer_light = dict(zip(SPECULARS, specular_lights(passes, specular_passes)))
     gains = {key: np.float32(grade[key][0]) * np.asarray(grade[key][1][:3], np.float32) for key in SPECULARS}
     out = {}
@@ -91,6 +109,8 @@ def regrade(passes, grade=None, specular_passes=None):
     for name in recombine.COMPONENTS:
         weight, tint = grade[name]
         light = raw[name]
+        if name in change:
+            light = (exr.rgb(passes, name, shape) + change[name]) * transmitted
         if name == "specular":
             for key in SPECULARS:
                 light = light + (gains[key] - np.float32(1.0)) * layer_light[key]
@@ -106,6 +126,12 @@ def regrade(passes, grade=None, specular_passes=None):
     for name in SSS_COMPONENTS:
         sss = out[name] if sss is None else sss + out[name]
     out["sss_combined"] = sss
+    for group in groups:
+        total = None
+        for name in SSS_COMPONENTS:
+            value = exr.rgb(passes, light_group_name(name, group), shape)
+            total = value if total is None else total + value
+        out[light_group_name("sss_combined", group)] = (total * transmitted) * group_gain[group]
     alpha = passes["Combined"][..., 3:4] if passes["Combined"].shape[-1] >= 4 else np.ones_like(image[..., :1])
     out["Image"] = np.concatenate([image, alpha.astype(np.float32)], axis=-1)
     out["Combined"] = combined
@@ -124,8 +150,11 @@ def _number(text, what):
 
 
 def _component(name):
+    if name.startswith(recombine.LIGHT_GROUP_PREFIX) and len(name) > 1:
+        return name                           # a light group: checked against the EXR (regrade_file)
     if name not in recombine.GRADED:
-        raise GradeError("unknown component {!r} (components: {})".format(name, ", ".join(recombine.GRADED)))
+        raise GradeError("unknown component {!r} (components: {}; a light group: @<name>)".format(
+            name, ", ".join(recombine.GRADED)))
     return name
 
 
@@ -185,11 +214,17 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
     layer, passes = exr.read_passes(input_path, view_layer, layers)
     companion = specular_view_layer_name(layer)
     specular_passes = exr.read_passes(input_path, companion, layers)[1] if companion in layers else None
+    groups = light_groups(passes)
+    unknown = sorted(k[1:] for k in (grade or {}) if k.startswith(recombine.LIGHT_GROUP_PREFIX) and k[1:] not in groups)
+    if unknown:
+        raise GradeError("{}: no light group {} in view layer {!r} (its light groups: {})".format(
+            input_path, ", ".join(repr(g) for g in unknown), layer, ", ".join(groups) or "none"))
     out = regrade(passes, grade, specular_passes)
-    ordered = {name: out[name] for name in recombine.FILE_OUTPUT_LAYERS}
+    ordered = {name: out[name] for name in list(recombine.FILE_OUTPUT_LAYERS) + [
+        light_group_name("sss_combined", g) for g in groups]}
     exr.write_layers(output_path, ordered)
     return {"view_layer": layer, "missing": missing_inputs(passes), "layers": list(ordered),
-            "exact_specular": specular_passes is not None}
+            "exact_specular": specular_passes is not None, "light_groups": groups}
 
 
 def build_parser():
@@ -199,7 +234,8 @@ def build_parser():
     parser.add_argument("-o", "--output", required=True, help="the regraded EXR to write")
     parser.add_argument("--grade", help="JSON file {component: {\"weight\": w, \"tint\": [r, g, b]}}")
     parser.add_argument("--weight", action="append", default=[], metavar="COMPONENT=W",
-                        help="weight of a component (repeatable); components: " + ", ".join(recombine.GRADED))
+                        help="weight of a component (repeatable); components: " + ", ".join(recombine.GRADED) +
+                             "; a light group's SSS: @<group>")
     parser.add_argument("--tint", action="append", default=[], metavar="COMPONENT=R,G,B",
                         help="tint of a component (repeatable)")
     parser.add_argument("--view-layer", help="view layer to read (default: the first with a Combined pass)")

@@ -8,16 +8,16 @@ Output node writes every component into one multilayer EXR under its contract na
 """
 import bpy
 
-from . import compat, passes, prepass_scene
+from . import compat, light_groups as scene_light_groups, passes, prepass_scene
 from ..core import recombine
-from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS
+from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS, datablock_name, light_group_name
 from ..core.output import check_output_dir
 
 NODE_MARK = "swiss_sss"
 VERSION_KEY = "swiss_sss_template_version"
 PREVIOUS_OUTPUT_KEY = "swiss_sss_previous_output"
 VIEW_LAYER_KEY = "swiss_sss_view_layer"       # our per-view-layer nodes: the view layer's name
-PER_VIEW_LAYER_ROLES = ("render_layers", "recombine", "render_layers_specular")
+PER_VIEW_LAYER_ROLES = ("render_layers", "recombine", "render_layers_specular", "light_groups")
 ROW = 1000.0                                  # our nodes of each further view layer go this much lower
 DEFAULT_FILE_OUTPUT_DIR = "//swiss_sss_components"
 DEFAULT_FILE_OUTPUT_NAME = "components_"
@@ -113,6 +113,11 @@ def _declare_interface(group):
         item = new(group, name, 'INPUT', 'NodeSocketColor', parent=passes,
                    description="Cycles pass {} of the companion view layer (specular 2 muted)".format(source))
         item.default_value = (0.0, 0.0, 0.0, 1.0)
+    for name in recombine.SSS_COMPONENTS:
+        item = new(group, recombine.light_group_change_socket(name), 'INPUT', 'NodeSocketColor', parent=passes,
+                   description="Change of {} by the light group weights (the S(wi)SS Light Groups group), in AOV "
+                               "units; black without light groups".format(name))
+        item.default_value = (0.0, 0.0, 0.0, 1.0)
     item = new(group, recombine.EXACT_SPECULAR_INPUT, 'INPUT', 'NodeSocketFloat', parent=passes,
                description="1: specular1/specular2 from the companion view layer (exact); 0: split by closure weight")
     item.default_value, item.min_value, item.max_value = 0.0, 0.0, 1.0
@@ -175,6 +180,10 @@ def _build_group(group):
     graded = {}
     for row, name in enumerate(recombine.COMPONENTS):
         light = raw[name]
+        if name in recombine.SSS_COMPONENTS:   # (AOV_k + Δ_k) × T: Δ_k = 0 without light groups
+            changed = _vector_math(tree, 'ADD', src[name], src[recombine.light_group_change_socket(name)],
+                                   (COLUMN - 80, 200 - row * 40.0))
+            light = _vector_math(tree, 'MULTIPLY', changed, transmitted, (COLUMN + 40, 200 - row * 40.0))
         if name == "specular":     # L + (W1·tint1 − 1) × L1 + (W2·tint2 − 1) × L2: exact at unit weights
             for key in SPECULARS:
                 gain = _vector_math(tree, 'SCALE', src[recombine.tint_socket(key)], src[recombine.weight_socket(key)],
@@ -209,6 +218,82 @@ def _build_group(group):
     tree.links.new(with_alpha.outputs[0], dst["Image"])
     _output(tree, _vector_math(tree, 'SUBTRACT', image, src["Combined"], (7 * COLUMN, 100)), dst["Check"])
     _output(tree, _sum(tree, [graded[c] for c in recombine.SSS_COMPONENTS], 6 * COLUMN, -200), dst["sss_combined"])
+
+
+LIGHT_GROUPS_NAME = "S(wi)SS Light Groups"
+LIGHT_GROUPS_KEY = "swiss_sss_light_groups"   # on the tree: its light groups and version
+
+
+def light_group_outputs(groups):
+    """The Light Groups group's per-group outputs (File Output layers): sss_combined_<group>."""
+    return [light_group_name("sss_combined", g) for g in groups]
+
+
+def _build_light_groups(tree, groups):
+    """Inputs: Emission, sss_combined, each <component>_<group> AOV; per group a Weight and a
+    Tint. Outputs: each component's Light Group Change Δ_k (core.recombine), and per group
+    sss_combined_<group> = weight × tint × Σ_k AOV_{k,g} × T (its SSS in the beauty)."""
+    tree.nodes.clear()
+    compat.clear_interface(tree)
+    new = compat.new_interface_socket
+    for name in recombine.SSS_COMPONENTS:
+        new(tree, recombine.light_group_change_socket(name), 'OUTPUT', 'NodeSocketColor',
+            description="Into the Recombine group's input of the same name")
+    for name in light_group_outputs(groups):
+        new(tree, name, 'OUTPUT', 'NodeSocketColor', description="The light group's SSS in the beauty, weighted")
+    passes = compat.new_interface_panel(tree, "Passes", default_closed=True)
+    for name in ("Emission", "sss_combined") + tuple(light_group_name(c, g) for g in groups
+                                                     for c in recombine.SSS_COMPONENTS):
+        item = new(tree, name, 'INPUT', 'NodeSocketColor', parent=passes, description="From Render Layers")
+        item.default_value = (0.0, 0.0, 0.0, 1.0)
+    for group in groups:
+        panel = compat.new_interface_panel(tree, "Light Group " + group)
+        item = new(tree, recombine.weight_socket(group), 'INPUT', 'NodeSocketFloat', parent=panel,
+                   description="Weight of light group {}'s SSS (1 = as rendered)".format(group))
+        item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
+        item = new(tree, recombine.tint_socket(group), 'INPUT', 'NodeSocketColor', parent=panel,
+                   description="Tint of light group {}'s SSS".format(group))
+        item.default_value = (1.0, 1.0, 1.0, 1.0)
+    group_in = tree.nodes.new("NodeGroupInput")
+    group_in.location = (-2 * COLUMN, 0)
+    group_out = tree.nodes.new("NodeGroupOutput")
+    group_out.location = (6 * COLUMN, 0)
+    src = {s.name: s for s in group_in.outputs if s.name}
+    dst = {s.name: s for s in group_out.inputs if s.name}
+    one = _constant(tree, (1.0, 1.0, 1.0), (0, 300))
+    transmitted = _vector_math(tree, 'DIVIDE', src["Emission"], src["sss_combined"], (0, 200))
+    gains = {}
+    for row, group in enumerate(groups):
+        gain = _vector_math(tree, 'SCALE', src[recombine.tint_socket(group)], src[recombine.weight_socket(group)],
+                            (COLUMN, -200 * row))
+        gains[group] = _vector_math(tree, 'SUBTRACT', gain, one, (COLUMN + 40, -200 * row))
+        total = _sum(tree, [src[light_group_name(c, group)] for c in recombine.SSS_COMPONENTS], 2 * COLUMN,
+                     -200 * row)
+        graded = _vector_math(tree, 'MULTIPLY', _vector_math(tree, 'MULTIPLY', total, transmitted,
+                                                             (3 * COLUMN, -200 * row)), gain, (4 * COLUMN, -200 * row))
+        _output(tree, graded, dst[light_group_name("sss_combined", group)])
+    for row, name in enumerate(recombine.SSS_COMPONENTS):
+        change = None
+        for group in groups:
+            term = _vector_math(tree, 'MULTIPLY', gains[group], src[light_group_name(name, group)],
+                                (3 * COLUMN, 400 + 60 * row))
+            change = term if change is None else _vector_math(tree, 'ADD', change, term, (4 * COLUMN, 400 + 60 * row))
+        _output(tree, change, dst[recombine.light_group_change_socket(name)])
+
+
+def ensure_light_groups_tree(view_layer_name, groups):
+    """The view layer's "S(wi)SS Light Groups (<view layer>)" compositor group for ``groups``,
+    built when missing or made for other groups."""
+    name = datablock_name("{} ({})".format(LIGHT_GROUPS_NAME, view_layer_name))
+    key = "{}|{}".format(recombine.TEMPLATE_VERSION, " ".join(groups))
+    tree = bpy.data.node_groups.get(name)
+    if tree is not None and tree.bl_idname == "CompositorNodeTree" and tree.get(LIGHT_GROUPS_KEY) == key:
+        return tree
+    if tree is None or tree.bl_idname != "CompositorNodeTree":
+        tree = bpy.data.node_groups.new(name, 'CompositorNodeTree')
+    _build_light_groups(tree, list(groups))
+    tree[LIGHT_GROUPS_KEY] = key
+    return tree
 
 
 def ensure_group():
@@ -288,13 +373,18 @@ def wired_view_layers(scene):
     return layers or scene.view_layers[:1]
 
 
-def file_output_layers(view_layer_names):
-    """The File Output's layer names: core.recombine.FILE_OUTPUT_LAYERS for one view layer,
-    ``<view layer>.<layer>`` for each of several (the render EXR's own naming, so the EXR readers
-    and core.exr.read_passes(path, view_layer) find each view layer's layers)."""
+def file_output_layers(view_layer_names, groups_of=None):
+    """The File Output's layer names: core.recombine.FILE_OUTPUT_LAYERS (and sss_combined_<group>
+    per light group of ``groups_of[view layer]``) for one view layer, ``<view layer>.<layer>`` for
+    each of several (the render EXR's own naming, so the EXR readers and
+    core.exr.read_passes(path, view_layer) find each view layer's layers)."""
+    groups_of = groups_of or {}
+
+    def layers(name):
+        return list(recombine.FILE_OUTPUT_LAYERS) + light_group_outputs(groups_of.get(name, ()))
     if len(view_layer_names) == 1:
-        return list(recombine.FILE_OUTPUT_LAYERS)
-    return ["{}.{}".format(name, layer) for name in view_layer_names for layer in recombine.FILE_OUTPUT_LAYERS]
+        return layers(view_layer_names[0])
+    return ["{}.{}".format(name, layer) for name in view_layer_names for layer in layers(name)]
 
 
 def _wire_view_layer(tree, group, scene, view_layer, x, y, legacy):
@@ -333,7 +423,40 @@ def _wire_view_layer(tree, group, scene, view_layer, x, y, legacy):
         tree.links.new(output, node.inputs[socket_name])
         linked.append(socket_name)
     exact = _wire_specular_companion(tree, scene, view_layer, node, (x, y - 400.0))
-    return node, render_layers, linked, missing, exact
+    groups = _wire_light_groups(tree, scene, view_layer, render_layers, node, (x + 150.0, y - 600.0))
+    return node, render_layers, linked, missing, exact, groups
+
+
+def _wire_light_groups(tree, scene, view_layer, render_layers, node, location):
+    """The view layer's Light Groups node between its Render Layers and Recombine nodes (made,
+    rebuilt for other groups, or removed without light groups); returns (groups, its node)."""
+    groups = scene_light_groups.groups(scene, view_layer)
+    ours = _marked(tree, "light_groups", view_layer.name)
+    if not groups:
+        if ours is not None:
+            tree.nodes.remove(ours)
+        return [], None
+    if ours is None:
+        ours = _new_marked(tree, compat.COMPOSITOR_GROUP_NODE, "light_groups", location, view_layer.name)
+        ours.width = 220.0
+    ours.node_tree = ensure_light_groups_tree(view_layer.name, groups)
+    ours.label = "{} ({})".format(LIGHT_GROUPS_NAME, view_layer.name)
+    for socket in ours.inputs:
+        for link in list(socket.links):
+            tree.links.remove(link)
+    inputs = {s.name: s for s in ours.inputs}
+    for name in inputs:
+        if name == "Emission":
+            output = _render_layers_output(render_layers, compat.pass_socket_name("Emit"))
+        else:
+            output = _render_layers_output(render_layers, name)
+        if output is not None:               # the weights and tints match no pass
+            tree.links.new(output, inputs[name])
+    outputs = {s.name: s for s in ours.outputs}
+    for name in recombine.SSS_COMPONENTS:
+        tree.links.new(outputs[recombine.light_group_change_socket(name)],
+                       node.inputs[recombine.light_group_change_socket(name)])
+    return groups, ours
 
 
 def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEFAULT_FILE_OUTPUT_NAME):
@@ -354,6 +477,8 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     if view_layer is not None and view_layer.name not in {v.name for v in layers}:
         layers.insert(0, view_layer)          # asked for by name: wired, even without S(wi)SS objects
     shown = view_layer or layers[0]
+    for layer in layers:                      # a light group name too long is refused before any change
+        scene_light_groups.groups(scene, layer)
     group = ensure_group()
     tree = compat.scene_compositor_tree(scene)
     scene.render.use_compositing = True
@@ -365,10 +490,10 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
         tree.nodes.remove(node)               # ours, for a view layer no longer wired
     wired, report = {}, {}
     for index, layer in enumerate(layers):
-        node, render_layers, linked, missing, exact = _wire_view_layer(tree, group, scene, layer, x, -ROW * index,
-                                                                       legacy=index == 0)
-        wired[layer.name] = (node, render_layers)
-        report[layer.name] = {"linked": linked, "missing": missing, "exact_specular": exact}
+        node, render_layers, linked, missing, exact, (groups, lg_node) = _wire_view_layer(
+            tree, group, scene, layer, x, -ROW * index, legacy=index == 0)
+        wired[layer.name] = (node, render_layers, lg_node, groups)
+        report[layer.name] = {"linked": linked, "missing": missing, "exact_specular": exact, "light_groups": groups}
     node = wired[shown.name][0]
 
     out_node, out_socket = compat.scene_output_socket(tree)
@@ -389,12 +514,18 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     directory = file_output_dir if file_output_dir is not None else (
         compat.file_output_directory(file_output) if file_output.get("swiss_sss_configured") else
         DEFAULT_FILE_OUTPUT_DIR)
-    sockets = compat.configure_file_output(file_output, directory, file_name, file_output_layers(names))
+    sockets = compat.configure_file_output(file_output, directory, file_name,
+                                           file_output_layers(names, {n: wired[n][3] for n in names}))
     file_output["swiss_sss_configured"] = 1
     for layer_name, socket in sockets.items():
         view_layer_name, _, layer = layer_name.rpartition(".") if len(names) > 1 else ("", "", layer_name)
-        group_node, render_layers = wired[view_layer_name or names[0]]
-        source = render_layers.outputs["Image"] if layer == "Combined" else group_node.outputs[layer]
+        group_node, render_layers, lg_node, _groups = wired[view_layer_name or names[0]]
+        if layer == "Combined":
+            source = render_layers.outputs["Image"]
+        elif layer in recombine.FILE_OUTPUT_LAYERS:
+            source = group_node.outputs[layer]
+        else:                                  # sss_combined_<group>
+            source = next(o for o in lg_node.outputs if o.name == layer)
         if not (socket.is_linked and socket.links[0].from_socket == source):
             tree.links.new(source, socket)
     shown_report = report[shown.name]

@@ -45,11 +45,12 @@ from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as 
                              SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 
-GROUP_VERSION = 4  # 4: specular 2 muted by a View Layer attribute (exact specular passes)
+GROUP_VERSION = 5  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
 NODE_MARK = "swiss_sss_group"
+FACTOR_OUTPUT = "{} Factor"       # group output: the factor on the component's attribute (light groups)
 TEXTURE_INPUT = "{} Texture"      # group input fed by the prepass's Image Texture (UV route, docs/prepass.md §6)
 
 # Which group input weights each SSS component.
@@ -223,6 +224,10 @@ def _inputs(group, components):
         if name in components or (name == "sss_combined" and any(c in SSS_COMPONENTS for c in components)):
             new(group, name, 'OUTPUT', 'NodeSocketColor',
                 description="Component value for the {} AOV (the AOV Output inside writes the same)".format(name))
+    for name in (c for c in SSS_COMPONENTS if c in components):
+        new(group, FACTOR_OUTPUT.format(name), 'OUTPUT', 'NodeSocketColor',
+            description="What the {} attribute is multiplied by (tint, exit map, weight): the light groups' "
+                        "AOVs use it".format(name))
 
     def number(name, default, low, high, description, parent=None, subtype=None):
         item = new(group, name, 'INPUT', 'NodeSocketFloat', parent=parent, description=description)
@@ -331,6 +336,8 @@ def _build(group, components):
                                                       exponent, 1), 3)
         tinted = b.multiply_colors(mix.outputs[2], post_scatter[label], 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
+        b.link(b.scale_color(post_scatter[label], source[COMPONENT_WEIGHT[component]], 4),
+               out(FACTOR_OUTPUT.format(component)))
         b.aov(component, weighted, 4)
         b.link(weighted, out(component))
         sss_sum = weighted if sss_sum is None else b.add_colors(sss_sum, weighted, 4)

@@ -8,7 +8,9 @@ on the Cycles passes the recombination reads (core.recombine.passes_needed):
   is the fraction of the SSS the specular layers let through), and the diffuse passes (the live
   preview renders SSS through Cycles' subsurface, which lands in the diffuse passes);
 * diffuse: Diffuse Direct / Indirect / Color and the ``diffuse`` AOV;
-* specular1/2: Glossy Direct / Indirect / Color and the ``specular1``/``specular2`` AOVs.
+* specular1/2: Glossy Direct / Indirect / Color and the ``specular1``/``specular2`` AOVs;
+* per light group g of the view layer (light_groups.groups): ``<component>_<g>`` for each SSS
+  component and ``sss_combined_<g>``.
 
 Idempotent, additive: it never turns a pass off and never removes or retypes a user's AOV.
 
@@ -19,11 +21,11 @@ with specular 2 muted (the View Layer attribute ``swiss_sss_mute_specular2`` = 1
 glossy passes; its settings follow its view layer at every call. With the option off (or one
 specular layer) our companions are removed; nothing else is.
 """
-from . import material as materials
+from . import light_groups, material as materials
 from ..core.errors import SwissSSSError
 from ..core import recombine, settings as plain_settings
 from ..core.contract import (MATERIAL_COMPONENTS, SPECULAR_MUTE_ATTRIBUTE, SPECULAR_VIEW_LAYER_KEY, SPECULARS,
-                             SSS_COMPONENTS, specular_view_layer_name)
+                             SSS_COMPONENTS, light_group_name, specular_view_layer_name)
 
 VIEW_LAYER_PASS = {
     "Emit": "use_pass_emit", "DiffDir": "use_pass_diffuse_direct", "DiffInd": "use_pass_diffuse_indirect",
@@ -147,18 +149,20 @@ def setup_passes(scene, view_layers=None):
             if other is not None and other.get(SPECULAR_VIEW_LAYER_KEY) != view_layer.name:
                 raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
                                     "companion of {!r}: rename it".format(other.name, view_layer.name))
+    layers = [v for v in (view_layers or main_view_layers(scene)) if not is_specular_companion(v)]
+    groups = {v.name: light_groups.groups(scene, v) for v in layers}     # refuses a bad name first
     enabled, added = [], []
     kept, removed = sync_specular_companions(scene, components)
-    for view_layer in (view_layers or main_view_layers(scene)):
-        if is_specular_companion(view_layer):
-            continue
+    for view_layer in layers:
         for name in passes:
             attribute = VIEW_LAYER_PASS[name]
             if not getattr(view_layer, attribute):
                 setattr(view_layer, attribute, True)
                 enabled.append((view_layer.name, name))
         existing = {aov.name for aov in view_layer.aovs}
-        for name in aovs:
+        sss = [c for c in components if c in SSS_COMPONENTS]
+        for name in aovs + [light_group_name(c, g) for g in groups[view_layer.name]
+                            for c in sss + ["sss_combined"]]:
             if name not in existing:
                 aov = view_layer.aovs.add()
                 aov.name, aov.type = name, 'COLOR'

@@ -33,10 +33,11 @@ import time
 import bpy
 import numpy as np
 
-from . import instances, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples, scatter_maps
+from . import instances, light_groups, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples, scatter_maps
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
-from ..core.contract import COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE
+from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE, SSS_COMPONENTS,
+                             light_group_name)
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
@@ -88,6 +89,8 @@ class _Item:
         self.shared = self.fingerprint = self.queried = None
         self.cached = None
         self.info = {}
+        self.names = list(self.components)   # what it writes: the components, then each light group's share
+        self.group_irradiance = {}           # {light group: (samples, 3)} its bake
 
     @property
     def material(self):
@@ -159,6 +162,13 @@ class PrepassJob:
         if albedo not in ALBEDO_MODES:
             raise SwissSSSError("albedo: 'material' or 'white' (got {!r})".format(albedo))
         self.items = self._plan(objects, selected_only)
+        # Light groups of the view layer whose SSS is split (light_groups.groups); the material
+        # AOVs cover every rendered view layer's groups (a material may render in several).
+        self.light_groups = light_groups.groups(self.scene, self.view_layer)
+        self.scene_light_groups = light_groups.scene_groups(self.scene)
+        for item in self.items:
+            item.names = list(item.components) + [light_group_name(c, g) for g in self.light_groups
+                                                  for c in item.components if c in SSS_COMPONENTS]
         # What the results will be valid for: the scene as it is now, before the prepass's temporary
         # copies, material swaps and hidden originals (the panel, plain renders and caches compare it).
         shared = scene_digest(self.scene, self.view_layer)
@@ -258,7 +268,7 @@ class PrepassJob:
             problem, item.cached = str(error), None
             if not self.cache_only:
                 self.warn("{}; recomputed (the cache is rewritten)".format(error))
-        missing = [c for c in item.components if item.cached is not None and c not in item.cached]
+        missing = [c for c in item.names if item.cached is not None and c not in item.cached]
         if missing:
             problem = "{}: incomplete prepass cache: no {}".format(path, ", ".join(missing))
             if not self.cache_only:
@@ -275,7 +285,8 @@ class PrepassJob:
         pending = [item for item in self.items if item.cached is None]
         if pending:
             start = time.perf_counter()
-            prepass_bake.bake_irradiance(self.context, pending, self.items, self.samples, self.albedo, self._restore)
+            prepass_bake.bake_irradiance(self.context, pending, self.items, self.samples, self.albedo, self._restore,
+                                         self.light_groups)
             for item in pending:
                 item.info["bake_s"] = (time.perf_counter() - start) / len(pending)
         self._done += 1
@@ -284,28 +295,44 @@ class PrepassJob:
     def _step_gather(self):
         for item in self.items:
             if item.cached is None:
-                item.results = {c: np.zeros((len(item.query_positions), 3)) for c in item.components}
+                item.results = {c: np.zeros((len(item.query_positions), 3)) for c in item.names}
+                # The whole light, then each light group's (its own bake, the same gather).
+                sources = [(None, item.irradiance)] + [(g, item.group_irradiance[g]) for g in self.light_groups]
                 for part in item.parts:
                     # The part's areas count its own faces only: a sample of another material's faces
                     # carries none and is left out (light does not cross a material boundary).
                     rows = slice(part.first, part.first + part.count)
-                    gather = ComponentGather(item.positions, part.areas, item.irradiance, item.sides,
-                                             item.query_positions[rows],
-                                             part.luts, part.components, conserve_energy=self.conserve_energy,
-                                             quadrature=self.quadrature, method=self.method,
-                                             lattice_cache=self._lattice_cache, entry_scale=entry_scale(part))
-                    for fraction in gather.steps():
-                        yield self._progress("gathering {} {:.0%}".format(item.obj.name, fraction), fraction)
-                    for component in part.components:
-                        item.results[component][rows] = gather.results[component]
-                    info = dict(gather.info)
-                    if item.several:
-                        item.info.setdefault("materials", {})[part.material.name] = info
-                    item.info.update(info)
+                    components = [c for c in part.components if c in SSS_COMPONENTS]
+                    for group, irradiance in sources:
+                        gather = ComponentGather(item.positions, part.areas, irradiance, item.sides,
+                                                 item.query_positions[rows],
+                                                 part.luts, part.components if group is None else components,
+                                                 conserve_energy=self.conserve_energy,
+                                                 quadrature=self.quadrature, method=self.method,
+                                                 lattice_cache=self._lattice_cache, entry_scale=entry_scale(part))
+                        label = item.obj.name if group is None else "{} (light group {})".format(item.obj.name, group)
+                        for fraction in gather.steps():
+                            yield self._progress("gathering {} {:.0%}".format(label, fraction), fraction)
+                        for component in (part.components if group is None else components):
+                            name = component if group is None else light_group_name(component, group)
+                            item.results[name][rows] = gather.results[component]
+                        if group is None:
+                            info = dict(gather.info)
+                            if item.several:
+                                item.info.setdefault("materials", {})[part.material.name] = info
+                            item.info.update(info)
+                        else:
+                            item.info["light_groups_gather_s"] = item.info.get("light_groups_gather_s", 0.0) + \
+                                gather.info.get("gather_s", 0.0)
+                if self.light_groups:
+                    item.info["light_groups"] = list(self.light_groups)
             self._done += 1
 
     def _step_commit(self):
         start = time.perf_counter()
+        # The light groups' AOV nodes first: the UV route links its images into them.
+        for material in {part.material for item in self.items for part in item.parts}:
+            light_groups.sync_material(material, self.scene_light_groups)
         prepass_results.commit(self.items, self.scene, self.view_layer, self.cache_dir, self.write_cache_files, self.warn,
                                self.report["objects"])
         self.report["commit_s"] = time.perf_counter() - start

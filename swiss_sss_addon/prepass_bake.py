@@ -2,7 +2,8 @@
 the prepass's bake samples and one fixed seed (the same noise pattern every frame).
 
 DIFFUSE direct + indirect, no colour filter, to a FLOAT_COLOR point attribute of each temporary
-copy: B = E/π (BLENDER_NOTES.md §4). Meanwhile every S(wi)SS material renders as a Lambert of its
+copy: B = E/π (BLENDER_NOTES.md §4); then the same bake once per light group, with only that
+group's emitters lighting (``light_groups``). Meanwhile every S(wi)SS material renders as a Lambert of its
 albedo (``core.prepass_math.bake_albedo``) and the originals are hidden from rendering. Each
 temporary change registers its undo in ``restore`` (callables run in reverse by the job's cleanup),
 so the scene comes back as it was, also on error or cancel.
@@ -11,6 +12,7 @@ import bpy
 import numpy as np
 
 from . import compat
+from .light_groups import isolated
 from ..core import prepass_math as pm
 from ..core.contract import LAYERS
 from ..core.errors import SwissSSSError
@@ -25,8 +27,18 @@ MAP_ATTRIBUTE = "swiss_sss_prepass_map_{}"      # + layer key: the Scatter Map a
 BAKE_SEED = 0
 
 
-def bake_irradiance(context, items, all_items, samples, albedo, restore):
-    """Bake ``items`` (those not read from the cache); ``all_items`` are hidden from rendering."""
+def _bake_diffuse(context, scene, view_layer, temps, what):
+    with context.temp_override(scene=scene, view_layer=view_layer, active_object=temps[0],
+                                    object=temps[0], selected_objects=temps, selected_editable_objects=temps):
+        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'},
+                                     target='VERTEX_COLORS', use_selected_to_active=False, use_clear=True)
+    if 'FINISHED' not in result:
+        raise SwissSSSError("{} did not finish ({})".format(what, result))
+
+
+def bake_irradiance(context, items, all_items, samples, albedo, restore, light_groups=()):
+    """Bake ``items`` (those not read from the cache); ``all_items`` are hidden from rendering.
+    Then once per light group in ``light_groups``, into ``item.group_irradiance[group]``."""
     scene, view_layer = context.scene, context.view_layer
     for item in items:
         scene.collection.objects.link(item.temp)
@@ -56,14 +68,15 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore):
     # re-randomise the bake's noise per frame, and the SSS would flicker (tools/bench_temporal.py).
     cycles.seed = BAKE_SEED
     cycles.use_animated_seed = False
-    with context.temp_override(scene=scene, view_layer=view_layer, active_object=temps[0],
-                                    object=temps[0], selected_objects=temps, selected_editable_objects=temps):
-        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'},
-                                     target='VERTEX_COLORS', use_selected_to_active=False, use_clear=True)
-    if 'FINISHED' not in result:
-        raise SwissSSSError("the Cycles bake did not finish ({})".format(result))
+    _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake")
     for item in items:
         item.irradiance = _read(item.temp.data, item.bake_attribute)
+    # Per light group: the same bake with only the group's emitters lighting (light_groups.isolated).
+    for group in light_groups:
+        with isolated(scene, view_layer, group, restore):
+            _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of light group {!r}".format(group))
+        for item in items:
+            item.group_irradiance[group] = _read(item.temp.data, item.bake_attribute)
     for layer_key in LAYERS:
         mapped = [(item, part) for item in items for part in item.parts if layer_key in part.maps]
         if mapped:

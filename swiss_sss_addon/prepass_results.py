@@ -12,6 +12,7 @@ from . import compat, nodes, prepass_transfer as transfer
 from ..core import exr, prepass_math as pm, uv_route
 from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name
 from ..core.errors import ExrError
+from .light_groups import HELPER_MARK
 from .material import group_nodes
 from .prepass_cache import cache_digest, cache_path
 from .prepass_samples import corner_arrays
@@ -20,6 +21,7 @@ from .scene_state import scene_fingerprint
 TEXTURE_NODE = "SwissSSS prepass texture "   # + component (UV route)
 UV_NODE = "SwissSSS prepass UV"
 IMAGE_MARK = "swiss_sss_prepass_image"
+LIGHT_GROUP_NAMES_PROPERTY = "swiss_sss_light_group_attributes"   # object: the light-group attributes we wrote
 
 
 def commit(items, scene, view_layer, folder, write_cache_files, warn, report):
@@ -38,10 +40,10 @@ def commit(items, scene, view_layer, folder, write_cache_files, warn, report):
         obj[PREPASS_HASH_PROPERTY] = item.digest
         obj[PREPASS_SCENE_PROPERTY] = item.fingerprint
         item.info["components"] = list(item.components)
-        if write_cache_files and item.cached is None and item.components:
+        if write_cache_files and item.cached is None and item.names:
             path = cache_path(folder, obj, frame)
             try:
-                exr.write_cache(path, {c: item.queried[c] for c in item.components},
+                exr.write_cache(path, {c: item.queried[c] for c in item.names},
                                 cache_digest(item.digest, item.fingerprint), frame)
                 item.info["cache"] = path
             except (ExrError, OSError, RuntimeError) as error:  # a cache is optional: warn, keep the results
@@ -72,8 +74,8 @@ def _write_results(item):
         domain = 'CORNER'
     else:
         if item.query_index is not None:
-            transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.components})
-            evaluated = {c: results[c][item.query_index] for c in item.components}   # base-mesh fallback
+            transfer.write(obj, item.evaluated_points, {c: results[c] for c in item.names})
+            evaluated = {c: results[c][item.query_index] for c in item.names}   # base-mesh fallback
         else:
             transfer.remove(obj)
             evaluated = results
@@ -82,7 +84,7 @@ def _write_results(item):
     colors = mesh.color_attributes
     active_name = colors.active_color_name if colors.active_color else None
     render_name = colors[colors.render_color_index].name if 0 <= colors.render_color_index < len(colors) else None
-    for component in item.components:
+    for component in item.names:
         values = np.ones((count, 4), np.float32)
         values[:, :3] = pm.sanitize(evaluated[component])[:count]
         attribute = colors.get(component)
@@ -92,6 +94,11 @@ def _write_results(item):
         if attribute is None:
             attribute = colors.new(component, 'FLOAT_COLOR', domain)
         attribute.data.foreach_set("color", values.ravel())
+    written = [n for n in item.names if n not in item.components]
+    for stale in obj.get(LIGHT_GROUP_NAMES_PROPERTY, ()):      # ours from a light group that is gone
+        if stale not in written and stale in colors:
+            colors.remove(colors[stale])
+    obj[LIGHT_GROUP_NAMES_PROPERTY] = written
     flag = mesh.attributes.get(PREPASS_FLAG)
     if flag is None:
         flag = mesh.attributes.new(PREPASS_FLAG, 'FLOAT', 'POINT')
@@ -118,7 +125,7 @@ def corner_results(item, results, corner_vertex, corner_slot):
         rows[mine] = row_of[corner_vertex[mine]]
     found = rows >= 0
     out = {}
-    for component in item.components:
+    for component in item.names:
         values = np.zeros((len(rows), 3), np.float64)
         values[found] = np.asarray(results[component])[rows[found], :3]
         out[component] = values
@@ -149,7 +156,8 @@ def commit_uv(item, results):
         uv_node.location = (group.location.x - 600, group.location.y - 400)
     uv_node.uv_map = uv["map"]
     images = {}
-    for number, component in enumerate(item.components):
+    helpers = [n for n in tree.nodes if n.get(HELPER_MARK)]
+    for number, component in enumerate(item.names):
         pixels = uv_route.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
         name = datablock_name("SwissSSS {} {}".format(obj.name, component))
         image = bpy.data.images.get(name)
@@ -171,8 +179,10 @@ def commit_uv(item, results):
             node.location = (group.location.x - 300, group.location.y - 300 * number - 400)
         node.image, node.interpolation, node.extension = image, 'Linear', 'EXTEND'
         tree.links.new(uv_node.outputs[0], node.inputs[0])
-        for target in group_nodes(item.material):
-            tree.links.new(compat.socket(node.outputs, "Color"),
-                           next(s for s in target.inputs if s.name == nodes.TEXTURE_INPUT.format(component)))
+        # The components into the S(wi)SS group, the light groups' shares into the light-group helper.
+        for target in (group_nodes(item.material) if component in item.components else helpers):
+            socket = next((s for s in target.inputs if s.name == nodes.TEXTURE_INPUT.format(component)), None)
+            if socket is not None:
+                tree.links.new(compat.socket(node.outputs, "Color"), socket)
         images[component] = image.name
     item.info["images"] = images

@@ -20,13 +20,14 @@ MODIFIER_NAME = "S(wi)SS Prepass"
 MARK = "swiss_sss_prepass_transfer"
 CARRIER_PREFIX = "SwissSSS prepass data "
 DOMAIN_KEY = "swiss_sss_domain"
+NAMES_KEY = "swiss_sss_names"          # the attributes it transfers: the components and light groups' shares
 
 
 def _enabled(sockets, name):
     return next(s for s in sockets if s.name == name and s.enabled)
 
 
-def ensure_group(obj, carrier, domain='POINT'):
+def ensure_group(obj, carrier, domain='POINT', names=SSS_COMPONENTS):
     """The object's transfer group (one per object: its Object Info node names the carrier).
 
     domain 'POINT': each evaluated vertex takes the carrier point nearest to it; 'CORNER' (an
@@ -34,7 +35,10 @@ def ensure_group(obj, carrier, domain='POINT'):
     its index (the carrier holds one point per corner of the evaluated mesh the prepass saw)."""
     name = datablock_name("{} {}".format(GROUP_NAME, obj.name))
     group = bpy.data.node_groups.get(name)
-    if group is not None and group.get(MARK) == GROUP_VERSION and group.get(DOMAIN_KEY, 'POINT') == domain:
+    names = list(names)
+    names_key = " ".join(names)
+    if group is not None and group.get(MARK) == GROUP_VERSION and group.get(DOMAIN_KEY, 'POINT') == domain and \
+            group.get(NAMES_KEY, " ".join(SSS_COMPONENTS)) == names_key:
         info = next(n for n in group.nodes if n.bl_idname == "GeometryNodeObjectInfo")
         info.inputs["Object"].default_value = carrier
         return group
@@ -60,7 +64,7 @@ def ensure_group(obj, carrier, domain='POINT'):
     else:
         index = n.new("GeometryNodeInputIndex").outputs[0]
     geometry = group_in.outputs[0]
-    for x, name in enumerate(SSS_COMPONENTS + (PREPASS_FLAG,)):
+    for x, name in enumerate(names + [PREPASS_FLAG]):
         data_type = 'FLOAT' if name == PREPASS_FLAG else 'FLOAT_COLOR'
         read = n.new("GeometryNodeInputNamedAttribute")
         read.data_type = data_type
@@ -81,6 +85,7 @@ def ensure_group(obj, carrier, domain='POINT'):
     links.new(geometry, group_out.inputs[0])
     group[MARK] = GROUP_VERSION
     group[DOMAIN_KEY] = domain
+    group[NAMES_KEY] = names_key
     return group
 
 
@@ -118,7 +123,8 @@ def write(obj, points, values, domain='POINT'):
     modifier = obj.modifiers.get(MODIFIER_NAME)
     if modifier is None or modifier.type != 'NODES':
         modifier = obj.modifiers.new(MODIFIER_NAME, 'NODES')
-    modifier.node_group = ensure_group(obj, carrier, domain)
+    names = list(SSS_COMPONENTS) + [n for n in values if n not in SSS_COMPONENTS]
+    modifier.node_group = ensure_group(obj, carrier, domain, names)
     while obj.modifiers[-1] != modifier:
         index = list(obj.modifiers).index(modifier)
         obj.modifiers.move(index, len(obj.modifiers) - 1)

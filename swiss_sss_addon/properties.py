@@ -166,6 +166,11 @@ class SWISS_SSS_PG_scene(bpy.types.PropertyGroup):
     prepass_samples: IntProperty(
         name="Prepass Samples", default=DEFAULT_BAKE_SAMPLES, min=1, soft_max=256, max=MAX_BAKE_SAMPLES,
         description="Cycles samples of the irradiance bake when a plain render runs the prepass")
+    light_group_passes: BoolProperty(
+        name="Light Group SSS Passes", default=True,
+        description="When the view layer has Light Groups, the prepass bakes and gathers each group's light "
+                    "apart (one more bake and gather per group) and writes <component>_<group> passes, which the "
+                    "compositor regrades per group")
     exact_specular: BoolProperty(
         name="Exact Specular Passes", default=False,
         description="Separate the two specular layers' light exactly for any roughness: each view layer is "

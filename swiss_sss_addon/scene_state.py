@@ -14,7 +14,7 @@ import json
 import bpy
 import numpy as np
 
-from . import changes, compat, instances, lut_images, material as materials, scatter_maps
+from . import changes, compat, instances, light_groups, lut_images, material as materials, scatter_maps
 from .prepass_scene import TEMP_PREFIX, prepass_objects, prepass_view_layers, view_layer_of
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
@@ -131,7 +131,8 @@ def scene_digest(scene, view_layer=None):
             shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
                                                    "angle") if isinstance(getattr(d, k, None), (int, float))]
             lights.append([other.name, d.type, _matrix(other), _rounded_values(d.color), _rounded_values([d.energy]),
-                           _rounded_values(shape), _tree_digest(compat.shading_nodes(d))])
+                           _rounded_values(shape), _tree_digest(compat.shading_nodes(d)),
+                           getattr(other, "lightgroup", ""), bool(getattr(other, "visible_diffuse", True))])
         elif other.type in GEOMETRY_TYPES or (other.instance_type == 'COLLECTION' and other.instance_collection):
             # Placement and evaluated bounds of everything that shadows or bounces light; the
             # S(wi)SS objects' own vertices too (their samples move with them).
@@ -147,7 +148,12 @@ def scene_digest(scene, view_layer=None):
     parts["objects"] = [names, hashlib.sha1(np.asarray(numbers, np.float32).tobytes()).hexdigest()]
     world = scene.world
     if world is not None:
-        parts["world"] = [_rounded_values(world.color), _tree_digest(compat.shading_nodes(world))]
+        parts["world"] = [_rounded_values(world.color), _tree_digest(compat.shading_nodes(world)),
+                          getattr(world, "lightgroup", "")]
+    # The light groups whose SSS the prepass splits (light_groups.groups: their members count too).
+    parts["light_groups"] = light_groups.groups(scene, view_layer, check=False)
+    parts["light_group_members"] = sorted([o.name, o.lightgroup] for o in view_layer.objects
+                                          if o is not None and getattr(o, "lightgroup", "") and o.type != 'LIGHT')
     return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
 
 
