@@ -76,10 +76,21 @@ class ComponentGather:
             # dense quadrature); more than the profile's total happens in thin and concave parts.
             # One traversal for every table.
             keys = list(by_table)
-            weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
-                                             np.zeros(len(self.positions), np.int8), self.positions,
-                                             {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
-                                             method=self.method)
+            # A function of the geometry and tables only: the gathers of one object's light groups
+            # (the same samples, another irradiance) share it through the lattice cache.
+            digest = hashlib.sha1(np.ascontiguousarray(self.positions, np.float64).tobytes() +
+                                  np.ascontiguousarray(self.areas, np.float64).tobytes()).hexdigest()
+            cache_key = ("energy", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
+            # Only the last one is kept (memory: one object's weights at a time).
+            hit = self.lattice_cache.get("energy")
+            if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
+                weights = hit[2]
+            else:
+                weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
+                                                 np.zeros(len(self.positions), np.int8), self.positions,
+                                                 {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
+                                                 method=self.method)
+                self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
         for number, key in enumerate(by_table):
             power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
             if weights is not None:
