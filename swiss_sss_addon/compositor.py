@@ -12,6 +12,7 @@ from . import compat, light_groups as scene_light_groups, passes, prepass_scene
 from ..core import recombine
 from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS, datablock_name, light_group_name
 from ..core.output import check_output_dir
+from .view_layers import is_specular_companion, rendered_view_layers
 
 NODE_MARK = "swiss_sss"
 VERSION_KEY = "swiss_sss_template_version"
@@ -369,7 +370,7 @@ def _wire_specular_companion(tree, scene, view_layer, node, location):
 def wired_view_layers(scene):
     """The view layers build_compositor wires: every rendered view layer (``use`` on, our
     companions left out) that renders an S(wi)SS object; the first view layer when none does."""
-    layers = [v for v in prepass_scene.rendered_view_layers(scene) if prepass_scene.prepass_objects(scene, v)]
+    layers = [v for v in rendered_view_layers(scene) if prepass_scene.prepass_objects(scene, v)]
     return layers or scene.view_layers[:1]
 
 
@@ -471,7 +472,7 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     if file_output_dir is not None:
         file_output_dir = check_output_dir(bpy.path.abspath(file_output_dir), unsaved_file=not bpy.data.filepath,
                                                   as_typed=file_output_dir, label="Components Folder")
-    if view_layer is not None and passes.is_specular_companion(view_layer):     # the view layer it serves
+    if view_layer is not None and is_specular_companion(view_layer):     # the view layer it serves
         view_layer = scene.view_layers.get(view_layer[SPECULAR_VIEW_LAYER_KEY])
     layers = wired_view_layers(scene)
     if view_layer is not None and view_layer.name not in {v.name for v in layers}:

@@ -16,7 +16,9 @@ group reads its components.
 import bpy
 
 from . import compat
+from .material import group_nodes
 from .nodes import FACTOR_OUTPUT, TEXTURE_INPUT
+from .view_layers import rendered_view_layers
 from ..core.contract import LIGHT_GROUP_NAME_MAX, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name, light_group_name
 from ..core.errors import SwissSSSError
 
@@ -64,7 +66,6 @@ def groups(scene, view_layer, check=True):
 
 def scene_groups(scene):
     """The light groups of every rendered view layer (groups), in first-seen order."""
-    from .prepass_scene import rendered_view_layers
     out = []
     for view_layer in rendered_view_layers(scene):
         out.extend(g for g in groups(scene, view_layer) if g not in out)
@@ -200,7 +201,6 @@ def _helper_tree(components, group_names):
 def sync_material(material, group_names):
     """Give ``material`` the AOV Output nodes of ``group_names`` (beside each S(wi)SS group node),
     or take ours away when there are none. Returns the helper nodes."""
-    from .material import group_nodes
     tree = material.node_tree
     ours = [n for n in tree.nodes if n.get(HELPER_MARK)]
     main = group_nodes(material)

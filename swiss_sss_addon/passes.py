@@ -22,6 +22,7 @@ glossy passes; its settings follow its view layer at every call. With the option
 specular layer) our companions are removed; nothing else is.
 """
 from . import light_groups, material as materials
+from .view_layers import is_specular_companion, main_view_layers
 from ..core.errors import SwissSSSError
 from ..core import recombine, settings as plain_settings
 from ..core.contract import (MATERIAL_COMPONENTS, SPECULAR_MUTE_ATTRIBUTE, SPECULAR_VIEW_LAYER_KEY, SPECULARS,
@@ -58,16 +59,6 @@ COPIED_SETTINGS = ("use", "samples", "use_sky", "use_solid", "use_strand", "use_
                    "pass_alpha_threshold", "material_override", "world_override")
 COPIED_COLLECTION_FLAGS = ("exclude", "holdout", "indirect_only")
 GLOSSY_PASSES = ("GlossDir", "GlossInd", "GlossCol")
-
-
-def is_specular_companion(view_layer):
-    """Whether ``view_layer`` is the companion of exact specular passes (ours, not the artist's)."""
-    return view_layer.get(SPECULAR_VIEW_LAYER_KEY) is not None
-
-
-def main_view_layers(scene):
-    """The scene's view layers without our companions."""
-    return [v for v in scene.view_layers if not is_specular_companion(v)]
 
 
 def specular_companion(scene, view_layer):

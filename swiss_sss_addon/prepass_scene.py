@@ -10,6 +10,7 @@ from ..core import settings as plain_settings
 from ..core.contract import PREPASS_FLAG, SSS_COMPONENTS
 from ..core.errors import SwissSSSError
 from .material import read_settings, swiss_materials
+from .view_layers import rendered_view_layers
 
 RESULT_DOMAINS = ("POINT", "CORNER")   # one S(wi)SS material on the object: point; several: face corner
 TEMP_PREFIX = "SwissSSS prepass "      # the prepass's temporary copies (prepass_samples)
@@ -26,15 +27,6 @@ def prepass_objects(scene, view_layer, selected_only=False):
             continue
         out.append(obj)
     return out
-
-
-def rendered_view_layers(scene):
-    """The view layers a render of ``scene`` renders that are the artist's (``use`` on; our
-    companion view layers of exact specular passes left out), in the scene's order; the first
-    view layer when none is on."""
-    from .passes import main_view_layers       # passes -> material; imported here: no cycle at load
-    main = main_view_layers(scene)
-    return [v for v in main if v.use] or main[:1]
 
 
 def prepass_view_layers(scene, selected_only=False):

@@ -212,6 +212,7 @@ class SWISS_SSS_PT_render(bpy.types.Panel):
         layout.prop(settings, "plain_renders")
         layout.prop(settings, "prepass_samples")
         layout.prop(settings, "exact_specular")
+        layout.prop(settings, "light_group_passes")
         column = layout.column(align=True)
         column.operator("swiss_sss.render_image", icon='RENDER_STILL')
         column.operator("swiss_sss.render", icon='RENDER_ANIMATION')

@@ -53,7 +53,7 @@ def two_layer_scene():
 def test_every_view_layer_gets_prepass_passes_and_its_own_recombine(swiss_sss, tmp_path):
     scene, cubes, front, back, idle = two_layer_scene()
     prepass_scene, scene_state = module("prepass_scene"), module("scene_state")
-    assert [v.name for v in prepass_scene.rendered_view_layers(scene)] == ["Front", "Back"]
+    assert [v.name for v in module("view_layers").rendered_view_layers(scene)] == ["Front", "Back"]
     assert [(v.name, [o.name for o in objs]) for v, objs in prepass_scene.prepass_view_layers(scene)] == [
         ("Front", ["Left"]), ("Back", ["Right"])]
     assert module("compositor").wired_view_layers(scene) == [front, back]
@@ -135,7 +135,7 @@ def test_exact_specular_companions_per_view_layer(swiss_sss, tmp_path):
     assert not scene.view_layers[contract.specular_view_layer_name("Idle")].use     # follows its view layer
     built = module("compositor").build_compositor(scene, file_output_dir=str(tmp_path))
     assert built["view_layers"]["Front"]["exact_specular"] and built["view_layers"]["Back"]["exact_specular"]
-    assert [v.name for v in module("prepass_scene").rendered_view_layers(scene)] == ["Front", "Back"]
+    assert [v.name for v in module("view_layers").rendered_view_layers(scene)] == ["Front", "Back"]
     tree = module("compat").scene_compositor_tree(scene)
     rl = {n.get("swiss_sss_view_layer"): n.layer for n in tree.nodes if n.get("swiss_sss") == "render_layers_specular"}
     assert rl == {"Front": contract.specular_view_layer_name("Front"), "Back": contract.specular_view_layer_name("Back")}
