@@ -41,6 +41,7 @@ def specular_view_layer_name(view_layer_name):
 # group names are letters, digits and "_" in Blender, up to 63 characters). The same name is the
 # prepass attribute, the shader AOV and the EXR layer; "sss_combined_<group>" is the group's sum.
 LIGHT_GROUP_NAME_MAX = 63 - len("sss_combined_")   # so every name stays within Blender's 63 bytes
+UNGROUPED = "ungrouped"      # the light in no group: sss_combined_ungrouped (a light group of this name is refused)
 
 
 def light_group_name(component, group):

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import exr
 from . import recombine
-from .contract import SPECULARS, SSS_COMPONENTS, light_group_name, specular_view_layer_name
+from .contract import SPECULARS, SSS_COMPONENTS, UNGROUPED, light_group_name, specular_view_layer_name
 from .errors import ExrError, GradeError
 
 PROG = "swiss_regrade"
@@ -81,7 +81,8 @@ def specular_lights(passes, specular_passes=None):
 def light_groups(passes):
     """The light groups whose SSS passes an EXR holds (its sss_combined_<group> AOVs), sorted."""
     prefix = "sss_combined_"
-    return sorted(name[len(prefix):] for name in passes if name.startswith(prefix) and len(name) > len(prefix))
+    return sorted(name[len(prefix):] for name in passes if name.startswith(prefix) and len(name) > len(prefix)
+                  and name[len(prefix):] != UNGROUPED)
 
 
 def regrade(passes, grade=None, specular_passes=None):
@@ -93,14 +94,23 @@ def regrade(passes, grade=None, specular_passes=None):
     shape = passes["Combined"].shape
     groups = light_groups(passes)
     transmitted = _safe_divide(exr.rgb(passes, "Emit", shape), exr.rgb(passes, "sss_combined", shape))
+    sets = groups + [UNGROUPED] if groups else []
+    shares = {g: {k: exr.rgb(passes, light_group_name(k, g), shape) for k in SSS_COMPONENTS} for g in groups}
+    if groups:                                 # the light in no group: the total minus the groups
+        shares[UNGROUPED] = {}
+        for name in SSS_COMPONENTS:
+            grouped = None
+            for group in groups:
+                grouped = shares[group][name] if grouped is None else grouped + shares[group][name]
+            shares[UNGROUPED][name] = exr.rgb(passes, name, shape) - grouped
     group_gain = {}
-    for group in groups:
+    for group in sets:
         weight, tint = grade.get(recombine.light_group_key(group), (1.0, (1.0, 1.0, 1.0, 1.0)))
         group_gain[group] = np.asarray(tint[:3], np.float32) * np.float32(weight)
     change = {}                                # Δ_k of core.recombine, in the compositor's order
     for name in SSS_COMPONENTS:
-        for group in groups:
-            term = (group_gain[group] - np.float32(1.0)) * exr.rgb(passes, light_group_name(name, group), shape)
+        for group in sets:
+            term = (group_gain[group] - np.float32(1.0)) * shares[group][name]
             change[name] = term if name not in change else change[name] + term
     layer_light = dict(zip(SPECULARS, specular_lights(passes, specular_passes)))
     gains = {key: np.float32(grade[key][0]) * np.asarray(grade[key][1][:3], np.float32) for key in SPECULARS}
@@ -126,11 +136,10 @@ def regrade(passes, grade=None, specular_passes=None):
     for name in SSS_COMPONENTS:
         sss = out[name] if sss is None else sss + out[name]
     out["sss_combined"] = sss
-    for group in groups:
+    for group in sets:
         total = None
         for name in SSS_COMPONENTS:
-            value = exr.rgb(passes, light_group_name(name, group), shape)
-            total = value if total is None else total + value
+            total = shares[group][name] if total is None else total + shares[group][name]
         out[light_group_name("sss_combined", group)] = (total * transmitted) * group_gain[group]
     alpha = passes["Combined"][..., 3:4] if passes["Combined"].shape[-1] >= 4 else np.ones_like(image[..., :1])
     out["Image"] = np.concatenate([image, alpha.astype(np.float32)], axis=-1)
@@ -215,13 +224,14 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
     companion = specular_view_layer_name(layer)
     specular_passes = exr.read_passes(input_path, companion, layers)[1] if companion in layers else None
     groups = light_groups(passes)
-    unknown = sorted(k[1:] for k in (grade or {}) if k.startswith(recombine.LIGHT_GROUP_PREFIX) and k[1:] not in groups)
+    unknown = sorted(k[1:] for k in (grade or {}) if k.startswith(recombine.LIGHT_GROUP_PREFIX)
+                     and k[1:] not in (groups + [UNGROUPED] if groups else []))
     if unknown:
         raise GradeError("{}: no light group {} in view layer {!r} (its light groups: {})".format(
             input_path, ", ".join(repr(g) for g in unknown), layer, ", ".join(groups) or "none"))
     out = regrade(passes, grade, specular_passes)
     ordered = {name: out[name] for name in list(recombine.FILE_OUTPUT_LAYERS) + [
-        light_group_name("sss_combined", g) for g in groups]}
+        light_group_name("sss_combined", g) for g in (groups + [UNGROUPED] if groups else [])]}
     exr.write_layers(output_path, ordered)
     return {"view_layer": layer, "missing": missing_inputs(passes), "layers": list(ordered),
             "exact_specular": specular_passes is not None, "light_groups": groups}

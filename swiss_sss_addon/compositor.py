@@ -10,7 +10,7 @@ import bpy
 
 from . import compat, light_groups as scene_light_groups, passes, prepass_scene
 from ..core import recombine
-from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS, datablock_name, light_group_name
+from ..core.contract import SPECULAR_VIEW_LAYER_KEY, SPECULARS, UNGROUPED, datablock_name, light_group_name
 from ..core.output import check_output_dir
 from .view_layers import is_specular_companion, rendered_view_layers
 
@@ -226,14 +226,16 @@ LIGHT_GROUPS_KEY = "swiss_sss_light_groups"   # on the tree: its light groups an
 
 
 def light_group_outputs(groups):
-    """The Light Groups group's per-group outputs (File Output layers): sss_combined_<group>."""
-    return [light_group_name("sss_combined", g) for g in groups]
+    """The Light Groups group's per-group outputs (File Output layers): sss_combined_<group>, and
+    sss_combined_ungrouped for the light in no group."""
+    return [light_group_name("sss_combined", g) for g in list(groups) + [UNGROUPED]]
 
 
 def _build_light_groups(tree, groups):
-    """Inputs: Emission, sss_combined, each <component>_<group> AOV; per group a Weight and a
-    Tint. Outputs: each component's Light Group Change Δ_k (core.recombine), and per group
-    sss_combined_<group> = weight × tint × Σ_k AOV_{k,g} × T (its SSS in the beauty)."""
+    """Inputs: Emission, sss_combined, the SSS AOVs and each <component>_<group> AOV; per group, and
+    for the light in no group ("ungrouped": AOV_k − Σ_g AOV_{k,g}), a Weight and a Tint. Outputs:
+    each component's Light Group Change Δ_k (core.recombine), and per set sss_combined_<set> =
+    weight × tint × Σ_k share × T (its SSS in the beauty)."""
     tree.nodes.clear()
     compat.clear_interface(tree)
     new = compat.new_interface_socket
@@ -243,17 +245,19 @@ def _build_light_groups(tree, groups):
     for name in light_group_outputs(groups):
         new(tree, name, 'OUTPUT', 'NodeSocketColor', description="The light group's SSS in the beauty, weighted")
     passes = compat.new_interface_panel(tree, "Passes", default_closed=True)
-    for name in ("Emission", "sss_combined") + tuple(light_group_name(c, g) for g in groups
-                                                     for c in recombine.SSS_COMPONENTS):
+    for name in ("Emission", "sss_combined") + recombine.SSS_COMPONENTS + tuple(
+            light_group_name(c, g) for g in groups for c in recombine.SSS_COMPONENTS):
         item = new(tree, name, 'INPUT', 'NodeSocketColor', parent=passes, description="From Render Layers")
         item.default_value = (0.0, 0.0, 0.0, 1.0)
-    for group in groups:
-        panel = compat.new_interface_panel(tree, "Light Group " + group)
+    sets = list(groups) + [UNGROUPED]
+    for group in sets:
+        panel = compat.new_interface_panel(tree, "Light in No Group" if group == UNGROUPED else "Light Group " + group)
         item = new(tree, recombine.weight_socket(group), 'INPUT', 'NodeSocketFloat', parent=panel,
-                   description="Weight of light group {}'s SSS (1 = as rendered)".format(group))
+                   description="Weight of the SSS of {} (1 = as rendered)".format(
+                       "the light in no group" if group == UNGROUPED else "light group " + group))
         item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
         item = new(tree, recombine.tint_socket(group), 'INPUT', 'NodeSocketColor', parent=panel,
-                   description="Tint of light group {}'s SSS".format(group))
+                   description="Tint of that SSS")
         item.default_value = (1.0, 1.0, 1.0, 1.0)
     group_in = tree.nodes.new("NodeGroupInput")
     group_in.location = (-2 * COLUMN, 0)
@@ -263,21 +267,24 @@ def _build_light_groups(tree, groups):
     dst = {s.name: s for s in group_out.inputs if s.name}
     one = _constant(tree, (1.0, 1.0, 1.0), (0, 300))
     transmitted = _vector_math(tree, 'DIVIDE', src["Emission"], src["sss_combined"], (0, 200))
+    shares = {g: {k: src[light_group_name(k, g)] for k in recombine.SSS_COMPONENTS} for g in groups}
+    shares[UNGROUPED] = {}
+    for row, k in enumerate(recombine.SSS_COMPONENTS):    # the light in no group: the total minus the groups
+        grouped = _sum(tree, [shares[g][k] for g in groups], 0, -600 - 60 * row)
+        shares[UNGROUPED][k] = _vector_math(tree, 'SUBTRACT', src[k], grouped, (COLUMN, -600 - 60 * row))
     gains = {}
-    for row, group in enumerate(groups):
+    for row, group in enumerate(sets):
         gain = _vector_math(tree, 'SCALE', src[recombine.tint_socket(group)], src[recombine.weight_socket(group)],
                             (COLUMN, -200 * row))
         gains[group] = _vector_math(tree, 'SUBTRACT', gain, one, (COLUMN + 40, -200 * row))
-        total = _sum(tree, [src[light_group_name(c, group)] for c in recombine.SSS_COMPONENTS], 2 * COLUMN,
-                     -200 * row)
+        total = _sum(tree, [shares[group][c] for c in recombine.SSS_COMPONENTS], 2 * COLUMN, -200 * row)
         graded = _vector_math(tree, 'MULTIPLY', _vector_math(tree, 'MULTIPLY', total, transmitted,
                                                              (3 * COLUMN, -200 * row)), gain, (4 * COLUMN, -200 * row))
         _output(tree, graded, dst[light_group_name("sss_combined", group)])
     for row, name in enumerate(recombine.SSS_COMPONENTS):
         change = None
-        for group in groups:
-            term = _vector_math(tree, 'MULTIPLY', gains[group], src[light_group_name(name, group)],
-                                (3 * COLUMN, 400 + 60 * row))
+        for group in sets:
+            term = _vector_math(tree, 'MULTIPLY', gains[group], shares[group][name], (3 * COLUMN, 400 + 60 * row))
             change = term if change is None else _vector_math(tree, 'ADD', change, term, (4 * COLUMN, 400 + 60 * row))
         _output(tree, change, dst[recombine.light_group_change_socket(name)])
 
@@ -286,7 +293,7 @@ def ensure_light_groups_tree(view_layer_name, groups):
     """The view layer's "S(wi)SS Light Groups (<view layer>)" compositor group for ``groups``,
     built when missing or made for other groups."""
     name = datablock_name("{} ({})".format(LIGHT_GROUPS_NAME, view_layer_name))
-    key = "{}|{}".format(recombine.TEMPLATE_VERSION, " ".join(groups))
+    key = "{}|2|{}".format(recombine.TEMPLATE_VERSION, " ".join(groups))     # 2: the light in no group
     tree = bpy.data.node_groups.get(name)
     if tree is not None and tree.bl_idname == "CompositorNodeTree" and tree.get(LIGHT_GROUPS_KEY) == key:
         return tree

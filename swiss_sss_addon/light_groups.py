@@ -19,7 +19,8 @@ from . import compat
 from .material import group_nodes
 from .nodes import FACTOR_OUTPUT, TEXTURE_INPUT
 from .view_layers import rendered_view_layers
-from ..core.contract import LIGHT_GROUP_NAME_MAX, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name, light_group_name
+from ..core.contract import (LIGHT_GROUP_NAME_MAX, SSS_COMPONENTS, UNGROUPED, UV_ROUTE_FLAG, datablock_name,
+                             light_group_name)
 from ..core.errors import SwissSSSError
 
 HELPER_NAME = "S(wi)SS Light Groups"
@@ -57,6 +58,10 @@ def groups(scene, view_layer, check=True):
     used = _members(scene, view_layer)
     out = [g.name for g in view_layer.lightgroups if used.get(g.name)]
     for name in out if check else ():
+        if name == UNGROUPED:
+            raise SwissSSSError("light group {!r} of view layer {!r}: the name is S(wi)SS's for the light in no "
+                                "group (sss_combined_{}); rename the light group".format(name, view_layer.name,
+                                                                                          UNGROUPED))
         if len(name.encode("utf-8")) > LIGHT_GROUP_NAME_MAX:
             raise SwissSSSError("light group {!r} of view layer {!r}: the name is longer than {} characters, too "
                                 "long for its SSS pass names (sss_combined_<group>); shorten it".format(

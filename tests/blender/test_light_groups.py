@@ -158,6 +158,7 @@ def test_compositor_regrades_one_light_groups_sss(swiss_sss, tmp_path):
     assert on_cube.sum() > 50
     np.testing.assert_allclose(layer_of("sss_combined_key") + layer_of("sss_combined_rim"), layer_of("sss_combined"),
                                atol=1e-5)   # every light is in a group: nothing is left ungrouped
+    assert np.abs(layer_of("sss_combined_ungrouped")).max() <= 1e-5
 
     node.inputs[recombine.weight_socket("rim")].default_value = 0.0
     graded = _render(scene, str(tmp_path / "no_rim.exr"))
@@ -186,3 +187,37 @@ def test_compositor_regrades_one_light_groups_sss(swiss_sss, tmp_path):
     assert relative <= 0.01
     # ... and the rim light's share is well above that tolerance: the test can fail.
     assert sss_without_rim[on_cube].mean() < 0.97 * layer_of("sss_combined")[on_cube].mean()
+
+
+def test_the_light_in_no_group_is_its_own_set(swiss_sss, tmp_path):
+    """The rim light in no group: its SSS is sss_combined_ungrouped, regraded by @ungrouped."""
+    scene, cube, key, rim = lit_scene()
+    rim.lightgroup = ""
+    api, regrade = module("api"), core("regrade")
+    scene.swiss_sss.plain_renders = 'OFF'
+    assert prepass()["objects"]["Cube"]["light_groups"] == ["key"]
+    api.setup_passes(scene)
+    api.build_compositor(scene, file_output_dir=str(tmp_path / "components"))
+    unit = _render(scene, str(tmp_path / "unit.exr"))
+    layer = next(n for n in unit if n not in ("Composite", ""))
+    out = regrade.regrade(core("exr").read_passes(str(tmp_path / "unit.exr"))[1], {"@ungrouped": (0.0, (1, 1, 1, 1))})
+    assert np.abs(_rgb(unit, "Composite", "Combined") - _rgb(unit, layer, "Combined")).max() <= 1e-4
+    rim.hide_render = True
+    prepass()
+    reference = _render(scene, str(tmp_path / "key_only.exr"))
+    emission = _rgb(reference, layer, "Emission" if "Emission" in reference[layer] else "Emit")
+    on_cube = emission.sum(-1) > 0
+    relative = np.abs(out["sss_combined"] - emission)[on_cube].mean() / emission[on_cube].mean()
+    share = out["sss_combined_ungrouped"][on_cube].mean()
+    print("ungrouped rim at weight 0 vs the render without it: {:.2%}".format(relative))
+    assert relative <= 0.01 and share == 0.0      # weighted to 0, and the rest is the key group's
+    with pytest.raises(core("errors").GradeError, match="no light group 'fill'"):
+        regrade.regrade_file(str(tmp_path / "unit.exr"), str(tmp_path / "bad.exr"), {"@fill": (1, (1, 1, 1, 1))})
+
+
+def test_a_light_group_named_ungrouped_is_refused(swiss_sss):
+    scene, cube, key, rim = lit_scene()
+    scene.view_layers[0].lightgroups.add(name="ungrouped")
+    rim.lightgroup = "ungrouped"
+    with pytest.raises(module("api").SwissSSSError, match="rename the light group"):
+        prepass(samples=2)
