@@ -87,9 +87,11 @@ def verify(path, required=()):
 
 
 def split_name(name):
-    """'ViewLayer.Diffuse Direct.R' -> ('ViewLayer', 'Diffuse Direct', 'R'); 'R' -> ('', '', 'R')."""
+    """'ViewLayer.Diffuse Direct.R' -> ('ViewLayer', 'Diffuse Direct', 'R'); 'R' -> ('', '', 'R');
+    'ViewLayer.001.Combined.R' -> ('ViewLayer.001', 'Combined', 'R') (Blender's second view layer:
+    the pass is the last part before the channel, pass names have no dots)."""
     head, _, channel = name.rpartition(".")
-    layer, _, pass_name = head.partition(".")
+    layer, _, pass_name = head.rpartition(".")
     if not pass_name:
         layer, pass_name = "", head
     return layer, pass_name, channel

@@ -223,6 +223,8 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
     layer, passes = exr.read_passes(input_path, view_layer, layers)
     companion = specular_view_layer_name(layer)
     specular_passes = exr.read_passes(input_path, companion, layers)[1] if companion in layers else None
+    if specular_passes is not None and not all(p in specular_passes for p in ("GlossDir", "GlossInd", "GlossCol")):
+        specular_passes = None                 # as the compositor: without its glossy passes, the split
     groups = light_groups(passes)
     unknown = sorted(k[1:] for k in (grade or {}) if k.startswith(recombine.LIGHT_GROUP_PREFIX)
                      and k[1:] not in (groups + [UNGROUPED] if groups else []))

@@ -223,12 +223,13 @@ def _build_group(group):
 
 LIGHT_GROUPS_NAME = "S(wi)SS Light Groups"
 LIGHT_GROUPS_KEY = "swiss_sss_light_groups"   # on the tree: its light groups and version
+LIGHT_GROUPS_OWNER = "swiss_sss_light_groups_owner"   # on the tree: "<scene>\t<view layer>" it belongs to
 
 
 def light_group_outputs(groups):
     """The Light Groups group's per-group outputs (File Output layers): sss_combined_<group>, and
     sss_combined_ungrouped for the light in no group."""
-    return [light_group_name("sss_combined", g) for g in list(groups) + [UNGROUPED]]
+    return [light_group_name("sss_combined", g) for g in list(groups) + [UNGROUPED]] if groups else []
 
 
 def _build_light_groups(tree, groups):
@@ -289,16 +290,19 @@ def _build_light_groups(tree, groups):
         _output(tree, change, dst[recombine.light_group_change_socket(name)])
 
 
-def ensure_light_groups_tree(view_layer_name, groups):
-    """The view layer's "S(wi)SS Light Groups (<view layer>)" compositor group for ``groups``,
-    built when missing or made for other groups."""
-    name = datablock_name("{} ({})".format(LIGHT_GROUPS_NAME, view_layer_name))
+def ensure_light_groups_tree(scene_name, view_layer_name, groups):
+    """The "S(wi)SS Light Groups (<view layer>)" compositor group of a scene's view layer (its own:
+    marked with both names) for ``groups``, built when missing or made for other groups."""
+    owner = "{}\t{}".format(scene_name, view_layer_name)
     key = "{}|2|{}".format(recombine.TEMPLATE_VERSION, " ".join(groups))     # 2: the light in no group
-    tree = bpy.data.node_groups.get(name)
-    if tree is not None and tree.bl_idname == "CompositorNodeTree" and tree.get(LIGHT_GROUPS_KEY) == key:
+    tree = next((g for g in bpy.data.node_groups if g.bl_idname == "CompositorNodeTree" and g.library is None
+                 and g.get(LIGHT_GROUPS_OWNER) == owner), None)
+    if tree is not None and tree.get(LIGHT_GROUPS_KEY) == key:
         return tree
-    if tree is None or tree.bl_idname != "CompositorNodeTree":
-        tree = bpy.data.node_groups.new(name, 'CompositorNodeTree')
+    if tree is None:
+        tree = bpy.data.node_groups.new(datablock_name("{} ({})".format(LIGHT_GROUPS_NAME, view_layer_name)),
+                                        'CompositorNodeTree')
+        tree[LIGHT_GROUPS_OWNER] = owner
     _build_light_groups(tree, list(groups))
     tree[LIGHT_GROUPS_KEY] = key
     return tree
@@ -447,7 +451,7 @@ def _wire_light_groups(tree, scene, view_layer, render_layers, node, location):
     if ours is None:
         ours = _new_marked(tree, compat.COMPOSITOR_GROUP_NODE, "light_groups", location, view_layer.name)
         ours.width = 220.0
-    ours.node_tree = ensure_light_groups_tree(view_layer.name, groups)
+    ours.node_tree = ensure_light_groups_tree(scene.name, view_layer.name, groups)
     ours.label = "{} ({})".format(LIGHT_GROUPS_NAME, view_layer.name)
     for socket in ours.inputs:
         for link in list(socket.links):
@@ -493,9 +497,10 @@ def build_compositor(scene, view_layer=None, file_output_dir=None, file_name=DEF
     x = _free_x(tree)  # where new nodes of ours go: right of the user's nodes
 
     names = [v.name for v in layers]
+    existing = {v.name for v in scene.view_layers}
     for node in [n for n in tree.nodes if n.get(NODE_MARK) in PER_VIEW_LAYER_ROLES
-                 and n.get(VIEW_LAYER_KEY) is not None and n.get(VIEW_LAYER_KEY) not in names]:
-        tree.nodes.remove(node)               # ours, for a view layer no longer wired
+                 and n.get(VIEW_LAYER_KEY) is not None and n.get(VIEW_LAYER_KEY) not in existing]:
+        tree.nodes.remove(node)               # ours, for a view layer that is gone (one not wired keeps its grade)
     wired, report = {}, {}
     for index, layer in enumerate(layers):
         node, render_layers, linked, missing, exact, (groups, lg_node) = _wire_view_layer(

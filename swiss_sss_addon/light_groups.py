@@ -3,7 +3,7 @@ the isolation of one group for its bake, and the AOV Output nodes of the groups 
 
 The prepass bakes the irradiance once with every light and once per light group with only that
 group's emitters on (``isolated``: every other light, emissive mesh and the world stop lighting
-diffuse rays, ``visible_diffuse`` off; they still cast shadows), gathers each, and writes each SSS
+diffuse, glossy, transmission and volume rays; they still cast shadows), gathers each, and writes each SSS
 component's share of group g as ``<component>_<g>`` (core.contract.light_group_name). The light
 that is in no group is not baked: the compositor gives it as the total minus the groups, so the
 beauty stays exact at unit weights. In the material, a node group "S(wi)SS Light Groups (...)"
@@ -51,12 +51,12 @@ def _members(scene, view_layer):
 def groups(scene, view_layer, check=True):
     """The light groups of ``view_layer`` whose SSS the prepass splits: those it declares
     (View Layer > Light Groups) with a render-visible light, emissive mesh or the world in them,
-    in the view layer's order; none when the scene's Light Group SSS Passes is off. A name too
+    sorted by name; none when the scene's Light Group SSS Passes is off. A name too
     long for the AOV names is refused (SwissSSSError naming it) unless not ``check``."""
     if not enabled(scene) or not len(getattr(view_layer, "lightgroups", ())):
         return []
     used = _members(scene, view_layer)
-    out = [g.name for g in view_layer.lightgroups if used.get(g.name)]
+    out = sorted(g.name for g in view_layer.lightgroups if used.get(g.name))   # the regrade tool's order too
     for name in out if check else ():
         if name == UNGROUPED:
             raise SwissSSSError("light group {!r} of view layer {!r}: the name is S(wi)SS's for the light in no "
@@ -95,45 +95,54 @@ def emits(obj):
     return False
 
 
+RAY_VISIBILITY = ("visible_diffuse", "visible_glossy", "visible_transmission", "visible_volume_scatter")
+WORLD_VISIBILITY = ("diffuse", "glossy", "transmission", "scatter")
+
+
 class isolated:
-    """Context manager: only ``group``'s emitters light diffuse rays (the others' and the world's
-    ``visible_diffuse`` off; shadows unchanged); everything is given back on exit (and by
-    ``restore``, the job's cleanup list, should the exit not run)."""
+    """Context manager: only ``group``'s emitters light the bake. Every other light, emissive mesh
+    and the world (unless in the group) stop lighting diffuse, glossy, transmission and volume
+    rays (so no light leaks in through a bounce off a glossy surface); shadow rays still see them.
+    Everything is given back on exit, and by ``restore`` (the job's cleanup list) should the exit
+    not run; each change is recorded before it is made."""
 
     def __init__(self, scene, view_layer, group, restore):
         self.scene, self.view_layer, self.group, self.restore = scene, view_layer, group, restore
-        self.changed = []
+        self.changed = []              # (id block or settings, attribute)
+
+    def _off(self, owner, attribute):
+        if getattr(owner, attribute, False):
+            self.changed.append((owner, attribute))
+            setattr(owner, attribute, False)
 
     def __enter__(self):
-        for obj in self.view_layer.objects:
-            if obj is None or obj.hide_render or getattr(obj, "lightgroup", "") == self.group:
-                continue
-            if (obj.type == 'LIGHT' or (obj.type in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'} and emits(obj))) \
-                    and obj.visible_diffuse:
-                obj.visible_diffuse = False
-                self.changed.append(obj)
-        world = self.scene.world
-        visibility = getattr(world, "cycles_visibility", None) if world is not None else None
-        self.world = None
-        if visibility is not None and getattr(world, "lightgroup", "") != self.group and visibility.diffuse:
-            visibility.diffuse = False
-            self.world = visibility
         self.restore.append(self._give_back)
+        try:
+            for obj in self.view_layer.objects:
+                if obj is None or obj.hide_render or getattr(obj, "lightgroup", "") == self.group:
+                    continue
+                if obj.type == 'LIGHT' or (obj.type in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'} and emits(obj)):
+                    for attribute in RAY_VISIBILITY:
+                        self._off(obj, attribute)
+            world = self.scene.world
+            visibility = getattr(world, "cycles_visibility", None) if world is not None else None
+            if visibility is not None and getattr(world, "lightgroup", "") != self.group:
+                for attribute in WORLD_VISIBILITY:
+                    self._off(visibility, attribute)
+        except (AttributeError, TypeError, RuntimeError) as error:   # e.g. a light linked from a library
+            self._give_back()
+            raise SwissSSSError("light group {!r}: could not switch the other emitters off for its bake ({}); "
+                                "make linked lights local, or turn Light Group SSS Passes off".format(
+                                    self.group, error))
         return self
 
     def _give_back(self):
-        for obj in self.changed:
+        while self.changed:
+            owner, attribute = self.changed.pop()
             try:
-                obj.visible_diffuse = True
-            except ReferenceError:
+                setattr(owner, attribute, True)
+            except (ReferenceError, AttributeError, TypeError, RuntimeError):
                 pass
-        self.changed = []
-        if self.world is not None:
-            try:
-                self.world.diffuse = True
-            except ReferenceError:
-                pass
-            self.world = None
 
     def __exit__(self, *exc):
         self._give_back()

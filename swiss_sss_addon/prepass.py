@@ -42,7 +42,8 @@ from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
 from .prepass_scene import (camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects,
-                            prepass_view_layers, view_layer_of)
+                            prepass_view_layers, renders, view_layer_of)
+from .view_layers import rendered_view_layers
 from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
@@ -169,6 +170,14 @@ class PrepassJob:
         for item in self.items:
             item.names = list(item.components) + [light_group_name(c, g) for g in self.light_groups
                                                   for c in item.components if c in SSS_COMPONENTS]
+        if set(self.scene_light_groups) - set(self.light_groups):
+            others = [v.name for v in rendered_view_layers(self.scene) if v != self.view_layer
+                      and any(renders(v, item.obj) for item in self.items)]
+            if others:
+                self.warn("the objects' light-group SSS comes from view layer {!r} (groups: {}); in {} their SSS "
+                          "of other light groups is in the light in no group".format(
+                              self.view_layer.name, ", ".join(self.light_groups) or "none",
+                              ", ".join(repr(n) for n in others)))
         # What the results will be valid for: the scene as it is now, before the prepass's temporary
         # copies, material swaps and hidden originals (the panel, plain renders and caches compare it).
         shared = scene_digest(self.scene, self.view_layer)
@@ -405,10 +414,16 @@ def bake_prepass(context=None, objects=None, selected_only=False, **options):
     groups = view_layer_jobs(context, objects, selected_only)
     if groups is None:
         return PrepassJob(context, objects, selected_only, **options).run()
-    merged = None
+    # Every job is planned (and checked) before any runs: a refusal in one view layer changes nothing.
+    jobs = []
     for layer, members in groups:
         with context.temp_override(view_layer=layer):
-            report = PrepassJob(bpy.context, members, selected_only, **options).run()
+            jobs.append((layer, PrepassJob(bpy.context, members, selected_only, **options)))
+    merged = None
+    for layer, job in jobs:
+        with context.temp_override(view_layer=layer):
+            job.context = bpy.context
+            report = job.run()
         if merged is None:
             merged = report
             continue

@@ -29,14 +29,23 @@ def prepass_objects(scene, view_layer, selected_only=False):
     return out
 
 
-def prepass_view_layers(scene, selected_only=False):
+def prepass_view_layers(scene, selected_only=False, sync=True):
     """[(view layer, [objects])]: every S(wi)SS object a render of ``scene`` renders, once, with the
     first rendered view layer that renders it: its prepass sees that view layer's lights and
-    shadow casters (docs/compositing.md §5). View layers left with no object are left out."""
-    seen, out = set(), []
+    shadow casters (docs/compositing.md §5). View layers left with no object are left out.
+    ``sync`` False: only reads (membership from the layer collections, ``renders``), for the
+    render thread and the panel; the objects then come in the scene's order."""
+    seen, out, candidates = set(), [], None
     for view_layer in rendered_view_layers(scene):
-        view_layer.update()           # its object list follows collection exclusion once synced
-        objects = [o for o in prepass_objects(scene, view_layer, selected_only) if o.name not in seen]
+        if sync:
+            view_layer.update()           # its object list follows collection exclusion once synced
+            objects = prepass_objects(scene, view_layer, selected_only)
+        else:
+            if candidates is None:
+                candidates = [o for o in scene.objects if o.type == 'MESH' and not o.hide_render
+                              and swiss_materials(o)]
+            objects = [o for o in candidates if renders(view_layer, o)]
+        objects = [o for o in objects if o.name not in seen]
         seen.update(o.name for o in objects)
         if objects:
             out.append((view_layer, objects))

@@ -233,7 +233,7 @@ def results_not_current(scene, view_layer=None):
     or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
     if view_layer is None:
         out = []
-        for layer, objects in prepass_view_layers(scene):
+        for layer, objects in prepass_view_layers(scene, sync=False):     # reads only (the render thread)
             out.extend(_not_current(scene, layer, objects))
         return out
     return _not_current(scene, view_layer, prepass_objects(scene, view_layer))

@@ -156,3 +156,11 @@ def test_the_documented_module_command_runs_as_written(tmp_path):
     expected = regrade.regrade(passes, regrade.parse_grade({"rest": {"weight": 1}}, ["sss1_back=2"],
                                                            ["sss2_front=1,0.8,0.8"]))
     np.testing.assert_array_equal(np.stack([graded["Image"][c] for c in "RGB"], -1), expected["Image"][..., :3])
+
+
+def test_pass_names_of_a_view_layer_with_a_dot():
+    """Blender names a second view layer "ViewLayer.001": its passes are still found."""
+    assert exr.split_name("ViewLayer.001.Combined.R") == ("ViewLayer.001", "Combined", "R")
+    assert exr.split_name("ViewLayer.Diffuse Direct.R") == ("ViewLayer", "Diffuse Direct", "R")
+    assert exr.split_name("Image.R") == ("", "Image", "R")
+    assert exr.split_name("R") == ("", "", "R")

@@ -113,14 +113,18 @@ def test_compositor_follows_the_view_layers(swiss_sss, tmp_path):
     compositor.build_compositor(scene, view_layer=back)
     _, socket = compat.scene_output_socket(tree)
     assert socket.links[0].from_node.get("swiss_sss_view_layer") == "Back"
-    # A view layer that stops rendering S(wi)SS loses our nodes; the File Output goes back to one set.
+    # A view layer that stops rendering keeps our nodes (and its grade) but leaves the File Output,
+    # which goes back to one set; one that is removed loses them.
     back.use = False
     compositor.build_compositor(scene)
-    assert ("recombine", "Back") not in ours() and ("recombine", "Front") in ours()
+    assert ("recombine", "Back") in ours() and ("recombine", "Front") in ours()
     file_output = next(n for n in tree.nodes if n.get("swiss_sss") == "file_output")
     names = [i.name for i in file_output.file_output_items] if hasattr(file_output, "file_output_items") else \
         [s.name for s in file_output.layer_slots]
     assert names == list(core("recombine").FILE_OUTPUT_LAYERS)
+    scene.view_layers.remove(back)
+    compositor.build_compositor(scene)
+    assert not any(layer == "Back" for _role, layer in ours())
 
 
 def test_exact_specular_companions_per_view_layer(swiss_sss, tmp_path):
@@ -139,3 +143,13 @@ def test_exact_specular_companions_per_view_layer(swiss_sss, tmp_path):
     tree = module("compat").scene_compositor_tree(scene)
     rl = {n.get("swiss_sss_view_layer"): n.layer for n in tree.nodes if n.get("swiss_sss") == "render_layers_specular"}
     assert rl == {"Front": contract.specular_view_layer_name("Front"), "Back": contract.specular_view_layer_name("Back")}
+
+
+def test_a_refusal_in_one_view_layer_changes_nothing_in_the_others(swiss_sss):
+    scene, cubes, front, back, idle = two_layer_scene()
+    back.lightgroups.add(name="ungrouped")           # refused: the name of the light in no group
+    bpy.data.objects["Light"].lightgroup = "ungrouped"
+    with pytest.raises(module("api").SwissSSSError, match="rename the light group"):
+        module("api").bake_scene(scene, samples=1, max_samples=500)
+    assert "sss_prepass" not in cubes["Left"].data.attributes   # Front's object: not computed either
+    assert "sss_prepass" not in cubes["Right"].data.attributes
