@@ -7,7 +7,6 @@ layer that renders it), every view layer renders with its own Recombine group, t
 carries both view layers' layers under ``<view layer>.<layer>``, each Image equals its view layer's
 Combined at unit weights, and the regrade tool reads either view layer.
 """
-import os
 
 import bpy
 import numpy as np
