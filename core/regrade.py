@@ -209,6 +209,19 @@ def parse_grade(grade_json=None, weights=(), tints=()):
     return grade
 
 
+def read_render(path, view_layer=None):
+    """(view layer, its passes, its companion's passes or None) of a multilayer render (one read):
+    what ``regrade`` takes. The companion (exact specular passes) counts only with its glossy
+    passes, as in the compositor; without them the split by closure weight is used."""
+    layers = exr.layers_of(exr.read_channels(path))
+    layer, passes = exr.read_passes(path, view_layer, layers)
+    companion = specular_view_layer_name(layer)
+    specular_passes = exr.read_passes(path, companion, layers)[1] if companion in layers else None
+    if specular_passes is not None and not all(p in specular_passes for p in ("GlossDir", "GlossInd", "GlossCol")):
+        specular_passes = None
+    return layer, passes, specular_passes
+
+
 def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite_input=False):
     """Read, regrade, write; returns {"view_layer", "missing", "layers"}."""
     same = os.path.abspath(input_path) == os.path.abspath(output_path) or (
@@ -219,12 +232,7 @@ def regrade_file(input_path, output_path, grade=None, view_layer=None, overwrite
     directory = os.path.dirname(os.path.abspath(output_path))
     if not os.path.isdir(directory):
         raise GradeError("the output folder {} does not exist".format(directory))
-    layers = exr.layers_of(exr.read_channels(input_path))
-    layer, passes = exr.read_passes(input_path, view_layer, layers)
-    companion = specular_view_layer_name(layer)
-    specular_passes = exr.read_passes(input_path, companion, layers)[1] if companion in layers else None
-    if specular_passes is not None and not all(p in specular_passes for p in ("GlossDir", "GlossInd", "GlossCol")):
-        specular_passes = None                 # as the compositor: without its glossy passes, the split
+    layer, passes, specular_passes = read_render(input_path, view_layer)
     groups = light_groups(passes)
     unknown = sorted(k[1:] for k in (grade or {}) if k.startswith(recombine.LIGHT_GROUP_PREFIX)
                      and k[1:] not in (groups + [UNGROUPED] if groups else []))

@@ -98,6 +98,26 @@ def _sum(tree, sockets, x, y):
     return total
 
 
+def _group_io(tree, output_x):
+    """The Group Input and Output nodes of a group being built; returns their sockets by name."""
+    group_in = tree.nodes.new("NodeGroupInput")
+    group_in.location = (-2 * COLUMN, 0)
+    group_out = tree.nodes.new("NodeGroupOutput")
+    group_out.location = (output_x, 0)
+    return {s.name: s for s in group_in.outputs if s.name}, {s.name: s for s in group_out.inputs if s.name}
+
+
+def _weight_and_tint(tree, name, panel, weight_description, tint_description):
+    """The `<name> Weight` (1, 0 … WEIGHT_MAX) and `<name> Tint` (white) inputs of a grade."""
+    new = compat.new_interface_socket
+    item = new(tree, recombine.weight_socket(name), 'INPUT', 'NodeSocketFloat', parent=panel,
+               description=weight_description)
+    item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
+    item = new(tree, recombine.tint_socket(name), 'INPUT', 'NodeSocketColor', parent=panel,
+               description=tint_description)
+    item.default_value = (1.0, 1.0, 1.0, 1.0)
+
+
 def _declare_interface(group):
     new = compat.new_interface_socket
     for name in recombine.OUTPUTS:
@@ -125,12 +145,8 @@ def _declare_interface(group):
     for label, components in recombine.PANELS:
         panel = compat.new_interface_panel(group, label)
         for component in components:
-            item = new(group, recombine.weight_socket(component), 'INPUT', 'NodeSocketFloat', parent=panel,
-                       description="Weight of {} (1 = as rendered)".format(component))
-            item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
-            item = new(group, recombine.tint_socket(component), 'INPUT', 'NodeSocketColor', parent=panel,
-                       description="Tint of {} (white = as rendered)".format(component))
-            item.default_value = (1.0, 1.0, 1.0, 1.0)
+            _weight_and_tint(group, component, panel, "Weight of {} (1 = as rendered)".format(component),
+                             "Tint of {} (white = as rendered)".format(component))
 
 
 def _build_group(group):
@@ -138,12 +154,7 @@ def _build_group(group):
     compat.clear_interface(group)
     _declare_interface(group)
     tree = group
-    group_in = tree.nodes.new("NodeGroupInput")
-    group_in.location = (-2 * COLUMN, 0)
-    group_out = tree.nodes.new("NodeGroupOutput")
-    group_out.location = (8 * COLUMN, 0)
-    src = {s.name: s for s in group_in.outputs if s.name}
-    dst = {s.name: s for s in group_out.inputs if s.name}
+    src, dst = _group_io(tree, 8 * COLUMN)
 
     transmitted = _vector_math(tree, 'DIVIDE', src["Emission"], src["sss_combined"], (0, 200))
     raw = {}
@@ -253,19 +264,9 @@ def _build_light_groups(tree, groups):
     sets = list(groups) + [UNGROUPED]
     for group in sets:
         panel = compat.new_interface_panel(tree, "Light in No Group" if group == UNGROUPED else "Light Group " + group)
-        item = new(tree, recombine.weight_socket(group), 'INPUT', 'NodeSocketFloat', parent=panel,
-                   description="Weight of the SSS of {} (1 = as rendered)".format(
-                       "the light in no group" if group == UNGROUPED else "light group " + group))
-        item.default_value, item.min_value, item.max_value = 1.0, 0.0, recombine.WEIGHT_MAX
-        item = new(tree, recombine.tint_socket(group), 'INPUT', 'NodeSocketColor', parent=panel,
-                   description="Tint of that SSS")
-        item.default_value = (1.0, 1.0, 1.0, 1.0)
-    group_in = tree.nodes.new("NodeGroupInput")
-    group_in.location = (-2 * COLUMN, 0)
-    group_out = tree.nodes.new("NodeGroupOutput")
-    group_out.location = (6 * COLUMN, 0)
-    src = {s.name: s for s in group_in.outputs if s.name}
-    dst = {s.name: s for s in group_out.inputs if s.name}
+        _weight_and_tint(tree, group, panel, "Weight of the SSS of {} (1 = as rendered)".format(
+            "the light in no group" if group == UNGROUPED else "light group " + group), "Tint of that SSS")
+    src, dst = _group_io(tree, 6 * COLUMN)
     one = _constant(tree, (1.0, 1.0, 1.0), (0, 300))
     transmitted = _vector_math(tree, 'DIVIDE', src["Emission"], src["sss_combined"], (0, 200))
     shares = {g: {k: src[light_group_name(k, g)] for k in recombine.SSS_COMPONENTS} for g in groups}

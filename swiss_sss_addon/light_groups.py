@@ -40,7 +40,7 @@ def _members(scene, view_layer):
         if obj is None or obj.hide_render:
             continue
         group = getattr(obj, "lightgroup", "")
-        if group and (obj.type == 'LIGHT' or emits(obj)):
+        if group and is_emitter(obj):
             counts[group] = counts.get(group, 0) + 1
     world = scene.world
     if world is not None and getattr(world, "lightgroup", ""):
@@ -75,6 +75,11 @@ def scene_groups(scene):
     for view_layer in rendered_view_layers(scene):
         out.extend(g for g in groups(scene, view_layer) if g not in out)
     return out
+
+
+def is_emitter(obj):
+    """A light, or an object whose materials emit (emits)."""
+    return obj.type == 'LIGHT' or emits(obj)
 
 
 def emits(obj):
@@ -121,7 +126,7 @@ class isolated:
             for obj in self.view_layer.objects:
                 if obj is None or obj.hide_render or getattr(obj, "lightgroup", "") == self.group:
                     continue
-                if obj.type == 'LIGHT' or (obj.type in {'MESH', 'CURVE', 'SURFACE', 'META', 'FONT'} and emits(obj)):
+                if is_emitter(obj):
                     for attribute in RAY_VISIBILITY:
                         self._off(obj, attribute)
             world = self.scene.world

@@ -104,6 +104,12 @@ def sync_specular_companions(scene, components=None):
     (names made or kept, names removed)."""
     wanted = exact_specular_wanted(scene, components)
     mains = {v.name: v for v in main_view_layers(scene)}
+    if wanted:                                 # checked before anything changes
+        for view_layer in mains.values():
+            other = scene.view_layers.get(specular_view_layer_name(view_layer.name))
+            if other is not None and other.get(SPECULAR_VIEW_LAYER_KEY) != view_layer.name:
+                raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
+                                    "companion of {!r}: rename it".format(other.name, view_layer.name))
     kept, removed = [], []
     for view_layer in [v for v in scene.view_layers if is_specular_companion(v)]:
         served = mains.get(view_layer.get(SPECULAR_VIEW_LAYER_KEY))
@@ -114,11 +120,7 @@ def sync_specular_companions(scene, components=None):
         for view_layer in mains.values():
             companion = specular_companion(scene, view_layer)
             if companion is None:
-                name = specular_view_layer_name(view_layer.name)
-                if name in scene.view_layers:
-                    raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
-                                        "companion of {!r}: rename it".format(name, view_layer.name))
-                companion = scene.view_layers.new(name)
+                companion = scene.view_layers.new(specular_view_layer_name(view_layer.name))
             _sync_companion(view_layer, companion)
             kept.append(companion.name)
     return kept, removed
@@ -133,17 +135,10 @@ def setup_passes(scene, view_layers=None):
     "specular_layers_removed"} of what this call changed."""
     passes, aovs = needed(scene)
     components = scene_components(scene)
-    if exact_specular_wanted(scene, components):
-        taken = {v.name: v for v in scene.view_layers}
-        for view_layer in main_view_layers(scene):           # checked before anything changes
-            other = taken.get(specular_view_layer_name(view_layer.name))
-            if other is not None and other.get(SPECULAR_VIEW_LAYER_KEY) != view_layer.name:
-                raise SwissSSSError("exact specular passes: the view layer {!r} exists and is not S(wi)SS's "
-                                    "companion of {!r}: rename it".format(other.name, view_layer.name))
     layers = [v for v in (view_layers or main_view_layers(scene)) if not is_specular_companion(v)]
     groups = {v.name: light_groups.groups(scene, v) for v in layers}     # refuses a bad name first
     enabled, added = [], []
-    kept, removed = sync_specular_companions(scene, components)
+    kept, removed = sync_specular_companions(scene, components)        # checks its names before it changes
     for view_layer in layers:
         for name in passes:
             attribute = VIEW_LAYER_PASS[name]

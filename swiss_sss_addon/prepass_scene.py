@@ -16,12 +16,18 @@ RESULT_DOMAINS = ("POINT", "CORNER")   # one S(wi)SS material on the object: poi
 TEMP_PREFIX = "SwissSSS prepass "      # the prepass's temporary copies (prepass_samples)
 
 
+def takes_part(obj):
+    """Whether an object (None: one removed since its view layer was synced) is a prepass object:
+    a mesh that renders and uses an S(wi)SS material."""
+    return obj is not None and obj.type == 'MESH' and not obj.hide_render and bool(swiss_materials(obj))
+
+
 def prepass_objects(scene, view_layer, selected_only=False):
     """Mesh objects of the view layer that use an S(wi)SS material and render. (An object removed
     since the view layer was last synced reads as None there: skipped.)"""
     out = []
     for obj in view_layer.objects:
-        if obj is None or obj.type != 'MESH' or obj.hide_render or not swiss_materials(obj):
+        if not takes_part(obj):
             continue
         if selected_only and not obj.select_get(view_layer=view_layer):
             continue
@@ -42,8 +48,7 @@ def prepass_view_layers(scene, selected_only=False, sync=True):
             objects = prepass_objects(scene, view_layer, selected_only)
         else:
             if candidates is None:
-                candidates = [o for o in scene.objects if o.type == 'MESH' and not o.hide_render
-                              and swiss_materials(o)]
+                candidates = [o for o in scene.objects if takes_part(o)]
             objects = [o for o in candidates if renders(view_layer, o)]
         objects = [o for o in objects if o.name not in seen]
         seen.update(o.name for o in objects)

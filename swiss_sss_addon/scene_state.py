@@ -123,9 +123,12 @@ def scene_digest(scene, view_layer=None):
     parts["resolution"] = [render.resolution_x, render.resolution_y, render.resolution_percentage]
     lights, names, numbers, hidden = [], [], [], _hidden_by_collections(scene)
     swiss_objects = {o.name for o in prepass_objects(scene, view_layer)}
+    members = []               # light-group members that are not lights (emissive meshes)
     for other in view_layer.objects:
         if other is None or other.hide_render or other.name in hidden or other.name.startswith(TEMP_PREFIX):
             continue
+        if other.type != 'LIGHT' and getattr(other, "lightgroup", ""):
+            members.append([other.name, other.lightgroup])
         if other.type == 'LIGHT':
             d = other.data
             shape = [getattr(d, k, 0.0) for k in ("shadow_soft_size", "size", "size_y", "spot_size", "spot_blend",
@@ -152,8 +155,7 @@ def scene_digest(scene, view_layer=None):
                           getattr(world, "lightgroup", "")]
     # The light groups whose SSS the prepass splits (light_groups.groups: their members count too).
     parts["light_groups"] = light_groups.groups(scene, view_layer, check=False)
-    parts["light_group_members"] = sorted([o.name, o.lightgroup] for o in view_layer.objects
-                                          if o is not None and getattr(o, "lightgroup", "") and o.type != 'LIGHT')
+    parts["light_group_members"] = sorted(members)
     return hashlib.sha1(json.dumps(parts, sort_keys=True).encode("utf-8")).hexdigest()
 
 

@@ -14,7 +14,6 @@ Usage: bench_light_groups.py [--size 192] [--samples 32] [--prepass-samples 8] [
 """
 import argparse
 import csv
-import importlib
 import json
 import os
 import shutil
@@ -54,11 +53,8 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     timings = {False: [], True: []}
     try:
-        package = enabled.package
-        api = importlib.import_module(package + ".swiss_sss_addon.api")
-        compat = importlib.import_module(package + ".swiss_sss_addon.compat")
-        exr = importlib.import_module(package + ".core.exr")
-        regrade = importlib.import_module(package + ".core.regrade")
+        api, compat, regrade = demo.extension_modules(enabled, "swiss_sss_addon.api", "swiss_sss_addon.compat",
+                                                      "core.regrade")
         scene, head = demo.build_scene(bpy, args.size, args.samples)
         api.setup_material(head, preset="skin")
         view_layer = scene.view_layers[0]
@@ -80,8 +76,8 @@ def main(argv=None):
         compat.set_multilayer_exr(scene.render.image_settings)
         scene.render.filepath = os.path.join(folder, "frame.exr")
         bpy.ops.render.render(write_still=True)
-        graded = regrade.regrade(exr.read_passes(scene.render.filepath)[1], RELIGHT)
-        unit = regrade.regrade(exr.read_passes(scene.render.filepath)[1])
+        passes = regrade.read_render(scene.render.filepath)[1]
+        graded, unit = regrade.regrade(passes, RELIGHT), regrade.regrade(passes)
     finally:
         demo.disable_extension(bpy, enabled)
     rows = []

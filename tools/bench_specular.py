@@ -13,7 +13,6 @@ Usage: bench_specular.py [--size 128] [--samples 32] [--repeat 3] [--out out/ben
 """
 import argparse
 import csv
-import importlib
 import json
 import os
 import statistics
@@ -47,11 +46,8 @@ def main(argv=None):
     times = {False: [], True: []}
     stats = {}
     try:
-        package = enabled.package
-        api = importlib.import_module(package + ".swiss_sss_addon.api")
-        compat = importlib.import_module(package + ".swiss_sss_addon.compat")
-        exr = importlib.import_module(package + ".core.exr")
-        regrade = importlib.import_module(package + ".core.regrade")
+        api, compat, regrade = demo.extension_modules(enabled, "swiss_sss_addon.api", "swiss_sss_addon.compat",
+                                                      "core.regrade")
         scene, head = demo.build_scene(bpy, args.size, args.samples)
         api.setup_material(head, preset="skin")
         api.bake_prepass(samples=8, write_cache_files=False)
@@ -67,12 +63,7 @@ def main(argv=None):
                 bpy.ops.render.render(write_still=True)
                 times[exact].append(time.perf_counter() - start)
                 if index == 0:
-                    layers = exr.layers_of(exr.read_channels(scene.render.filepath))
-                    name, passes = exr.read_passes(scene.render.filepath, None, layers)
-                    companion_name = importlib.import_module(package + ".core.contract").specular_view_layer_name(
-                        name)
-                    specular_passes = exr.read_passes(scene.render.filepath, companion_name, layers)[1] \
-                        if companion_name in layers else None
+                    _layer, passes, specular_passes = regrade.read_render(scene.render.filepath)
                     out = regrade.regrade(passes, None, specular_passes)
                     mask = passes["sss_combined"][..., :3].sum(-1) > 0
                     one, two = out["specular1"][mask].mean(-1), out["specular2"][mask].mean(-1)

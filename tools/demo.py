@@ -144,6 +144,12 @@ def enable_extension(bpy):
     return _extension.enable(bpy, "swiss_demo", _extension.stable_repo_dir("swiss_sss_demo"))
 
 
+def extension_modules(enabled, *names):
+    """The enabled extension's modules by their path in it ("swiss_sss_addon.api", "core.exr")."""
+    import importlib
+    return [importlib.import_module(enabled.package + "." + name) for name in names]
+
+
 def disable_extension(bpy, enabled):
     _extension.disable(bpy, enabled)
 

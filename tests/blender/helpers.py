@@ -43,14 +43,19 @@ def snapshot(material):
     return api.read_settings(material), nodes, links, len(bpy.data.node_groups), len(bpy.data.materials)
 
 
-def render_tiny(scene, samples=4, size=32):
-    """Render a size×size Cycles CPU frame; return its RGBA pixels (H, W, 4) as float32."""
+def tiny_cycles(scene, samples=4, size=32):
+    """The tests' renders: Cycles on the CPU, ``samples``, no denoising, a size × size frame at 100 %."""
     scene.render.engine = 'CYCLES'
     scene.cycles.device = 'CPU'
     scene.cycles.samples = samples
     scene.cycles.use_denoising = False
     scene.render.resolution_x = scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
+
+
+def render_tiny(scene, samples=4, size=32):
+    """Render a size×size Cycles CPU frame; return its RGBA pixels (H, W, 4) as float32."""
+    tiny_cycles(scene, samples, size)
     settings = scene.render.image_settings
     settings.file_format = 'OPEN_EXR'
     settings.color_depth = '32'
@@ -134,13 +139,8 @@ def three_layer_scene(settings=THREE_LAYERS):
     """Factory cube with a three-layer S(wi)SS material (diffuse and both speculars on), known SSS
     attributes, a ground plane; Cycles CPU 32×32, 4 samples, fixed seed. Returns (scene, cube)."""
     scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = 4
+    tiny_cycles(scene, samples=4, size=32)
     scene.cycles.seed = 7
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = 32
-    scene.render.resolution_percentage = 100
     cube = bpy.data.objects["Cube"]
     module("api").setup_material(cube, preset="skin", settings=settings)
     write_sss_attributes(cube)

@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import core, module
+from .helpers import core, module, tiny_cycles
 
 pytest.importorskip("OpenEXR")
 COMPONENTS = ("sss1_front", "sss1_back", "sss2_front", "sss3_back")
@@ -17,11 +17,7 @@ COMPONENTS = ("sss1_front", "sss1_back", "sss2_front", "sss3_back")
 
 def lit_scene():
     scene = bpy.context.scene            # the fixture's factory scene: Cube, Light, Camera
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = 8
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = 32
+    tiny_cycles(scene, samples=8, size=32)
     scene.world = None
     cube = bpy.data.objects["Cube"]
     module("api").setup_material(cube, preset="skin", settings={"sss1": {"back_weight": 0.5}})

@@ -12,18 +12,14 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import core, module
+from .helpers import core, module, tiny_cycles
 
 pytest.importorskip("OpenEXR")
 
 
 def two_layer_scene():
     scene = bpy.context.scene          # the fixture's factory scene: Cube, Light, Camera
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = 4
-    scene.cycles.use_denoising = False
-    scene.render.resolution_x = scene.render.resolution_y = 32
+    tiny_cycles(scene, samples=4, size=32)
     cube = bpy.data.objects["Cube"]
     api = module("api")
     cubes = {}
