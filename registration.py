@@ -5,14 +5,15 @@ below imports it. Handlers: ``load_post`` re-syncs every S(wi)SS material of an 
 a file from an older version of the extension (older node group) or another Blender (other Random
 Walk radius convention) is brought up to date; ``render_pre`` (``swiss_sss_addon.render_guard``)
 keeps plain renders from rendering stale results; ``depsgraph_update_post``, ``frame_change_post``
-and ``load_post`` count scene changes (``swiss_sss_addon.changes``: the panel's stale state).
+and ``load_post`` count scene changes (``swiss_sss_addon.changes``: the panel's stale state); in a
+window a timer keeps a Rendered viewport's preview current (``swiss_sss_addon.look_dev``: Auto Update).
 unregister() removes them again: bpy 4.5 hangs at exit while a Python handler is registered
 (BLENDER_NOTES P1).
 """
 import bpy
 
 from . import ops, ui
-from .swiss_sss_addon import changes, load_api, properties, render_guard
+from .swiss_sss_addon import changes, load_api, look_dev, properties, render_guard
 
 CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
 # After these the panel's stale state is computed again (changes, scene_state.panel_scene_digest).
@@ -36,6 +37,7 @@ def register():
     for name in CHANGE_HANDLERS:
         getattr(bpy.app.handlers, name).append(changes.scene_changed)
     render_guard.install()
+    look_dev.install()
     bpy.types.TOPBAR_MT_render.append(ui.draw_render_menu)
     bpy.types.VIEW3D_MT_object_apply.append(ui.draw_object_apply_menu)
 
@@ -43,6 +45,7 @@ def register():
 def unregister():
     bpy.types.VIEW3D_MT_object_apply.remove(ui.draw_object_apply_menu)
     bpy.types.TOPBAR_MT_render.remove(ui.draw_render_menu)
+    look_dev.uninstall()
     render_guard.uninstall()
     while sync_after_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(sync_after_load)

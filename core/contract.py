@@ -65,12 +65,20 @@ PREPASS_FLAG = "sss_prepass"           # FLOAT point attribute = 1 where the pre
 UV_ROUTE_FLAG = "sss_prepass_uv"       # FLOAT point attribute = 1 where the results come from images
 PREPASS_HASH_PROPERTY = "swiss_sss_prepass_hash"     # object: state.prepass_hash of the results
 PREPASS_SCENE_PROPERTY = "swiss_sss_prepass_scene"   # object: the scene fingerprint of the results
+PREPASS_QUALITY_PROPERTY = "swiss_sss_prepass_quality"  # object: PREVIEW_QUALITY or FINAL_QUALITY
+PREVIEW_QUALITY, FINAL_QUALITY = "preview", "final"
 
 # The render engine S(wi)SS renders with: its node group (Attribute, AOV Output, subsurface
 # preview) and the passes the compositor reads are Cycles'. EEVEE and Workbench render without them.
 RENDER_ENGINE = "CYCLES"
 MAX_BAKE_SAMPLES = 4096       # Cycles samples of the prepass's irradiance bake (its time grows linearly)
 DEFAULT_BAKE_SAMPLES = 16     # ... and the default of every command that runs the prepass
+# The look-dev preview (Update Preview, Auto Update in a Rendered viewport) is the prepass itself with
+# fewer bake samples and surface samples: on the demo head and the skin, marble and ketchup presets its
+# SSS means are within 1.6 % of the final prepass's per channel and region, 2-9x faster
+# (tools/bench_preview.py). Its results are marked PREVIEW_QUALITY; plain headless renders recompute them.
+PREVIEW_BAKE_SAMPLES = 4
+PREVIEW_MAX_SAMPLES = 8000
 
 # Blender stores datablock and node names in 64-byte buffers (63 bytes and the terminator).
 NAME_LIMIT_BYTES = 63

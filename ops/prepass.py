@@ -114,6 +114,30 @@ class SWISS_SSS_OT_bake_prepass(ReportingOperator, bpy.types.Operator):
         self._end(context)
 
 
+class SWISS_SSS_OT_update_preview(ReportingOperator, bpy.types.Operator):
+    """Bring stale S(wi)SS results up to date at preview quality (fewer samples, the same passes as the final)"""
+
+    bl_idname = "swiss_sss.update_preview"
+    bl_label = "Update Preview"
+    bl_options = {'REGISTER'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def execute(self, context):
+        try:
+            report = load_api().update_preview(context)
+        except self.REFUSALS as error:
+            return self.refuse(error)
+        for message in report["warnings"]:
+            self.report({'WARNING'}, message)
+        updated = report["updated"]
+        self.report({'INFO'}, "S(wi)SS preview: {}".format(
+            "{} updated".format(", ".join(updated)) if updated else "every result is current"))
+        return {'FINISHED'}
+
+
 class SWISS_SSS_OT_make_instances_real(ReportingOperator, bpy.types.Operator):
     """Replace the instances of S(wi)SS objects by linked duplicates, so the prepass gives each its own illumination"""
 
@@ -142,4 +166,4 @@ class SWISS_SSS_OT_make_instances_real(ReportingOperator, bpy.types.Operator):
             sum(made.values()), "" if sum(made.values()) == 1 else "s", ", ".join(sorted(made))))
 
 
-CLASSES = (SWISS_SSS_OT_bake_prepass, SWISS_SSS_OT_make_instances_real)
+CLASSES = (SWISS_SSS_OT_bake_prepass, SWISS_SSS_OT_update_preview, SWISS_SSS_OT_make_instances_real)

@@ -19,6 +19,7 @@ from .batch import render_frames
 from .compositor import build_compositor
 from .convert import convert_principled
 from .instances import instanced, make_instances_real
+from .look_dev import update_preview
 from .lut_images import LUT_IMAGE_PROPERTY, lut_image_name
 from .material import (apply_preset, configure, group_nodes, is_swiss_material, kept_settings, objects_using,
                        preset_catalogue, preset_settings, read_settings, restore_previous_surface, scene_materials,
@@ -27,14 +28,15 @@ from .node_values import node_values, preview_parameters
 from .nodes import roughness_of
 from .passes import setup_passes
 from .prepass import PrepassJob, bake_prepass, bake_scene, log as prepass_log, view_layer_jobs
-from .scene_state import prepass_details, prepass_state, results_not_current, scene_fingerprint, warnings_for
+from .scene_state import (prepass_details, prepass_state, preview_quality, results_not_current, scene_fingerprint,
+                          warnings_for)
 from .tables import bake_profiles, layer_state, material_luts
 
 __all__ = [
     "LAYER_KEYS", "LUT_IMAGE_PROPERTY", "PrepassJob", "prepass_log", "LinkedDataError", "SharedMaterialError", "SwissSSSError", "apply_preset",
     "bake_prepass", "bake_profiles", "bake_scene", "build_compositor", "configure", "convert_principled", "group_nodes", "is_swiss_material",
     "instanced", "kept_settings", "make_instances_real", "layer_medium", "layer_state", "lut_image_name", "material_luts", "node_values",
-    "objects_using", "preset_catalogue", "preset_settings", "prepass_details", "preview_parameters", "prepass_state", "read_settings",
+    "objects_using", "preset_catalogue", "preset_settings", "prepass_details", "preview_parameters", "prepass_state", "preview_quality", "read_settings",
     "render_frames", "results_not_current", "restore_previous_surface", "roughness_of", "scene_fingerprint", "scene_materials",
-    "settings_changed", "setup_material", "setup_passes", "swiss_materials", "sync", "view_layer_jobs", "warnings_for",
+    "settings_changed", "setup_material", "setup_passes", "swiss_materials", "sync", "update_preview", "view_layer_jobs", "warnings_for",
 ]

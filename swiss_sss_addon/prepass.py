@@ -36,8 +36,8 @@ import numpy as np
 from . import instances, light_groups, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples, scatter_maps
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
-from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES, RENDER_ENGINE, SSS_COMPONENTS,
-                             light_group_name)
+from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, FINAL_QUALITY, MAX_BAKE_SAMPLES, PREVIEW_QUALITY,
+                             RENDER_ENGINE, SSS_COMPONENTS, light_group_name)
 from ..core.errors import ExrError, SwissSSSError
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
@@ -127,7 +127,7 @@ class PrepassJob:
 
     def __init__(self, context=None, objects=None, selected_only=False, samples=DEFAULT_SAMPLES,
                  use_cache=False, write_cache_files=True, cache_dir=None, cache_only=False, albedo="material",
-                 conserve_energy=True, quadrature=True, method="auto", max_samples=pm.MAX_SAMPLES):
+                 conserve_energy=True, quadrature=True, method="auto", max_samples=pm.MAX_SAMPLES, preview=False):
         self.context = context or bpy.context
         self.scene = self.context.scene
         self.view_layer = self.context.view_layer
@@ -141,15 +141,20 @@ class PrepassJob:
         # cache_only: the results come from the cache folder or not at all (a render task after a
         # prepass task, maybe on another machine): a missing, stale or broken cache is refused.
         self.cache_only = bool(cache_only)
-        self.use_cache, self.write_cache_files = use_cache or self.cache_only, write_cache_files and not cache_only
+        self.use_cache = use_cache or self.cache_only
+        self.write_cache_files = write_cache_files and not cache_only and not preview   # caches hold final results
         if self.cache_only and not cache_dir:
             raise SwissSSSError("cache_only: give the cache folder the prepass task wrote (cache_dir)")
         self.cache_dir = prepass_cache.cache_dir(cache_dir)
         self.albedo, self.conserve_energy, self.method = albedo, conserve_energy, method
         self.quadrature = quadrature
         self.max_samples = int(max_samples)
+        # preview: the results are marked PREVIEW_QUALITY (look_dev.update_preview passes its fewer
+        # samples); plain headless renders compute such results again at full quality.
+        self.quality = PREVIEW_QUALITY if preview else FINAL_QUALITY
         self.warnings = []
-        self.report = {"objects": {}, "warnings": self.warnings, "frame": self.scene.frame_current}
+        self.report = {"objects": {}, "warnings": self.warnings, "frame": self.scene.frame_current,
+                       "quality": self.quality}
         self._restore = []             # callables, run in reverse by cleanup()
         self._temps = []
         self._uv_materials = {}        # material name -> the object taking the UV route with it
@@ -343,7 +348,7 @@ class PrepassJob:
         for material in {part.material for item in self.items for part in item.parts}:
             light_groups.sync_material(material, self.scene_light_groups)
         prepass_results.commit(self.items, self.scene, self.view_layer, self.cache_dir, self.write_cache_files, self.warn,
-                               self.report["objects"])
+                               self.report["objects"], self.quality)
         self.report["commit_s"] = time.perf_counter() - start
         yield 1.0, "done"
 

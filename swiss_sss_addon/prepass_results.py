@@ -10,7 +10,8 @@ import numpy as np
 
 from . import compat, nodes, prepass_transfer as transfer
 from ..core import exr, prepass_math as pm, uv_route
-from ..core.contract import PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name
+from ..core.contract import (FINAL_QUALITY, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_QUALITY_PROPERTY,
+                             PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import ExrError
 from .light_groups import HELPER_MARK
 from .material import group_nodes
@@ -24,8 +25,9 @@ IMAGE_MARK = "swiss_sss_prepass_image"
 LIGHT_GROUP_NAMES_PROPERTY = "swiss_sss_light_group_attributes"   # object: the light-group attributes we wrote
 
 
-def commit(items, scene, view_layer, folder, write_cache_files, warn, report):
-    """Write every item's results (cached or computed) to its object; report[name] = item.info."""
+def commit(items, scene, view_layer, folder, write_cache_files, warn, report, quality=FINAL_QUALITY):
+    """Write every item's results (cached or computed) to its object; report[name] = item.info;
+    ``quality`` (PREVIEW_QUALITY or FINAL_QUALITY) is stored as PREPASS_QUALITY_PROPERTY."""
     frame = scene.frame_current
     unwritten = []                     # (path, error): one warning for all, after the loop
     for item in items:
@@ -39,6 +41,7 @@ def commit(items, scene, view_layer, folder, write_cache_files, warn, report):
         item.fingerprint = scene_fingerprint(scene, obj, view_layer, shared=item.shared)
         obj[PREPASS_HASH_PROPERTY] = item.digest
         obj[PREPASS_SCENE_PROPERTY] = item.fingerprint
+        obj[PREPASS_QUALITY_PROPERTY] = FINAL_QUALITY if item.cached is not None else quality   # caches are final
         item.info["components"] = list(item.components)
         if write_cache_files and item.cached is None and item.names:
             path = cache_path(folder, obj, frame)

@@ -8,7 +8,7 @@ marked stale (the LUT hash no longer matches).
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty
 
-from . import load_api
+from . import load_api, look_dev
 from ..core import settings as plain_settings
 from ..core.contract import DEFAULT_BAKE_SAMPLES, MAX_BAKE_SAMPLES
 
@@ -109,8 +109,9 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         update=_changed, description="Manual illumination-map density: samples per mean free path")
     live_preview: BoolProperty(
         name="Live Preview", default=plain_settings.DEFAULTS["live_preview"], update=_changed,
-        description="Render each layer through Cycles' Random Walk subsurface fitted to its profile, "
-                    "even where a prepass result exists")
+        description="Render each layer through Cycles' Random Walk subsurface fitted to its profile, even where a "
+                    "prepass result exists: instant, but not the final's look (brighter on thin parts, no single or "
+                    "back scattering, in the diffuse passes); the preview that matches is Update Preview")
     lut_tolerance: FloatProperty(
         name="Profile Tolerance", min=1e-6, max=0.1, default=plain_settings.DEFAULTS["lut_tolerance"],
         precision=6, update=_changed, description="Energy fraction the profile tables may leave out")
@@ -171,6 +172,11 @@ class SWISS_SSS_PG_scene(bpy.types.PropertyGroup):
         description="When the view layer has Light Groups, the prepass bakes and gathers each group's light "
                     "apart (one more bake and gather per group) and writes <component>_<group> passes, which the "
                     "compositor regrades per group")
+    auto_preview: BoolProperty(
+        name="Auto Update Preview", default=True,
+        description="While a 3D viewport shows Rendered shading, run the preview prepass (fewer samples, the same "
+                    "passes as the final) when S(wi)SS results go stale, once edits pause; it switches itself off "
+                    "when one update takes over {:.0f} s (then use Update Preview)".format(look_dev.AUTO_SLOW_S))
     exact_specular: BoolProperty(
         name="Exact Specular Passes", default=False,
         description="Separate the two specular layers' light exactly for any roughness: each view layer is "

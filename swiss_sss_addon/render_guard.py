@@ -100,7 +100,7 @@ def _headless(scene, mode, settings):
     from . import prepass, scene_state  # lazy: Blender start-up time (swiss_sss_addon/__init__.py)
     frame = scene.frame_current
     scene.frame_set(frame, subframe=scene.frame_subframe)       # P15: the view layer at this frame
-    stale = scene_state.results_not_current(scene)
+    stale = scene_state.results_not_current(scene, final=True)     # a farm frame: no preview results
     if not stale:
         _note(frame, "current")
         return
@@ -113,7 +113,7 @@ def _headless(scene, mode, settings):
     except Exception as error:  # any failure fails the frame: never a stale or black frame, exit 0
         _fail(frame, "{}, and the prepass failed: {}: {}".format(_describe(stale), type(error).__name__,
                                                                   str(error).strip()))
-    left = scene_state.results_not_current(scene)
+    left = scene_state.results_not_current(scene, final=True)
     if left:
         _fail(frame, "after the prepass " + _describe(left))
     seconds = time.perf_counter() - start

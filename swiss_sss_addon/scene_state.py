@@ -18,7 +18,8 @@ from . import changes, compat, instances, light_groups, lut_images, material as 
 from .prepass_scene import TEMP_PREFIX, prepass_objects, prepass_view_layers, view_layer_of
 from .prepass_transfer import MODIFIER_NAME as TRANSFER_MODIFIER_NAME
 from ..core import settings as plain_settings, state
-from ..core.contract import LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_SCENE_PROPERTY, SSS_COMPONENTS
+from ..core.contract import (LAYERS, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_QUALITY_PROPERTY, PREPASS_SCENE_PROPERTY,
+                             PREVIEW_QUALITY, SSS_COMPONENTS)
 
 def _rounded_values(values):
     return [float("{:.6g}".format(float(v))) for v in values]
@@ -226,22 +227,23 @@ def prepass_details(material, settings=None, scene=None, panel=False):
     return ("DONE" if found else "NONE"), ""
 
 
-def results_not_current(scene, view_layer=None):
+def results_not_current(scene, view_layer=None, final=False):
     """[(object name, why)] for every object the prepass of ``scene`` computes (every rendered view
     layer's, each with the view layer its prepass sees: prepass_scene.prepass_view_layers; only
     ``view_layer``'s when given) whose results are not those of this frame:
     none written, made with other profile tables or components, or in another scene state (frame,
     camera, lights, world, the object's or a neighbour's placement or geometry: scene_fingerprint). An object whose material has no SSS component switched on,
-    or renders its Live Preview (which reads no results), is left out. Only reads Blender data."""
+    or renders its Live Preview (which reads no results), is left out. ``final``: results of the
+    look-dev preview (PREVIEW_QUALITY: fewer samples) are listed too. Only reads Blender data."""
     if view_layer is None:
         out = []
         for layer, objects in prepass_view_layers(scene, sync=False):     # reads only (the render thread)
-            out.extend(_not_current(scene, layer, objects))
+            out.extend(_not_current(scene, layer, objects, final))
         return out
-    return _not_current(scene, view_layer, prepass_objects(scene, view_layer))
+    return _not_current(scene, view_layer, prepass_objects(scene, view_layer), final)
 
 
-def _not_current(scene, view_layer, objects):
+def _not_current(scene, view_layer, objects, final=False):
     out, settings_of, shared = [], {}, None
     for obj in objects:
         digest, read = object_digest(obj, settings_of)
@@ -260,7 +262,14 @@ def _not_current(scene, view_layer, objects):
         if obj.get(PREPASS_SCENE_PROPERTY) != scene_fingerprint(scene, obj, view_layer, shared=shared):
             out.append((obj.name, "results made at another frame, or the camera, lights, world, the object or "
                                   "an object near it changed since"))
+        elif final and obj.get(PREPASS_QUALITY_PROPERTY) == PREVIEW_QUALITY:
+            out.append((obj.name, "preview-quality results (Update Preview: fewer samples)"))
     return out
+
+
+def preview_quality(obj):
+    """Whether ``obj``'s results come from the look-dev preview (Update Preview, Auto Update)."""
+    return obj.get(PREPASS_QUALITY_PROPERTY) == PREVIEW_QUALITY
 
 
 def object_digest(obj, settings_of=None):

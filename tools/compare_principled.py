@@ -38,6 +38,7 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 import numpy as np  # noqa: E402
 
 import demo  # noqa: E402  (build_scene, enable_extension)
+import demo_figures as figures  # noqa: E402
 
 
 def principled_material(bpy, compat, name, base, radius, scale, method, roughness, ior=1.4, coat=0.0):
@@ -87,14 +88,12 @@ def render(bpy, exr, scene, path, samples, seed):
 
 
 def regions(kind, alpha):
-    mask = alpha > 0.5
-    cols = np.where(mask.any(axis=0))[0]
-    rows = np.where(mask.any(axis=1))[0]
-    x = (np.arange(alpha.shape[1]) - cols.min()) / max(1, cols.max() - cols.min())
-    y = (np.arange(alpha.shape[0]) - rows.min()) / max(1, rows.max() - rows.min())
-    xx, yy = np.meshgrid(x, y)
     if kind == "head":
-        return {"whole": mask, "ears": mask & ((xx < 0.15) | (xx > 0.85)), "face": mask & (np.abs(xx - 0.5) < 0.2)}
+        return figures.head_regions(alpha)
+    mask = alpha > 0.5
+    rows = np.where(mask.any(axis=1))[0]
+    y = (np.arange(alpha.shape[0]) - rows.min()) / max(1, rows.max() - rows.min())
+    yy = np.broadcast_to(y[:, None], alpha.shape)
     return {"whole": mask, "top": mask & (yy > 0.5), "bottom": mask & (yy <= 0.5)}
 
 

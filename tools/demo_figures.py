@@ -116,6 +116,16 @@ def _pretty(value):
     return str(value)
 
 
+def head_regions(alpha):
+    """{"whole", "ears", "face": masks} of the demo head on screen from a render's alpha (film
+    transparent): ears the outer 30 % of the head's width, face the middle 40 %."""
+    mask = alpha > 0.5
+    cols = np.where(mask.any(axis=0))[0]
+    x = (np.arange(alpha.shape[1]) - cols.min()) / max(1, cols.max() - cols.min())
+    xx = np.broadcast_to(x, alpha.shape)
+    return {"whole": mask, "ears": mask & ((xx < 0.15) | (xx > 0.85)), "face": mask & (np.abs(xx - 0.5) < 0.2)}
+
+
 def all_finite(arrays):
     """Names of the arrays holding a NaN or an Inf (empty when all are finite)."""
     return [name for name, array in arrays.items() if not np.all(np.isfinite(array))]

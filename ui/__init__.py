@@ -3,7 +3,7 @@ Properties > Render > S(wi)SS (what plain renders do) and the Render menu's S(wi
 import bpy
 
 from ..core import state
-from ..swiss_sss_addon import load_api, render_guard
+from ..swiss_sss_addon import load_api, look_dev, render_guard
 
 ACTION_OPERATORS = ("bake_prepass", "setup_passes", "build_compositor", "render")
 NOT_SET_UP = "Not set up: press Set Up S(wi)SS Material"
@@ -85,15 +85,21 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
                 icon = {'BAKED': 'CHECKMARK', 'STALE': 'ERROR', 'MISSING': 'CANCEL'}[what]
                 column.label(text="{} profile: {}".format(layer_key, what.lower()), icon=icon)
         prepass, reason = api.prepass_details(material, plain, context.scene, panel=True)
-        column.label(text="Prepass: {}".format({"NONE": "not run (live preview)", "DONE": "done",
-                                                "STALE": "stale"}[prepass]),
+        preview = prepass == "DONE" and any(api.preview_quality(ob) for ob in api.objects_using(material))
+        column.label(text="Prepass: {}".format({"NONE": "not run (Random Walk preview)", "DONE": "done",
+                                                "STALE": "stale"}[prepass] + (" (preview quality)" if preview else "")),
                      icon='CHECKMARK' if prepass == "DONE" else 'INFO')
         if reason:
-            column.label(text=reason + ": run Bake Prepass again", icon='INFO')
+            column.label(text=reason + ": Update Preview, or Bake Prepass for the final", icon='INFO')
+        last = look_dev.last_auto()
+        if last is not None and last[0] in ("refused", "failed", "paused"):
+            column.label(text="Auto Update: " + last[1], icon='ERROR')
         for message in api.warnings_for(material, context.scene):
             column.label(text=message, icon='ERROR')
         row = layout.row(align=True)
         row.operator("swiss_sss.bake_profiles", icon='IMAGE_DATA')
+        row.operator("swiss_sss.update_preview", icon='SHADING_RENDERED')
+        row.prop(context.scene.swiss_sss, "auto_preview", text="Auto", toggle=True)
         row.prop(settings, "live_preview", toggle=True)
         row = layout.row(align=True)
         for name in ACTION_OPERATORS:
@@ -211,6 +217,7 @@ class SWISS_SSS_PT_render(bpy.types.Panel):
         settings = context.scene.swiss_sss
         layout.prop(settings, "plain_renders")
         layout.prop(settings, "prepass_samples")
+        layout.prop(settings, "auto_preview")
         layout.prop(settings, "exact_specular")
         layout.prop(settings, "light_group_passes")
         column = layout.column(align=True)
