@@ -76,13 +76,13 @@ def rendered_viewport(window_manager):
     return None
 
 
-def auto_due(generation, now, delay=AUTO_DELAY_S):
+def auto_due(generation, now, delay=None):
     """Whether the scene has been still long enough since its last change (changes.generation) and
     was not looked at since: the timer's debounce, kept apart to be testable headless."""
     if generation != _auto["seen"]:
         _auto["seen"], _auto["since"] = generation, now
         return False
-    return generation != _auto["checked"] and now - _auto["since"] >= delay
+    return generation != _auto["checked"] and now - _auto["since"] >= (AUTO_DELAY_S if delay is None else delay)
 
 
 def auto_update(context, window=None):

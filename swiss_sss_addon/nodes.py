@@ -16,7 +16,9 @@ Inside, per present component (DESIGN.md §2, §4):
   It is used where the group input "Live Preview" is on, and wherever the object has no prepass
   result yet: the prepass also writes a FLOAT point attribute ``sss_prepass`` = 1, which reads 0
   where it is missing. (A missing colour attribute's Alpha reads 1 in Cycles, measured on 4.5
-  and 5.3, so the result attributes themselves cannot tell.)
+  and 5.3, so the result attributes themselves cannot tell.) Where the preview shows, its light is
+  in Cycles' diffuse passes: the S(wi)SS AOVs, colour outputs and factors are × (1 − the preview's
+  mix factor), so they hold only the prepass light the beauty shows (0 under a full preview).
 * Lambert diffuse added to the SSS; then two glossy (GGX) layers mixed over it by Fresnel(IOR) ×
   weight, specular 2 first, specular 1 on top. Specular 2's glossy colour is × (1 − the View Layer
   attribute ``swiss_sss_mute_specular2``): the companion view layer of exact specular passes
@@ -45,7 +47,8 @@ from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as 
                              SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 
-GROUP_VERSION = 5  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs
+GROUP_VERSION = 6  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
+#                   6: SSS AOVs and factors × (1 - the Random Walk preview's share)
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -312,8 +315,21 @@ def _build(group, components):
     b.link(source["Normal"], choose.inputs[5])
     shading_normal = choose.outputs[1]
 
+    # Where the Random Walk preview shows (Live Preview, or no prepass result: the flag reads 0), the
+    # S(wi)SS AOVs and factors carry only the prepass's share of the beauty: keep = 1 - use_preview.
+    use_preview = keep = None
+    if preview_layers(components) and any(c in SSS_COMPONENTS for c in components):
+        flag = b.node("ShaderNodeAttribute", 0, label=PREPASS_FLAG, attribute_type='GEOMETRY',
+                      attribute_name=PREPASS_FLAG)
+        missing = b.math('SUBTRACT', 1.0, compat.socket(flag.outputs, "Fac"), 1, clamp=True)
+        use_preview = b.math('MAXIMUM', source["Live Preview"], missing, 2, clamp=True)
+        keep = b.math('SUBTRACT', 1.0, use_preview, 3, clamp=True)
+
+    def shown(color, column):
+        return color if keep is None else b.scale_color(color, keep, column)
+
     # Exact SSS from the prepass attributes.
-    sss_sum = None
+    sss_sum = aov_sum = None
     route = None
     post_scatter = {}
     for component in (c for c in components if c in SSS_COMPONENTS):
@@ -336,15 +352,17 @@ def _build(group, components):
                                                       exponent, 1), 3)
         tinted = b.multiply_colors(mix.outputs[2], post_scatter[label], 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
-        b.link(b.scale_color(post_scatter[label], source[COMPONENT_WEIGHT[component]], 4),
+        b.link(shown(b.scale_color(post_scatter[label], source[COMPONENT_WEIGHT[component]], 4), 4),
                out(FACTOR_OUTPUT.format(component)))
-        b.aov(component, weighted, 4)
-        b.link(weighted, out(component))
+        aov_value = shown(weighted, 4)
+        b.aov(component, aov_value, 4)
+        b.link(aov_value, out(component))
         sss_sum = weighted if sss_sum is None else b.add_colors(sss_sum, weighted, 4)
+        aov_sum = aov_value if aov_sum is None else b.add_colors(aov_sum, aov_value, 4)
     exact = None
     if sss_sum is not None:
-        b.aov("sss_combined", sss_sum, 5)
-        b.link(sss_sum, out("sss_combined"))
+        b.aov("sss_combined", aov_sum, 5)
+        b.link(aov_sum, out("sss_combined"))
         emission = b.node("ShaderNodeEmission", 5, label="SSS (prepass)")
         b.link(sss_sum, compat.socket(emission.inputs, "Color"))
         compat.socket(emission.inputs, "Strength").default_value = 1.0
@@ -382,10 +400,6 @@ def _build(group, components):
 
     if exact is not None and preview is not None:
         # Preview where asked, and where the object has no prepass result (the flag reads 0).
-        flag = b.node("ShaderNodeAttribute", 1, label=PREPASS_FLAG, attribute_type='GEOMETRY',
-                      attribute_name=PREPASS_FLAG)
-        missing = b.math('SUBTRACT', 1.0, compat.socket(flag.outputs, "Fac"), 6, clamp=True)
-        use_preview = b.math('MAXIMUM', source["Live Preview"], missing, 7, clamp=True)
         sss = b.mix_shaders(use_preview, exact, preview, 8)
     else:
         sss = exact if exact is not None else preview
