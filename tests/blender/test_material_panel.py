@@ -26,7 +26,7 @@ def test_panel_shows_staleness_and_warnings(swiss_sss):
     labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))
     assert "sss1 profile: missing" in labels
     assert any("No active camera" in text for text in labels)
-    assert "Prepass: not run (live preview)" in labels
+    assert "Prepass: not run (Random Walk preview)" in labels
     api.bake_profiles(material)
     material.swiss_sss.sss2.scatter_color = (0.2, 0.2, 0.2)
     labels = panel_labels(draw_panel("SWISS_SSS_PT_material", material, bpy.context.scene))

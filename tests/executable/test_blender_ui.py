@@ -4,6 +4,8 @@ In the UI the render handlers run in the render job's thread, where a prepass cr
 (measured, BLENDER_NOTES P15): F12 on stale results must render, warn in the console and with a
 popup, and change nothing; Render > S(wi)SS Prepass + Render Image runs the prepass on the main
 thread first and renders current results. The session itself is tests/executable/ui_session.py.
+In a Rendered viewport Auto Update Preview runs the preview prepass by itself, from its own timer,
+after the shot opens and again after the light changes (tests/executable/ui_auto_preview.py).
 """
 import json
 import os
@@ -31,3 +33,21 @@ def test_f12_warns_and_prepass_render_image_renders_current_results(shot, tmp_pa
     assert f12["after"]["not_current"] == f12["before"]["not_current"]       # nothing changed by F12
     assert render_image["after"]["not_current"] == []
     assert [entry[1] for entry in render_image["after"]["history"][len(actions):]] == ["current"]
+
+
+def test_auto_update_keeps_a_rendered_viewport_current(shot, tmp_path):
+    out = str(tmp_path / "auto.json")
+    env = dict(os.environ, SWISS_SSS_XVFB="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    run = subprocess.run([BLENDER, shot, "--python-exit-code", "1", "-P",
+                          os.path.join(ROOT, "tests", "executable", "ui_auto_preview.py"), "--", out],
+                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and os.path.isfile(out), run.stdout[-3000:] + run.stderr[-3000:]
+    with open(out) as handle:
+        report = json.load(handle)
+    start, first, relit = report["steps"]
+    assert report["auto_preview"] is True                                   # on by default
+    assert start["not_current"] == [["Cube", "no prepass results"]]
+    assert first["step"] == "first" and first["not_current"] == [] and first["preview_quality"], first
+    assert first["last"][0] == "updated"
+    assert relit["step"] == "relit" and relit["energy"] == 2 * first["energy"]
+    assert relit["not_current"] == [] and relit["preview_quality"], relit
