@@ -75,7 +75,7 @@ MAX_BAKE_SAMPLES = 4096       # Cycles samples of the prepass's irradiance bake 
 DEFAULT_BAKE_SAMPLES = 16     # ... and the default of every command that runs the prepass
 # The look-dev preview (Update Preview, Auto Update in a Rendered viewport) is the prepass itself with
 # fewer bake samples and surface samples: on the demo head and the skin, marble and ketchup presets its
-# SSS means are within 1.6 % of the final prepass's per channel and region, 2-9x faster
+# beauty is within 1.5 % of the final's mean per channel and region, its prepass 3.7-6.0x faster
 # (tools/bench_preview.py). Its results are marked PREVIEW_QUALITY; plain headless renders recompute them.
 PREVIEW_BAKE_SAMPLES = 4
 PREVIEW_MAX_SAMPLES = 8000

@@ -2,14 +2,14 @@
 
 Why not Cycles' Random Walk, the live preview S(wi)SS had (measured with ``tools/bench_preview.py``,
 docs/material.md §5): fitted per layer to the profile's reflectance and mean distance, it renders the
-demo head 1.41 / 1.17 / 1.10x the final render (R / G / B) and its ears 2.8 / 1.6 / 1.2x (the
-ketchup preset's ears 18x in red). The walk carries light through thin parts and around curvature
+demo head 1.40 / 1.19 / 1.12x the final render (R / G / B) and its ears 2.6 / 1.6 / 1.2x (the
+ketchup preset's ears 16x in red). The walk carries light through thin parts and around curvature
 that the prepass's profiles do not, so no per-layer colour and radius closes the gap on the face and
 the ears at once; and a closure's light never reaches an AOV (Cycles has no shader-to-colour), so it
 lands in the diffuse passes, with no single or back scattering. The preview is therefore the prepass
 with fewer bake and surface samples (contract ``PREVIEW_BAKE_SAMPLES``, ``PREVIEW_MAX_SAMPLES``):
-the same profiles, components, energy cap, light groups and AOVs, so the same passes, within 1.6 %
-of the final's means per channel and region, 2-9x faster.
+the same profiles, components, energy cap, light groups and AOVs, so the same passes, within 1.5 %
+of the final's means per channel and region, 3.7-6.0x faster.
 
 * ``update_preview(context)``: the preview prepass of every S(wi)SS object of the scene whose results
   are not current (``scene_state.results_not_current``), each in the view layer its prepass sees.

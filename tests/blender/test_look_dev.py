@@ -4,7 +4,7 @@ refusals and its switch-off; plain headless renders compute preview results agai
 
 The tolerances are the issue's: a preview within 5 % per channel of the final's mean over the head,
 10 % on the face and on the ears separately (docs/material.md §5; tools/bench_preview.py measures
-0.1-0.5 %, and Cycles' Random Walk preview 1.2-16x on the ears).
+at most 1.5 %, and Cycles' Random Walk preview 1.2-16x on the ears).
 """
 import os
 import tempfile
