@@ -34,7 +34,7 @@ AUTO_POLL_S = 0.25          # how often the timer looks
 AUTO_DELAY_S = 0.75         # the scene unchanged this long before an update (a dragged slider: none)
 AUTO_SLOW_S = 8.0           # an update slower than this switches Auto Update off (the UI waits for it)
 
-_auto = {"seen": None, "since": 0.0, "checked": None, "last": None, "viewport": False}
+_auto = {"seen": None, "since": 0.0, "checked": None, "last": None, "viewport": False, "absorb": False}
 
 
 def stale_objects(scene, objects=None):
@@ -54,6 +54,7 @@ def update_preview(context=None, objects=None):
     from . import prepass  # lazy: Blender start-up time (swiss_sss_addon/__init__.py)
     context = context or bpy.context
     scene = context.scene
+    _auto["last"] = None               # a new try: the panel's last Auto Update line is gone
     stale = stale_objects(scene, objects)
     if not stale:
         return {"objects": {}, "warnings": [], "frame": scene.frame_current, "updated": [], "quality": None}
@@ -88,14 +89,22 @@ def auto_due(generation, now, delay=None):
 def auto_update(context, window=None):
     """One look of the Auto Update timer: the preview prepass when it is due. Returns the report
     when one ran, else None."""
-    scene = context.scene
+    scene = window.scene if window is not None else context.scene
+    if _auto["absorb"]:
+        # What changed since the last update is its own writing (the depsgraph updates of its
+        # attributes, or a failed job's cleanup): looked at, so it never starts another update.
+        _auto.update(absorb=False, seen=changes.generation(), checked=changes.generation(), since=time.monotonic())
+        return None
     if scene is None or not scene.swiss_sss.auto_preview or scene.render.engine != RENDER_ENGINE:
         return None
     if any(bpy.app.is_job_running(kind) for kind in ('RENDER', 'OBJECT_BAKE', 'COMPOSITE')):
         return None
+    if window is not None and (context.mode != 'OBJECT' or len(getattr(window, "modal_operators", ())) > 0):
+        return None                    # edit or paint modes, a grab or a slider held: not now
     if not auto_due(changes.generation(), time.monotonic()):
         return None
     _auto["checked"] = changes.generation()
+    _auto["absorb"] = True
     start = time.perf_counter()
     try:
         if window is not None:
@@ -133,9 +142,11 @@ def _tick():
             _auto["viewport"], _auto["checked"] = window is not None, None   # shading switched: look again
         if window is not None:
             auto_update(bpy.context, window)
-    except Exception as error:  # a timer that raises is dropped by Blender: report and keep looking
-        _auto["last"] = ("failed", "{}: {}".format(type(error).__name__, error))
-        print("swiss_sss: Auto Update failed: {}: {}".format(type(error).__name__, error), flush=True)
+    except Exception as error:  # a timer that raises is dropped by Blender: report once and keep looking
+        last = ("failed", "{}: {}".format(type(error).__name__, error))
+        if last != _auto["last"]:
+            print("swiss_sss: Auto Update failed: " + last[1], flush=True)
+        _auto["last"] = last
     return AUTO_POLL_S
 
 
@@ -148,4 +159,4 @@ def install():
 def uninstall():
     if bpy.app.timers.is_registered(_tick):
         bpy.app.timers.unregister(_tick)
-    _auto.update(seen=None, since=0.0, checked=None, last=None, viewport=False)
+    _auto.update(seen=None, since=0.0, checked=None, last=None, viewport=False, absorb=False)

@@ -92,7 +92,8 @@ class SWISS_SSS_PT_material(_MaterialPanel, bpy.types.Panel):
         if reason:
             column.label(text=reason + ": Update Preview, or Bake Prepass for the final", icon='INFO')
         last = look_dev.last_auto()
-        if last is not None and last[0] in ("refused", "failed", "paused"):
+        if last is not None and (last[0] in ("refused", "failed") or
+                                 (last[0] == "paused" and not context.scene.swiss_sss.auto_preview)):
             column.label(text="Auto Update: " + last[1], icon='ERROR')
         for message in api.warnings_for(material, context.scene):
             column.label(text=message, icon='ERROR')

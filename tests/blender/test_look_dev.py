@@ -92,6 +92,11 @@ def test_update_preview_leaves_current_results_and_plain_headless_renders_make_t
     assert report["updated"] == [] and not api.preview_quality(cube)
     assert bpy.ops.swiss_sss.update_preview() == {'FINISHED'}
     bpy.data.objects["Light"].data.energy *= 2.0              # stale now: the preview brings it current
+    cache = tempfile.mkdtemp(prefix="swiss_look_dev_cache_")     # the preview never writes a cache
+    report = api.bake_prepass(preview=True, samples=1, write_cache_files=True, cache_dir=cache)
+    assert report["quality"] == "preview" and api.preview_quality(cube) and os.listdir(cache) == []
+    api.bake_prepass(samples=1, write_cache_files=False)
+    bpy.data.objects["Light"].data.energy *= 2.0
     assert api.update_preview()["updated"] == ["Cube"] and api.preview_quality(cube)
     # A plain headless render (Run the Prepass) does not render preview results: it computes them again.
     scene.swiss_sss.plain_renders = 'PREPASS'
@@ -126,12 +131,15 @@ def test_auto_update_runs_the_preview_and_says_once_what_went_wrong(api, look_de
     report = look_dev.auto_update(bpy.context)
     assert report is not None and report["updated"] == ["Cube"] and api.preview_quality(cube)
     assert look_dev.last_auto()[0] == "updated"
-    assert look_dev.auto_update(bpy.context) is None   # nothing changed since: no second prepass
+    module("changes").scene_changed()                  # the update's own attribute writes
+    for _ in range(3):
+        assert look_dev.auto_update(bpy.context) is None   # nothing else changed: no second prepass
     # A refusal is said once and not retried in a loop; the next change tries again.
     calls = []
 
     def refuse(_context):
         calls.append(1)
+        module("changes").scene_changed()            # a failed job's cleanup changes the scene too
         raise core("errors").SwissSSSError("material 'S(wi)SS': sss1.scatter_color: a bad value")
 
     monkeypatch.setattr(look_dev, "update_preview", refuse)
