@@ -34,7 +34,7 @@ AUTO_POLL_S = 0.25          # how often the timer looks
 AUTO_DELAY_S = 0.75         # the scene unchanged this long before an update (a dragged slider: none)
 AUTO_SLOW_S = 8.0           # an update slower than this switches Auto Update off (the UI waits for it)
 
-_auto = {"seen": None, "since": 0.0, "checked": None, "last": None, "viewport": False, "absorb": False}
+_auto = {"seen": None, "since": 0.0, "checked": None, "last": None, "viewport": False, "tried": None}
 
 
 def stale_objects(scene, objects=None):
@@ -90,11 +90,6 @@ def auto_update(context, window=None):
     """One look of the Auto Update timer: the preview prepass when it is due. Returns the report
     when one ran, else None."""
     scene = window.scene if window is not None else context.scene
-    if _auto["absorb"]:
-        # What changed since the last update is its own writing (the depsgraph updates of its
-        # attributes, or a failed job's cleanup): looked at, so it never starts another update.
-        _auto.update(absorb=False, seen=changes.generation(), checked=changes.generation(), since=time.monotonic())
-        return None
     if scene is None or not scene.swiss_sss.auto_preview or scene.render.engine != RENDER_ENGINE:
         return None
     if any(bpy.app.is_job_running(kind) for kind in ('RENDER', 'OBJECT_BAKE', 'COMPOSITE')):
@@ -104,7 +99,15 @@ def auto_update(context, window=None):
     if not auto_due(changes.generation(), time.monotonic()):
         return None
     _auto["checked"] = changes.generation()
-    _auto["absorb"] = True
+    stale = stale_objects(scene)
+    if not stale:
+        return None
+    # What the results would have to be made from: a state already tried (the update's own writes,
+    # a failed job's cleanup, a refusal) is not tried again; any edit of what matters is a new one.
+    key = _wanted(scene, stale)
+    if key == _auto["tried"]:
+        return None
+    _auto["tried"] = key
     start = time.perf_counter()
     try:
         if window is not None:
@@ -128,6 +131,20 @@ def auto_update(context, window=None):
             print("swiss_sss: Auto Update: warning: {}".format(warning), flush=True)
     # The prepass's own writes are changes too: what they bumped is looked at once, current.
     return report
+
+
+def _wanted(scene, stale):
+    """For each stale object: its name, the prepass hash its results need and the scene fingerprint
+    they would carry (scene_state: what Update Preview would compute from)."""
+    from . import prepass_scene, scene_state  # lazy: Blender start-up time (swiss_sss_addon/__init__.py)
+    key = []
+    for name, _why in stale:
+        obj = scene.objects.get(name)
+        if obj is None:
+            continue
+        layer = prepass_scene.view_layer_of(scene, obj)
+        key.append((name, scene_state.object_digest(obj)[0], scene_state.scene_fingerprint(scene, obj, layer)))
+    return tuple(key)
 
 
 def last_auto():
@@ -159,4 +176,4 @@ def install():
 def uninstall():
     if bpy.app.timers.is_registered(_tick):
         bpy.app.timers.unregister(_tick)
-    _auto.update(seen=None, since=0.0, checked=None, last=None, viewport=False, absorb=False)
+    _auto.update(seen=None, since=0.0, checked=None, last=None, viewport=False, tried=None)

@@ -143,6 +143,7 @@ def test_auto_update_runs_the_preview_and_says_once_what_went_wrong(api, look_de
         raise core("errors").SwissSSSError("material 'S(wi)SS': sss1.scatter_color: a bad value")
 
     monkeypatch.setattr(look_dev, "update_preview", refuse)
+    bpy.data.objects["Light"].data.energy *= 1.5          # stale again
     module("changes").scene_changed()
     for _ in range(4):
         assert look_dev.auto_update(bpy.context) is None
