@@ -17,7 +17,7 @@ pytestmark = pytest.mark.skipif(importlib.util.find_spec("bpy") is None, reason=
 FIGURES = ("beauty.png", "beauty_preview.png", "profiles_skin.png", "fig01_regrade.png", "fig04_components.png",
            "fig07_materials.png", "fig08_models.png", "fig09_details.png", "fig10_front_back.png",
            "fig11_layers.png", "fig12_sss_models.png", "panel_radius.png", "panel_specular.png",
-           "panel_back_single.png")
+           "panel_back_single.png", "orbit_strip.png")
 OTHER = ("passes.exr", "components.exr", "regraded.exr", "regrade.json", "table1_timings.md", "table1_timings.csv",
          "profiles_skin.csv", "summary.md", "demo.blend")
 

@@ -53,15 +53,7 @@ SWELL = 0.002          # m: the deform sequence's largest displacement along the
 def animate(bpy, scene, head, kind, frames):
     """Keyframes for one sequence on a fresh demo scene."""
     if kind == "orbit":
-        key = bpy.data.objects["Key"]
-        x, y, z = key.location
-        radius, start = math.hypot(x, y), math.atan2(y, x)
-        for frame in range(1, frames + 1):
-            angle = start + 0.5 * math.pi * (frame - 1) / max(frames - 1, 1)
-            key.location = (radius * math.cos(angle), radius * math.sin(angle), z)
-            demo.aim(key, (0.0, 0.0, 0.0))
-            key.keyframe_insert("location", frame=frame)
-            key.keyframe_insert("rotation_euler", frame=frame)
+        demo.orbit_key(bpy, frames)
     elif kind == "deform":
         head.shape_key_add(name="Basis")
         swell = head.shape_key_add(name="Swell")

@@ -21,10 +21,11 @@ exposure for all, sRGB; see tools/demo_figures.py). Into --out (default out/demo
   table1_timings.md/.csv       time per frame per model (Table 1)
   panel_radius.png, panel_specular.png, panel_back_single.png   what the panel's main controls do
   profiles_skin.png/.csv       the three models against the project's Monte Carlo for Jensen's skin1
-  renders/<config>/            the EXRs of every configuration rendered
+  orbit_strip.png       the key light orbiting the head, the prepass per frame (--orbit-frames, 8)
+  renders/<config>/            the EXRs of every configuration rendered (renders/orbit/: the strip's)
   demo.blend, summary.md
 Usage: python tools/demo.py [--out DIR] [--size PX] [--samples N] [--prepass-samples N]
-                            [--max-samples N] [--no-prepass] [--docs]
+                            [--max-samples N] [--orbit-frames N] [--no-prepass] [--docs]
 """
 import argparse
 import json
@@ -100,6 +101,21 @@ def aim(obj, target):
     from mathutils import Vector
     direction = Vector(target) - obj.location
     obj.rotation_euler = direction.to_track_quat('-Z', 'Y').to_euler()
+
+
+def orbit_key(bpy, frames):
+    """Keyframe the Key light a quarter turn around the head (its height kept, aimed at the head)
+    over frames 1..frames: the orbit sequence of the demo and tools/bench_temporal.py."""
+    import math
+    key = bpy.data.objects["Key"]
+    x, y, z = key.location
+    radius, start = math.hypot(x, y), math.atan2(y, x)
+    for frame in range(1, frames + 1):
+        angle = start + 0.5 * math.pi * (frame - 1) / max(frames - 1, 1)
+        key.location = (radius * math.cos(angle), radius * math.sin(angle), z)
+        aim(key, (0.0, 0.0, 0.0))
+        key.keyframe_insert("location", frame=frame)
+        key.keyframe_insert("rotation_euler", frame=frame)
 
 
 def build_scene(bpy, size, samples):
@@ -331,6 +347,40 @@ def make_regrade(demo, out, exposure):
     return float(np.max(np.abs(skin["Check"]))), float(np.max(np.abs(skin["Combined"])))
 
 
+def make_orbit(demo, scene, material, out, frames):
+    """orbit_strip.png: the demo skin with the Key light orbiting (orbit_key), the prepass run per
+    frame by the batch render as on a farm; the light is put back afterwards. Flicker measured:
+    tools/bench_temporal.py (docs/prepass.md §8)."""
+    bpy, api = demo.bpy, demo.api
+    key = bpy.data.objects["Key"]
+    kept = (tuple(key.location), tuple(key.rotation_euler), scene.frame_start, scene.frame_end, scene.frame_current)
+    api.apply_preset(material, "skin", scene)
+    api.configure(material, _deep(DEMO_SKIN, {"live_preview": False}))
+    orbit_key(bpy, frames)
+    options = {"samples": demo.args.prepass_samples}
+    if demo.args.max_samples:
+        options["max_samples"] = demo.args.max_samples
+    try:
+        report = demo.batch.render_frames(scene, list(range(1, frames + 1)), os.path.join(out, "renders", "orbit"),
+                                          name="orbit", overwrite=True, prepass=True, prepass_options=options,
+                                          samples=demo.args.samples, log=demo.quiet)
+        if report["failed"]:
+            raise RuntimeError("orbit: frames failed: {}".format(report["failed"]))
+        tiles = []
+        for frame in range(1, frames + 1):
+            _, passes = demo.exr.read_passes(report["files"][frame]["passes"])
+            tiles.append(("frame {}".format(frame), passes["Combined"][..., :3]))
+    finally:
+        key.animation_data_clear()
+        key.location, key.rotation_euler = kept[0], kept[1]
+        scene.frame_start, scene.frame_end = kept[2], kept[3]
+        scene.frame_set(kept[4])
+    figures.grid(os.path.join(out, "orbit_strip.png"), tiles, figures.exposure_for(tiles[0][1]),
+                 columns=min(8, frames), title="the key light a quarter turn around the head, the prepass per frame")
+    print("  orbit strip: {} frames, {:.1f} s".format(frames, sum(sum(v) for v in report["seconds"].values())))
+    return "orbit_strip.png"
+
+
 def make_table(demo, out):
     import profiles
     rows = []
@@ -378,10 +428,14 @@ def main(argv=None):
     ap.add_argument("--max-samples", type=int, default=None, help="cap on surface samples per object")
     ap.add_argument("--no-prepass", action="store_true",
                     help="only the live preview (beauty.png = beauty_preview.png), no figures")
+    ap.add_argument("--orbit-frames", type=int, default=8,
+                    help="frames of the orbiting-light contact strip orbit_strip.png (0: none)")
     ap.add_argument("--docs", action="store_true", help="also copy the PNG figures into docs/figures/demo/")
     args = ap.parse_args(argv)
     if args.size < 8 or args.samples < 1 or args.prepass_samples < 1:
         ap.error("--size must be >= 8, --samples and --prepass-samples >= 1")
+    if args.orbit_frames < 0 or args.orbit_frames == 1:
+        ap.error("--orbit-frames must be 0 (no strip) or >= 2")
     if args.max_samples is not None and args.max_samples < 100:
         ap.error("--max-samples must be >= 100")
     args.out = os.path.abspath(args.out)
@@ -428,6 +482,10 @@ def main(argv=None):
             written.append("fig01_regrade.png")
             rows = make_table(demo, args.out)
             steps["figures"] = time.perf_counter() - t
+            if args.orbit_frames:
+                t = time.perf_counter()
+                written.append(make_orbit(demo, scene, material, args.out, args.orbit_frames))
+                steps["orbit strip"] = time.perf_counter() - t
         else:
             bpy.ops.wm.save_as_mainfile(filepath=os.path.join(args.out, "demo.blend"), compress=True, copy=True)
         steps["total"] = time.perf_counter() - started
