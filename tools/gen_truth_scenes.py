@@ -1,0 +1,374 @@
+#!/usr/bin/env python3
+"""Volumetric ground truth on geometry, rendered by Cycles (issue 15, PHYSICS.md §11).
+
+At η = 1 a medium is a closed mesh whose material has no surface shader and a volume of Volume
+Scatter (white, density σs, anisotropy g) + Volume Absorption (black, density σa): Cycles' path
+tracer then simulates the radiative transfer itself (homogeneous: exact distance sampling), with
+volume bounces 1024, no clamping, no denoising. One grey render per colour channel (a chromatic
+medium is much noisier in one render) and two seeds per render, whose difference is the truth's
+own noise. Lengths in metres, σ in 1/m (Blender's density).
+
+Media (``MEDIA``; Jensen et al. 2001's table, PHYSICS.md §7, reduced coefficients with g = 0,
+plus a translucent one):
+  skin      skin1: σs' = 0.74, 0.88, 1.01 /mm, σa = 0.032, 0.17, 0.48 /mm
+  marble    σs' = 2.19, 2.62, 3.00 /mm, σa = 0.0021, 0.0041, 0.0071 /mm
+  translucent  σs = 0.20, 0.25, 0.30 /mm, σa = 0.002, 0.02, 0.06 /mm (red passes thin parts)
+
+Scenes (``SCENES``; each lit by a key area light in front and a rim spot behind, the lights hidden
+from the camera, orthographic camera on -Y, film transparent: alpha is the object's mask):
+  plate     an ear-like thin plate (40 mm x 3 mm x 50 mm, its rims rounded by a bevel)
+  wedge     a wedge 0.5 -> 12 mm thick across the image
+  sphere    spheres of radius 2, 10 and 30 mm side by side
+  cylinder  a cylinder of radius 5 mm
+  bowl      a concave bowl (a thick hemispherical shell) seen from inside
+and the validation set (``slab_checks``), compared in tests/blender/test_volumetric_truth.py with
+the finite-slab Monte Carlo (tests/reference/slab_mc.py):
+  slab R    a slab under a uniform white world with a black backing: by reciprocity the pixel at
+            normal view is the slab's total reflectance for a normal beam (R);
+  slab T    the same slab, black world, an emitting plane (radiance 1) behind: the pixel is its
+            total transmittance T (diffuse + the unscattered exp(-τ));
+  absorber  a cube of pure absorber in front of the emitting plane: exp(-σa L) (the medium check).
+
+Writes one .npz per scene and medium into --out (default tests/data/truth): per channel the mean
+image of the two seeds (H, W), their difference, the alpha mask, and the settings as JSON.
+
+--figure PNG draws every stored scene of --out (the three channels' means as one RGB image) as a
+grid, scenes by rows, media by columns (docs/figures/truth_scenes.png); --figure-only skips rendering.
+
+Usage: gen_truth_scenes.py [--scenes plate,wedge,...] [--media skin,marble,translucent] [--size 64]
+                           [--samples 256] [--out DIR] [--figure PNG [--figure-only]]
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+
+if __name__ == "__main__":  # started as written (tools/gen_truth_scenes.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
+
+import numpy as np  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MM = 1e-3
+# {name: (σs, σa, g)}, RGB, 1/m
+MEDIA = {
+    "skin": ((740.0, 880.0, 1010.0), (32.0, 170.0, 480.0), 0.0),
+    "marble": ((2190.0, 2620.0, 3000.0), (2.1, 4.1, 7.1), 0.0),
+    "translucent": ((200.0, 250.0, 300.0), (2.0, 20.0, 60.0), 0.0),
+}
+SCENES = ("plate", "wedge", "sphere", "cylinder", "bowl")
+VOLUME_BOUNCES = 1024
+
+
+def _clear(bpy):
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    scene = bpy.context.scene
+    scene.unit_settings.scale_length = 1.0
+    return scene
+
+
+def settings(scene, size, samples, seed=1):
+    """Cycles as a volumetric path tracer: CPU, no denoising, no clamping, 1024 volume bounces."""
+    scene.render.engine = 'CYCLES'
+    c = scene.cycles
+    c.device = 'CPU'
+    c.samples = samples
+    c.seed = seed
+    c.use_denoising = False
+    c.use_adaptive_sampling = False
+    c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
+    c.max_bounces = VOLUME_BOUNCES + 8
+    c.volume_bounces = VOLUME_BOUNCES
+    c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
+    c.transparent_max_bounces = 16
+    c.caustics_reflective = c.caustics_refractive = True
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    scene.view_settings.view_transform = 'Standard'
+
+
+def _use_nodes(bpy, datablock):
+    """Node trees on: use_nodes on 4.x; always on (and deprecated) on 5.x."""
+    if bpy.app.version < (5, 0, 0) and not datablock.use_nodes:
+        datablock.use_nodes = True
+
+
+def medium_material(bpy, name, sigma_s, sigma_a, g):
+    """No surface shader (η = 1), Volume Scatter + Volume Absorption, homogeneous."""
+    material = bpy.data.materials.new(name)
+    _use_nodes(bpy, material)
+    tree = material.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    scatter = tree.nodes.new("ShaderNodeVolumeScatter")
+    scatter.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    scatter.inputs["Density"].default_value = float(sigma_s)
+    scatter.inputs["Anisotropy"].default_value = float(g)
+    absorb = tree.nodes.new("ShaderNodeVolumeAbsorption")
+    absorb.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    absorb.inputs["Density"].default_value = float(sigma_a)
+    add = tree.nodes.new("ShaderNodeAddShader")
+    tree.links.new(scatter.outputs[0], add.inputs[0])
+    tree.links.new(absorb.outputs[0], add.inputs[1])
+    tree.links.new(add.outputs[0], out.inputs["Volume"])
+    if hasattr(material, "cycles") and hasattr(material.cycles, "homogeneous_volume"):
+        material.cycles.homogeneous_volume = True
+    return material
+
+
+def _surface_material(bpy, name, emission=None):
+    """Black Lambert (emission None) or an emitter of radiance ``emission``."""
+    material = bpy.data.materials.new(name)
+    _use_nodes(bpy, material)
+    tree = material.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    if emission is None:
+        shader = tree.nodes.new("ShaderNodeBsdfDiffuse")
+        shader.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    else:
+        shader = tree.nodes.new("ShaderNodeEmission")
+        shader.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+        shader.inputs["Strength"].default_value = float(emission)
+    tree.links.new(shader.outputs[0], out.inputs["Surface"])
+    return material
+
+
+def _world(bpy, scene, strength):
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    _use_nodes(bpy, world)
+    background = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    background.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    background.inputs["Strength"].default_value = float(strength)
+
+
+def _box(bpy, name, size, location, material):
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=location)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.scale = size
+    obj.data.materials.append(material)
+    return obj
+
+
+def _ortho_camera(bpy, scene, location, rotation, width):
+    bpy.ops.object.camera_add(location=location, rotation=rotation)
+    camera = bpy.context.active_object
+    camera.data.type = 'ORTHO'
+    camera.data.ortho_scale = width
+    scene.camera = camera
+    return camera
+
+
+def slab_scene(bpy, kind, thickness, sigma_s, sigma_a, g, size=16, samples=128, seed=1):
+    """The validation scenes (module docstring): kind 'R' (white world, black backing), 'T' (black
+    world, emitter behind) or 'absorber' (σs ignored: a pure absorber in front of the emitter).
+    The slab's front face is z = 0, its back z = -thickness; it is 200 mean free paths wide; the
+    camera looks down -z at its centre, over 2 % of its width."""
+    scene = _clear(bpy)
+    settings(scene, size, samples, seed)
+    sigma_t = sigma_s + sigma_a
+    width = 200.0 / sigma_t
+    gap = 1e-3 * thickness
+    medium = medium_material(bpy, "Medium", 0.0 if kind == "absorber" else sigma_s, sigma_a, g)
+    _box(bpy, "Slab", (width, width, thickness), (0.0, 0.0, -0.5 * thickness), medium)
+    behind = (0.0, 0.0, -thickness - gap - 0.5e-3 * thickness)
+    if kind == "R":
+        _world(bpy, scene, 1.0)
+        _box(bpy, "Backing", (1.2 * width, 1.2 * width, 1e-3 * thickness), behind, _surface_material(bpy, "Black"))
+    else:
+        _world(bpy, scene, 0.0)
+        _box(bpy, "Emitter", (1.2 * width, 1.2 * width, 1e-3 * thickness), behind,
+             _surface_material(bpy, "Emitter", emission=1.0))
+    _ortho_camera(bpy, scene, (0.0, 0.0, 10.0 * thickness + 1.0), (0.0, 0.0, 0.0), 0.02 * width)
+    return scene
+
+
+def render_rgba(bpy, scene, seed=None):
+    """Render the scene; (H, W, 4) float32 linear pixels read back from an OpenEXR."""
+    if seed is not None:
+        scene.cycles.seed = seed
+    settings_ = scene.render.image_settings
+    settings_.file_format = 'OPEN_EXR'
+    settings_.color_depth = '32'
+    scene.render.filepath = os.path.join(tempfile.mkdtemp(prefix="swiss_truth_"), "frame.exr")
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(scene.render.filepath, check_existing=False)
+    try:
+        pixels = np.empty(len(image.pixels), np.float32)
+        image.pixels.foreach_get(pixels)
+        return pixels.reshape(scene.render.resolution_y, scene.render.resolution_x, 4)
+    finally:
+        bpy.data.images.remove(image)
+
+
+def pair_mean(bpy, scene, seeds=(1, 2)):
+    """(mean of the pixels' first channel over two seeds, the standard error of that mean from
+    the seeds' difference): the truth and its own noise."""
+    a, b = (render_rgba(bpy, scene, seed)[..., 0].astype(np.float64) for seed in seeds)
+    mean = 0.5 * (a.mean() + b.mean())
+    se = float(np.std(a - b)) / math.sqrt(2.0) / math.sqrt(a.size) / math.sqrt(2.0)
+    return float(mean), se
+
+
+# -- scenes on geometry ------------------------------------------------------------------------
+
+def _geometry(bpy, kind, material):
+    """The object(s) of a geometry scene, centred at the origin, facing the camera on -Y."""
+    from mathutils import Matrix
+    objects = []
+    if kind == "plate":
+        bpy.ops.mesh.primitive_cube_add(size=1.0)
+        obj = bpy.context.active_object
+        obj.data.transform(Matrix.Diagonal((40 * MM, 3 * MM, 50 * MM, 1.0)))
+        modifier = obj.modifiers.new("Round", 'BEVEL')         # rounded rims, as an ear's
+        modifier.width, modifier.segments = 1.2 * MM, 3
+        objects.append(obj)
+    elif kind == "wedge":
+        bpy.ops.mesh.primitive_cube_add(size=1.0)
+        obj = bpy.context.active_object
+        for vertex in obj.data.vertices:          # thickness (y) from 0.5 mm at -x to 12 mm at +x
+            t = 0.5 + 11.5 * (vertex.co.x + 0.5)
+            vertex.co.y = math.copysign(0.5 * t * MM, vertex.co.y)
+        obj.data.transform(Matrix.Diagonal((60 * MM, 1.0, 40 * MM, 1.0)))
+        objects.append(obj)
+    elif kind == "sphere":
+        for radius, x in ((2 * MM, -40 * MM), (10 * MM, -20 * MM), (30 * MM, 25 * MM)):
+            bpy.ops.mesh.primitive_uv_sphere_add(radius=radius, location=(x, 0.0, 0.0), segments=48, ring_count=24)
+            bpy.ops.object.shade_smooth()
+            objects.append(bpy.context.active_object)
+    elif kind == "cylinder":
+        bpy.ops.mesh.primitive_cylinder_add(radius=5 * MM, depth=60 * MM, vertices=64, rotation=(0.0, 0.0, 0.0))
+        bpy.ops.object.shade_smooth()
+        objects.append(bpy.context.active_object)
+    elif kind == "bowl":
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=30 * MM, segments=64, ring_count=32)
+        obj = bpy.context.active_object
+        mesh = obj.data
+        import bmesh
+        bm = bmesh.new()
+        bm.from_mesh(mesh)
+        bmesh.ops.delete(bm, geom=[v for v in bm.verts if v.co.y < -1e-6], context='VERTS')   # open to -Y
+        bm.to_mesh(mesh)
+        bm.free()
+        solid = obj.modifiers.new("Shell", 'SOLIDIFY')
+        solid.thickness = 8 * MM
+        objects.append(obj)
+    else:
+        raise ValueError("unknown scene {!r} (known: {})".format(kind, ", ".join(SCENES)))
+    for obj in objects:
+        obj.data.materials.append(material)
+    return objects
+
+
+def geometry_scene(bpy, kind, sigma_s, sigma_a, g, size, samples):
+    scene = _clear(bpy)
+    settings(scene, size, samples)
+    scene.render.film_transparent = True
+    _world(bpy, scene, 0.0)
+    _geometry(bpy, kind, medium_material(bpy, "Medium", sigma_s, sigma_a, g))
+    bpy.ops.object.light_add(type='AREA', location=(0.15, -0.25, 0.15))
+    key = bpy.context.active_object
+    key.data.energy, key.data.size = 1.5, 0.15
+    _aim(key, (0.0, 0.0, 0.0))
+    bpy.ops.object.light_add(type='SPOT', location=(0.0, 0.3, 0.05))
+    rim = bpy.context.active_object
+    rim.data.energy = 8.0
+    _aim(rim, (0.0, 0.0, 0.0))
+    for light in (key, rim):
+        light.visible_camera = False
+    _ortho_camera(bpy, scene, (0.0, -0.5, 0.0), (math.pi / 2, 0.0, 0.0), 0.12)
+    return scene
+
+
+def _aim(obj, target):
+    from mathutils import Vector
+    obj.rotation_euler = (Vector(target) - obj.location).to_track_quat('-Z', 'Y').to_euler()
+
+
+def render_geometry(bpy, kind, medium, size, samples):
+    """{channel: (mean image, seed difference)}, alpha: the truth of one scene and medium."""
+    sigma_s, sigma_a, g = MEDIA[medium]
+    out, alpha = {}, None
+    for channel, name in enumerate("RGB"):
+        scene = geometry_scene(bpy, kind, sigma_s[channel], sigma_a[channel], g, size, samples)
+        a, b = (render_rgba(bpy, scene, seed) for seed in (1, 2))
+        out[name] = (0.5 * (a[..., 0] + b[..., 0]), a[..., 0] - b[..., 0])
+        alpha = a[..., 3]
+    return out, alpha
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", default=",".join(SCENES), help="comma-separated: " + ", ".join(SCENES))
+    parser.add_argument("--media", default=",".join(MEDIA), help="comma-separated: " + ", ".join(MEDIA))
+    parser.add_argument("--size", type=int, default=64, help="render resolution in pixels (square)")
+    parser.add_argument("--samples", type=int, default=256, help="Cycles samples per pixel per seed")
+    parser.add_argument("--out", default=os.path.join(ROOT, "tests", "data", "truth"))
+    parser.add_argument("--figure", help="also draw the stored scenes of --out into this PNG")
+    parser.add_argument("--figure-only", action="store_true", help="only draw --figure, render nothing")
+    args = parser.parse_args(argv)
+    if args.figure_only:
+        if not args.figure:
+            parser.error("--figure-only needs --figure PNG")
+        return figure(args.out, args.figure)
+    scenes = [s for s in args.scenes.split(",") if s]
+    media = [m for m in args.media.split(",") if m]
+    bad = [s for s in scenes if s not in SCENES] + [m for m in media if m not in MEDIA]
+    if bad or not scenes or not media:
+        parser.error("unknown scene or medium: {} (scenes: {}; media: {})".format(
+            ", ".join(bad) or "(none)", ", ".join(SCENES), ", ".join(MEDIA)))
+    if args.size < 8 or args.samples < 1:
+        parser.error("--size must be >= 8 and --samples >= 1")
+    import bpy
+    os.makedirs(args.out, exist_ok=True)
+    for kind in scenes:
+        for medium in media:
+            images, alpha = render_geometry(bpy, kind, medium, args.size, args.samples)
+            meta = {"scene": kind, "medium": medium, "media": MEDIA[medium], "size": args.size,
+                    "samples": args.samples, "seeds": [1, 2], "volume_bounces": VOLUME_BOUNCES,
+                    "bpy": bpy.app.version_string}
+            path = os.path.join(args.out, "{}_{}.npz".format(kind, medium))
+            tmp = path + ".tmp.npz"
+            np.savez_compressed(tmp, alpha=alpha.astype(np.float32), meta=json.dumps(meta),
+                                **{"mean_" + c: v[0].astype(np.float32) for c, v in images.items()},
+                                **{"diff_" + c: v[1].astype(np.float32) for c, v in images.items()})
+            os.replace(tmp, path)                  # atomic: a killed run leaves no half file
+            noise = np.mean([np.std(v[1][alpha > 0.5]) / np.sqrt(2) / max(1e-12, np.mean(v[0][alpha > 0.5]))
+                             for v in images.values()])
+            print("wrote {} (per-pixel noise {:.1%})".format(path, noise))
+    return figure(args.out, args.figure) if args.figure else 0
+
+
+def figure(folder, path):
+    """The stored truth of ``folder`` as a grid (scenes by rows, media by columns)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import demo_figures
+    tiles = []
+    for kind in SCENES:
+        for medium in MEDIA:
+            name = os.path.join(folder, "{}_{}.npz".format(kind, medium))
+            if not os.path.isfile(name):
+                continue
+            with np.load(name) as data:
+                tiles.append(("{} / {}".format(kind, medium),
+                              np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)))
+    if not tiles:
+        print("no stored truth in " + folder)
+        return 1
+    exposure = demo_figures.exposure_for(np.concatenate([t[1].reshape(-1, 3) for t in tiles])[None])
+    demo_figures.grid(path, tiles, exposure, columns=len(MEDIA), title="volumetric truth (Cycles, η = 1)")
+    print("wrote " + path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
