@@ -62,6 +62,7 @@ MEDIA = {
 }
 SCENES = ("plate", "wedge", "sphere", "cylinder", "bowl")
 VOLUME_BOUNCES = 1024
+CAMERA_WIDTH = 0.12    # m: what the geometry scenes' orthographic camera sees across
 
 
 def _clear(bpy):
@@ -285,7 +286,7 @@ def geometry_scene(bpy, kind, sigma_s, sigma_a, g, size, samples):
     _aim(rim, (0.0, 0.0, 0.0))
     for light in (key, rim):
         light.visible_camera = False
-    _ortho_camera(bpy, scene, (0.0, -0.5, 0.0), (math.pi / 2, 0.0, 0.0), 0.12)
+    _ortho_camera(bpy, scene, (0.0, -0.5, 0.0), (math.pi / 2, 0.0, 0.0), CAMERA_WIDTH)
     return scene
 
 

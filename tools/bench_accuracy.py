@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""S(wi)SS on geometry against the volumetric truth (docs/accuracy.md; issue 15).
+
+For every stored truth scene (tests/data/truth/<scene>_<medium>.npz, made by
+tools/gen_truth_scenes.py) the same geometry, lights and camera are built again and the object
+gets an S(wi)SS material of the same medium: physical input on the basic layer (σa, σs′ = σs and
+g of gen_truth_scenes.MEDIA, in 1/m), IOR 1 (the truth is index-matched), front, back and single
+scattering at weight 1, the other layers, the diffuse and both speculars off. Then Bake Prepass
+(--prepass-samples) and a render at the truth's size and samples, for each --models.
+
+Per scene, medium, model and region (whole object; the wedge's thin and thick halves; the
+spheres one by one): the relative RMSE sqrt(Σ (S - T)² / Σ T²) over the region's pixels and the
+three channels, the same with the truth's own noise taken out (its variance from the two seeds,
+subtracted from the squared error), and the mean ratio S / T per channel. Writes accuracy.csv
+and accuracy.md into --out.
+
+Usage: bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
+                         [--prepass-samples 16] [--truth tests/data/truth] [--out out/bench]
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+
+if __name__ == "__main__":  # started as written (tools/bench_accuracy.py): the project's Python, tools/_env.py
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import _env
+    _env.ensure("bpy")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="swiss_bench_user_"))
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+
+import numpy as np  # noqa: E402
+
+import demo  # noqa: E402  (enable_extension, extension_modules)
+import demo_figures as figures  # noqa: E402
+import gen_truth_scenes as truth  # noqa: E402
+
+MODELS = ("QD", "BETTER_DIPOLE", "DIPOLE")
+
+
+def regions(kind, alpha):
+    """{region: mask} on screen: the whole object, and the parts that differ in thickness (by the
+    world x of each pixel column: the orthographic camera of gen_truth_scenes sees x to the right)."""
+    mask = alpha > 0.5
+    out = {"whole": mask}
+    width = truth.CAMERA_WIDTH
+    x = (np.arange(alpha.shape[1]) + 0.5) / alpha.shape[1] * width - 0.5 * width
+    x = np.broadcast_to(x, alpha.shape)
+    if kind == "wedge":                           # 0.5 mm thick at x = -30 mm, 12 mm at +30 mm
+        out["thin half"], out["thick half"] = mask & (x < 0.0), mask & (x >= 0.0)
+    if kind == "sphere":
+        for name, (lo, hi) in (("r 2 mm", (-0.043, -0.037)), ("r 10 mm", (-0.031, -0.009)),
+                               ("r 30 mm", (-0.006, 0.056))):
+            out[name] = mask & (x >= lo) & (x <= hi)
+    return out
+
+
+def swiss_settings(medium, model):
+    sigma_s, sigma_a, g = truth.MEDIA[medium]
+    return {"ior": 1.0, "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+            "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
+                     "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
+                     "back_weight": 1.0, "single_weight": 1.0},
+            "sss2": {"enabled": False}, "sss3": {"enabled": False}}
+
+
+def errors(image, mean, diff, mask):
+    """(relative RMSE, the same without the truth's noise, mean ratio per channel) over ``mask``."""
+    s, t, d = image[mask], mean[mask], diff[mask]
+    squared = float(np.sum((s - t) ** 2))
+    noise = float(np.sum(d ** 2)) / 4.0          # var(mean of two) = var(a - b) / 4, summed
+    reference = float(np.sum(t ** 2))
+    ratio = s.mean(axis=0) / np.maximum(t.mean(axis=0), 1e-12)
+    return math.sqrt(squared / reference), math.sqrt(max(squared - noise, 0.0) / reference), ratio
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", default=",".join(truth.SCENES))
+    parser.add_argument("--media", default=",".join(truth.MEDIA))
+    parser.add_argument("--models", default=",".join(MODELS))
+    parser.add_argument("--prepass-samples", type=int, default=16)
+    parser.add_argument("--truth", default=os.path.join(ROOT, "tests", "data", "truth"))
+    parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
+    args = parser.parse_args(argv)
+    scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
+    bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
+        [m for m in models if m not in MODELS]
+    if bad or not (scenes and media and models):
+        parser.error("unknown scene, medium or model: " + (", ".join(bad) or "(none)"))
+    import bpy
+    enabled = demo.enable_extension(bpy)
+    os.makedirs(args.out, exist_ok=True)
+    rows = []
+    try:
+        api, compat = demo.extension_modules(enabled, "swiss_sss_addon.api", "swiss_sss_addon.compat")
+        for kind in scenes:
+            for medium in media:
+                path = os.path.join(args.truth, "{}_{}.npz".format(kind, medium))
+                if not os.path.isfile(path):
+                    parser.error("no stored truth {} (tools/gen_truth_scenes.py writes it)".format(path))
+                with np.load(path) as data:
+                    meta = json.loads(str(data["meta"]))
+                    mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+                    diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+                    alpha = data["alpha"]
+                for model in models:
+                    sigma_s, sigma_a, g = truth.MEDIA[medium]
+                    scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
+                    scene.swiss_sss.plain_renders = 'OFF'      # the results made just before the render
+                    for obj in [o for o in scene.objects if o.type == 'MESH']:
+                        obj.data.materials.clear()
+                    first = next(o for o in scene.objects if o.type == 'MESH')
+                    material = api.setup_material(first, settings=swiss_settings(medium, model))
+                    for obj in scene.objects:
+                        if obj.type == 'MESH' and obj is not first:
+                            obj.data.materials.append(material)
+                    start = time.perf_counter()
+                    api.bake_profiles(material)
+                    api.bake_prepass(samples=args.prepass_samples, write_cache_files=False)
+                    prepass_s = time.perf_counter() - start
+                    image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
+                    for region, mask in regions(kind, alpha).items():
+                        if mask.sum() < 4:
+                            continue
+                        rmse, clean, ratio = errors(image, mean, diff, mask)
+                        rows.append({"scene": kind, "medium": medium, "model": model, "region": region,
+                                     "pixels": int(mask.sum()), "rel_rmse": round(rmse, 4),
+                                     "rel_rmse_noise_free": round(clean, 4), "ratio_r": round(float(ratio[0]), 3),
+                                     "ratio_g": round(float(ratio[1]), 3), "ratio_b": round(float(ratio[2]), 3),
+                                     "prepass_s": round(prepass_s, 2)})
+                        print(" ".join("{}={}".format(k, v) for k, v in rows[-1].items()), flush=True)
+    finally:
+        demo.disable_extension(bpy, enabled)
+    columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("region", "region"),
+               ("pixels", "pixels"), ("rel_rmse", "rel. RMSE"), ("rel_rmse_noise_free", "without truth noise"),
+               ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s")]
+    md, csv_path = figures.write_table(os.path.join(args.out, "accuracy.md"), os.path.join(args.out, "accuracy.csv"),
+                                       columns, rows, title="S(wi)SS against the volumetric truth",
+                                       notes=["bpy {}, truth from {}".format(bpy.app.version_string, args.truth)])
+    print("wrote " + md)
+    print("wrote " + csv_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
