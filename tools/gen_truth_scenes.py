@@ -31,12 +31,16 @@ the finite-slab Monte Carlo (tests/reference/slab_mc.py):
 
 Writes one .npz per scene and medium into --out (default tests/data/truth): per channel the mean
 image of the two seeds (H, W), their difference, the alpha mask, and the settings as JSON.
+--slabs (or --slabs-only) also writes slabs.npz: each medium's channels as slabs of 0.25-30 mean
+free paths (``SLAB_TAUS``), total reflectance R (lit from the front) and transmittance T (lit
+from behind) of a normal beam with their standard errors (``render_slabs``).
 
 --figure PNG draws every stored scene of --out (the three channels' means as one RGB image) as a
 grid, scenes by rows, media by columns (docs/figures/truth_scenes.png); --figure-only skips rendering.
 
 Usage: gen_truth_scenes.py [--scenes plate,wedge,...] [--media skin,marble,translucent] [--size 64]
-                           [--samples 256] [--out DIR] [--figure PNG [--figure-only]]
+                           [--samples 256] [--out DIR] [--slabs | --slabs-only] [--figure PNG [--figure-only]]
+       gen_truth_scenes.py --slab-figure PNG [--out DIR]
 """
 import argparse
 import json
@@ -61,6 +65,7 @@ MEDIA = {
     "translucent": ((200.0, 250.0, 300.0), (2.0, 20.0, 60.0), 0.0),
 }
 SCENES = ("plate", "wedge", "sphere", "cylinder", "bowl")
+SLAB_TAUS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0)   # optical thicknesses of the stored slabs
 VOLUME_BOUNCES = 1024
 CAMERA_WIDTH = 0.12    # m: what the geometry scenes' orthographic camera sees across
 
@@ -220,6 +225,26 @@ def pair_mean(bpy, scene, seeds=(1, 2)):
     return float(mean), se
 
 
+def render_slabs(bpy, media, samples, size=16, log=print):
+    """{medium: {"R", "se_R", "T", "se_T": (3 channels, len(SLAB_TAUS))}}: each medium's channels as
+    slabs of SLAB_TAUS mean free paths (1/σt of the channel) under the validation set's lighting
+    (``slab_scene``): total reflectance and transmittance of a normal beam, with their noise."""
+    out = {}
+    for medium in media:
+        sigma_s, sigma_a, g = MEDIA[medium]
+        table = {key: np.zeros((3, len(SLAB_TAUS))) for key in ("R", "se_R", "T", "se_T")}
+        for channel in range(3):
+            sigma_t = sigma_s[channel] + sigma_a[channel]
+            for index, tau in enumerate(SLAB_TAUS):
+                for kind in ("R", "T"):
+                    scene = slab_scene(bpy, kind, tau / sigma_t, sigma_s[channel], sigma_a[channel], g, size, samples)
+                    table[kind][channel, index], table["se_" + kind][channel, index] = pair_mean(bpy, scene)
+            log("slabs {} {}: R {} T {}".format(medium, "RGB"[channel], np.round(table["R"][channel], 4),
+                                                np.round(table["T"][channel], 4)))
+        out[medium] = table
+    return out
+
+
 # -- scenes on geometry ------------------------------------------------------------------------
 
 def _geometry(bpy, kind, material):
@@ -314,9 +339,17 @@ def main(argv=None):
     parser.add_argument("--size", type=int, default=64, help="render resolution in pixels (square)")
     parser.add_argument("--samples", type=int, default=256, help="Cycles samples per pixel per seed")
     parser.add_argument("--out", default=os.path.join(ROOT, "tests", "data", "truth"))
+    parser.add_argument("--slabs", action="store_true",
+                        help="also the slab set: every medium's channels as slabs of {} mean free paths "
+                             "(slabs.npz)".format(", ".join("{:g}".format(t) for t in SLAB_TAUS)))
+    parser.add_argument("--slabs-only", action="store_true", help="only the slab set")
     parser.add_argument("--figure", help="also draw the stored scenes of --out into this PNG")
     parser.add_argument("--figure-only", action="store_true", help="only draw --figure, render nothing")
+    parser.add_argument("--slab-figure", help="draw the stored slabs (slabs.npz of --out) against the Monte Carlo "
+                                              "into this PNG, render nothing")
     args = parser.parse_args(argv)
+    if args.slab_figure:
+        return slab_figure(args.out, args.slab_figure)
     if args.figure_only:
         if not args.figure:
             parser.error("--figure-only needs --figure PNG")
@@ -331,6 +364,18 @@ def main(argv=None):
         parser.error("--size must be >= 8 and --samples >= 1")
     import bpy
     os.makedirs(args.out, exist_ok=True)
+    if args.slabs or args.slabs_only:
+        tables = render_slabs(bpy, media, args.samples)
+        path = os.path.join(args.out, "slabs.npz")
+        meta = {"media": {m: MEDIA[m] for m in media}, "taus": list(SLAB_TAUS), "samples": args.samples,
+                "size": 16, "seeds": [1, 2], "bpy": bpy.app.version_string}
+        tmp = path + ".tmp.npz"
+        np.savez_compressed(tmp, meta=json.dumps(meta), **{"{}_{}".format(m, k): v for m, t in tables.items()
+                                                           for k, v in t.items()})
+        os.replace(tmp, path)
+        print("wrote " + path)
+        if args.slabs_only:
+            return 0
     for kind in scenes:
         for medium in media:
             images, alpha = render_geometry(bpy, kind, medium, args.size, args.samples)
@@ -347,6 +392,46 @@ def main(argv=None):
                              for v in images.values()])
             print("wrote {} (per-pixel noise {:.1%})".format(path, noise))
     return figure(args.out, args.figure) if args.figure else 0
+
+
+def slab_figure(folder, path, photons=100_000):
+    """R and T of the stored slabs against optical thickness, per medium and channel: Cycles (points
+    with 2σ bars) and the finite-slab Monte Carlo (lines, tests/reference/slab_mc.py); dashed, the
+    semi-infinite reflectance (what a semi-infinite profile gives whatever the thickness)."""
+    sys.path.insert(0, ROOT)
+    from tests.reference.slab_mc import simulate_slab
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    with np.load(os.path.join(folder, "slabs.npz")) as data:
+        meta = json.loads(str(data["meta"]))
+        tables = {m: {k: data["{}_{}".format(m, k)] for k in ("R", "se_R", "T", "se_T")} for m in meta["media"]}
+    taus = np.array(meta["taus"])
+    fig, axes = plt.subplots(1, len(tables), figsize=(4.2 * len(tables), 3.4), squeeze=False)
+    colours = ("tab:red", "tab:green", "tab:blue")
+    for ax, (medium, table) in zip(axes[0], tables.items()):
+        sigma_s, sigma_a, g = MEDIA[medium]
+        for channel, colour in enumerate(colours):
+            albedo = sigma_s[channel] / (sigma_s[channel] + sigma_a[channel])
+            mc = [simulate_slab(albedo, t, g=g, n_photons=photons) for t in taus]
+            semi = simulate_slab(albedo, 400.0, g=g, n_photons=photons)["R"]
+            ax.plot(taus, [m["R"] for m in mc], "-", color=colour, lw=1)
+            ax.plot(taus, [m["T"] for m in mc], ":", color=colour, lw=1)
+            ax.axhline(semi, color=colour, ls="--", lw=0.6)
+            ax.errorbar(taus, table["R"][channel], yerr=2 * table["se_R"][channel], fmt="o", ms=3, color=colour)
+            ax.errorbar(taus, table["T"][channel], yerr=2 * table["se_T"][channel], fmt="s", ms=3, color=colour,
+                        mfc="none")
+        ax.set_xscale("log")
+        ax.set_xlabel("slab thickness (mean free paths of the channel)")
+        ax.set_title("{}: R (o, -), T (□, ···); semi-infinite R (--)".format(medium), fontsize=8)
+        ax.set_ylim(0.0, 1.0)
+    axes[0][0].set_ylabel("of the power entering")
+    fig.suptitle("Cycles volumetric slabs (points) against the finite-slab Monte Carlo (lines)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print("wrote " + path)
+    return 0
 
 
 def figure(folder, path):

@@ -7,7 +7,8 @@ against the finite-slab Monte Carlo (tests/reference/slab_mc.py), and the stored
   emitter behind, its total transmittance (diffuse + unscattered). Both against the Monte Carlo
   of the same albedo, optical thickness and g (isotropic and g = 0.8: the phase function's sign).
 * The stored truth (tests/data/truth/*.npz) is complete and finite, and one scene rendered again
-  here gives the stored mean within the two renders' noise.
+  here gives the stored mean within the two renders' noise; the stored slabs (slabs.npz: each
+  medium's channels at 0.25-30 mean free paths) agree with the slab Monte Carlo.
 Tolerances: 4 standard errors (the renders' from their seed pairs, the Monte Carlo's from its
 photons); the absorber is deterministic up to float rounding (1e-4).
 """
@@ -48,9 +49,9 @@ def test_cycles_slabs_match_the_slab_monte_carlo(albedo, tau, g):
 
 def test_the_stored_truth_is_complete_and_reproducible():
     paths = sorted(glob.glob(os.path.join(DATA, "*.npz")))
-    expected = {"{}_{}.npz".format(s, m) for s in truth.SCENES for m in truth.MEDIA}
+    expected = {"{}_{}.npz".format(s, m) for s in truth.SCENES for m in truth.MEDIA} | {"slabs.npz"}
     assert {os.path.basename(p) for p in paths} == expected
-    for path in paths:
+    for path in [p for p in paths if not p.endswith("slabs.npz")]:
         with np.load(path) as data:
             meta = json.loads(str(data["meta"]))
             mask = data["alpha"] > 0.5
@@ -71,3 +72,15 @@ def test_the_stored_truth_is_complete_and_reproducible():
     one_render = float(np.std(diff)) / math.sqrt(2.0) / math.sqrt(mask.sum())   # σ of one render's mean
     tolerance = 4.0 * one_render * math.sqrt(1.0 + 0.5)                          # fresh (1) and stored (1/2)
     assert abs(float(fresh.mean()) - stored) <= tolerance, (fresh.mean(), stored, tolerance)
+
+
+@pytest.mark.parametrize("medium, channel, tau", [("skin", 0, 1.0), ("translucent", 2, 0.5), ("marble", 1, 4.0)])
+def test_the_stored_slabs_match_the_slab_monte_carlo(medium, channel, tau):
+    with np.load(os.path.join(DATA, "slabs.npz")) as data:
+        meta = json.loads(str(data["meta"]))
+        index = meta["taus"].index(tau)
+        stored = {k: float(data["{}_{}".format(medium, k)][channel, index]) for k in ("R", "se_R", "T", "se_T")}
+    sigma_s, sigma_a, g = truth.MEDIA[medium]
+    mc = simulate_slab(sigma_s[channel] / (sigma_s[channel] + sigma_a[channel]), tau, g=g, n_photons=100_000)
+    for key in ("R", "T"):
+        assert abs(stored[key] - mc[key]) <= 4.0 * math.hypot(stored["se_" + key], mc["se_" + key]), (key, stored, mc[key])
