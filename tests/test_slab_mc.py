@@ -50,8 +50,14 @@ def test_a_thick_slab_is_the_semi_infinite_medium():
 
 
 def test_energy_and_determinism():
+    import numba
     a = simulate_slab(0.95, 2.0, g=0.8, eta=1.4, n_photons=40_000, seed=7)
-    b = simulate_slab(0.95, 2.0, g=0.8, eta=1.4, n_photons=40_000, seed=7)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)                     # the same bits whatever the thread count
+    try:
+        b = simulate_slab(0.95, 2.0, g=0.8, eta=1.4, n_photons=40_000, seed=7)
+    finally:
+        numba.set_num_threads(threads)
     assert a["R"] == b["R"] and a["T"] == b["T"] and np.array_equal(a["rd"], b["rd"])
     assert 0.0 < a["R"] and 0.0 < a["T"] and a["R"] + a["T"] < 1.0       # some light is absorbed
     radial = np.sum(a["rd"] * np.pi * (a["edges"][1:] ** 2 - a["edges"][:-1] ** 2))

@@ -41,6 +41,7 @@ grid, scenes by rows, media by columns (docs/figures/truth_scenes.png); --figure
 Usage: gen_truth_scenes.py [--scenes plate,wedge,...] [--media skin,marble,translucent] [--size 64]
                            [--samples 256] [--out DIR] [--slabs | --slabs-only] [--figure PNG [--figure-only]]
        gen_truth_scenes.py --slab-figure PNG [--out DIR]
+       gen_truth_scenes.py --exit-factors     (the Lambertian-exit check of docs/accuracy.md §4)
 """
 import argparse
 import json
@@ -89,7 +90,7 @@ def settings(scene, size, samples, seed=1):
     c.use_denoising = False
     c.use_adaptive_sampling = False
     c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
-    c.max_bounces = VOLUME_BOUNCES + 8
+    c.max_bounces = VOLUME_BOUNCES            # Cycles caps both at 1024
     c.volume_bounces = VOLUME_BOUNCES
     c.diffuse_bounces = c.glossy_bounces = c.transmission_bounces = 0
     c.transparent_max_bounces = 16
@@ -225,6 +226,30 @@ def pair_mean(bpy, scene, seeds=(1, 2)):
     return float(mean), se
 
 
+EXIT_ALBEDOS = (0.999, 0.99, 0.9, 0.7)
+
+
+def exit_factors(bpy, albedos=EXIT_ALBEDOS, tau=40.0, samples=256, photons=200_000):
+    """[(albedo, π L / R)]: the radiance L a thick slab (τ, g = 0) sends back along the normal of a
+    normal collimated beam of irradiance 1 (a sun, hidden from the camera), against the Lambertian
+    M/π = R/π of its total reflectance R (the slab Monte Carlo): how far from Lambertian the exit is."""
+    sys.path.insert(0, ROOT)
+    from tests.reference.slab_mc import simulate_slab
+    out = []
+    for albedo in albedos:
+        sigma_t = 100.0
+        scene = slab_scene(bpy, "R", tau / sigma_t, albedo * sigma_t, (1.0 - albedo) * sigma_t, 0.0, 16, samples)
+        _world(bpy, scene, 0.0)
+        bpy.data.objects.remove(bpy.data.objects["Backing"])
+        bpy.ops.object.light_add(type='SUN', location=(0.0, 0.0, 5.0))
+        sun = bpy.context.active_object
+        sun.data.energy, sun.data.angle = 1.0, 0.0
+        sun.visible_camera = False
+        radiance, _se = pair_mean(bpy, scene)
+        out.append((albedo, math.pi * radiance / simulate_slab(albedo, tau, n_photons=photons)["R"]))
+    return out
+
+
 def render_slabs(bpy, media, samples, size=16, log=print):
     """{medium: {"R", "se_R", "T", "se_T": (3 channels, len(SLAB_TAUS))}}: each medium's channels as
     slabs of SLAB_TAUS mean free paths (1/σt of the channel) under the validation set's lighting
@@ -343,6 +368,8 @@ def main(argv=None):
                         help="also the slab set: every medium's channels as slabs of {} mean free paths "
                              "(slabs.npz)".format(", ".join("{:g}".format(t) for t in SLAB_TAUS)))
     parser.add_argument("--slabs-only", action="store_true", help="only the slab set")
+    parser.add_argument("--exit-factors", action="store_true",
+                        help="only print pi L / R of a thick slab at normal incidence and view (render nothing else)")
     parser.add_argument("--figure", help="also draw the stored scenes of --out into this PNG")
     parser.add_argument("--figure-only", action="store_true", help="only draw --figure, render nothing")
     parser.add_argument("--slab-figure", help="draw the stored slabs (slabs.npz of --out) against the Monte Carlo "
@@ -363,6 +390,10 @@ def main(argv=None):
     if args.size < 8 or args.samples < 1:
         parser.error("--size must be >= 8 and --samples >= 1")
     import bpy
+    if args.exit_factors:
+        for albedo, factor in exit_factors(bpy):
+            print("albedo {:g}: pi L / R = {:.3f}".format(albedo, factor))
+        return 0
     os.makedirs(args.out, exist_ok=True)
     if args.slabs or args.slabs_only:
         tables = render_slabs(bpy, media, args.samples)

@@ -39,10 +39,10 @@ def test_the_medium_has_the_density_given_per_metre():
 @pytest.mark.parametrize("albedo, tau, g", [(0.9, 2.0, 0.0), (0.95, 2.0, 0.8)])
 def test_cycles_slabs_match_the_slab_monte_carlo(albedo, tau, g):
     mc = simulate_slab(albedo, tau, g=g, n_photons=200_000)
-    for kind, key in (("R", "R"), ("T", "T")):
+    for kind, key, seeds in (("R", "R", (1, 2)), ("T", "T", (3, 4))):   # other seeds: independent checks
         scene = truth.slab_scene(bpy, kind, tau / SIGMA_T, albedo * SIGMA_T, (1.0 - albedo) * SIGMA_T, g,
                                  size=16, samples=128)
-        value, se = truth.pair_mean(bpy, scene)
+        value, se = truth.pair_mean(bpy, scene, seeds)
         tolerance = 4.0 * math.hypot(se, mc["se_" + key])
         assert abs(value - mc[key]) <= tolerance, (kind, value, se, mc[key], mc["se_" + key])
 

@@ -11,7 +11,9 @@ reflected (a fresh free path: memoryless). Russian roulette below 1e-4 (survive 
 
 Tallies (per photon, then means and standard errors over photons): escaped weight through the
 front face (reflectance R) and the back face (transmittance T), each split into single scattering
-(order 1), multiple (order >= 2) and, for T, the unscattered beam (order 0: exp(-tau) at eta = 1),
+(order 1), multiple (order >= 2; at eta != 1 also the beam reflected inside off the back face that
+leaves through the front unscattered, order 0) and, for T, the unscattered beam (order 0: exp(-tau)
+at eta = 1),
 and binned by the exit point's radius in annuli of ``edges`` (Rd(r), Td(r) in 1/mfp^2).
 
 Determinism: ``n_batches`` fixed batches, each with its own xoshiro256** stream (the RNG of
