@@ -18,7 +18,9 @@ of the final's means per channel and region, 3.7-6.0x faster.
 * Auto Update (``scene.swiss_sss.auto_preview``, in a window only): a main-thread timer runs it once
   the scene has not changed for ``AUTO_DELAY_S`` while a 3D viewport shows Rendered shading with
   Cycles and no render or bake job runs. A refused or failed update is reported once (console and
-  ``last_auto()`` for the panel) and tried again after the next change, never in a loop.
+  ``last_auto()`` for the panel) and tried again only after an edit changes what the results
+  would be made from (``_wanted``: each stale object's prepass hash and scene fingerprint), never
+  in a loop.
 
 Objects with no results yet, and materials with Live Preview on, render Cycles' Random Walk.
 """
