@@ -139,13 +139,16 @@ def _wanted(scene, stale):
     """For each stale object: its name, the prepass hash its results need and the scene fingerprint
     they would carry (scene_state: what Update Preview would compute from)."""
     from . import prepass_scene, scene_state  # lazy: Blender start-up time (swiss_sss_addon/__init__.py)
-    key = []
+    key, shared = [], {}                # the scene part once per view layer, as results_not_current does
     for name, _why in stale:
         obj = scene.objects.get(name)
         if obj is None:
             continue
         layer = prepass_scene.view_layer_of(scene, obj)
-        key.append((name, scene_state.object_digest(obj)[0], scene_state.scene_fingerprint(scene, obj, layer)))
+        if layer.name not in shared:
+            shared[layer.name] = scene_state.scene_digest(scene, layer)
+        key.append((name, scene_state.object_digest(obj)[0],
+                    scene_state.scene_fingerprint(scene, obj, layer, shared=shared[layer.name])))
     return tuple(key)
 
 

@@ -14,15 +14,20 @@ import subprocess
 from .conftest import BLENDER, ROOT
 
 
-def test_f12_warns_and_prepass_render_image_renders_current_results(shot, tmp_path):
-    out = str(tmp_path / "ui.json")
+def _session(script, shot, tmp_path):
+    """Run tests/executable/<script> in a real window on the shot; (its JSON report, the process)."""
+    out = str(tmp_path / (os.path.splitext(script)[0] + ".json"))
     env = dict(os.environ, SWISS_SSS_XVFB="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
     run = subprocess.run([BLENDER, shot, "--python-exit-code", "1", "-P",
-                          os.path.join(ROOT, "tests", "executable", "ui_session.py"), "--", out],
+                          os.path.join(ROOT, "tests", "executable", script), "--", out],
                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0 and os.path.isfile(out), run.stdout[-3000:] + run.stderr[-3000:]
     with open(out) as handle:
-        report = json.load(handle)
+        return json.load(handle), run
+
+
+def test_f12_warns_and_prepass_render_image_renders_current_results(shot, tmp_path):
+    report, run = _session("ui_session.py", shot, tmp_path)
     f12, render_image = report["steps"]
     assert report["threads"] == [False, False]          # both renders' handlers: the render thread
     assert f12["before"]["not_current"] == [["Cube", "no prepass results"]]
@@ -36,14 +41,7 @@ def test_f12_warns_and_prepass_render_image_renders_current_results(shot, tmp_pa
 
 
 def test_auto_update_keeps_a_rendered_viewport_current(shot, tmp_path):
-    out = str(tmp_path / "auto.json")
-    env = dict(os.environ, SWISS_SSS_XVFB="1", BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    run = subprocess.run([BLENDER, shot, "--python-exit-code", "1", "-P",
-                          os.path.join(ROOT, "tests", "executable", "ui_auto_preview.py"), "--", out],
-                         cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0 and os.path.isfile(out), run.stdout[-3000:] + run.stderr[-3000:]
-    with open(out) as handle:
-        report = json.load(handle)
+    report, _run = _session("ui_auto_preview.py", shot, tmp_path)
     start, first, relit = report["steps"]
     assert report["auto_preview"] is True                                   # on by default
     assert start["not_current"] == [["Cube", "no prepass results"]]
