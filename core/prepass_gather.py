@@ -10,6 +10,19 @@ with B_i = E_i/π the baked irradiance, A_i the sample's area and s_i its power 
 a cap so that no sample gives out more than the profile's total (thin and concave parts). The
 tables are those of ``core.contract.COMPONENT_SOURCE``; all components of one table share one tree
 (``profiles.gather.Gatherer``), queried in chunks so that a caller can show progress.
+
+Thin parts (``thickness`` given: each sample's distance to the far side of its part along -N,
+inf where there is none within reach). A sample in a part thin enough to let light through
+(multipole T(d) / R(inf) above THIN_FRACTION in a channel, ``profiles.slab``) hands its own
+side a_i Rd and the far side b_i Rd, told apart by the normals:
+
+    V(x) += Rd(|x - x_i|) B_i A_i [ a_i (1 + n_i . n_x) / 2 + b_i (1 - n_i . n_x) / 2 ]
+
+a_i = f_R(d_i) x the energy scale of the kernel's weight on its own side, b_i = f_T(d_i) x total /
+the kernel's weight on the far side (the light the part transmits instead of a semi-infinite
+reflectance from the far side). The normal factor is linear in n_x, so it is four gathers of the
+thin samples (Rd B A (a + b)/2 and Rd B A (a - b)/2 n_i,k, k = x, y, z) with the query normal
+applied afterwards; thick samples keep the one gather and the cap. docs/accuracy.md §6.
 """
 import hashlib
 import time
@@ -17,10 +30,15 @@ import time
 import numpy as np
 
 from . import prepass_math as pm
-from ._physics import gather as profile_gather
-from .contract import COMPONENT_SOURCE
+from ._physics import gather as profile_gather, slab
+from .contract import COMPONENT_SOURCE, SINGLE_TABLE
 
 QUERY_CHUNK = 2048      # queries per Gatherer call: chunked results equal one call; progress per chunk
+THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (any channel)
+# The far side's kernel weight is expected to be lattice x (the profile's energy beyond d); where
+# the mesh shows less (the far side sampled coarser, or not all there), b_i is raised at most
+# 1 / FAR_FLOOR times the expectation, never without bound.
+FAR_FLOOR = 0.5
 
 
 class ComponentGather:
@@ -28,13 +46,29 @@ class ComponentGather:
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
-                 quadrature=True, method="auto", lattice_cache=None, entry_scale=None):
+                 quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
+                 query_normals=None, thickness=None, media=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
         self.positions, self.areas = np.asarray(positions)[keep], np.asarray(areas)[keep]
         self.power, self.sides = np.asarray(irradiance)[keep], np.asarray(sides)[keep]
         self.queries = np.asarray(queries)
+        # Thin parts: the samples' outward normals and thickness, the queries' normals.
+        self.thickness = None
+        if thickness is not None:
+            if normals is None or query_normals is None:
+                raise ValueError("thickness: needs the samples' normals and the queries' normals")
+            if not conserve_energy:
+                raise ValueError("thickness: needs conserve_energy (the kernel's weight on each side)")
+            self.thickness = np.asarray(thickness, np.float64)[keep]
+            self.normals = np.asarray(normals, np.float64)[keep]
+            self.query_normals = np.asarray(query_normals, np.float64)
+            if self.query_normals.shape != self.queries.shape:
+                raise ValueError("query_normals: expected one normal per query")
+        # {table key: (sigma_a, sigma_s', eta)} of the tables' media (default: the LUT's own params)
+        self.media = dict(media or {})
+        self.thin = {}          # {table key: (sample rows, (a + b)/2 power, (a - b)/2 power)}
         # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
         # texture); the energy cap and the quadrature factors stay those of the geometry.
         self.entry_scale = {key: np.asarray(value, np.float64)[keep] for key, value in (entry_scale or {}).items()}
@@ -91,6 +125,8 @@ class ComponentGather:
                                                  {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
                                                  method=self.method)
                 self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
+        factors = self._slab_factors(by_table) if weights is not None else {}
+        toward = self._normal_weights(factors, by_table)
         for number, key in enumerate(by_table):
             power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
             if weights is not None:
@@ -98,13 +134,80 @@ class ComponentGather:
                 scale = pm.energy_scale(weights[:, number], self.luts[key].total, lattice)
                 capped[key] = float(np.mean(scale < 0.999))
                 out[key] = power * scale
+                if key in factors:
+                    out[key] = self._split_thin(key, number, factors[key], toward, weights, lattice, power, out[key])
             elif self.quadrature:
                 out[key] = power / np.clip(self._lattice(self.luts[key]), pm.LATTICE_FLOOR, 1.0)
             else:
                 out[key] = power
         self.info["energy_capped_fraction"] = capped
+        if self.thickness is not None:
+            self.info["thin_fraction"] = {k: float(len(v[0]) / max(1, len(self.positions))) for k, v in self.thin.items()}
         self.info["energy_s"] = time.perf_counter() - start
         return out
+
+    def _slab_factors(self, by_table):
+        """{table key: (rows, f_R (n, 3), f_T (n, 3))} of the samples in thin parts, per table."""
+        if self.thickness is None:
+            return {}
+        out = {}
+        for key in by_table:
+            lut = self.luts[key]
+            if key == SINGLE_TABLE or lut.model == "single":
+                continue     # single scattering keeps its own table (its far-side light is not diffusion's)
+            finite = np.flatnonzero(np.isfinite(self.thickness))
+            sigma_a, sigma_s_prime, eta = self.medium(key)
+            f_R, f_T = slab.slab_factors(sigma_a, sigma_s_prime, eta, self.thickness[finite])
+            thin = np.any(f_T > THIN_FRACTION, axis=1)
+            if np.any(thin):
+                out[key] = (finite[thin], f_R[thin], f_T[thin])
+        return out
+
+    def medium(self, key):
+        """(sigma_a, sigma_s', eta) of a table's medium."""
+        if key in self.media:
+            return self.media[key]
+        params = self.luts[key].params
+        if "sigma_a" not in params:
+            raise ValueError("media: no coefficients for table {!r} (pass media=)".format(key))
+        return params["sigma_a"], params["sigma_s_prime"], params["eta"]
+
+    def _normal_weights(self, factors, by_table):
+        """(rows, {table key: (n, 3)}): sum_j Rd(|x_i - x_j|) A_j n_i . n_j at the thin samples i."""
+        if not factors:
+            return None
+        rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
+        keys = [k for k in by_table if k in factors]
+        sums = np.zeros((len(rows), len(keys), 3))
+        sides = np.zeros(len(self.positions), np.int8)
+        for axis in range(3):
+            field = np.repeat(self.normals[:, axis:axis + 1], 3, axis=1)
+            part = profile_gather.gather(self.positions, self.areas, field, sides, self.positions[rows],
+                                         {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
+                                         method=self.method)
+            sums += part * self.normals[rows, axis][:, None, None]
+        return rows, {k: sums[:, i] for i, k in enumerate(keys)}
+
+    def _split_thin(self, key, number, factor, toward, weights, lattice, power, thick_power):
+        """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the
+        one-gather power set to 0."""
+        rows, f_R, f_T = factor
+        lut = self.luts[key]
+        total = np.asarray(lut.total, np.float64)
+        at = np.searchsorted(toward[0], rows)
+        both = weights[rows, number]
+        along = toward[1][key][at]
+        own, far = 0.5 * (both + along), 0.5 * (both - along)
+        lat = lattice[rows] if lattice is not None else np.ones_like(own)
+        a = f_R * pm.energy_scale(own, total, lat)
+        # the kernel's energy beyond the thickness: what a flat far side would collect
+        beyond = np.clip(1.0 - lut.energy_within(self.thickness[rows]) / np.where(total > 0, total, 1.0), 1e-6, 1.0)
+        expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond
+        b = np.where(total > 0, f_T * total / np.maximum(far, FAR_FLOOR * expected), 0.0)
+        self.thin[key] = (rows, power[rows] * (0.5 * (a + b)), power[rows] * (0.5 * (a - b)))
+        thick_power = np.array(thick_power, np.float64)
+        thick_power[rows] = 0.0
+        return thick_power
 
     def steps(self):
         start = time.perf_counter()
@@ -119,16 +222,27 @@ class ComponentGather:
         gatherers = []
         if len(self.positions) and count:
             for key, wanted in by_table.items():
-                gatherers.append((wanted, profile_gather.Gatherer(
+                outputs = [(key, side) for _component, side in wanted]
+                gatherers.append((wanted, None, profile_gather.Gatherer(
                     self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
-                    [(key, side) for _component, side in wanted], method=self.method, n_queries=count)))
+                    outputs, method=self.method, n_queries=count)))
+                if key in self.thin:
+                    # the thin samples: (a + b)/2, then (a - b)/2 n_i,k read with the query normal's k
+                    rows, even, odd = self.thin[key]
+                    for axis, field in ((None, even), (0, odd * self.normals[rows, 0:1]),
+                                        (1, odd * self.normals[rows, 1:2]), (2, odd * self.normals[rows, 2:3])):
+                        gatherers.append((wanted, axis, profile_gather.Gatherer(
+                            self.positions[rows], self.areas[rows], field, self.sides[rows], {key: self.luts[key]},
+                            outputs, method=self.method, n_queries=count)))
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]
             if len(part):
-                for wanted, gatherer in gatherers:
+                for wanted, axis, gatherer in gatherers:
                     out = gatherer(part)
+                    if axis is not None:
+                        out = out * self.query_normals[first:first + len(part), axis][:, None, None]
                     for column, (component, _side) in enumerate(wanted):
-                        results[component][first:first + len(part)] = out[:, column]
+                        results[component][first:first + len(part)] += out[:, column]
             yield min(1.0, (first + QUERY_CHUNK) / max(1, count))
         self.results = {c: pm.sanitize(v) for c, v in results.items()}
         self.info["gather_s"] = time.perf_counter() - start

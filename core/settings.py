@@ -41,6 +41,7 @@ _LAYER_DEFAULTS = {
 DEFAULTS = {
     "enabled": True, "ior": 1.3, "illumination_source": "AUTO", "illumination_density": 4.0,
     "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10, "near_source": True,
+    "thin_parts": False,
     "sss1": dict(_LAYER_DEFAULTS),
     "sss2": dict(_LAYER_DEFAULTS, enabled=False),
     "sss3": dict(_LAYER_DEFAULTS, enabled=False),
@@ -131,6 +132,8 @@ def validate(settings):
     _check_number(errors, "auto_tolerance", settings["auto_tolerance"], 1e-3, 1.0)
     if not isinstance(settings["near_source"], bool):
         errors.append("near_source must be True or False (got {!r})".format(settings["near_source"]))
+    if not isinstance(settings["thin_parts"], bool):
+        errors.append("thin_parts must be True or False (got {!r})".format(settings["thin_parts"]))
     for key in LAYERS:
         layer = settings[key]
         _check_choice(errors, key + ".model", layer["model"], MODELS)

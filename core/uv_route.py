@@ -27,13 +27,15 @@ def uv_image_size(uv_triangles, world_triangles, spacing):
     return int(min(max(size, UV_MIN_SIZE), UV_MAX_SIZE))
 
 
-def uv_texels(uv_triangles, world_triangles, size):
+def uv_texels(uv_triangles, world_triangles, size, normal_triangles=None):
     """Rasterize UV triangles: (flat texel indices (K,), world positions (K, 3)) of the texel centres
     inside them (row 0 = v near 0, as Blender stores pixels). A texel inside several triangles
-    (overlapping UVs) keeps the first."""
+    (overlapping UVs) keeps the first. With ``normal_triangles`` (T, 3, 3), the corners' normals,
+    a third array: the texels' interpolated unit normals (K, 3)."""
     uv = np.asarray(uv_triangles, float) * size - 0.5        # texel-centre coordinates
     world = np.asarray(world_triangles, float)
-    indices, points = [], []
+    corner_normals = None if normal_triangles is None else np.asarray(normal_triangles, float)
+    indices, points, normals = [], [], []
     taken = np.zeros(size * size, bool)
     for t in range(len(uv)):
         a, b, c = uv[t]
@@ -57,9 +59,17 @@ def uv_texels(uv_triangles, world_triangles, size):
         w = np.stack([l0[inside][fresh], l1[inside][fresh], l2[inside][fresh]], axis=1)
         indices.append(flat)
         points.append(w @ world[t])
+        if corner_normals is not None:
+            normals.append(w @ corner_normals[t])
     if not indices:
-        return np.zeros(0, np.int64), np.zeros((0, 3))
-    return np.concatenate(indices).astype(np.int64), np.concatenate(points)
+        empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+        return empty if corner_normals is None else empty + (np.zeros((0, 3)),)
+    out = (np.concatenate(indices).astype(np.int64), np.concatenate(points))
+    if corner_normals is None:
+        return out
+    normals = np.concatenate(normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return out + (np.where(length > 0, normals / np.where(length > 0, length, 1.0), 0.0),)
 
 
 def uv_image(size, texels, values, dilate=2):

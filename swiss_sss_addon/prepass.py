@@ -37,8 +37,9 @@ from . import instances, light_groups, nodes, prepass_bake, prepass_cache, prepa
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, FINAL_QUALITY, MAX_BAKE_SAMPLES, PREVIEW_QUALITY,
-                             RENDER_ENGINE, SSS_COMPONENTS, light_group_name)
+                             RENDER_ENGINE, SINGLE_TABLE, SSS_COMPONENTS, light_group_name)
 from ..core.errors import ExrError, SwissSSSError
+from ..core.medium import layer_medium
 from ..core.prepass_gather import ComponentGather
 from .material import read_settings
 from .prepass_scene import (camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects,
@@ -70,6 +71,7 @@ class _Part:
         self.vertices = None        # the evaluated vertices it is gathered at (None: every vertex)
         self.first = self.count = 0  # its rows in the object's queries
         self.areas = None
+        self.media = None           # {table key: (sigma_a, sigma_s', eta)} with Thin Parts on
 
 
 class _Item:
@@ -255,6 +257,10 @@ class PrepassJob:
                     tables[part.material.name] = material_luts(part.material, part.settings)
                     yield self._progress("tables of {}".format(part.material.name))
                 part.luts = tables[part.material.name]
+                if part.settings["thin_parts"]:
+                    # the media of the diffusion tables: their slab factors (core.prepass_gather)
+                    part.media = {key: layer_medium(part.settings, key)[1:4] for key in part.luts
+                                  if key != SINGLE_TABLE}
 
     def _step_samples(self):
         depsgraph = self.context.evaluated_depsgraph_get()
@@ -262,7 +268,8 @@ class PrepassJob:
         for item in self.items:
             start = time.perf_counter()
             prepass_samples.sample(item, depsgraph, self._camera, self.max_samples, self._temps, self.warn,
-                                   self._uv_materials)
+                                   self._uv_materials, thin_parts=self.conserve_energy and any(
+                                       part.settings["thin_parts"] for part in item.parts))
             if self.use_cache:
                 self._load_cache(item)
             item.info["sample_s"] = time.perf_counter() - start
@@ -318,12 +325,17 @@ class PrepassJob:
                     rows = slice(part.first, part.first + part.count)
                     components = [c for c in part.components if c in SSS_COMPONENTS]
                     for group, irradiance in sources:
+                        thin = item.thickness is not None and part.settings["thin_parts"]
                         gather = ComponentGather(item.positions, part.areas, irradiance, item.sides,
                                                  item.query_positions[rows],
                                                  part.luts, part.components if group is None else components,
                                                  conserve_energy=self.conserve_energy,
                                                  quadrature=self.quadrature, method=self.method,
-                                                 lattice_cache=self._lattice_cache, entry_scale=entry_scale(part))
+                                                 lattice_cache=self._lattice_cache, entry_scale=entry_scale(part),
+                                                 normals=item.normals if thin else None,
+                                                 query_normals=item.query_normals[rows] if thin else None,
+                                                 thickness=item.thickness if thin else None,
+                                                 media=part.media if thin else None)
                         label = item.obj.name if group is None else "{} (light group {})".format(item.obj.name, group)
                         for fraction in gather.steps():
                             yield self._progress("gathering {} {:.0%}".format(label, fraction), fraction)

@@ -7,25 +7,29 @@ object's evaluated vertices (and, on the UV route, the texel centres of its UV m
 temporary copy is created and changed here; it is removed by the job's cleanup.
 """
 import math
+import time
 
 import bmesh
 import bpy
 import numpy as np
-from mathutils import kdtree
+from mathutils import Vector, bvhtree, kdtree
 
 from . import prepass_transfer as transfer
 from ..core import prepass_math as pm, settings as plain_settings, uv_route
-from ..core.contract import datablock_name
+from ..core._physics import slab
+from ..core.contract import SINGLE_TABLE, datablock_name
+from ..core.prepass_gather import THIN_FRACTION
 from ..core.errors import SwissSSSError
 from .prepass_scene import TEMP_PREFIX, mesh_arrays
 
 BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
 
 
-def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
+def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin_parts=False):
     """Fill ``item`` with samples and query points; the temporary object is appended to ``temps``.
 
     uv_materials: {material name: object name} of the UV route so far (one object per material).
+    thin_parts: also each sample's local thickness (``item.thickness``, ``local_thickness``).
     """
     obj = item.obj
     evaluated = obj.evaluated_get(depsgraph)
@@ -36,7 +40,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     temps.append(temp)
     item.temp = temp
     temp.matrix_world = evaluated.matrix_world
-    co, _normals, tris, material_index = mesh_arrays(mesh)
+    co, vertex_normals, tris, material_index = mesh_arrays(mesh)
     if tris.shape[0] == 0:
         raise SwissSSSError("object {!r} has no faces after its modifiers: nothing to sample".format(obj.name))
     world = pm.transform_points(matrix, co)
@@ -46,6 +50,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
              "Normals > Recalculate Outside)".format(obj.name))
     own = np.isin(material_index, item.slots).astype(np.float64)
     item.query_positions = world
+    item.query_normals = pm.transform_normals(matrix, vertex_normals)
     item.query_areas = pm.vertex_areas(world, tris, own)
     base_count = len(obj.data.vertices)
     same_topology = len(co) == base_count and len(mesh.polygons) == len(obj.data.polygons)
@@ -115,6 +120,14 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials):
     for part in item.parts:
         part.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, part.slots).astype(np.float64))
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
+    item.thickness = None
+    if thin_parts:
+        start = time.perf_counter()
+        reach = thin_reach(item.parts)
+        item.thickness = local_thickness(item.positions, item.normals, tris, reach, 1e-3 * edge / 2 ** steps)
+        finite = np.isfinite(item.thickness)
+        item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
+                          "thin_samples": float(np.mean(finite)) if len(finite) else 0.0})
     item.info["samples"] = int(len(co))
     item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
     if camera is not None and camera["type"] != "ORTHO" and len(co) and distance == 0.0 and \
@@ -160,13 +173,14 @@ def plan_uv_route(item, part, mesh, world, tris, own, spacing, edge, warn, uv_ma
         warn("object {!r}: its UV map {!r} covers no area: the SSS is interpolated between its "
                   "vertices".format(obj.name, uv_layer.name))
         return
-    texels, points = uv_route.uv_texels(uv_tris, world_tris, size)
+    normal_tris = item.query_normals[tris][keep]
+    texels, points, normals = uv_route.uv_texels(uv_tris, world_tris, size, normal_tris)
     if len(texels) > max_texels:
         # The texels are gathered like samples: the same budget holds (a Manual density of 1e6 on a
         # cube asked for a 2048 px image). Coarser images, and say so.
         wanted = size
         size = max(uv_route.UV_MIN_SIZE, int(size * math.sqrt(max_texels / len(texels))))
-        texels, points = uv_route.uv_texels(uv_tris, world_tris, size)
+        texels, points, normals = uv_route.uv_texels(uv_tris, world_tris, size, normal_tris)
         warn("object {!r}: its UV image would be {} px for the sample spacing; {} px keeps it within the "
              "budget of {} texels (max_samples), the SSS is interpolated at that resolution".format(
                  obj.name, wanted, size, max_texels))
@@ -175,6 +189,7 @@ def plan_uv_route(item, part, mesh, world, tris, own, spacing, edge, warn, uv_ma
     uv_materials[part.material.name] = obj.name
     part.uv = {"map": uv_layer.name, "size": size, "texels": texels, "first": len(item.query_positions)}
     item.query_positions = np.concatenate([item.query_positions, points])
+    item.query_normals = np.concatenate([item.query_normals, normals])
     part.count = len(item.query_positions)
     item.route = "uv texture"
     item.info.update({"uv_map": uv_layer.name, "uv_size": size, "texels": int(len(texels))})
@@ -187,13 +202,44 @@ def plan_queries(item, world, tris, material_index):
         part = item.parts[0]
         part.vertices, part.first, part.count = None, 0, len(world)
         return
-    blocks, first = [], 0
+    blocks, normals, first = [], [], 0
     for part in item.parts:
         part.vertices = np.unique(tris[np.isin(material_index, part.slots)])
         part.first, part.count = first, len(part.vertices)
         first += part.count
         blocks.append(world[part.vertices])
+        normals.append(item.query_normals[part.vertices])
     item.query_positions = np.concatenate(blocks) if blocks else np.zeros((0, 3))
+    item.query_normals = np.concatenate(normals) if normals else np.zeros((0, 3))
+
+
+def thin_reach(parts):
+    """The largest thickness at which any of the parts' diffusion tables (their media,
+    ``part.media``) still lets through THIN_FRACTION of its reflectance: rays are cast that far
+    (beyond, every part is thick)."""
+    reach = 0.0
+    for part in parts:
+        for sigma_a, sigma_s_prime, eta in (part.media or {}).values():
+            reach = max(reach, float(np.max(slab.thin_limit(sigma_a, sigma_s_prime, eta, THIN_FRACTION))))
+    return reach
+
+
+def local_thickness(positions, normals, tris, reach, offset):
+    """Each sample's distance to the first surface along -N (its part's local thickness), np.inf
+    where none is within ``reach`` (open meshes, thick parts). The ray starts ``offset`` inside the
+    surface, so that it does not find its own faces; any face ends the medium, whichever way it
+    faces (robust on open and non-manifold meshes). World space; the mesh of the samples."""
+    out = np.full(len(positions), np.inf)
+    if not len(positions) or not len(tris) or not reach > 0:
+        return out
+    tree = bvhtree.BVHTree.FromPolygons([tuple(p) for p in positions], [tuple(t) for t in tris.tolist()],
+                                        all_triangles=True, epsilon=0.0)
+    ray_cast = tree.ray_cast
+    for index, (point, normal) in enumerate(zip(positions - offset * normals, -normals)):
+        hit = ray_cast(Vector(point), Vector(normal), reach)
+        if hit[0] is not None:
+            out[index] = hit[3] + offset
+    return out
 
 
 def corner_arrays(mesh):

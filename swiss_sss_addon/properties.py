@@ -124,6 +124,11 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         description="For quantized diffusion on the basic layer with single scattering: apply photon beam "
                     "diffusion's near-source correction (kappa), which halves the profile error against "
                     "Monte Carlo (docs/physics.md)")
+    thin_parts: BoolProperty(
+        name="Thin Parts", default=plain_settings.DEFAULTS["thin_parts"], update=_changed,
+        description="Measure each sample's thickness (a ray inward) and let thin parts (ears, nostrils, fingers) "
+                    "transmit the light that enters their far side, as a finite slab does, instead of a "
+                    "semi-infinite medium's reflection (docs/accuracy.md)")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

@@ -6,7 +6,10 @@ tools/gen_truth_scenes.py) the same geometry, lights and camera are built again 
 gets an S(wi)SS material of the same medium: physical input on the basic layer (σa, σs′ = σs and
 g of gen_truth_scenes.MEDIA, in 1/m), IOR 1 (the truth is index-matched), front, back and single
 scattering at weight 1, the other layers, the diffuse and both speculars off. Then Bake Prepass
-(--prepass-samples) and a render at the truth's size and samples, for each --models.
+(--prepass-samples) and a render at the truth's size and samples, for each --models and each
+--thin-parts setting (the material's Thin Parts: off, on). The meshes are first split until no
+edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
+and S(wi)SS's results live at the vertices.
 
 Per scene, medium, model and region (whole object; the wedge's thin and thick halves; the
 spheres one by one): the relative RMSE sqrt(Σ (S - T)² / Σ T²) over the region's pixels and the
@@ -15,7 +18,7 @@ subtracted from the squared error), and the mean ratio S / T per channel. Writes
 and accuracy.md into --out.
 
 Usage: bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
-                         [--prepass-samples 16] [--truth tests/data/truth] [--out out/bench]
+                         [--thin-parts off,on] [--prepass-samples 16] [--edge 1] [--truth tests/data/truth] [--out out/bench]
 """
 import argparse
 import json
@@ -60,13 +63,39 @@ def regions(kind, alpha):
     return out
 
 
-def swiss_settings(medium, model):
+def swiss_settings(medium, model, thin_parts=False):
     sigma_s, sigma_a, g = truth.MEDIA[medium]
-    return {"ior": 1.0, "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+    return {"ior": 1.0, "thin_parts": bool(thin_parts), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
             "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
                      "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
                      "back_weight": 1.0, "single_weight": 1.0},
             "sss2": {"enabled": False}, "sss3": {"enabled": False}}
+
+
+def densify(bpy, obj, edge):
+    """Apply the object's modifiers and split every edge longer than ``edge`` (world units) until
+    none is: the same surface (flat pieces stay flat), with vertices close enough that the results
+    S(wi)SS computes at them are not interpolated across a part (the truth scenes are coarse
+    meshes: the wedge is 8 vertices, its thickness changes across one face)."""
+    import bmesh
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    mesh = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
+                                           depsgraph=depsgraph)
+    obj.modifiers.clear()
+    old, obj.data = obj.data, mesh
+    bpy.data.meshes.remove(old)
+    scale = max(abs(v) for v in obj.matrix_world.to_scale())
+    bm = bmesh.new()
+    bm.from_mesh(mesh)
+    for _ in range(12):
+        long_edges = [e for e in bm.edges if e.calc_length() * scale > edge]
+        if not long_edges:
+            break
+        bmesh.ops.subdivide_edges(bm, edges=long_edges, cuts=1, use_grid_fill=True)
+    bmesh.ops.triangulate(bm, faces=[f for f in bm.faces if len(f.verts) > 4])
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.update()
 
 
 def errors(image, mean, diff, mask):
@@ -84,15 +113,20 @@ def main(argv=None):
     parser.add_argument("--scenes", default=",".join(truth.SCENES))
     parser.add_argument("--media", default=",".join(truth.MEDIA))
     parser.add_argument("--models", default=",".join(MODELS))
+    parser.add_argument("--thin-parts", default="off,on",
+                        help="the Thin Parts setting to measure with: off, on or both (off,on)")
     parser.add_argument("--prepass-samples", type=int, default=16)
+    parser.add_argument("--edge", type=float, default=1.0,
+                        help="split the scenes' meshes until no edge is longer than this, in mm (0: as stored)")
     parser.add_argument("--truth", default=os.path.join(ROOT, "tests", "data", "truth"))
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     args = parser.parse_args(argv)
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
+    thin_options = [v for v in args.thin_parts.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
-        [m for m in models if m not in MODELS]
-    if bad or not (scenes and media and models):
-        parser.error("unknown scene, medium or model: " + (", ".join(bad) or "(none)"))
+        [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on")]
+    if bad or not (scenes and media and models and thin_options):
+        parser.error("unknown scene, medium, model or thin-parts option: " + (", ".join(bad) or "(none)"))
     import bpy
     enabled = demo.enable_extension(bpy)
     os.makedirs(args.out, exist_ok=True)
@@ -109,14 +143,17 @@ def main(argv=None):
                     mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     alpha = data["alpha"]
-                for model in models:
+                for model, thin in ((m, t) for m in models for t in thin_options):
                     sigma_s, sigma_a, g = truth.MEDIA[medium]
                     scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
                     scene.swiss_sss.plain_renders = 'OFF'      # the results made just before the render
                     for obj in [o for o in scene.objects if o.type == 'MESH']:
                         obj.data.materials.clear()
+                    if args.edge > 0:
+                        for obj in [o for o in scene.objects if o.type == 'MESH']:
+                            densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
-                    material = api.setup_material(first, settings=swiss_settings(medium, model))
+                    material = api.setup_material(first, settings=swiss_settings(medium, model, thin == "on"))
                     for obj in scene.objects:
                         if obj.type == 'MESH' and obj is not first:
                             obj.data.materials.append(material)
@@ -129,7 +166,8 @@ def main(argv=None):
                         if mask.sum() < 4:
                             continue
                         rmse, clean, ratio = errors(image, mean, diff, mask)
-                        rows.append({"scene": kind, "medium": medium, "model": model, "region": region,
+                        rows.append({"scene": kind, "medium": medium, "model": model, "thin_parts": thin,
+                                     "region": region,
                                      "pixels": int(mask.sum()), "rel_rmse": round(rmse, 4),
                                      "rel_rmse_noise_free": round(clean, 4), "ratio_r": round(float(ratio[0]), 3),
                                      "ratio_g": round(float(ratio[1]), 3), "ratio_b": round(float(ratio[2]), 3),
@@ -137,7 +175,8 @@ def main(argv=None):
                         print(" ".join("{}={}".format(k, v) for k, v in rows[-1].items()), flush=True)
     finally:
         demo.disable_extension(bpy, enabled)
-    columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("region", "region"),
+    columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("thin_parts", "thin parts"),
+               ("region", "region"),
                ("pixels", "pixels"), ("rel_rmse", "rel. RMSE"), ("rel_rmse_noise_free", "without truth noise"),
                ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s")]
     md, csv_path = figures.write_table(os.path.join(args.out, "accuracy.md"), os.path.join(args.out, "accuracy.csv"),

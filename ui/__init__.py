@@ -122,6 +122,7 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         layout.prop(settings, "lut_tolerance")
         layout.prop(settings, "auto_tolerance")
         layout.prop(settings, "near_source")
+        layout.prop(settings, "thin_parts")
 
 
 def _draw_layer(layout, layer, basic):

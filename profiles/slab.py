@@ -1,0 +1,141 @@
+"""Finite slabs: how much of the light entering a part of thickness d leaves on each side (bpy-free).
+
+The semi-infinite profiles hand a sample's whole multiple-scattering reflectance back to the side
+it entered. A part of thickness d (an ear, a nostril wing) reflects less and lets the rest through.
+This module gives the two totals of the **multipole** (Donner & Jensen 2005, "Light diffusion in
+multi-layered translucent materials") fed by the **extended source** of the light's first
+interactions (as quantized diffusion and photon beam diffusion do): a point source at depth z0 is
+mirrored in both extrapolated boundaries, z_b = 2 A D (D = 1 / (3 sigma_t'), A the classical
+dipole's boundary factor), real sources at z_r,i = 2 i (d + 2 z_b) + z0 and images at
+z_v,i = 2 i (d + 2 z_b) - z0 - 2 z_b, i = -n .. n. A point source at height z above a plane hands
+it 2 pi sgn(z) e^{-s |z|} / (4 pi) of flux (s = sigma_tr), so per unit power scattered at z0
+
+    R(d; z0) = alpha'/2  sum_i [ sgn(z_r,i) e^{-s |z_r,i|}     - sgn(z_v,i) e^{-s |z_v,i|} ]
+    T(d; z0) = alpha'/2  sum_i [ sgn(d - z_r,i) e^{-s |d - z_r,i|} - sgn(d - z_v,i) e^{-s |d - z_v,i|} ]
+
+and R(d), T(d) are their averages over z0 with the density sigma_t' e^{-sigma_t' z0} on [0, d]
+(Gauss-Legendre in u = 1 - e^{-sigma_t' z0}); the light that crosses without interacting is
+not diffusion's. A point source at z0 = 1 / sigma_t' (the multipole as published) puts the source
+outside a slab thinner than one mean free path and transmits nothing there; the extended source
+does not, and is closer to the finite-slab Monte Carlo at 1-2 mean free paths (docs/accuracy.md
+§6). Without absorption R + T = 1 - e^{-sigma_t' d}.
+
+The prepass uses the **ratios** R(d) / R(inf) and T(d) / R(inf) (:func:`slab_factors`): they
+scale the material's own semi-infinite table, so the model a layer chose still sets the
+thick-part answer. For speed the ratios are tabulated per channel on a grid of optical
+thickness and interpolated (log-linear), since one prepass asks for them at every sample.
+"""
+import math
+
+import numpy as np
+
+from . import _validate as V
+from .fresnel import jensen_A
+
+PAIRS = 12              # image pairs each side (i = -PAIRS .. PAIRS): converged to < 1e-9 for d >= 0.01 mfp
+DEPTH_NODES = 32        # Gauss-Legendre nodes of the depth average
+GRID = np.geomspace(1e-3, 1e3, 241)     # optical thicknesses (sigma_t' d) of the tables; beyond 1e3 thick
+
+
+def _totals_optical(alpha, s, zb, tau, pairs=PAIRS, nodes=DEPTH_NODES):
+    """(R, T) per unit power entering, optical units (sigma_t' = 1), for arrays alpha/s/zb (C,)
+    against tau (K,): (K, C) each. tau = inf: the semi-infinite extended-source dipole."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    tau = np.asarray(tau, np.float64).reshape(-1, 1, 1)               # (K, 1, 1)
+    finite = np.isfinite(tau)
+    d = np.where(finite, tau, 0.0)
+    umax = np.where(finite, -np.expm1(-d), 1.0)
+    u = 0.5 * (x[None, :, None] + 1.0) * umax                          # (K, nodes, 1)
+    weights = 0.5 * w[None, :, None] * umax
+    z0 = -np.log1p(-np.minimum(u, 1.0 - 1e-16))
+    s, zb = s[None, None, :], zb[None, None, :]
+    R = np.zeros(np.broadcast_shapes(z0.shape, s.shape))
+    T = np.zeros_like(R)
+    # semi-infinite: the i = 0 pair only
+    R_semi = np.exp(-s * z0) + np.exp(-s * (z0 + 2.0 * zb))
+    period = 2.0 * (d + 2.0 * zb)
+    for i in range(-int(pairs), int(pairs) + 1):
+        zr = i * period + z0
+        zv = i * period - z0 - 2.0 * zb
+        R += np.sign(zr) * np.exp(-s * np.abs(zr)) - np.sign(zv) * np.exp(-s * np.abs(zv))
+        T += np.sign(d - zr) * np.exp(-s * np.abs(d - zr)) - np.sign(d - zv) * np.exp(-s * np.abs(d - zv))
+    R = np.where(finite, R, R_semi)
+    T = np.where(finite, T, 0.0)
+    a = 0.5 * alpha[None, :]
+    return (np.clip(a * np.sum(weights * R, axis=1), 0.0, None),
+            np.clip(a * np.sum(weights * T, axis=1), 0.0, None))
+
+
+def _optical(sigma_a, sigma_s_prime, eta):
+    sa, ssp, stp, alpha = V.coefficients(np.atleast_1d(sigma_a), np.atleast_1d(sigma_s_prime))
+    eta = V.eta_value(eta)
+    stp_safe = np.where(stp > 0, stp, 1.0)
+    s = np.sqrt(3.0 * sa / stp_safe)                       # sigma_tr / sigma_t'
+    zb = np.full(stp.shape, 2.0 * jensen_A(eta) / 3.0)
+    return stp, alpha * (stp > 0), s, zb
+
+
+def slab_totals(sigma_a, sigma_s_prime, eta, thickness):
+    """(R, T): the extended-source multipole's total diffuse reflectance and transmittance of a
+    slab, per unit power entering, shape thickness.shape + C. thickness in the length unit of
+    1/sigma; ``np.inf`` gives the semi-infinite (R its total, T = 0). Computed directly (no table)."""
+    stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    d = _thickness(thickness)
+    tau = d.reshape(-1, 1) * stp[None, :]                     # (K, C)
+    R = np.empty(tau.shape)
+    T = np.empty(tau.shape)
+    for c in range(stp.shape[0]):
+        R[:, c], T[:, c] = (v[:, 0] for v in _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], tau[:, c]))
+    return R.reshape(d.shape + stp.shape), T.reshape(d.shape + stp.shape)
+
+
+def _thickness(thickness):
+    d = np.asarray(thickness, dtype=np.float64)
+    if np.any(np.isnan(d)) or np.any(d < 0):
+        raise ValueError("thickness: must be >= 0 (np.inf where the part is thick)")
+    return d
+
+
+def slab_factors(sigma_a, sigma_s_prime, eta, thickness):
+    """(f_R, f_T), each thickness.shape + C: R(d) / R(inf) and T(d) / R(inf).
+
+    What a part of thickness d reflects and transmits, as fractions of what a semi-infinite medium
+    of the same coefficients reflects: the factors the prepass puts on a sample's table
+    (core.prepass_gather). f_R is in [0, 1]; f_R + f_T may exceed 1 (a thin part loses less light
+    to absorption than a deep one). Where the medium reflects nothing, (1, 0). Interpolated from
+    a table over optical thickness (GRID): beyond its end (1), (0); below its start, the first node."""
+    stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    d = _thickness(thickness)
+    flat = d.reshape(-1)
+    f_R = np.ones((flat.size, stp.size))
+    f_T = np.zeros((flat.size, stp.size))
+    log_grid = np.log(GRID)
+    for c in range(stp.size):
+        R, T = _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], np.append(GRID, np.inf))
+        semi = R[-1, 0]
+        if not semi > 0:
+            continue
+        tau = flat * stp[c]
+        inside = np.isfinite(tau) & (tau <= GRID[-1])
+        x = np.log(np.maximum(tau[inside], GRID[0]))
+        f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1, 0] / semi), 1.0)
+        f_T[inside, c] = np.interp(x, log_grid, T[:-1, 0] / semi)
+    return f_R.reshape(d.shape + stp.shape), f_T.reshape(d.shape + stp.shape)
+
+
+def thin_limit(sigma_a, sigma_s_prime, eta, fraction=1e-3):
+    """The thickness (length unit of 1/sigma, per channel) beyond which T(d) / R(inf) < fraction
+    (the next node of the table's grid): a part thicker than this in every channel is thick."""
+    stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    out = np.zeros(stp.shape)
+    for c in range(stp.size):
+        if not stp[c] > 0:
+            continue
+        R, T = _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], np.append(GRID, np.inf))
+        semi = R[-1, 0]
+        if not semi > 0:
+            continue
+        above = np.flatnonzero(T[:-1, 0] / semi > fraction)
+        if len(above):
+            out[c] = GRID[min(above[-1] + 1, len(GRID) - 1)] / stp[c]
+    return out
