@@ -39,6 +39,17 @@ THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (
 # the mesh shows less (the far side sampled coarser, or not all there), b_i is raised at most
 # 1 / FAR_FLOOR times the expectation, never without bound.
 FAR_FLOOR = 0.5
+NORMAL_GATHER = {"error_bound": 0.5}
+
+
+def grey_lut(lut, channel):
+    """A table whose three channels are all ``channel`` of ``lut`` (a gather of three scalar fields
+    through one colour channel's profile)."""
+    pick = [channel] * 3
+    return type(lut)(lut.model, lut.r_max, lut.values[:, pick], lut.cumulative[:, pick],
+                     np.asarray(lut.total)[pick], np.asarray(lut.energy_left_out)[pick], lut.tolerance,
+                     np.asarray(lut.interpolation_error)[pick] if np.ndim(lut.interpolation_error) else
+                     lut.interpolation_error, lut.params)
 
 
 class ComponentGather:
@@ -66,7 +77,7 @@ class ComponentGather:
             self.query_normals = np.asarray(query_normals, np.float64)
             if self.query_normals.shape != self.queries.shape:
                 raise ValueError("query_normals: expected one normal per query")
-        # {table key: (sigma_a, sigma_s', eta)} of the tables' media (default: the LUT's own params)
+        # {table key: (sigma_a, sigma_s', eta[, g])} of the tables' media (default: the LUT's own params)
         self.media = dict(media or {})
         self.thin = {}          # {table key: (sample rows, (a + b)/2 power, (a - b)/2 power)}
         # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
@@ -153,24 +164,27 @@ class ComponentGather:
         out = {}
         for key in by_table:
             lut = self.luts[key]
-            if key == SINGLE_TABLE or lut.model == "single":
-                continue     # single scattering keeps its own table (its far-side light is not diffusion's)
             finite = np.flatnonzero(np.isfinite(self.thickness))
-            sigma_a, sigma_s_prime, eta = self.medium(key)
-            f_R, f_T = slab.slab_factors(sigma_a, sigma_s_prime, eta, self.thickness[finite])
+            medium = self.medium(key)
+            if key == SINGLE_TABLE or lut.model == "single":
+                # single scattering: its own slab ratios (closed form, the layer's g)
+                f_R, f_T = slab.single_slab_factors(medium[0], medium[1], medium[3] if len(medium) > 3 else 0.0,
+                                                    self.thickness[finite])
+            else:
+                f_R, f_T = slab.slab_factors(medium[0], medium[1], medium[2], self.thickness[finite])
             thin = np.any(f_T > THIN_FRACTION, axis=1)
             if np.any(thin):
                 out[key] = (finite[thin], f_R[thin], f_T[thin])
         return out
 
     def medium(self, key):
-        """(sigma_a, sigma_s', eta) of a table's medium."""
+        """(sigma_a, sigma_s', eta[, g]) of a table's medium (g: the single-scattering table's)."""
         if key in self.media:
             return self.media[key]
         params = self.luts[key].params
         if "sigma_a" not in params:
             raise ValueError("media: no coefficients for table {!r} (pass media=)".format(key))
-        return params["sigma_a"], params["sigma_s_prime"], params["eta"]
+        return params["sigma_a"], params["sigma_s_prime"], params["eta"], params.get("g", 0.0)
 
     def _normal_weights(self, factors, by_table):
         """(rows, {table key: (n, 3)}): sum_j Rd(|x_i - x_j|) A_j n_i . n_j at the thin samples i."""
@@ -178,15 +192,14 @@ class ComponentGather:
             return None
         rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
-        sums = np.zeros((len(rows), len(keys), 3))
+        # One traversal: the normals (x, y, z) as the three "channels" of the light, read through
+        # one single-channel copy of each table per colour channel (grey_lut).
+        greys = {(k, c): grey_lut(self.luts[k], c) for k in keys for c in range(3)}
         sides = np.zeros(len(self.positions), np.int8)
-        for axis in range(3):
-            field = np.repeat(self.normals[:, axis:axis + 1], 3, axis=1)
-            part = profile_gather.gather(self.positions, self.areas, field, sides, self.positions[rows],
-                                         {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
-                                         method=self.method)
-            sums += part * self.normals[rows, axis][:, None, None]
-        return rows, {k: sums[:, i] for i, k in enumerate(keys)}
+        part = profile_gather.gather(self.positions, self.areas, self.normals, sides, self.positions[rows],
+                                     greys, [(g, "all") for g in greys], method=self.method, **NORMAL_GATHER)
+        along = np.einsum("qok,qk->qo", part, self.normals[rows])            # (n, outputs)
+        return rows, {k: along[:, [list(greys).index((k, c)) for c in range(3)]] for k in keys}
 
     def _split_thin(self, key, number, factor, toward, weights, lattice, power, thick_power):
         """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the
@@ -194,15 +207,14 @@ class ComponentGather:
         rows, f_R, f_T = factor
         lut = self.luts[key]
         total = np.asarray(lut.total, np.float64)
-        at = np.searchsorted(toward[0], rows)
         both = weights[rows, number]
-        along = toward[1][key][at]
+        along = toward[1][key][np.searchsorted(toward[0], rows)]
         own, far = 0.5 * (both + along), 0.5 * (both - along)
         lat = lattice[rows] if lattice is not None else np.ones_like(own)
-        a = f_R * pm.energy_scale(own, total, lat)
         # the kernel's energy beyond the thickness: what a flat far side would collect
         beyond = np.clip(1.0 - lut.energy_within(self.thickness[rows]) / np.where(total > 0, total, 1.0), 1e-6, 1.0)
         expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond
+        a = f_R * pm.energy_scale(own, total, lat)
         b = np.where(total > 0, f_T * total / np.maximum(far, FAR_FLOOR * expected), 0.0)
         self.thin[key] = (rows, power[rows] * (0.5 * (a + b)), power[rows] * (0.5 * (a - b)))
         thick_power = np.array(thick_power, np.float64)

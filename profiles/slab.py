@@ -111,16 +111,75 @@ def slab_factors(sigma_a, sigma_s_prime, eta, thickness):
     f_T = np.zeros((flat.size, stp.size))
     log_grid = np.log(GRID)
     for c in range(stp.size):
-        R, T = _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], np.append(GRID, np.inf))
-        semi = R[-1, 0]
+        R, T = _multiple_optical(alpha[c], s[c], zb[c], np.append(GRID, np.inf))
+        semi = R[-1]
         if not semi > 0:
             continue
         tau = flat * stp[c]
         inside = np.isfinite(tau) & (tau <= GRID[-1])
         x = np.log(np.maximum(tau[inside], GRID[0]))
-        f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1, 0] / semi), 1.0)
-        f_T[inside, c] = np.interp(x, log_grid, T[:-1, 0] / semi)
+        f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1] / semi), 1.0)
+        f_T[inside, c] = np.interp(x, log_grid, T[:-1] / semi)
     return f_R.reshape(d.shape + stp.shape), f_T.reshape(d.shape + stp.shape)
+
+
+def _multiple_optical(alpha, s, zb, tau):
+    """(R, T) of multiple scattering alone: the extended-source multipole (every order from the
+    first interaction on) less single scattering in the same reduced, isotropic medium (closed
+    form): in a slab under a mean free path most light scatters once, and diffusion counts it."""
+    R, T = _totals_optical(np.array([alpha]), np.array([s]), np.array([zb]), tau)
+    R_s, T_s = _single_optical(alpha, 0.0, tau)
+    return np.clip(R[:, 0] - R_s, 0.0, None), np.clip(T[:, 0] - T_s, 0.0, None)
+
+
+def _single_optical(albedo, g, tau, nodes=64):
+    """(R_s, T_s) of single scattering in a slab of optical thickness tau (K,), normal incidence,
+    index-matched, Henyey-Greenstein g: 2 pi albedo ∫0^1 p(-+mu) I(mu) dmu with
+    I_R = mu/(1+mu) (1 - e^{-tau (1+mu)/mu}) and I_T = mu (e^{-tau} - e^{-tau/mu}) / (1 - mu)."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    mu = 0.5 * (x + 1.0)
+    w = 0.5 * w
+    tau = np.asarray(tau, np.float64).reshape(-1, 1)
+    finite = np.isfinite(tau)
+    t = np.where(finite, tau, 0.0)
+
+    def hg(cos):
+        return (1.0 - g * g) / (4.0 * math.pi * (1.0 + g * g - 2.0 * g * cos) ** 1.5)
+
+    i_r = mu / (1.0 + mu) * np.where(finite, -np.expm1(-t * (1.0 + mu) / mu), 1.0)
+    i_t = np.where(finite, mu * (np.exp(-t) - np.exp(-t / mu)) / (1.0 - mu), 0.0)
+    factor = 2.0 * math.pi * albedo
+    return factor * np.sum(w * hg(-mu) * i_r, axis=1), factor * np.sum(w * hg(mu) * i_t, axis=1)
+
+
+def single_slab_factors(sigma_a, sigma_s_prime, g, thickness):
+    """(f_R, f_T), each thickness.shape + C: single scattering's R_s(d) / R_s(inf) and
+    T_s(d) / R_s(inf) for a normal beam (closed-form integrals, index-matched; the ratios are put
+    on the single-scattering table, whose own Fresnel terms set the thick answer). sigma_s =
+    sigma_s' / (1 - g) per channel, as the single-scattering table."""
+    sa = V.nonneg_array("sigma_a", np.atleast_1d(sigma_a))
+    ssp = V.nonneg_array("sigma_s_prime", np.atleast_1d(sigma_s_prime))
+    g = np.broadcast_to(np.asarray(g, np.float64), sa.shape)
+    if np.any(np.abs(g) >= 1.0):
+        raise ValueError("g: must be within (-1, 1)")
+    ss = ssp / (1.0 - g)
+    st = sa + ss
+    d = _thickness(thickness)
+    flat = d.reshape(-1)
+    f_R = np.ones((flat.size, sa.size))
+    f_T = np.zeros((flat.size, sa.size))
+    log_grid = np.log(GRID)
+    for c in range(sa.size):
+        if not st[c] > 0 or not ss[c] > 0:
+            continue
+        R, T = _single_optical(ss[c] / st[c], float(g[c]), np.append(GRID, np.inf))
+        semi = R[-1]
+        tau = flat * st[c]
+        inside = np.isfinite(tau) & (tau <= GRID[-1])
+        x = np.log(np.maximum(tau[inside], GRID[0]))
+        f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1] / semi), 1.0)
+        f_T[inside, c] = np.interp(x, log_grid, T[:-1] / semi)
+    return f_R.reshape(d.shape + sa.shape), f_T.reshape(d.shape + sa.shape)
 
 
 def thin_limit(sigma_a, sigma_s_prime, eta, fraction=1e-3):
@@ -131,11 +190,11 @@ def thin_limit(sigma_a, sigma_s_prime, eta, fraction=1e-3):
     for c in range(stp.size):
         if not stp[c] > 0:
             continue
-        R, T = _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], np.append(GRID, np.inf))
-        semi = R[-1, 0]
+        R, T = _multiple_optical(alpha[c], s[c], zb[c], np.append(GRID, np.inf))
+        semi = R[-1]
         if not semi > 0:
             continue
-        above = np.flatnonzero(T[:-1, 0] / semi > fraction)
+        above = np.flatnonzero(T[:-1] / semi > fraction)
         if len(above):
             out[c] = GRID[min(above[-1] + 1, len(GRID) - 1)] / stp[c]
     return out

@@ -120,6 +120,21 @@ def entry_scale(part):
     return out
 
 
+def table_media(settings, luts):
+    """{table key: (sigma_a, sigma_s', eta[, g])} of a material's tables (Thin Parts' slab factors):
+    a layer's coefficients; the single-scattering table's also its g (physical input; artist 0)."""
+    out = {}
+    for key in luts:
+        layer_key = "sss1" if key == SINGLE_TABLE else key
+        medium = layer_medium(settings, layer_key)[1:4]
+        if key == SINGLE_TABLE:
+            layer = settings[layer_key]
+            g = np.array(layer["g"], float) if layer["input_mode"] == "PHYSICAL" else np.zeros(3)
+            medium = medium + (g,)
+        out[key] = medium
+    return out
+
+
 class PrepassJob:
     """The prepass as named steps (for the modal operator's progress and Esc) or all at once (``run``).
 
@@ -259,8 +274,7 @@ class PrepassJob:
                 part.luts = tables[part.material.name]
                 if part.settings["thin_parts"]:
                     # the media of the diffusion tables: their slab factors (core.prepass_gather)
-                    part.media = {key: layer_medium(part.settings, key)[1:4] for key in part.luts
-                                  if key != SINGLE_TABLE}
+                    part.media = table_media(part.settings, part.luts)
 
     def _step_samples(self):
         depsgraph = self.context.evaluated_depsgraph_get()

@@ -12,11 +12,11 @@ import time
 import bmesh
 import bpy
 import numpy as np
-from mathutils import Vector, bvhtree, kdtree
+from mathutils import kdtree
 
 from . import prepass_transfer as transfer
 from ..core import prepass_math as pm, settings as plain_settings, uv_route
-from ..core._physics import slab
+from ..core._physics import raycast, slab
 from ..core.contract import SINGLE_TABLE, datablock_name
 from ..core.prepass_gather import THIN_FRACTION
 from ..core.errors import SwissSSSError
@@ -124,7 +124,9 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
     if thin_parts:
         start = time.perf_counter()
         reach = thin_reach(item.parts)
-        item.thickness = local_thickness(item.positions, item.normals, tris, reach, 1e-3 * edge / 2 ** steps)
+        # the refined mesh's own faces, world space; the ray starts a thousandth of an edge inside
+        item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach,
+                                                  1e-3 * edge / 2 ** steps)
         finite = np.isfinite(item.thickness)
         item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
                           "thin_samples": float(np.mean(finite)) if len(finite) else 0.0})
@@ -219,27 +221,10 @@ def thin_reach(parts):
     (beyond, every part is thick)."""
     reach = 0.0
     for part in parts:
-        for sigma_a, sigma_s_prime, eta in (part.media or {}).values():
-            reach = max(reach, float(np.max(slab.thin_limit(sigma_a, sigma_s_prime, eta, THIN_FRACTION))))
+        for key, medium in (part.media or {}).items():
+            if key != SINGLE_TABLE:      # single scattering reaches less far than diffusion
+                reach = max(reach, float(np.max(slab.thin_limit(medium[0], medium[1], medium[2], THIN_FRACTION))))
     return reach
-
-
-def local_thickness(positions, normals, tris, reach, offset):
-    """Each sample's distance to the first surface along -N (its part's local thickness), np.inf
-    where none is within ``reach`` (open meshes, thick parts). The ray starts ``offset`` inside the
-    surface, so that it does not find its own faces; any face ends the medium, whichever way it
-    faces (robust on open and non-manifold meshes). World space; the mesh of the samples."""
-    out = np.full(len(positions), np.inf)
-    if not len(positions) or not len(tris) or not reach > 0:
-        return out
-    tree = bvhtree.BVHTree.FromPolygons([tuple(p) for p in positions], [tuple(t) for t in tris.tolist()],
-                                        all_triangles=True, epsilon=0.0)
-    ray_cast = tree.ray_cast
-    for index, (point, normal) in enumerate(zip(positions - offset * normals, -normals)):
-        hit = ray_cast(Vector(point), Vector(normal), reach)
-        if hit[0] is not None:
-            out[index] = hit[3] + offset
-    return out
 
 
 def corner_arrays(mesh):

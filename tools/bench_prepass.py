@@ -23,7 +23,7 @@ Writes out/bench/prepass.csv and out/bench/prepass.png (--docs also copies the P
 docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
-                                     [--density SAMPLES_PER_MFP] [--repeat K]
+                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts on|off]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
 """
@@ -93,7 +93,8 @@ def _row(run, wall, report, head):
             "samples": info["samples"], "queries": info["queries"], "refinements": info["refinements"],
             "spacing": info["spacing"], "mfp_min": info["mfp_min"], "footprint": info["footprint"],
             "components": info["components"], "back_fraction": info["back_fraction"],
-            "entering": info["entering"]}
+            "entering": info["entering"], "thin_samples": info.get("thin_samples"),
+            "thin_fraction": info.get("thin_fraction")}
 
 
 def single(args):
@@ -104,6 +105,8 @@ def single(args):
         material = api.setup_material(head, preset="skin")
         if args.density:
             api.configure(material, {"illumination_source": "MANUAL", "illumination_density": args.density})
+        if args.thin_parts:
+            api.configure(material, {"thin_parts": args.thin_parts == "on"})
         api.bake_profiles(material)
         options = {"samples": args.samples, "method": args.method, "albedo": args.albedo,
                    "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
@@ -305,6 +308,8 @@ def main(argv=None):
                     help="manual density (samples per mean free path); default Auto")
     ap.add_argument("--size", type=int, default=192, help="render resolution (sets the pixel footprint)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per setting (the fastest counts)")
+    ap.add_argument("--thin-parts", choices=("on", "off"), default=None,
+                    help="the material's Thin Parts setting (default: the preset's)")
     ap.add_argument("--albedo", default="material", choices=("material", "white"),
                     help="colour of the stand-in Lambert during the irradiance bake")
     ap.add_argument("--chart", action="store_true", help="speed/accuracy sweep: out/bench/prepass.{csv,png}")
