@@ -20,7 +20,7 @@ side a_i Rd and the far side b_i Rd, told apart by the normals:
 
 a_i = f_R(d_i) x the energy scale of the kernel's weight on its own side, b_i = f_T(d_i) x total /
 the kernel's weight on the far side (the light the part transmits instead of a semi-infinite
-reflectance from the far side). The normal factor is linear in n_x, so it is four gathers of the
+reflectance from the far side); what a far side smaller than the profile cannot take goes to a_i. The normal factor is linear in n_x, so it is four gathers of the
 thin samples (Rd B A (a + b)/2 and Rd B A (a - b)/2 n_i,k, k = x, y, z) with the query normal
 applied afterwards; thick samples keep the one gather and the cap. docs/accuracy.md §6.
 """
@@ -39,13 +39,11 @@ THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (
 # the mesh shows less (the far side sampled coarser, or not all there), b_i is raised at most
 # 1 / FAR_FLOOR times the expectation, never without bound.
 FAR_FLOOR = 0.5
-NORMAL_GATHER = {"error_bound": 0.5}
 
 
-def grey_lut(lut, channel):
-    """A table whose three channels are all ``channel`` of ``lut`` (a gather of three scalar fields
-    through one colour channel's profile)."""
-    pick = [channel] * 3
+def rolled_lut(lut, shift):
+    """``lut`` with its colour channels rolled: channel i is channel (i + shift) % 3 of ``lut``."""
+    pick = [(i + shift) % 3 for i in range(3)]
     return type(lut)(lut.model, lut.r_max, lut.values[:, pick], lut.cumulative[:, pick],
                      np.asarray(lut.total)[pick], np.asarray(lut.energy_left_out)[pick], lut.tolerance,
                      np.asarray(lut.interpolation_error)[pick] if np.ndim(lut.interpolation_error) else
@@ -193,13 +191,21 @@ class ComponentGather:
         rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
         # One traversal: the normals (x, y, z) as the three "channels" of the light, read through
-        # one single-channel copy of each table per colour channel (grey_lut).
-        greys = {(k, c): grey_lut(self.luts[k], c) for k in keys for c in range(3)}
+        # each table with its colour channels rolled by 0, 1 and 2 (rolled_lut): output (k, p)
+        # channel i is sum_j Rd_{(i + p) % 3} A_j n_j,i, so every (colour, axis) pair is there once.
+        rolled = {(k, p): rolled_lut(self.luts[k], p) for k in keys for p in range(3)}
         sides = np.zeros(len(self.positions), np.int8)
         part = profile_gather.gather(self.positions, self.areas, self.normals, sides, self.positions[rows],
-                                     greys, [(g, "all") for g in greys], method=self.method, **NORMAL_GATHER)
-        along = np.einsum("qok,qk->qo", part, self.normals[rows])            # (n, outputs)
-        return rows, {k: along[:, [list(greys).index((k, c)) for c in range(3)]] for k in keys}
+                                     rolled, [(r, "all") for r in rolled], method=self.method)
+        names = list(rolled)
+        out = {}
+        for k in keys:
+            along = np.zeros((len(rows), 3))
+            for c in range(3):
+                for axis in range(3):
+                    along[:, c] += part[:, names.index((k, (c - axis) % 3)), axis] * self.normals[rows, axis]
+            out[k] = along
+        return rows, out
 
     def _split_thin(self, key, number, factor, toward, weights, lattice, power, thick_power):
         """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the
@@ -214,8 +220,11 @@ class ComponentGather:
         # the kernel's energy beyond the thickness: what a flat far side would collect
         beyond = np.clip(1.0 - lut.energy_within(self.thickness[rows]) / np.where(total > 0, total, 1.0), 1e-6, 1.0)
         expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond
-        a = f_R * pm.energy_scale(own, total, lat)
         b = np.where(total > 0, f_T * total / np.maximum(far, FAR_FLOOR * expected), 0.0)
+        # What the far side cannot take (it is smaller than the profile: a small object, a rim)
+        # leaves on the sample's own side: the light the slab does not absorb still comes out.
+        kept = np.where(total > 0, np.maximum(f_T * total - b * far, 0.0) / np.where(total > 0, total, 1.0), 0.0)
+        a = (f_R + kept) * pm.energy_scale(own, total, lat)
         self.thin[key] = (rows, power[rows] * (0.5 * (a + b)), power[rows] * (0.5 * (a - b)))
         thick_power = np.array(thick_power, np.float64)
         thick_power[rows] = 0.0

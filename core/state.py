@@ -55,8 +55,8 @@ def prepass_hash(settings):
     # How much of a layer's scatter-colour map acts before the gather (docs/material.md): it changes
     # what is gathered where a map is linked.
     parts.append(" ".join("{:.6g}".format(settings[key]["pre_scatter"]) for key in LAYERS if layer_needed(settings, key)))
-    # Thin parts (light through the part, core.prepass_gather): another gather. Only when on, so
-    # that results made before the setting existed stay current.
+    # Thin Parts (light through the part, core.prepass_gather) is another gather: results made
+    # without it (off, or before the setting existed) are stale where it is on.
     if settings.get("thin_parts"):
         parts.append("thin_parts")
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()

@@ -17,7 +17,11 @@ three channels, the same with the truth's own noise taken out (its variance from
 subtracted from the squared error), and the mean ratio S / T per channel. Writes accuracy.csv
 and accuracy.md into --out.
 
-Usage: bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
+--slab-ratios prints only the slab ratios of Thin Parts (profiles/slab.py) against the
+finite-slab Monte Carlo (docs/accuracy.md §6), in about a minute.
+
+Usage: bench_accuracy.py --slab-ratios
+       bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
                          [--thin-parts off,on] [--prepass-samples 16] [--edge 1] [--truth tests/data/truth] [--out out/bench]
 """
 import argparse
@@ -108,6 +112,27 @@ def errors(image, mean, diff, mask):
     return math.sqrt(squared / reference), math.sqrt(max(squared - noise, 0.0) / reference), ratio
 
 
+SLAB_ALBEDOS = (0.999, 0.99, 0.9, 0.7, 0.5)
+SLAB_RATIO_TAUS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+
+
+def slab_ratios(photons=100_000):
+    """[(albedo, tau, model f_R, Monte Carlo, model f_T, Monte Carlo)]: profiles.slab's multiple-
+    scattering ratios R(d)/R(inf), T(d)/R(inf) against the finite-slab Monte Carlo (η = 1, g = 0)."""
+    sys.path.insert(0, ROOT)
+    from profiles import slab
+    from tests.reference.slab_mc import simulate_slab
+    rows = []
+    for albedo in SLAB_ALBEDOS:
+        semi = simulate_slab(albedo, 300.0, n_photons=2 * photons, seed=3)["R_multiple"]
+        f_R, f_T = slab.slab_factors(1.0 - albedo, albedo, 1.0, np.array(SLAB_RATIO_TAUS))
+        for k, tau in enumerate(SLAB_RATIO_TAUS):
+            mc = simulate_slab(albedo, tau, n_photons=photons, seed=5 + k)
+            rows.append((albedo, tau, float(f_R[k, 0]), mc["R_multiple"] / semi, float(f_T[k, 0]),
+                         mc["T_multiple"] / semi))
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", default=",".join(truth.SCENES))
@@ -120,7 +145,15 @@ def main(argv=None):
                         help="split the scenes' meshes until no edge is longer than this, in mm (0: as stored)")
     parser.add_argument("--truth", default=os.path.join(ROOT, "tests", "data", "truth"))
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
+    parser.add_argument("--slab-ratios", action="store_true",
+                        help="only print Thin Parts' slab ratios against the slab Monte Carlo (no Blender)")
     args = parser.parse_args(argv)
+    if args.slab_ratios:
+        print("| albedo | tau | R(d)/R(inf) model | Monte Carlo | T(d)/R(inf) model | Monte Carlo |")
+        print("|---|---|---|---|---|---|")
+        for row in slab_ratios():
+            print("| {} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} |".format(*row))
+        return 0
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
     thin_options = [v for v in args.thin_parts.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \

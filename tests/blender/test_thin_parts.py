@@ -1,0 +1,83 @@
+"""Thin Parts (issue 15): each sample's local thickness by a ray inward, and a thin part that lets
+through the light entering its far side, measured against the stored volumetric truth.
+
+* The prepass measures the thickness of the ear-like plate (3 mm) and of a thick sphere (none
+  within reach), and the setting is part of the results' key (switching it makes them stale).
+* On the stored truth of the plate in the skin-like medium (tests/data/truth, Cycles volumetric
+  path tracing of the same medium, tools/gen_truth_scenes.py) S(wi)SS with Thin Parts is within
+  the issue's target for skin on thin parts (relative RMSE <= 17 %, the truth's own noise taken
+  out) and in every channel within 15 % of the truth's mean; with the setting off it is not
+  (the light that crosses the plate is missing: too dark).
+The scene is rebuilt as tools/bench_accuracy.py does (its meshes split to 1 mm edges).
+"""
+import json
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+import bench_accuracy as bench            # tools/ is on the path (conftest)
+import gen_truth_scenes as truth
+
+from .helpers import module
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+DATA = os.path.join(ROOT, "tests", "data", "truth")
+
+
+def plate_scene(swiss_sss, medium, thin_parts):
+    sigma_s, sigma_a, g = truth.MEDIA[medium]
+    with np.load(os.path.join(DATA, "plate_{}.npz".format(medium))) as data:
+        meta = json.loads(str(data["meta"]))
+        mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+        diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+        alpha = data["alpha"]
+    scene = truth.geometry_scene(bpy, "plate", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
+    scene.swiss_sss.plain_renders = 'OFF'
+    plate = next(o for o in scene.objects if o.type == 'MESH')
+    bench.densify(bpy, plate, 1e-3)
+    plate.data.materials.clear()
+    material = module("api").setup_material(plate, settings=bench.swiss_settings(medium, "QD", thin_parts))
+    return scene, plate, material, (mean, diff, alpha)
+
+
+def test_the_prepass_measures_the_thickness_of_a_thin_part(swiss_sss):
+    scene, plate, material, _truth = plate_scene(swiss_sss, "skin", True)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.1, location=(0.0, 0.0, 0.3), segments=32, ring_count=16)
+    sphere = bpy.context.active_object
+    sphere.data.materials.append(material)
+    module("api").bake_profiles(material)
+    job = module("prepass").PrepassJob(bpy.context, samples=4, write_cache_files=False)
+    job.run()
+    items = {item.obj.name: item for item in job.items}
+    flat = np.abs(items[plate.name].normals[:, 1]) > 0.99          # the two big faces, not the rims
+    assert np.median(items[plate.name].thickness[flat]) == pytest.approx(3e-3, rel=1e-3)
+    # 20 cm across: beyond the reach of skin's transmission (27 mm in red): thick everywhere
+    assert np.all(np.isinf(items[sphere.name].thickness))
+    assert items[plate.name].info["thin_fraction"]["sss1"] > 0.9
+    assert "thin_fraction" not in items[sphere.name].info or not items[sphere.name].info["thin_fraction"]
+
+
+def test_the_setting_is_part_of_the_results_key(swiss_sss):
+    state = module("scene_state")
+    scene, plate, material, _truth = plate_scene(swiss_sss, "skin", True)
+    module("api").bake_profiles(material)
+    module("api").bake_prepass(samples=4, write_cache_files=False)
+    assert not state.results_not_current(bpy.context.scene)
+    module("api").configure(material, {"thin_parts": False})
+    assert plate.name in [name for name, _why in state.results_not_current(bpy.context.scene)]
+
+
+@pytest.mark.parametrize("thin_parts", [True, False])
+def test_a_thin_skin_plate_against_the_volumetric_truth(swiss_sss, thin_parts):
+    scene, plate, material, (mean, diff, alpha) = plate_scene(swiss_sss, "skin", thin_parts)
+    module("api").bake_profiles(material)
+    module("api").bake_prepass(samples=16, write_cache_files=False)
+    image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
+    _rmse, clean, ratio = bench.errors(image, mean, diff, alpha > 0.5)
+    if thin_parts:
+        assert clean <= 0.17, (clean, ratio)
+        assert np.all(np.abs(ratio - 1.0) <= 0.15), ratio
+    else:
+        assert clean > 0.17 and np.all(ratio[:2] < 0.85), (clean, ratio)

@@ -1,0 +1,107 @@
+"""core.prepass_gather with Thin Parts: a sample in a part of thickness d hands its own side the
+slab's reflectance f_R(d) x the table's total and the far side its transmittance f_T(d) x total
+(profiles.slab), told apart by the normals. Checked on two parallel sampled planes (a slab of
+thickness d) lit from one side, where the exitance far from the rims must be exactly those totals
+times the light; thick samples (no far side within reach) keep the semi-infinite gather."""
+import numpy as np
+import pytest
+
+import profiles
+from core.prepass_gather import ComponentGather
+from profiles import slab
+
+SKIN = (np.array([0.032, 0.17, 0.48]), np.array([0.74, 0.88, 1.01]))       # 1/mm
+MARBLE = (np.array([0.0021, 0.0041, 0.0071]), np.array([2.19, 2.62, 3.00]))
+
+
+def two_planes(d, spacing, half):
+    xs = np.arange(-half, half + 1e-9, spacing)
+    x, y = np.meshgrid(xs, xs)
+    n = x.size
+    front = np.stack([x.ravel(), y.ravel(), np.zeros(n)], 1)
+    back = np.stack([x.ravel(), y.ravel(), np.full(n, -d)], 1)
+    positions = np.concatenate([front, back])
+    normals = np.concatenate([np.tile([0.0, 0.0, 1.0], (n, 1)), np.tile([0.0, 0.0, -1.0], (n, 1))])
+    sides = np.concatenate([np.zeros(n, np.int8), np.ones(n, np.int8)])
+    return positions, normals, np.full(2 * n, spacing * spacing), sides, n
+
+
+def exitance(medium, d, lit, thickness_on=True, method="auto", spacing=0.4, half=24.0):
+    lut = profiles.bake_lut("qd", medium[0], medium[1], 1.0)
+    positions, normals, areas, sides, n = two_planes(d, spacing, half)
+    light = np.zeros((2 * n, 3))
+    if lit == "back":
+        light[n:] = 1.0
+    else:
+        light[:n] = 1.0
+    thickness = np.full(2 * n, d) if thickness_on else None
+    gather = ComponentGather(positions, areas, light, sides, np.array([[0.0, 0.0, 0.0]]), {"sss1": lut},
+                             ["sss1_front", "sss1_back"], method=method, normals=normals,
+                             query_normals=np.array([[0.0, 0.0, 1.0]]), thickness=thickness,
+                             media={"sss1": (medium[0], medium[1], 1.0)})
+    for _ in gather.steps():
+        pass
+    return lut, gather
+
+
+@pytest.mark.parametrize("medium, d", [(SKIN, 3.0), (MARBLE, 3.0), (SKIN, 1.0)])
+def test_a_slab_transmits_and_reflects_its_totals(medium, d):
+    f_R, f_T = slab.slab_factors(medium[0], medium[1], 1.0, np.array([d]))
+    lut, back = exitance(medium, d, "back")
+    expected_t = f_T[0] * lut.total
+    assert np.allclose(back.results["sss1_back"][0], expected_t, rtol=0.02, atol=1e-4), \
+        (back.results["sss1_back"][0], expected_t)
+    assert np.all(back.results["sss1_front"][0] == 0.0)
+    lut, front = exitance(medium, d, "front")
+    expected_r = f_R[0] * lut.total
+    assert np.allclose(front.results["sss1_front"][0], expected_r, rtol=0.02), (front.results["sss1_front"][0], expected_r)
+    assert front.info["thin_fraction"]["sss1"] == 1.0
+
+
+def test_the_semi_infinite_gather_loses_the_transmitted_light():
+    """The reason for the setting: without it a 3 mm skin plate lit from behind passes on less than
+    half of what the slab transmits (the cap halves a sample whose profile reaches both faces)."""
+    f_R, f_T = slab.slab_factors(SKIN[0], SKIN[1], 1.0, np.array([3.0]))
+    lut, off = exitance(SKIN, 3.0, "back", thickness_on=False)
+    assert np.all(off.results["sss1_back"][0] < 0.5 * f_T[0] * lut.total)
+
+
+def test_tree_and_brute_force_agree_with_thin_parts():
+    _, tree = exitance(MARBLE, 2.0, "back", method="tree", spacing=1.5, half=15.0)
+    _, brute = exitance(MARBLE, 2.0, "back", method="brute", spacing=1.5, half=15.0)
+    # the tree's default error bound: within 1 % of the exact sum (tests/test_gather.py)
+    assert np.allclose(tree.results["sss1_back"], brute.results["sss1_back"], rtol=1e-2)
+
+
+def test_thick_samples_keep_the_semi_infinite_gather():
+    """A part far thicker than light goes through (or no far side: inf) is not touched, to the bit."""
+    lut = profiles.bake_lut("qd", SKIN[0], SKIN[1], 1.0)
+    positions, normals, areas, sides, n = two_planes(3.0, 0.5, 10.0)
+    light = np.random.default_rng(1).uniform(0.0, 1.0, (2 * n, 3))
+    queries, qn = positions[::7], normals[::7]
+    results = []
+    for thickness in (None, np.full(2 * n, np.inf), np.full(2 * n, 1000.0)):
+        gather = ComponentGather(positions, areas, light, sides, queries, {"sss1": lut}, ["sss1_front", "sss1_back"],
+                                 normals=None if thickness is None else normals,
+                                 query_normals=None if thickness is None else qn, thickness=thickness,
+                                 media={"sss1": (SKIN[0], SKIN[1], 1.0)})
+        for _ in gather.steps():
+            pass
+        results.append(gather.results)
+    for other in results[1:]:
+        for c in results[0]:
+            assert np.array_equal(results[0][c], other[c])
+
+
+def test_thickness_needs_normals_and_the_energy_pass():
+    lut = profiles.bake_lut("qd", SKIN[0], SKIN[1], 1.0)
+    p = np.zeros((4, 3))
+    p[:, 0] = np.arange(4)
+    args = (p, np.ones(4), np.ones((4, 3)), np.zeros(4, np.int8), p, {"sss1": lut}, ["sss1_front"])
+    with pytest.raises(ValueError, match="normals"):
+        ComponentGather(*args, thickness=np.ones(4))
+    with pytest.raises(ValueError, match="conserve_energy"):
+        ComponentGather(*args, thickness=np.ones(4), normals=np.ones((4, 3)), query_normals=np.ones((4, 3)),
+                        conserve_energy=False)
+    with pytest.raises(ValueError, match="query_normals"):
+        ComponentGather(*args, thickness=np.ones(4), normals=np.ones((4, 3)), query_normals=np.ones((3, 3)))
