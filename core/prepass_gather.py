@@ -190,6 +190,14 @@ class ComponentGather:
             return None
         rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
+        # A function of the geometry and the tables only: the gathers of one object's light groups
+        # share it, as they share the energy weights (the last one is kept).
+        digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
+                                       (self.positions, self.areas, self.normals, rows))).hexdigest()
+        cache_key = ("normals", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
+        hit = self.lattice_cache.get("normals")
+        if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
+            return hit[2]
         # One traversal: the normals (x, y, z) as the three "channels" of the light, read through
         # each table with its colour channels rolled by 0, 1 and 2 (rolled_lut): output (k, p)
         # channel i is sum_j Rd_{(i + p) % 3} A_j n_j,i, so every (colour, axis) pair is there once.
@@ -205,6 +213,7 @@ class ComponentGather:
                 for axis in range(3):
                     along[:, c] += part[:, names.index((k, (c - axis) % 3)), axis] * self.normals[rows, axis]
             out[k] = along
+        self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, out))
         return rows, out
 
     def _split_thin(self, key, number, factor, toward, weights, lattice, power, thick_power):
@@ -220,10 +229,12 @@ class ComponentGather:
         # the kernel's energy beyond the thickness: what a flat far side would collect
         beyond = np.clip(1.0 - lut.energy_within(self.thickness[rows]) / np.where(total > 0, total, 1.0), 1e-6, 1.0)
         expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond
-        b = np.where(total > 0, f_T * total / np.maximum(far, FAR_FLOOR * expected), 0.0)
+        lit = total > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b = np.where(lit, f_T * total / np.where(lit, np.maximum(far, FAR_FLOOR * expected), 1.0), 0.0)
         # What the far side cannot take (it is smaller than the profile: a small object, a rim)
         # leaves on the sample's own side: the light the slab does not absorb still comes out.
-        kept = np.where(total > 0, np.maximum(f_T * total - b * far, 0.0) / np.where(total > 0, total, 1.0), 0.0)
+        kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
         a = (f_R + kept) * pm.energy_scale(own, total, lat)
         self.thin[key] = (rows, power[rows] * (0.5 * (a + b)), power[rows] * (0.5 * (a - b)))
         thick_power = np.array(thick_power, np.float64)

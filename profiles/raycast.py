@@ -73,6 +73,8 @@ def _build(centroids, lo_tri, hi_tri):
         left[node] = a
         start[a], count[a] = s, half
         start[b], count[b] = s + half, c - half
+        if top + 2 > stack_node.shape[0]:
+            raise ValueError("raycast: the hierarchy is deeper than its build stack")
         stack_node[top] = a
         stack_node[top + 1] = b
         top += 2
@@ -137,7 +139,9 @@ def _cast_one(ox, oy, oz, dx, dy, dz, reach, t_min, vertices, tris, lo, hi, left
                 t = order[i]
                 best = _hit_triangle(ox, oy, oz, dx, dy, dz, vertices[tris[t, 0]], vertices[tris[t, 1]],
                                      vertices[tris[t, 2]], best, t_min)
-        elif top + 2 <= STACK:
+        else:
+            if top + 2 > STACK:
+                raise ValueError("raycast: the hierarchy is deeper than the traversal stack")
             stack[top] = left[node]
             stack[top + 1] = left[node] + 1
             top += 2

@@ -88,6 +88,7 @@ class _Item:
         self.digest = state.object_prepass_hash([(p.slots, p.settings, p.map_signature) for p in self.parts])
         self.slots = sorted(s for p in self.parts for s in p.slots)
         self.shared_mesh = False
+        self.thickness = self.thickness_rays = None      # Thin Parts (prepass_samples.measure_thickness)
         self.temp = None
         self.shared = self.fingerprint = self.queried = None
         self.cached = None
@@ -339,7 +340,7 @@ class PrepassJob:
                     rows = slice(part.first, part.first + part.count)
                     components = [c for c in part.components if c in SSS_COMPONENTS]
                     for group, irradiance in sources:
-                        thin = item.thickness is not None and part.settings["thin_parts"]
+                        thin = part.settings["thin_parts"] and prepass_samples.measure_thickness(item) is not None
                         gather = ComponentGather(item.positions, part.areas, irradiance, item.sides,
                                                  item.query_positions[rows],
                                                  part.luts, part.components if group is None else components,

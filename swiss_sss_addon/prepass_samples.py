@@ -51,6 +51,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
     own = np.isin(material_index, item.slots).astype(np.float64)
     item.query_positions = world
     item.query_normals = pm.transform_normals(matrix, vertex_normals)
+    item.matrix = matrix
     item.query_areas = pm.vertex_areas(world, tris, own)
     base_count = len(obj.data.vertices)
     same_topology = len(co) == base_count and len(mesh.polygons) == len(obj.data.polygons)
@@ -121,15 +122,9 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
         part.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, part.slots).astype(np.float64))
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
     item.thickness = None
-    if thin_parts:
-        start = time.perf_counter()
-        reach = thin_reach(item.parts)
-        # the refined mesh's own faces, world space; the ray starts a thousandth of an edge inside
-        item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach,
-                                                  1e-3 * edge / 2 ** steps)
-        finite = np.isfinite(item.thickness)
-        item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
-                          "thin_samples": float(np.mean(finite)) if len(finite) else 0.0})
+    # Thin Parts: the rays are cast by measure_thickness, only for an object that is gathered (not
+    # one whose results come from the cache): the refined mesh's own faces, world space.
+    item.thickness_rays = (tris, 1e-3 * edge / 2 ** steps) if thin_parts else None
     item.info["samples"] = int(len(co))
     item.info["back_fraction"] = float(np.mean(item.sides == pm.BACK)) if len(co) else 0.0
     if camera is not None and camera["type"] != "ORTHO" and len(co) and distance == 0.0 and \
@@ -175,7 +170,11 @@ def plan_uv_route(item, part, mesh, world, tris, own, spacing, edge, warn, uv_ma
         warn("object {!r}: its UV map {!r} covers no area: the SSS is interpolated between its "
                   "vertices".format(obj.name, uv_layer.name))
         return
-    normal_tris = item.query_normals[tris][keep]
+    # The texels' normals from the face corners' (split) normals: the UV route is for coarse meshes,
+    # where a flat-shaded face's vertex normals lean towards its neighbours.
+    corner = corner_normals(mesh)
+    normal_tris = (pm.transform_normals(item.matrix, corner)[loops].reshape(-1, 3, 3) if corner is not None
+                   else item.query_normals[tris])[keep]
     texels, points, normals = uv_route.uv_texels(uv_tris, world_tris, size, normal_tris)
     if len(texels) > max_texels:
         # The texels are gathered like samples: the same budget holds (a Manual density of 1e6 on a
@@ -215,6 +214,22 @@ def plan_queries(item, world, tris, material_index):
     item.query_normals = np.concatenate(normals) if normals else np.zeros((0, 3))
 
 
+def measure_thickness(item):
+    """``item.thickness``: each sample's distance to the far side along -N (np.inf beyond the
+    reach of its materials' transmission, ``thin_reach``); the ray starts a thousandth of an edge
+    inside. Once, and only with Thin Parts (``sample(thin_parts=True)``)."""
+    if item.thickness is not None or getattr(item, "thickness_rays", None) is None:
+        return item.thickness
+    start = time.perf_counter()
+    tris, offset = item.thickness_rays
+    reach = thin_reach(item.parts)
+    item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset)
+    finite = np.isfinite(item.thickness)
+    item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
+                      "finite_thickness": float(np.mean(finite)) if len(finite) else 0.0})
+    return item.thickness
+
+
 def thin_reach(parts):
     """The largest thickness at which any of the parts' diffusion tables (their media,
     ``part.media``) still lets through THIN_FRACTION of its reflectance: rays are cast that far
@@ -225,6 +240,17 @@ def thin_reach(parts):
             if key != SINGLE_TABLE:      # single scattering reaches less far than diffusion
                 reach = max(reach, float(np.max(slab.thin_limit(medium[0], medium[1], medium[2], THIN_FRACTION))))
     return reach
+
+
+def corner_normals(mesh):
+    """(corners, 3) the face corners' normals (split normals: flat faces and sharp edges as they
+    shade), object space; None where the Blender version has none (compat)."""
+    data = getattr(mesh, "corner_normals", None)
+    if data is None or len(data) != len(mesh.loops):
+        return None
+    out = np.empty(len(mesh.loops) * 3, np.float64)
+    data.foreach_get("vector", out)
+    return out.reshape(-1, 3)
 
 
 def corner_arrays(mesh):

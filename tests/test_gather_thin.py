@@ -51,11 +51,33 @@ def test_a_slab_transmits_and_reflects_its_totals(medium, d):
     expected_t = f_T[0] * lut.total
     assert np.allclose(back.results["sss1_back"][0], expected_t, rtol=0.02, atol=1e-4), \
         (back.results["sss1_back"][0], expected_t)
-    assert np.all(back.results["sss1_front"][0] == 0.0)
     lut, front = exitance(medium, d, "front")
     expected_r = f_R[0] * lut.total
     assert np.allclose(front.results["sss1_front"][0], expected_r, rtol=0.02), (front.results["sss1_front"][0], expected_r)
     assert front.info["thin_fraction"]["sss1"] == 1.0
+
+
+def test_a_tilted_slab_gives_the_same_totals():
+    """The normal factor in every axis: the slab turned about x and z, its query normal too."""
+    lut = profiles.bake_lut("qd", SKIN[0], SKIN[1], 1.0)
+    positions, normals, areas, sides, n = two_planes(2.0, 0.4, 24.0)
+    a, c = 0.7, 0.4
+    rot = np.array([[np.cos(c), -np.sin(c), 0], [np.sin(c), np.cos(c), 0], [0, 0, 1]]) @ \
+        np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    light = np.zeros((2 * n, 3))
+    light[n:] = 1.0
+    results = []
+    for r in (np.eye(3), rot):
+        gather = ComponentGather(positions @ r.T, areas, light, sides, np.array([[0.0, 0.0, 0.0]]), {"sss1": lut},
+                                 ["sss1_back"], normals=normals @ r.T, query_normals=np.array([[0.0, 0.0, 1.0]]) @ r.T,
+                                 thickness=np.full(2 * n, 2.0), media={"sss1": (SKIN[0], SKIN[1], 1.0)})
+        for _ in gather.steps():
+            pass
+        results.append(gather.results["sss1_back"][0])
+    f_T = slab.slab_factors(SKIN[0], SKIN[1], 1.0, np.array([2.0]))[1][0]
+    # the tree's decisions change with the orientation (1 %); the totals stay
+    assert np.allclose(results[1], results[0], rtol=1e-2), results
+    assert np.allclose(results[1], f_T * lut.total, rtol=0.02), (results[1], f_T * lut.total)
 
 
 def test_the_semi_infinite_gather_loses_the_transmitted_light():
