@@ -105,8 +105,10 @@ class ComponentGather:
         hit = self.lattice_cache.get(key)
         if hit is not None and hit[0] is lut:
             return hit[1]
+        start = time.perf_counter()
         factors = pm.lattice_factors(lut, spacings, gather=lambda *args: profile_gather.gather(*args, method="brute"))
         self.lattice_cache[key] = (lut, factors)
+        self.info["lattice_s"] = self.info.get("lattice_s", 0.0) + time.perf_counter() - start
         return factors
 
     def corrected_irradiance(self, by_table):
@@ -129,13 +131,18 @@ class ComponentGather:
             if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
                 weights = hit[2]
             else:
+                weights_start = time.perf_counter()
                 weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
                                                  np.zeros(len(self.positions), np.int8), self.positions,
                                                  {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
                                                  method=self.method)
                 self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
+                self.info["energy_weights_s"] = time.perf_counter() - weights_start
         factors = self._slab_factors(by_table) if weights is not None else {}
+        normals_start = time.perf_counter()
         toward = self._normal_weights(factors, by_table)
+        if toward is not None:
+            self.info["normal_weights_s"] = time.perf_counter() - normals_start
         for number, key in enumerate(by_table):
             power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
             if weights is not None:
@@ -257,7 +264,7 @@ class ComponentGather:
                 outputs = [(key, side) for _component, side in wanted]
                 gatherers.append((wanted, None, profile_gather.Gatherer(
                     self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
-                    outputs, method=self.method, n_queries=count)))
+                    outputs, method=self.method, n_queries=count), False))
                 if key in self.thin:
                     # the thin samples: (a + b)/2, then (a - b)/2 n_i,k read with the query normal's k
                     rows, even, odd = self.thin[key]
@@ -265,16 +272,22 @@ class ComponentGather:
                                         (1, odd * self.normals[rows, 1:2]), (2, odd * self.normals[rows, 2:3])):
                         gatherers.append((wanted, axis, profile_gather.Gatherer(
                             self.positions[rows], self.areas[rows], field, self.sides[rows], {key: self.luts[key]},
-                            outputs, method=self.method, n_queries=count)))
+                            outputs, method=self.method, n_queries=count), True))
+        thin_s = 0.0
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]
             if len(part):
-                for wanted, axis, gatherer in gatherers:
+                for wanted, axis, gatherer, thin in gatherers:
+                    chunk_start = time.perf_counter()
                     out = gatherer(part)
                     if axis is not None:
                         out = out * self.query_normals[first:first + len(part), axis][:, None, None]
                     for column, (component, _side) in enumerate(wanted):
                         results[component][first:first + len(part)] += out[:, column]
+                    if thin:
+                        thin_s += time.perf_counter() - chunk_start
             yield min(1.0, (first + QUERY_CHUNK) / max(1, count))
         self.results = {c: pm.sanitize(v) for c, v in results.items()}
+        if self.thin:
+            self.info["thin_gather_s"] = thin_s        # the thin samples' four gathers (queries only)
         self.info["gather_s"] = time.perf_counter() - start

@@ -254,13 +254,25 @@ class PrepassJob:
         self._total = 2 * len(self.items) + 2
         self._done = 0
         try:
-            yield from self._step_tables()
-            yield from self._step_samples()
-            yield from self._step_bake()
-            yield from self._step_gather()
-            yield from self._step_commit()
+            yield from self._timed("tables", self._step_tables())
+            yield from self._timed("samples", self._step_samples())
+            yield from self._timed("bake", self._step_bake())
+            yield from self._timed("gather", self._step_gather())
+            yield from self._timed("commit", self._step_commit())
         finally:
+            start = time.perf_counter()
             self.cleanup()
+            self.report.setdefault("steps_s", {})["cleanup"] = time.perf_counter() - start
+
+    def _timed(self, name, steps):
+        """``steps`` passed through; the time spent inside it (not between its yields: a modal
+        operator's waits) goes to report["steps_s"][name]."""
+        spent, start = 0.0, time.perf_counter()
+        for value in steps:
+            spent += time.perf_counter() - start
+            yield value
+            start = time.perf_counter()
+        self.report.setdefault("steps_s", {})[name] = spent + time.perf_counter() - start
 
     def _progress(self, message, fraction=0.0):
         return (self._done + fraction) / self._total, message
@@ -361,7 +373,10 @@ class PrepassJob:
                             info = dict(gather.info)
                             if item.several:
                                 item.info.setdefault("materials", {})[part.material.name] = info
-                            item.info.update(info)
+                            # the object's timings are its materials' sums (each gathers its own faces)
+                            item.info.update({k: v for k, v in info.items() if not k.endswith("_s")})
+                            for key in (k for k in info if k.endswith("_s")):
+                                item.info[key] = item.info.get(key, 0.0) + info[key]
                         else:
                             item.info["light_groups_gather_s"] = item.info.get("light_groups_gather_s", 0.0) + \
                                 gather.info.get("gather_s", 0.0)

@@ -7,8 +7,9 @@ below the mouth line, ears: the outer faces), the skin's scatter colour from a n
 Pre-Scatter 0.5, and --teeth small S(wi)SS objects (enamel) as collection instances made real
 (linked duplicates). A key area light and a rim spot, the camera framing it all at 1920 × 1080.
 The prepass runs with the defaults (Auto density, 16 bake samples); per phase its wall time (the
-report's sample/bake/energy/gather seconds summed over the objects), the samples, and the process's
-peak resident memory. Prints a table and one JSON line; writes out/bench/production.csv.
+objects' sample/thickness/bake/gather seconds summed, the gather's parts in it: energy cap, normal
+weights, quadrature factors, thin gathers; and the job's own step times, step_*_s), the samples, and
+the process's peak resident memory. Prints a table and one JSON line; writes out/bench/production.csv.
 
 --render WIDTH also renders the character (16 samples, that wide) to production.png; --docs copies it
 to docs/figures/production/character.png.
@@ -40,6 +41,13 @@ sys.path.insert(0, os.path.join(ROOT, "tools"))
 import numpy as np  # noqa: E402
 
 import demo  # noqa: E402  (enable_extension, aim)
+
+
+# The objects' timings, summed (docs/prepass.md §8): gather_s is the whole gather of an object and
+# holds energy_s (the energy cap: its weights, the Thin Parts normal weights, the quadrature
+# factors) and thin_gather_s (the thin samples' gathers); thickness_s is the Thin Parts rays.
+PHASES = ("sample_s", "thickness_s", "bake_s", "gather_s", "energy_s", "energy_weights_s", "normal_weights_s",
+          "lattice_s", "thin_gather_s")
 
 
 def peak_rss_mb():
@@ -166,9 +174,9 @@ def main(argv=None):
                "samples": sum(info.get("samples", 0) for info in objects.values()),
                "queries": sum(info.get("queries", 0) for info in objects.values()),
                "prepass_s": round(wall, 2), "make_real_s": round(make_real, 3),
-               **{key: round(sum(info.get(key, 0.0) for info in objects.values()), 2)
-                  for key in ("sample_s", "bake_s", "energy_s", "gather_s")},
+               **{key: round(sum(info.get(key, 0.0) for info in objects.values()), 2) for key in PHASES},
                "commit_s": round(report.get("commit_s", 0.0), 2),
+               **{"step_{}_s".format(step): round(spent, 2) for step, spent in report.get("steps_s", {}).items()},
                "peak_rss_mb_before": round(before), "peak_rss_mb": round(peak_rss_mb())}
         if args.render:
             picture = os.path.join(args.out, "production.png")
