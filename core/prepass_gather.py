@@ -20,9 +20,9 @@ side a_i Rd and the far side b_i Rd, told apart by the normals:
 
 a_i = f_R(d_i) x the energy scale of the kernel's weight on its own side, b_i = f_T(d_i) x total /
 the kernel's weight on the far side (the light the part transmits instead of a semi-infinite
-reflectance from the far side); what a far side smaller than the profile cannot take goes to a_i. The normal factor is linear in n_x, so it is four gathers of the
-thin samples (Rd B A (a + b)/2 and Rd B A (a - b)/2 n_i,k, k = x, y, z) with the query normal
-applied afterwards; thick samples keep the one gather and the cap. docs/accuracy.md §6.
+reflectance from the far side); what a far side smaller than the profile cannot take goes to a_i. The normal factor is linear in n_x, so it is four fields of the
+thin samples (Rd B A (a + b)/2 and Rd B A (a - b)/2 n_i,k, k = x, y, z) in one traversal, the query
+normal applied afterwards; thick samples keep the one gather and the cap. docs/accuracy.md §6.
 """
 import hashlib
 import time
@@ -39,15 +39,6 @@ THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (
 # the mesh shows less (the far side sampled coarser, or not all there), b_i is raised at most
 # 1 / FAR_FLOOR times the expectation, never without bound.
 FAR_FLOOR = 0.5
-
-
-def rolled_lut(lut, shift):
-    """``lut`` with its colour channels rolled: channel i is channel (i + shift) % 3 of ``lut``."""
-    pick = [(i + shift) % 3 for i in range(3)]
-    return type(lut)(lut.model, lut.r_max, lut.values[:, pick], lut.cumulative[:, pick],
-                     np.asarray(lut.total)[pick], np.asarray(lut.energy_left_out)[pick], lut.tolerance,
-                     np.asarray(lut.interpolation_error)[pick] if np.ndim(lut.interpolation_error) else
-                     lut.interpolation_error, lut.params)
 
 
 class ComponentGather:
@@ -205,21 +196,16 @@ class ComponentGather:
         hit = self.lattice_cache.get("normals")
         if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
             return hit[2]
-        # One traversal: the normals (x, y, z) as the three "channels" of the light, read through
-        # each table with its colour channels rolled by 0, 1 and 2 (rolled_lut): output (k, p)
-        # channel i is sum_j Rd_{(i + p) % 3} A_j n_j,i, so every (colour, axis) pair is there once.
-        rolled = {(k, p): rolled_lut(self.luts[k], p) for k in keys for p in range(3)}
+        # One traversal: the normals' axes (x, y, z) as three fields of the light (each its axis in
+        # every colour), so each table value is read once for the three: output (k) field a,
+        # colour c is sum_j Rd_c A_j n_j,a.
         sides = np.zeros(len(self.positions), np.int8)
-        part = profile_gather.gather(self.positions, self.areas, self.normals, sides, self.positions[rows],
-                                     rolled, [(r, "all") for r in rolled], method=self.method)
-        names = list(rolled)
+        fields = np.repeat(self.normals[:, :, None], 3, axis=2)
+        part = profile_gather.gather(self.positions, self.areas, fields, sides, self.positions[rows],
+                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys], method=self.method)
         out = {}
-        for k in keys:
-            along = np.zeros((len(rows), 3))
-            for c in range(3):
-                for axis in range(3):
-                    along[:, c] += part[:, names.index((k, (c - axis) % 3)), axis] * self.normals[rows, axis]
-            out[k] = along
+        for number, k in enumerate(keys):
+            out[k] = np.einsum("rac,ra->rc", part[:, number], self.normals[rows])
         self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, out))
         return rows, out
 
@@ -266,13 +252,13 @@ class ComponentGather:
                     self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
                     outputs, method=self.method, n_queries=count), False))
                 if key in self.thin:
-                    # the thin samples: (a + b)/2, then (a - b)/2 n_i,k read with the query normal's k
+                    # the thin samples in one traversal of four fields: (a + b)/2, then (a - b)/2 n_i,k
+                    # read with the query normal's k
                     rows, even, odd = self.thin[key]
-                    for axis, field in ((None, even), (0, odd * self.normals[rows, 0:1]),
-                                        (1, odd * self.normals[rows, 1:2]), (2, odd * self.normals[rows, 2:3])):
-                        gatherers.append((wanted, axis, profile_gather.Gatherer(
-                            self.positions[rows], self.areas[rows], field, self.sides[rows], {key: self.luts[key]},
-                            outputs, method=self.method, n_queries=count), True))
+                    fields = np.stack([even] + [odd * self.normals[rows, k:k + 1] for k in range(3)], axis=1)
+                    gatherers.append((wanted, "normal", profile_gather.Gatherer(
+                        self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
+                        outputs, method=self.method, n_queries=count), True))
         thin_s = 0.0
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]
@@ -280,8 +266,9 @@ class ComponentGather:
                 for wanted, axis, gatherer, thin in gatherers:
                     chunk_start = time.perf_counter()
                     out = gatherer(part)
-                    if axis is not None:
-                        out = out * self.query_normals[first:first + len(part), axis][:, None, None]
+                    if axis == "normal":        # (even) + sum_k (odd n_i,k) n_x,k
+                        out = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:],
+                                                       self.query_normals[first:first + len(part)])
                     for column, (component, _side) in enumerate(wanted):
                         results[component][first:first + len(part)] += out[:, column]
                     if thin:
@@ -289,5 +276,5 @@ class ComponentGather:
             yield min(1.0, (first + QUERY_CHUNK) / max(1, count))
         self.results = {c: pm.sanitize(v) for c, v in results.items()}
         if self.thin:
-            self.info["thin_gather_s"] = thin_s        # the thin samples' four gathers (queries only)
+            self.info["thin_gather_s"] = thin_s        # the thin samples' gather (queries only)
         self.info["gather_s"] = time.perf_counter() - start

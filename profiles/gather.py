@@ -37,6 +37,8 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
 
     positions (N, 3), areas (N,), irradiance (N, 3), sides (N,) 0 = front / 1 = back,
     queries (M, 3), luts {key: profiles.LUT}, outputs [(lut_key, "front" | "back" | "all"), ...].
+    irradiance may also be (N, F, 3): F fields of RGB values gathered in the one traversal (each
+    LUT value read once for all of them); the result is then (M, len(outputs), F, 3).
 
     method: "brute" (exact O(N M) reference), "tree" (octree, profiles/octree.py) or "auto" (brute
     while N * M <= AUTO_BRUTE_PAIRS, else tree).
@@ -92,6 +94,9 @@ class Gatherer:
         if method == "brute" and requested == "brute" and options:
             raise ValueError(f"options: {sorted(options)} apply to method='tree' only")
         self.method, self.near_field, self.outputs = method, near_field, outputs
+        # F fields: one array of 3F channels (channel c reads the LUT's colour c % 3)
+        self.fields = irradiance.shape[1] if irradiance.ndim == 3 else None
+        irradiance = irradiance.reshape(n, int(np.prod(irradiance.shape[1:])))
         self._samples = (positions, areas, irradiance, sides)
         self._luts, self._chunk = luts, chunk
         self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, **options) \
@@ -100,8 +105,10 @@ class Gatherer:
     def __call__(self, queries, stats=None):
         queries = _check_queries(queries)
         if self._tree is None:
-            return _brute(*self._samples, queries, self._luts, self.outputs, self._chunk, self.near_field)
-        return self._tree.query(queries, stats)
+            out = _brute(*self._samples, queries, self._luts, self.outputs, self._chunk, self.near_field)
+        else:
+            out = self._tree.query(queries, stats)
+        return out if self.fields is None else out.reshape(out.shape[0], out.shape[1], self.fields, 3)
 
 
 def _check_samples(positions, areas, irradiance, sides):
@@ -114,8 +121,9 @@ def _check_samples(positions, areas, irradiance, sides):
     sides = np.ascontiguousarray(sides, dtype=np.int8).reshape(-1)
     if areas.shape != (n,):
         raise ValueError("areas: expected one area per sample")
-    if irradiance.shape != (n, 3):
-        raise ValueError("irradiance: expected an (N, 3) array")
+    if irradiance.shape != (n, 3) and not (irradiance.ndim == 3 and irradiance.shape[0] == n
+                                           and irradiance.shape[1] >= 1 and irradiance.shape[2] == 3):
+        raise ValueError("irradiance: expected an (N, 3) or an (N, F, 3) array")
     if sides.shape != (n,) or np.any((sides != FRONT) & (sides != BACK)):
         raise ValueError("sides: expected one 0 (front) or 1 (back) per sample")
     for name, arr in (("positions", positions), ("areas", areas), ("irradiance", irradiance)):
@@ -148,6 +156,7 @@ class _Tree:
         if leaf_size < 1:
             raise ValueError("leaf_size: expected >= 1")
         self.n_out = len(outputs)
+        self.channels = irradiance.shape[1]
         self.empty = positions.shape[0] == 0 or not outputs
         self.bound, self.parallel, self.near_field = bound, parallel, near_field
         self.numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
@@ -169,7 +178,7 @@ class _Tree:
 
     def query(self, queries, stats=None):
         m = queries.shape[0]
-        out = np.zeros((m, self.n_out, 3))
+        out = np.zeros((m, self.n_out, self.channels))
         if self.empty or m == 0:
             return out
         tree = self.tree
@@ -202,10 +211,11 @@ class _Tree:
 def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field="point"):
     if near_field == "disk":
         return _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chunk)
-    out = np.zeros((queries.shape[0], len(outputs), 3))
+    out = np.zeros((queries.shape[0], len(outputs), irradiance.shape[1]))
+    pick = T.colours(irradiance.shape[1])
     rho = np.sqrt(areas / np.pi)
     power = irradiance * areas[:, None]                         # B_i A_i
-    disk = {key: luts[key].energy_within(rho) for key in {k for k, _ in outputs}}   # (N, 3)
+    disk = {key: luts[key].energy_within(rho)[:, pick] for key in {k for k, _ in outputs}}   # (N, C)
     for start in range(0, queries.shape[0], chunk):
         q = queries[start:start + chunk]
         d = np.sqrt(((q[:, None, :] - positions[None, :, :]) ** 2).sum(-1))       # (m, N)
@@ -213,7 +223,7 @@ def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, n
         for o, (key, side) in enumerate(outputs):
             lut = luts[key]
             mask = np.isin(sides, SIDES[side])
-            rd = lut(d[:, mask].ravel()).reshape(d.shape[0], -1, 3)               # (m, n_side, 3)
+            rd = lut(d[:, mask].ravel()).reshape(d.shape[0], -1, 3)[:, :, pick]   # (m, n_side, C)
             contrib = rd * power[mask][None]
             own = inside[:, mask]
             if np.any(own):
@@ -224,7 +234,8 @@ def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, n
 
 def _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chunk):
     """The O(N M) reference with near_field="disk" (each sample the disk of its area, octree.pair_np)."""
-    out = np.zeros((queries.shape[0], len(outputs), 3))
+    nc = irradiance.shape[1]
+    out = np.zeros((queries.shape[0], len(outputs), nc))
     rho = np.sqrt(areas / np.pi)
     tables = {key: T.lut_tables([luts[key]]) for key in {k for k, _ in outputs}}
     for start in range(0, queries.shape[0], chunk):
@@ -236,5 +247,5 @@ def _brute_disk(positions, areas, irradiance, sides, queries, luts, outputs, chu
             m, k = d.shape[0], int(mask.sum())
             contrib = T.pair_np(tab[0], n1s[0], scales[0], luts[key], d[:, mask].ravel(), np.tile(rho[mask], m),
                                 np.tile(irradiance[mask], (m, 1)), np.tile(areas[mask], m), "disk")
-            out[start:start + chunk, o] = contrib.reshape(m, k, 3).sum(axis=1)
+            out[start:start + chunk, o] = contrib.reshape(m, k, nc).sum(axis=1)
     return out

@@ -16,6 +16,9 @@ Traversal of one query x, per node and per side still active:
   B*C(rho) inside a footprint, Rd(d)*B*A outside.
 
 All outputs (LUT, side) are evaluated in the one traversal: each output reads its side's sums.
+The samples may carry several fields of RGB values at once (irradiance (N, 3F), field f in columns
+3f..3f+2: the Thin Parts gathers of core.prepass_gather): the tree's geometry is shared, each node
+keeps every field's sums and dipoles, and a LUT value read at a node or sample serves every field.
 The numba kernels (serial and parallel) and the numpy frontier traversal take the same decisions
 with the same floating-point expressions, so they differ only by summation order (~1e-15).
 """
@@ -28,10 +31,19 @@ from ._jit import HAVE_NUMBA, njit, prange
 MAX_LEVEL = 21          # Morton code: 21 bits per axis
 LEAF_SIZE = 8
 STACK = 512
-# per node and side, node[i, side, :]: centroid (3), radius, sum of B*A (3), covariance about the
-# centroid per unit weight (xx yy zz xy xz yz), per-channel dipole sum B*A (y - c) (3 x 3)
-# centroid, and the weighted mean of rho^2 / 8 (the sample disks' own spread, see NEAR_K)
-NODE_C, NODE_R, NODE_W, NODE_S, NODE_D, NODE_Q, NODE_F = 0, 3, 4, 7, 13, 22, 23
+# per node and side, a row of rows[]: centroid (3), radius, covariance about the centroid per unit
+# weight (xx yy zz xy xz yz), the weighted mean of rho^2 / 8 (the sample disks' own spread, see
+# NEAR_K), then per channel (C = 3 x fields) the sum of B*A (C) and the dipole sum B*A (y - c) (C x 3)
+NODE_C, NODE_R, NODE_S, NODE_Q, NODE_W = 0, 3, 4, 10, 11
+
+
+def node_dipole(channels):
+    """Column of the first dipole in a row of ``channels`` channels (after the C sums)."""
+    return NODE_W + channels
+
+
+def node_width(channels):
+    return NODE_W + 4 * channels
 
 # near field (near_field="disk"): a sample is the disk of its area; within NEAR_K footprint radii the
 # disk integral of Rd by GAUSS_N-point Gauss-Legendre in t, r = max(d, rho) - min(d, rho) cos t (the
@@ -85,7 +97,7 @@ class Octree:
 
     nodei (n_nodes, 6) int32: start, count (sample range in sorted order), first child, number of
     children (children are contiguous; 0 for a leaf), and the row in ``rows`` of the front and of
-    the back side (-1 where that side holds no energy). rows (n_rows, NODE_F) float64: see NODE_*.
+    the back side (-1 where that side holds no energy). rows (n_rows, node_width(C)) float64: see NODE_*.
     Sample arrays in sorted order: pos, irr (B), area, rho, side.
     """
 
@@ -172,7 +184,8 @@ class Octree:
         slot = np.full((nn, 2), -1, np.int64)
         slot[live] = np.arange(int(live.sum()))
         self.nodei[:, 4:6] = slot
-        self.rows = np.zeros((int(live.sum()), NODE_F))
+        self.channels = self.irr.shape[1]
+        self.rows = np.zeros((int(live.sum()), node_width(self.channels)))
         if HAVE_NUMBA:                  # the same sums in one compiled pass (10 s -> 0.3 s at 1M samples)
             _moments_kernel(self.nodei, self.pos, self.irr, self.area, self.rho, self.side, self.rows)
             return
@@ -201,7 +214,8 @@ class Octree:
 
     def _moments_level(self, s, ln, slot, chunk):
         k = s.shape[0]
-        acc1 = np.zeros((k, 2, 8))           # sum B*A (3), weight, weight * position (3), weight * rho^2/8
+        nc = self.channels
+        acc1 = np.zeros((k, 2, nc + 5))      # sum B*A (C), weight, weight * position (3), weight * rho^2/8
         for nodes, idx, _, cut in self._chunks(s, ln, chunk):
             ba = self.irr[idx] * self.area[idx, None]          # B_i A_i, as the brute force
             w = np.abs(ba).sum(axis=1)
@@ -211,9 +225,9 @@ class Octree:
                 vals = np.concatenate([np.where(m[:, None], ba, 0.0), wv[:, None], self.pos[idx] * wv[:, None],
                                        (wv * (self.rho[idx] * self.rho[idx] * 0.125))[:, None]], axis=1)
                 acc1[nodes, sd] += np.add.reduceat(vals, cut, axis=0)
-        wt = acc1[:, :, 3]
-        cen = acc1[:, :, 4:7] / np.where(wt > 0, wt, 1.0)[:, :, None]
-        acc2 = np.zeros((k, 2, 15))                      # weight * covariance (6), dipole (3 x 3)
+        wt = acc1[:, :, nc]
+        cen = acc1[:, :, nc + 1:nc + 4] / np.where(wt > 0, wt, 1.0)[:, :, None]
+        acc2 = np.zeros((k, 2, 6 + 3 * nc))              # weight * covariance (6), dipole (C x 3)
         rad = np.full((k, 2), -1.0)
         for nodes, idx, rep, cut in self._chunks(s, ln, chunk):
             ba = self.irr[idx] * self.area[idx, None]
@@ -228,16 +242,16 @@ class Octree:
                 rad[nodes, sd] = np.maximum(rad[nodes, sd], np.maximum.reduceat(r, cut))
                 vals = np.concatenate([
                     (d[:, [0, 1, 2, 0, 0, 1]] * d[:, [0, 1, 2, 1, 2, 2]]) * wv[:, None],
-                    (bam[:, :, None] * d[:, None, :]).reshape(-1, 9)], axis=1)
+                    (bam[:, :, None] * d[:, None, :]).reshape(-1, 3 * nc)], axis=1)
                 acc2[nodes, sd] += np.add.reduceat(vals, cut, axis=0)
         for sd in (0, 1):
             has = slot[:, sd] >= 0
             if not np.any(has):
                 continue
-            out = np.concatenate([cen[:, sd], rad[:, sd, None], acc1[:, sd, 0:3],
-                                  acc2[:, sd, 0:6] / np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None],
-                                  acc2[:, sd, 6:15],
-                                  acc1[:, sd, 7:8] / np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None]], axis=1)
+            per = np.where(wt[:, sd] > 0, wt[:, sd], 1.0)[:, None]
+            out = np.concatenate([cen[:, sd], rad[:, sd, None], acc2[:, sd, 0:6] / per,
+                                  acc1[:, sd, nc + 4:nc + 5] / per, acc1[:, sd, 0:nc],
+                                  acc2[:, sd, 6:6 + 3 * nc]], axis=1)
             self.rows[slot[has, sd]] = out[has]
 
     @property
@@ -252,6 +266,10 @@ class Octree:
 @njit
 def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
     """Octree._moments_level for every node at once (numba): the same quantities, summed in sample order."""
+    nc = irr.shape[1]
+    wsum = np.zeros(nc)
+    dip = np.zeros(3 * nc)
+    ba = np.zeros(nc)
     for k in range(nodei.shape[0]):
         s0 = nodei[k, 0]
         s1 = s0 + nodei[k, 1]
@@ -259,9 +277,7 @@ def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
             row = nodei[k, 4 + sd]
             if row < 0:
                 continue
-            w0 = 0.0
-            w1 = 0.0
-            w2 = 0.0
+            wsum[:] = 0.0
             wt = 0.0
             px = 0.0
             py = 0.0
@@ -270,13 +286,11 @@ def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
             for j in range(s0, s1):
                 if side[j] != sd:
                     continue
-                b0 = irr[j, 0] * area[j]
-                b1 = irr[j, 1] * area[j]
-                b2 = irr[j, 2] * area[j]
-                w = abs(b0) + abs(b1) + abs(b2)
-                w0 += b0
-                w1 += b1
-                w2 += b2
+                w = 0.0
+                for c in range(nc):
+                    b = irr[j, c] * area[j]
+                    wsum[c] += b
+                    w += abs(b)
                 wt += w
                 px += pos[j, 0] * w
                 py += pos[j, 1] * w
@@ -293,14 +307,14 @@ def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
             sxy = 0.0
             sxz = 0.0
             syz = 0.0
-            dip = np.zeros(9)
+            dip[:] = 0.0
             for j in range(s0, s1):
                 if side[j] != sd:
                     continue
-                b0 = irr[j, 0] * area[j]
-                b1 = irr[j, 1] * area[j]
-                b2 = irr[j, 2] * area[j]
-                w = abs(b0) + abs(b1) + abs(b2)
+                w = 0.0
+                for c in range(nc):
+                    ba[c] = irr[j, c] * area[j]
+                    w += abs(ba[c])
                 dx = pos[j, 0] - cx
                 dy = pos[j, 1] - cy
                 dz = pos[j, 2] - cz
@@ -313,32 +327,26 @@ def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
                 sxy += dx * dy * w
                 sxz += dx * dz * w
                 syz += dy * dz * w
-                dip[0] += b0 * dx
-                dip[1] += b0 * dy
-                dip[2] += b0 * dz
-                dip[3] += b1 * dx
-                dip[4] += b1 * dy
-                dip[5] += b1 * dz
-                dip[6] += b2 * dx
-                dip[7] += b2 * dy
-                dip[8] += b2 * dz
+                for c in range(nc):
+                    dip[3 * c] += ba[c] * dx
+                    dip[3 * c + 1] += ba[c] * dy
+                    dip[3 * c + 2] += ba[c] * dz
             out = rows[row]
             out[0] = cx
             out[1] = cy
             out[2] = cz
             out[3] = rad
-            out[4] = w0
-            out[5] = w1
-            out[6] = w2
-            out[7] = sxx / wt1
-            out[8] = syy / wt1
-            out[9] = szz / wt1
-            out[10] = sxy / wt1
-            out[11] = sxz / wt1
-            out[12] = syz / wt1
-            for c in range(9):
-                out[13 + c] = dip[c]
-            out[22] = wq / wt1
+            out[4] = sxx / wt1
+            out[5] = syy / wt1
+            out[6] = szz / wt1
+            out[7] = sxy / wt1
+            out[8] = sxz / wt1
+            out[9] = syz / wt1
+            out[10] = wq / wt1
+            for c in range(nc):
+                out[NODE_W + c] = wsum[c]
+            for c in range(3 * nc):
+                out[NODE_W + nc + c] = dip[c]
 
 
 def lut_tables(luts):
@@ -490,9 +498,101 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
         v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
         g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
         g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
-        udc = nd[NODE_D + 3 * c] * ux + nd[NODE_D + 1 + 3 * c] * uy + nd[NODE_D + 2 + 3 * c] * uz
+        udc = nd[NODE_W + 3 + 3 * c] * ux + nd[NODE_W + 4 + 3 * c] * uy + nd[NODE_W + 5 + 3 * c] * uz
         val = nd[NODE_W + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
         acc[o, c] += val
+
+
+# The same for several fields (C = 3F channels, channel c reading the LUT's colour c % 3): kept
+# apart from the one-field kernels above, whose unrolled loops are 30 % faster on their own
+# (measured with tools/bench_gather.py: generic loops in the same inlined functions cost that).
+
+@njit(inline="always")
+def _lookup_add_f(tab, n1, scale, li, r, b, a, acc, o):
+    """acc[o, :] += Rd_li(r) * (b[:] * a) (the arithmetic of profiles.lut_lookup); channel c reads
+    the LUT's colour c % 3."""
+    u = math.sqrt(r) * scale
+    if u >= n1:
+        return
+    i = int(u)
+    f = u - i
+    nc = b.shape[0]
+    for k in range(3):
+        v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * f
+        for c in range(k, nc, 3):
+            acc[o, c] += v * (b[c] * a)
+
+
+@njit(inline="always")
+def _far_add_f(tab, n1, scale, li, r, rho, b, a, acc, o):
+    """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar.
+    A zero-area sample contributes exactly nothing (also at r = 0)."""
+    u = math.sqrt(r) * scale
+    if u >= n1 or a == 0.0:
+        return
+    i = int(u)
+    f = u - i
+    q = rho * rho * 0.125
+    nc = b.shape[0]
+    for k in range(3):
+        v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * f
+        g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * f
+        g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * f
+        e = v + q * (g2 + g1 / r)
+        for c in range(k, nc, 3):
+            acc[o, c] += e * (b[c] * a)
+
+
+@njit(inline="always")
+def _disk_add_f(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
+    """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    if d < rho:
+        s0 = _energy_within(tab, n1, rmax, tots, li, rho - d, 0)
+        s1 = _energy_within(tab, n1, rmax, tots, li, rho - d, 1)
+        s2 = _energy_within(tab, n1, rmax, tots, li, rho - d, 2)
+    for k in range(nq):
+        r = gbuf[0, k]
+        u = math.sqrt(r) * scale
+        if u >= n1:
+            continue
+        wk = gbuf[1, k]
+        i = int(u)
+        f = u - i
+        s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
+        s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
+        s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
+    for c in range(0, b.shape[0], 3):
+        acc[o, c] += s0 * b[c]
+        acc[o, c + 1] += s1 * b[c + 1]
+        acc[o, c + 2] += s2 * b[c + 2]
+
+
+@njit(inline="always")
+def _node_add_f(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o, nc):
+    """acc[o, :] += the node's sum by its expansion about the centroid to second order:
+    W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)] + W qn (Rd'' + Rd'/d),
+    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point"); nc channels,
+    channel c reading the LUT's colour c % 3."""
+    u = math.sqrt(d) * scale
+    if u >= n1:
+        return
+    i = int(u)
+    f = u - i
+    suu = (nd[NODE_S] * ux * ux + nd[NODE_S + 1] * uy * uy + nd[NODE_S + 2] * uz * uz
+           + 2.0 * (nd[NODE_S + 3] * ux * uy + nd[NODE_S + 4] * ux * uz + nd[NODE_S + 5] * uy * uz))
+    trs = nd[NODE_S] + nd[NODE_S + 1] + nd[NODE_S + 2]
+    nd_d = NODE_W + nc
+    for k in range(3):
+        v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * f
+        g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * f
+        g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * f
+        e = v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)
+        for c in range(k, nc, 3):
+            udc = nd[nd_d + 3 * c] * ux + nd[nd_d + 1 + 3 * c] * uy + nd[nd_d + 2 + 3 * c] * uz
+            acc[o, c] += nd[NODE_W + c] * e - g1 * udc
 
 
 @njit
@@ -580,6 +680,93 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
                 top += 1
 
 
+# the traversal of several fields: _traverse's decisions with the *_f helpers
+@njit
+def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
+              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats):
+    n_out = out_lut.shape[0]
+    nc = irr.shape[1]
+    stack[0] = 0
+    smask[0] = 3
+    top = 1
+    while top > 0:
+        top -= 1
+        nid = stack[top]
+        mask = smask[top]
+        leaf = nodei[nid, 3] == 0
+        stats[0] += 1
+        open_mask = 0
+        leaf_mask = 0
+        for sd in range(2):
+            if (mask >> sd) & 1 == 0:
+                continue
+            row = nodei[nid, 4 + sd]
+            if row < 0:
+                continue
+            nd = rows[row]
+            rs = nd[NODE_R]
+            dx = x[0] - nd[NODE_C]
+            dy = x[1] - nd[NODE_C + 1]
+            dz = x[2] - nd[NODE_C + 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            d = math.sqrt(d2)
+            if d - rs > rfar[sd]:
+                continue
+            if leaf:
+                leaf_mask |= 1 << sd
+            elif rs * rs <= bound * d2 and d2 > 0.0:
+                stats[1] += 1
+                ux = dx / d
+                uy = dy / d
+                uz = dz / d
+                qn = nd[NODE_Q] if nf == 1 else 0.0
+                for o in range(n_out):
+                    if (out_mask[o] >> sd) & 1:
+                        li = out_lut[o]
+                        _node_add_f(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o, nc)
+            else:
+                open_mask |= 1 << sd
+        if leaf_mask:
+            for j in range(nodei[nid, 0], nodei[nid, 0] + nodei[nid, 1]):
+                sd = side[j]
+                if (leaf_mask >> sd) & 1 == 0:
+                    continue
+                stats[2] += 1
+                dx = x[0] - pos[j, 0]
+                dy = x[1] - pos[j, 1]
+                dz = x[2] - pos[j, 2]
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if nf == 1:
+                    if d < NEAR_K * rho[j]:
+                        nq = _disk_nodes(d, rho[j], gc, gs, gw, gbuf)
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _disk_add_f(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
+                                          nq, gbuf)
+                    else:
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _far_add_f(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o)
+                elif d < rho[j]:
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1:
+                            li = out_lut[o]
+                            for c in range(nc):
+                                acc[o, c] += _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c % 3) * irr[j, c]
+                else:
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1:
+                            li = out_lut[o]
+                            _lookup_add_f(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o)
+        if open_mask:
+            for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
+                stack[top] = k
+                smask[top] = open_mask
+                top += 1
+
+
 @njit
 def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
                    out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats):
@@ -587,10 +774,15 @@ def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n
     smask = np.empty(STACK, np.int64)
     gbuf = np.empty((2, gc.shape[0]))
     st = np.zeros(3, np.int64)
+    fields = irr.shape[1] != 3
     for k in range(qidx.shape[0]):
         q = qidx[k]
-        _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
-                  out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+        if fields:
+            _traverse_f(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
+                        out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+        else:
+            _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
+                      out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
     for k in range(3):
         stats[k] += st[k]
 
@@ -599,6 +791,7 @@ def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n
 def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
                      out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, block):
     nq = qidx.shape[0]
+    fields = irr.shape[1] != 3
     nblocks = (nq + block - 1) // block
     st_all = np.zeros((nblocks, 3), np.int64)
     for b in prange(nblocks):
@@ -608,8 +801,12 @@ def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab,
         st = np.zeros(3, np.int64)
         for k in range(b * block, min(nq, (b + 1) * block)):
             q = qidx[k]
-            _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                      out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+            if fields:
+                _traverse_f(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
+                            out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+            else:
+                _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
+                          out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
         for k in range(3):
             st_all[b, k] = st[k]
     for k in range(3):
@@ -632,15 +829,21 @@ def _lookup_np(tab, n1, scale, r, nrows=1):
     return res
 
 
+def colours(channels):
+    """The LUT colour each of ``channels`` channels reads (channel c: colour c % 3)."""
+    return np.arange(channels) % 3
+
+
 def pair_np(tab, n1, scale, lut, d, rho, b, a, near_field):
-    """(k, 3) contributions of samples (rho, B, A) at distances d: the pair term of the gather,
-    with the arithmetic of the numba kernels (used by the numpy traversal and the brute force)."""
-    out = np.empty((d.shape[0], 3))
+    """(k, C) contributions of samples (rho, B (k, C), A) at distances d: the pair term of the
+    gather, with the arithmetic of the numba kernels (used by the numpy traversal and the brute force)."""
+    pick = colours(b.shape[1])
+    out = np.empty((d.shape[0], b.shape[1]))
     if near_field == "point":
         inside = d < rho
-        out[inside] = lut.energy_within(rho[inside]) * b[inside]
+        out[inside] = lut.energy_within(rho[inside])[:, pick] * b[inside]
         v, = _lookup_np(tab, n1, scale, d[~inside])
-        out[~inside] = v * (b[~inside] * a[~inside, None])
+        out[~inside] = v[:, pick] * (b[~inside] * a[~inside, None])
         return out
     near = d < NEAR_K * rho
     far = ~near
@@ -648,11 +851,11 @@ def pair_np(tab, n1, scale, lut, d, rho, b, a, near_field):
     v, g1, g2 = _lookup_np(tab, n1, scale, df, nrows=3)
     q = (rf * rf * 0.125)[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        val = (v + q * (g2 + g1 / df[:, None])) * (b[far] * af[:, None])
+        val = (v + q * (g2 + g1 / df[:, None]))[:, pick] * (b[far] * af[:, None])
     out[far] = np.where((af > 0.0)[:, None], val, 0.0)          # zero area: nothing, also at d = 0
     dn, rn = d[near], rho[near]
     m, h = np.maximum(dn, rn), np.minimum(dn, rn)
-    acc = np.where((dn < rn)[:, None], lut.energy_within(np.maximum(rn - dn, 0.0)), 0.0)
+    acc = np.where((dn < rn)[:, None], lut.energy_within(np.maximum(rn - dn, 0.0)), 0.0)[:, pick]
     with np.errstate(divide="ignore", invalid="ignore"):
         for gc, gs, gw in zip(GAUSS_COS, GAUSS_SIN, GAUSS_W):
             r = m - h * gc
@@ -661,7 +864,7 @@ def pair_np(tab, n1, scale, lut, d, rho, b, a, near_field):
             cth = np.clip((r * r + dn * dn - rn * rn) / (2.0 * r * dn), -1.0, 1.0)
             wk = gw * (2.0 * r * np.arccos(cth) * h * gs)
             v, = _lookup_np(tab, n1, scale, np.where(valid, r, 0.0))
-            acc = acc + np.where(valid[:, None], wk[:, None] * v, 0.0)
+            acc = acc + np.where(valid[:, None], wk[:, None] * v, 0.0)[:, pick]
     out[near] = acc * b[near]
     return out
 
@@ -677,11 +880,14 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                   stats, chunk=1024):
     n_out = out_lut.shape[0]
     nodei = tree.nodei
+    nc = tree.channels
+    pick = colours(nc)
+    nd_d = node_dipole(nc)
     for q0 in range(0, qidx.shape[0], chunk):
         rows = qidx[q0:q0 + chunk]
         xq = queries[rows]
         nq = xq.shape[0]
-        acc = np.zeros((nq, n_out, 3))
+        acc = np.zeros((nq, n_out, nc))
         qi = np.arange(nq, dtype=np.int64)
         nid = np.zeros(nq, np.int64)
         mask = np.full(nq, 3, np.int64)
@@ -717,13 +923,13 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
                             v, g1, g2 = _lookup_np(tab[li], n1s[li], scales[li], da, nrows=3)
-                            val = np.empty_like(v)
-                            for c in range(3):
-                                udc = (na[:, NODE_D + 3 * c] * ux + na[:, NODE_D + 1 + 3 * c] * uy
-                                       + na[:, NODE_D + 2 + 3 * c] * uz)
-                                val[:, c] = (na[:, NODE_W + c] * (v[:, c] + 0.5 * (g2[:, c] * suu + g1[:, c] / da * (trs - suu))
-                                                             + qn * (g2[:, c] + g1[:, c] / da))
-                                             - g1[:, c] * udc)
+                            val = np.empty((v.shape[0], nc))
+                            for c in range(nc):
+                                k = pick[c]
+                                udc = (na[:, nd_d + 3 * c] * ux + na[:, nd_d + 1 + 3 * c] * uy
+                                       + na[:, nd_d + 2 + 3 * c] * uz)
+                                e = v[:, k] + 0.5 * (g2[:, k] * suu + g1[:, k] / da * (trs - suu)) + qn * (g2[:, k] + g1[:, k] / da)
+                                val[:, c] = na[:, NODE_W + c] * e - g1[:, k] * udc
                             _accumulate(acc[:, o], qa, val)
             lm = leaf_mask != 0
             if np.any(lm):

@@ -348,3 +348,34 @@ def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
     first = out[1]
     for threads, values in out.items():
         assert np.array_equal(values, first), threads
+
+
+def test_several_fields_in_one_traversal_are_the_separate_gathers(luts):
+    """irradiance (N, F, 3): each field gathers as if alone (exactly for the brute force and bound
+    0; within the tree's error otherwise), one traversal reading each LUT value once for all of
+    them; signed fields too (the Thin Parts fields (a - b)/2 n_k are)."""
+    pos, areas, irr, sides = sphere(2500)
+    rng = np.random.default_rng(8)
+    fields = np.stack([irr, rng.uniform(-1.0, 1.0, irr.shape), 0.0 * irr, irr * pos[:, 2:3] / 30.0], axis=1)
+    q = pos[::5] * 1.001
+    alone = np.stack([G.gather(pos, areas, fields[:, f], sides, q, luts, OUTPUTS) for f in range(4)], axis=2)
+    scale = np.abs(alone).max()
+    together = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS)
+    assert together.shape == (len(q), len(OUTPUTS), 4, 3)
+    np.testing.assert_allclose(together, alone, rtol=1e-12, atol=1e-13 * scale)
+    exact = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", error_bound=0.0)
+    np.testing.assert_allclose(exact, alone, rtol=1e-10, atol=1e-12 * scale)
+    tree = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree")
+    assert np.abs(tree - alone).max() < 0.01 * scale
+    assert np.all(tree[:, :, 2] == 0.0)                       # a field of zeros stays exactly zero
+    numpy_tree = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", use_numba=False)
+    np.testing.assert_allclose(numpy_tree, tree, rtol=1e-10, atol=1e-14 * scale)
+    serial = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", parallel=False)
+    parallel = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", parallel=True)
+    np.testing.assert_array_equal(serial, parallel)
+    point = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", near_field="point", error_bound=0.0)
+    alone_point = np.stack([G.gather(pos, areas, fields[:, f], sides, q, luts, OUTPUTS, near_field="point")
+                            for f in range(4)], axis=2)
+    np.testing.assert_allclose(point, alone_point, rtol=1e-10, atol=1e-12 * scale)
+    with pytest.raises(ValueError, match="irradiance"):
+        G.gather(pos, areas, fields[:, :, :2], sides, q, luts, OUTPUTS)
