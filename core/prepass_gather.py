@@ -39,6 +39,10 @@ THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (
 # the mesh shows less (the far side sampled coarser, or not all there), b_i is raised at most
 # 1 / FAR_FLOOR times the expectation, never without bound.
 FAR_FLOOR = 0.5
+# The energy weights and the normal weights in one traversal when at least this share of the
+# samples is thin (below, the normal weights' three fields at every sample cost more than a second
+# traversal at the thin ones).
+MERGE_THIN = 0.5
 
 
 class ComponentGather:
@@ -119,17 +123,23 @@ class ComponentGather:
             cache_key = ("energy", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
             # Only the last one is kept (memory: one object's weights at a time).
             hit = self.lattice_cache.get("energy")
+            factors = self._slab_factors(by_table)
             if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
                 weights = hit[2]
             else:
                 weights_start = time.perf_counter()
-                weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
-                                                 np.zeros(len(self.positions), np.int8), self.positions,
-                                                 {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
-                                                 method=self.method)
+                merged = self._merged_weights(factors, by_table)
+                if merged is not None:
+                    weights = merged
+                else:
+                    weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
+                                                     np.zeros(len(self.positions), np.int8), self.positions,
+                                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
+                                                     method=self.method)
                 self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
-        factors = self._slab_factors(by_table) if weights is not None else {}
+        else:
+            factors = {}
         normals_start = time.perf_counter()
         toward = self._normal_weights(factors, by_table)
         if toward is not None:
@@ -142,7 +152,7 @@ class ComponentGather:
                 capped[key] = float(np.mean(scale < 0.999))
                 out[key] = power * scale
                 if key in factors:
-                    out[key] = self._split_thin(key, number, factors[key], toward, weights, lattice, power, out[key])
+                    out[key] = self._split_thin(key, factors[key], toward, lattice, power, out[key])
             elif self.quadrature:
                 out[key] = power / np.clip(self._lattice(self.luts[key]), pm.LATTICE_FLOOR, 1.0)
             else:
@@ -182,10 +192,8 @@ class ComponentGather:
             raise ValueError("media: no coefficients for table {!r} (pass media=)".format(key))
         return params["sigma_a"], params["sigma_s_prime"], params["eta"], params.get("g", 0.0)
 
-    def _normal_weights(self, factors, by_table):
-        """(rows, {table key: (n, 3)}): sum_j Rd(|x_i - x_j|) A_j n_i . n_j at the thin samples i."""
-        if not factors:
-            return None
+    def _normals_key(self, factors, by_table):
+        """(thin rows, their tables, the normal weights' cache key, its hit or None)."""
         rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
         # A function of the geometry and the tables only: the gathers of one object's light groups
@@ -195,28 +203,63 @@ class ComponentGather:
         cache_key = ("normals", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
         hit = self.lattice_cache.get("normals")
         if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
-            return hit[2]
-        # One traversal: the normals' axes (x, y, z) as three fields of the light (each its axis in
-        # every colour), so each table value is read once for the three: output (k) field a,
-        # colour c is sum_j Rd_c A_j n_j,a.
-        sides = np.zeros(len(self.positions), np.int8)
-        fields = np.repeat(self.normals[:, :, None], 3, axis=2)
-        part = profile_gather.gather(self.positions, self.areas, fields, sides, self.positions[rows],
-                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys], method=self.method)
-        out = {}
-        for number, k in enumerate(keys):
-            out[k] = np.einsum("rac,ra->rc", part[:, number], self.normals[rows])
-        self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, out))
-        return rows, out
+            return rows, keys, cache_key, hit[2]
+        return rows, keys, cache_key, None
 
-    def _split_thin(self, key, number, factor, toward, weights, lattice, power, thick_power):
+    def _normal_weights(self, factors, by_table):
+        """(rows, {table key: (n, 3)} the normal-weighted sums sum_j Rd(|x_i - x_j|) A_j n_i . n_j,
+        {table key: (n, 3)} the plain sums sum_j Rd A_j) at the thin samples i, both from one
+        traversal: the far-side weight is their difference, and two separate tree approximations
+        of nearly the same size made it noisy (tens of per cent where the far side takes little)."""
+        if not factors:
+            return None
+        rows, keys, cache_key, hit = self._normals_key(factors, by_table)
+        if hit is not None:
+            return hit
+        # One traversal of four fields: 1 and the normals' axes (x, y, z), each in every colour, so
+        # each table value is read once for all: output (k) field 1 + a, colour c is sum_j Rd_c A_j n_j,a.
+        sides = np.zeros(len(self.positions), np.int8)
+        part = profile_gather.gather(self.positions, self.areas, self._weight_fields(), sides, self.positions[rows],
+                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys], method=self.method)
+        return self._store_normals(rows, keys, cache_key, part)
+
+    def _weight_fields(self):
+        n = len(self.positions)
+        return np.concatenate([np.ones((n, 1, 3)), np.repeat(self.normals[:, :, None], 3, axis=2)], axis=1)
+
+    def _store_normals(self, rows, keys, cache_key, part):
+        along = {k: np.einsum("rac,ra->rc", part[:, number, 1:], self.normals[rows]) for number, k in enumerate(keys)}
+        both = {k: np.ascontiguousarray(part[:, number, 0]) for number, k in enumerate(keys)}
+        self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, along, both))
+        return rows, along, both
+
+    def _merged_weights(self, factors, by_table):
+        """The energy weights (N, tables, 3) and, in the same traversal, the normal weights (cached
+        for _normal_weights) when most samples are thin: four fields (1, n_x, n_y, n_z) queried at
+        every sample cost less than two traversals. None: gathered apart (few thin samples, or the
+        normal weights already cached)."""
+        if not factors:
+            return None
+        rows, keys, cache_key, hit = self._normals_key(factors, by_table)
+        if hit is not None or len(rows) < MERGE_THIN * len(self.positions):
+            return None
+        tables = list(by_table)
+        n = len(self.positions)
+        every = profile_gather.gather(self.positions, self.areas, self._weight_fields(), np.zeros(n, np.int8),
+                                      self.positions, {k: self.luts[k] for k in tables}, [(k, "all") for k in tables],
+                                      method=self.method)
+        self._store_normals(rows, keys, cache_key, every[rows][:, [tables.index(k) for k in keys]])
+        self.info["weights_merged"] = True
+        return np.ascontiguousarray(every[:, :, 0])
+
+    def _split_thin(self, key, factor, toward, lattice, power, thick_power):
         """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the
         one-gather power set to 0."""
         rows, f_R, f_T = factor
         lut = self.luts[key]
         total = np.asarray(lut.total, np.float64)
-        both = weights[rows, number]
-        along = toward[1][key][np.searchsorted(toward[0], rows)]
+        at = np.searchsorted(toward[0], rows)
+        along, both = toward[1][key][at], toward[2][key][at]     # one traversal: a consistent difference
         own, far = 0.5 * (both + along), 0.5 * (both - along)
         lat = lattice[rows] if lattice is not None else np.ones_like(own)
         # the kernel's energy beyond the thickness: what a flat far side would collect

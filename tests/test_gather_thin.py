@@ -127,3 +127,60 @@ def test_thickness_needs_normals_and_the_energy_pass():
                         conserve_energy=False)
     with pytest.raises(ValueError, match="query_normals"):
         ComponentGather(*args, thickness=np.ones(4), normals=np.ones((4, 3)), query_normals=np.ones((3, 3)))
+
+
+def _ellipsoid(n, semi=(30.0, 20.0, 3.0), seed=1):
+    """A flat closed ellipsoid (6 mm thick at its centre): thin nearly everywhere, with the
+    thickness along -N of every sample in closed form."""
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    ax = np.array(semi)
+    positions = u * ax
+    normals = u / ax
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    a, b, c = ax
+    area = 4 * np.pi * (((a * b) ** 1.6 + (a * c) ** 1.6 + (b * c) ** 1.6) / 3) ** (1 / 1.6)   # Thomsen's formula
+    d = -normals
+    qa = (d * d / ax ** 2).sum(1)
+    qb = 2 * (positions * d / ax ** 2).sum(1)
+    qc = (positions * positions / ax ** 2).sum(1) - 1
+    t = (-qb + np.sqrt(np.maximum(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa)
+    return positions, normals, np.full(n, area / n), np.where(t > 1e-6, t, np.inf)
+
+
+def test_the_far_side_weight_is_one_traversal_consistent_with_the_kernel_sum(monkeypatch):
+    """The far-side weight is the difference of the kernel's plain and normal-weighted sums; each
+    alone is a tree approximation good to ~0.2 %, but where the far side takes a few hundredths of
+    the kernel (single scattering through a 2-6 mm part) two separate traversals made b_i noise: the
+    single-scattering exitance was 30 % RMS off the exact sums on this ellipsoid. Gathered in one
+    traversal (both the merged pass and the separate one) it is within 2 % RMS of the exact sums."""
+    from profiles import gather as G
+    import core.prepass_gather as PG
+    positions, normals, areas, thickness = _ellipsoid(20000)
+    light = np.maximum(normals @ np.array([0.3, 0.2, 0.93]), 0.0)[:, None] * np.array([1.0, 0.9, 0.8])
+    sides = (normals[:, 2] < 0).astype(np.int8)
+    luts = {"sss1": profiles.bake_lut("qd", SKIN[0], SKIN[1], 1.0),
+            "sss1_single": profiles.bake_lut("single", SKIN[0], SKIN[1], 1.0)}
+    media = {"sss1": (SKIN[0], SKIN[1], 1.0), "sss1_single": (SKIN[0], SKIN[1], 1.0, 0.0)}
+
+    def run():
+        gather = ComponentGather(positions, areas, light, sides, positions[::5], luts,
+                                 ["sss1_front", "sss1_back", "sss1_single"], normals=normals,
+                                 query_normals=normals[::5], thickness=thickness, media=media)
+        for _ in gather.steps():
+            pass
+        return gather
+
+    runs = {"merged": run()}
+    assert runs["merged"].info.get("weights_merged")
+    monkeypatch.setattr(PG, "MERGE_THIN", 2.0)
+    runs["separate"] = run()
+    assert not runs["separate"].info.get("weights_merged")
+    monkeypatch.setattr(G, "ERROR_BOUND", 0.0)
+    exact = run().results
+    for name, gather in runs.items():
+        for component in exact:
+            ref = exact[component].astype(float)
+            rms = np.sqrt(np.mean((gather.results[component] - ref) ** 2, axis=0)) / ref.mean(axis=0)
+            assert np.all(rms < 0.02), (name, component, rms)
