@@ -30,6 +30,9 @@ from ._jit import HAVE_NUMBA, njit, prange
 
 MAX_LEVEL = 21          # Morton code: 21 bits per axis
 LEAF_SIZE = 8
+# A leaf far enough for the expansion is approximated like an inner node when it holds at least
+# this many samples (one expansion costs about one sample's exact term).
+LEAF_APPROX_MIN = 2
 STACK = 512
 # per node and side, a row of rows[]: centroid (3), radius, covariance about the centroid per unit
 # weight (xx yy zz xy xz yz), the weighted mean of rho^2 / 8 (the sample disks' own spread, see
@@ -625,7 +628,7 @@ def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs
             d = math.sqrt(d2)
             if d - rs > rfar[sd]:
                 continue
-            if leaf:
+            if leaf and (nodei[nid, 1] < LEAF_APPROX_MIN or rs * rs > bound * d2 or d2 == 0.0):
                 leaf_mask |= 1 << sd
             elif rs * rs <= bound * d2 and d2 > 0.0:
                 stats[1] += 1
@@ -712,7 +715,7 @@ def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rma
             d = math.sqrt(d2)
             if d - rs > rfar[sd]:
                 continue
-            if leaf:
+            if leaf and (nodei[nid, 1] < LEAF_APPROX_MIN or rs * rs > bound * d2 or d2 == 0.0):
                 leaf_mask |= 1 << sd
             elif rs * rs <= bound * d2 and d2 > 0.0:
                 stats[1] += 1
@@ -907,8 +910,10 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                 d2 = dx * dx + dy * dy + dz * dz
                 d = np.sqrt(d2)
                 live = (((mask >> sd) & 1) == 1) & (row >= 0) & ~(d - rs > rfar[sd])
-                leaf_mask |= np.where(live & leaf, 1 << sd, 0)
-                approx = live & ~leaf & (rs * rs <= bound * d2) & (d2 > 0.0)
+                accept = (rs * rs <= bound * d2) & (d2 > 0.0)
+                exact = leaf & ((nodei[nid, 1] < LEAF_APPROX_MIN) | ~accept)
+                leaf_mask |= np.where(live & exact, 1 << sd, 0)
+                approx = live & ~exact & accept
                 open_mask |= np.where(live & ~leaf & ~approx, 1 << sd, 0)
                 if np.any(approx):
                     stats[1] += int(approx.sum())

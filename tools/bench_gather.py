@@ -94,12 +94,15 @@ def error(tree, ref):
     return float(rel.max()), float(num.sum() / den.sum())
 
 
+LEAF_SIZE = None       # --leaf-size (None: the octree's default)
+
+
 def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, trace=False):
     times, cpu = [], []
     st = {}
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
-        res = G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound,
+        res = G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, leaf_size=LEAF_SIZE,
                        use_numba=use_numba, stats=st, near_field=NEAR_FIELD)
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
@@ -109,7 +112,8 @@ def run(pos, areas, irr, sides, luts, outputs, bound, repeat, use_numba=None, tr
         tracemalloc.start()
         tracemalloc.reset_peak()
         base = tracemalloc.get_traced_memory()[0]
-        G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, use_numba=use_numba,
+        G.gather(pos, areas, irr, sides, pos, luts, outputs, method="tree", error_bound=bound, leaf_size=LEAF_SIZE,
+                 use_numba=use_numba,
                  near_field=NEAR_FIELD)
         peak = tracemalloc.get_traced_memory()[1] - base - res.nbytes
         tracemalloc.stop()
@@ -126,11 +130,12 @@ def main():
     ap.add_argument("--numpy", action="store_true", help="also time the numpy fallback (smallest size)")
     ap.add_argument("--plane", action="store_true", help="near-field table on a uniformly lit plane")
     ap.add_argument("--near-field", default="disk", choices=G.NEAR_FIELDS)
+    ap.add_argument("--leaf-size", type=int, default=None, help="samples per octree leaf (default: the octree's)")
     ap.add_argument("--prepass", type=int, default=0, metavar="N",
                     help="only: build a Gatherer on N samples, query 65536 of them in 2048-chunks and at once")
     a = ap.parse_args()
-    global NEAR_FIELD
-    NEAR_FIELD = a.near_field
+    global NEAR_FIELD, LEAF_SIZE
+    NEAR_FIELD, LEAF_SIZE = a.near_field, a.leaf_size
     luts, outputs = layers()
     if a.prepass:
         prepass_use(a.prepass, luts, outputs)
