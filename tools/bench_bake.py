@@ -11,8 +11,13 @@ triangles, the rest a tiny triangle each in the tangent plane; custom normals = 
 normals; invisible to every ray, so the real mesh still shadows and bounces) at several sample
 counts. Per run: seconds, the mean, and the noise: RMS of seed 1 - seed 0 over the mean, / sqrt 2.
 
+--objects K instead: K copies of the head (a sun only) baked as the prepass bakes them, each
+selected object in turn (a Cycles scene sync each), and as one joined mesh: seconds of each and
+the joining, and the means (what one joined bake of every object would save).
+
 Usage: bench_bake.py [--level 2] [--samples 16] [--proxy-samples 16,48,64] [--out DIR]
-Prints a table and one JSON line; writes out/bench/bake.csv.
+       bench_bake.py --objects 6 --level 4 --samples 1
+Prints a table and one JSON line; writes out/bench/bake.csv (--objects: bake_objects.csv).
 """
 import argparse
 import csv
@@ -139,15 +144,94 @@ def proxy(bpy, sc, temp, white, offset):
     return obj, n, packed, len(left)
 
 
+def objects(bpy, count, level, samples, out):
+    """``count`` heads baked one selected object after another, then joined into one mesh."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    sc = bpy.context.scene
+    sc.render.engine = 'CYCLES'
+    sc.cycles.device = 'CPU'
+    bpy.ops.mesh.primitive_monkey_add(size=0.2)
+    head = bpy.context.object
+    modifier = head.modifiers.new("Subdivision", 'SUBSURF')
+    modifier.levels = modifier.render_levels = level
+    bpy.ops.object.shade_smooth()
+    base = bpy.data.meshes.new_from_object(head.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+    bpy.data.objects.remove(head)
+    base.materials.append(bpy.data.materials.new("White"))
+    sc.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
+    heads = []
+    for k in range(count):
+        obj = bpy.data.objects.new("Head.{:03d}".format(k), base.copy())
+        obj.location = (0.3 * (k % 8), 0.3 * (k // 8), 0.0)
+        sc.collection.objects.link(obj)
+        obj.data.color_attributes.active_color = obj.data.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
+        heads.append(obj)
+    separate = _bake_selected(bpy, sc, heads, samples)
+    start = time.perf_counter()
+    meshes = []
+    for obj in heads:
+        mesh = obj.data.copy()
+        mesh.transform(obj.matrix_world)
+        meshes.append(mesh)
+        obj.hide_render = True
+    joined = bpy.data.objects.new("Joined", meshes[0])
+    sc.collection.objects.link(joined)
+    for mesh in meshes[1:]:
+        other = bpy.data.objects.new("Part", mesh)
+        sc.collection.objects.link(other)
+        with bpy.context.temp_override(active_object=joined, object=joined, selected_objects=[joined, other],
+                                       selected_editable_objects=[joined, other]):
+            bpy.ops.object.join()
+    join_s = time.perf_counter() - start
+    one = _bake_selected(bpy, sc, [joined], samples)
+    means = [float(np.mean(_colours(obj.data))) for obj in (heads + [joined])]
+    row = {"objects": count, "vertices": len(joined.data.vertices), "samples": samples,
+           "separate_s": round(separate, 3), "joined_s": round(one, 3), "join_s": round(join_s, 3),
+           "mean_separate": round(float(np.mean(means[:-1])), 5), "mean_joined": round(means[-1], 5)}
+    print("  ".join("{} {}".format(k, v) for k, v in row.items()))
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "bake_objects.csv"), "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(row))
+        writer.writeheader()
+        writer.writerow(row)
+    print(json.dumps({"bpy": bpy.app.version_string, "row": row}))
+    return 0
+
+
+def _bake_selected(bpy, sc, objs, samples):
+    sc.cycles.samples = samples
+    with bpy.context.temp_override(active_object=objs[0], object=objs[0], selected_objects=objs,
+                                   selected_editable_objects=objs):
+        start = time.perf_counter()
+        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'}, target='VERTEX_COLORS',
+                                     use_clear=True)
+    if 'FINISHED' not in result:
+        raise RuntimeError("the bake did not finish: {}".format(result))
+    return time.perf_counter() - start
+
+
+def _colours(mesh):
+    attribute = mesh.color_attributes["E"]
+    values = np.empty(len(attribute.data) * 4, np.float32)
+    attribute.data.foreach_get("color", values)
+    return values.reshape(-1, 4)[:, :3]
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--level", type=int, default=2, help="Subdivision level of the head")
     parser.add_argument("--samples", type=int, default=16, help="bake samples of the prepass's own bake")
     parser.add_argument("--proxy-samples", default="16,48,64")
     parser.add_argument("--offset", type=float, default=1e-5, help="the proxy above the surface (m)")
+    parser.add_argument("--objects", type=int, default=0, metavar="K",
+                        help="K heads baked one by one and joined (see above) instead")
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     args = parser.parse_args(argv)
     import bpy
+    if args.objects:
+        return objects(bpy, args.objects, args.level, args.samples, args.out)
     sc, temp, white = scene(bpy, args.level)
     mesh = temp.data
     mesh.color_attributes.active_color = mesh.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
