@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Production-size prepass: a character of 0.8 M faces (six heads), built from code, at 1920 × 1080.
+"""Production-size prepass: a character of 0.8 M faces (--heads 8: 1.06 M), built from code, at 1920 × 1080.
 
 The character: --heads subdivided heads (Suzanne, Subdivision 4: 126k faces each) on a body (a
 sphere, Subdivision 3), each head with three S(wi)SS materials in its slots (skin, lips: the faces
