@@ -124,13 +124,14 @@ class ComponentGather:
             # Only the last one is kept (memory: one object's weights at a time).
             hit = self.lattice_cache.get("energy")
             factors = self._slab_factors(by_table)
+            toward = None
             if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
                 weights = hit[2]
             else:
                 weights_start = time.perf_counter()
                 merged = self._merged_weights(factors, by_table)
                 if merged is not None:
-                    weights = merged
+                    weights, toward = merged
                 else:
                     weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
                                                      np.zeros(len(self.positions), np.int8), self.positions,
@@ -139,11 +140,12 @@ class ComponentGather:
                 self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
         else:
-            factors = {}
-        normals_start = time.perf_counter()
-        toward = self._normal_weights(factors, by_table)
-        if toward is not None:
-            self.info["normal_weights_s"] = time.perf_counter() - normals_start
+            factors, toward = {}, None
+        if toward is None:              # not already from the merged traversal
+            normals_start = time.perf_counter()
+            toward = self._normal_weights(factors, by_table)
+            if toward is not None:
+                self.info["normal_weights_s"] = time.perf_counter() - normals_start
         for number, key in enumerate(by_table):
             power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
             if weights is not None:
@@ -234,8 +236,8 @@ class ComponentGather:
         return rows, along, both
 
     def _merged_weights(self, factors, by_table):
-        """The energy weights (N, tables, 3) and, in the same traversal, the normal weights (cached
-        for _normal_weights) when most samples are thin: four fields (1, n_x, n_y, n_z) queried at
+        """(the energy weights (N, tables, 3), the normal weights as _normal_weights gives them, also
+        cached) from one traversal when most samples are thin: four fields (1, n_x, n_y, n_z) queried at
         every sample cost less than two traversals. None: gathered apart (few thin samples, or the
         normal weights already cached)."""
         if not factors:
@@ -248,9 +250,9 @@ class ComponentGather:
         every = profile_gather.gather(self.positions, self.areas, self._weight_fields(), np.zeros(n, np.int8),
                                       self.positions, {k: self.luts[k] for k in tables}, [(k, "all") for k in tables],
                                       method=self.method)
-        self._store_normals(rows, keys, cache_key, every[rows][:, [tables.index(k) for k in keys]])
+        toward = self._store_normals(rows, keys, cache_key, every[rows][:, [tables.index(k) for k in keys]])
         self.info["weights_merged"] = True
-        return np.ascontiguousarray(every[:, :, 0])
+        return np.ascontiguousarray(every[:, :, 0]), toward
 
     def _split_thin(self, key, factor, toward, lattice, power, thick_power):
         """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the

@@ -105,22 +105,31 @@ def slab_factors(sigma_a, sigma_s_prime, eta, thickness):
     to absorption than a deep one). Where the medium reflects nothing, (1, 0). Interpolated from
     a table over optical thickness (GRID): beyond its end (1), (0); below its start, the first node."""
     stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    return _ratios(thickness, stp, lambda c: _multiple_optical(alpha[c], s[c], zb[c], np.append(GRID, np.inf)))
+
+
+def _ratios(thickness, sigma_t, totals):
+    """(f_R, f_T), each thickness.shape + C, interpolated in log optical thickness from
+    ``totals(c)`` = (R, T) of channel c on GRID followed by the semi-infinite (R, 0); (1, 0) where
+    the channel reflects nothing (or has sigma_t = 0), (0) beyond the grid, the first node below it."""
     d = _thickness(thickness)
     flat = d.reshape(-1)
-    f_R = np.ones((flat.size, stp.size))
-    f_T = np.zeros((flat.size, stp.size))
+    f_R = np.ones((flat.size, sigma_t.size))
+    f_T = np.zeros((flat.size, sigma_t.size))
     log_grid = np.log(GRID)
-    for c in range(stp.size):
-        R, T = _multiple_optical(alpha[c], s[c], zb[c], np.append(GRID, np.inf))
+    for c in range(sigma_t.size):
+        if not sigma_t[c] > 0:
+            continue
+        R, T = totals(c)
         semi = R[-1]
         if not semi > 0:
             continue
-        tau = flat * stp[c]
+        tau = flat * sigma_t[c]
         inside = np.isfinite(tau) & (tau <= GRID[-1])
         x = np.log(np.maximum(tau[inside], GRID[0]))
         f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1] / semi), 1.0)
         f_T[inside, c] = np.interp(x, log_grid, T[:-1] / semi)
-    return f_R.reshape(d.shape + stp.shape), f_T.reshape(d.shape + stp.shape)
+    return f_R.reshape(d.shape + sigma_t.shape), f_T.reshape(d.shape + sigma_t.shape)
 
 
 def _multiple_optical(alpha, s, zb, tau):
@@ -163,23 +172,8 @@ def single_slab_factors(sigma_a, sigma_s_prime, g, thickness):
     if np.any(np.abs(g) >= 1.0):
         raise ValueError("g: must be within (-1, 1)")
     ss = ssp / (1.0 - g)
-    st = sa + ss
-    d = _thickness(thickness)
-    flat = d.reshape(-1)
-    f_R = np.ones((flat.size, sa.size))
-    f_T = np.zeros((flat.size, sa.size))
-    log_grid = np.log(GRID)
-    for c in range(sa.size):
-        if not st[c] > 0 or not ss[c] > 0:
-            continue
-        R, T = _single_optical(ss[c] / st[c], float(g[c]), np.append(GRID, np.inf))
-        semi = R[-1]
-        tau = flat * st[c]
-        inside = np.isfinite(tau) & (tau <= GRID[-1])
-        x = np.log(np.maximum(tau[inside], GRID[0]))
-        f_R[inside, c] = np.minimum(np.interp(x, log_grid, R[:-1] / semi), 1.0)
-        f_T[inside, c] = np.interp(x, log_grid, T[:-1] / semi)
-    return f_R.reshape(d.shape + sa.shape), f_T.reshape(d.shape + sa.shape)
+    st = np.where(ss > 0, sa + ss, 0.0)          # no scattering: nothing to reflect, (1, 0)
+    return _ratios(thickness, st, lambda c: _single_optical(ss[c] / st[c], float(g[c]), np.append(GRID, np.inf)))
 
 
 def thin_limit(sigma_a, sigma_s_prime, eta, fraction=1e-3):

@@ -153,8 +153,8 @@ def test_the_far_side_weight_is_one_traversal_consistent_with_the_kernel_sum(mon
     """The far-side weight is the difference of the kernel's plain and normal-weighted sums; each
     alone is a tree approximation good to ~0.2 %, but where the far side takes a few hundredths of
     the kernel (single scattering through a 2-6 mm part) two separate traversals made b_i noise: the
-    single-scattering exitance was 30 % RMS off the exact sums on this ellipsoid. Gathered in one
-    traversal (both the merged pass and the separate one) it is within 2 % RMS of the exact sums."""
+    single-scattering exitance in red was 19 % RMS off the exact sums on this ellipsoid. Gathered in
+    one traversal (both the merged pass and the separate one) it is 1.1 % (red), within 2 %."""
     from profiles import gather as G
     import core.prepass_gather as PG
     positions, normals, areas, thickness = _ellipsoid(20000)

@@ -38,18 +38,41 @@ RAYS = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmis
         "visible_shadow")
 
 
-def scene(bpy, level):
+def _empty_scene(bpy):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     sc = bpy.context.scene
     sc.render.engine = 'CYCLES'
     sc.cycles.device = 'CPU'
-    bpy.ops.mesh.primitive_monkey_add(size=0.2, location=(0.0, 0.0, 0.25))
+    return sc
+
+
+def _head_mesh(bpy, level):
+    """The demo head's evaluated mesh (Suzanne 0.2 m, Subdivision ``level``, smooth), white; the
+    object it came from removed."""
+    bpy.ops.mesh.primitive_monkey_add(size=0.2)
     head = bpy.context.object
     modifier = head.modifiers.new("Subdivision", 'SUBSURF')
     modifier.levels = modifier.render_levels = level
     bpy.ops.object.shade_smooth()
+    mesh = bpy.data.meshes.new_from_object(head.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+    bpy.data.objects.remove(head)
+    mesh.materials.append(bpy.data.materials.new("White"))
+    return mesh
+
+
+def _baked_object(bpy, sc, name, mesh, location=(0.0, 0.0, 0.0)):
+    """An object of ``mesh`` in the scene with the POINT colour attribute "E" the bakes write."""
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    sc.collection.objects.link(obj)
+    mesh.color_attributes.active_color = mesh.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
+    return obj
+
+
+def scene(bpy, level):
+    sc = _empty_scene(bpy)
     bpy.ops.mesh.primitive_plane_add(size=2.0, location=(0.0, 0.0, 0.1))
     key = bpy.data.objects.new("Key", bpy.data.lights.new("Key", 'AREA'))
     key.data.energy, key.data.size = 30.0, 0.3
@@ -59,33 +82,38 @@ def scene(bpy, level):
     sun.rotation_euler = (0.5, 0.3, 2.5)
     for light in (key, sun):
         sc.collection.objects.link(light)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    mesh = bpy.data.meshes.new_from_object(head.evaluated_get(depsgraph))
-    temp = bpy.data.objects.new("Baked", mesh)
-    temp.matrix_world = head.matrix_world
-    sc.collection.objects.link(temp)
-    head.hide_render = True
-    white = bpy.data.materials.new("White")
-    mesh.materials.append(white)
-    return sc, temp, white
+    mesh = _head_mesh(bpy, level)
+    return sc, _baked_object(bpy, sc, "Baked", mesh, (0.0, 0.0, 0.25)), mesh.materials[0]
 
 
-def bake(bpy, sc, obj, samples, seed):
+def bake(bpy, sc, objs, samples, seed=0):
+    """The prepass's bake (DIFFUSE direct + indirect to the colour attribute) of ``objs``, each
+    selected object in turn; its seconds."""
     sc.cycles.samples, sc.cycles.seed = samples, seed
-    for other in bpy.context.view_layer.objects:
-        other.select_set(False)
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    start = time.perf_counter()
-    result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'}, target='VERTEX_COLORS',
-                                 use_clear=True)
-    seconds = time.perf_counter() - start
+    with bpy.context.temp_override(active_object=objs[0], object=objs[0], selected_objects=objs,
+                                   selected_editable_objects=objs):
+        start = time.perf_counter()
+        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'}, target='VERTEX_COLORS',
+                                     use_clear=True)
     if 'FINISHED' not in result:
         raise RuntimeError("the bake did not finish: {}".format(result))
-    attribute = obj.data.color_attributes["E"]
+    return time.perf_counter() - start
+
+
+def colours(mesh):
+    attribute = mesh.color_attributes["E"]
     values = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", values)
-    return seconds, values.reshape(-1, 4)[:, :3].astype(np.float64)
+    return values.reshape(-1, 4)[:, :3].astype(np.float64)
+
+
+def write_csv(path, rows):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print("wrote " + path)
 
 
 def proxy(bpy, sc, temp, white, offset):
@@ -136,39 +164,20 @@ def proxy(bpy, sc, temp, white, offset):
     pm.update()
     pm.normals_split_custom_set_from_vertices([tuple(v) for v in point_normals])
     pm.materials.append(white)
-    obj = bpy.data.objects.new("Proxy", pm)
-    sc.collection.objects.link(obj)
+    obj = _baked_object(bpy, sc, "Proxy", pm)
     for name in RAYS:
         setattr(obj, name, False)
-    pm.color_attributes.active_color = pm.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
     return obj, n, packed, len(left)
 
 
 def objects(bpy, count, level, samples, out):
     """``count`` heads baked one selected object after another, then joined into one mesh."""
-    bpy.ops.wm.read_homefile(use_factory_startup=True)
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
-    sc = bpy.context.scene
-    sc.render.engine = 'CYCLES'
-    sc.cycles.device = 'CPU'
-    bpy.ops.mesh.primitive_monkey_add(size=0.2)
-    head = bpy.context.object
-    modifier = head.modifiers.new("Subdivision", 'SUBSURF')
-    modifier.levels = modifier.render_levels = level
-    bpy.ops.object.shade_smooth()
-    base = bpy.data.meshes.new_from_object(head.evaluated_get(bpy.context.evaluated_depsgraph_get()))
-    bpy.data.objects.remove(head)
-    base.materials.append(bpy.data.materials.new("White"))
+    sc = _empty_scene(bpy)
+    base = _head_mesh(bpy, level)
     sc.collection.objects.link(bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", 'SUN')))
-    heads = []
-    for k in range(count):
-        obj = bpy.data.objects.new("Head.{:03d}".format(k), base.copy())
-        obj.location = (0.3 * (k % 8), 0.3 * (k // 8), 0.0)
-        sc.collection.objects.link(obj)
-        obj.data.color_attributes.active_color = obj.data.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
-        heads.append(obj)
-    separate = _bake_selected(bpy, sc, heads, samples)
+    heads = [_baked_object(bpy, sc, "Head.{:03d}".format(k), base.copy(), (0.3 * (k % 8), 0.3 * (k // 8), 0.0))
+             for k in range(count)]
+    separate = bake(bpy, sc, heads, samples)
     start = time.perf_counter()
     meshes = []
     for obj in heads:
@@ -185,38 +194,15 @@ def objects(bpy, count, level, samples, out):
                                        selected_editable_objects=[joined, other]):
             bpy.ops.object.join()
     join_s = time.perf_counter() - start
-    one = _bake_selected(bpy, sc, [joined], samples)
-    means = [float(np.mean(_colours(obj.data))) for obj in (heads + [joined])]
+    one = bake(bpy, sc, [joined], samples)
+    means = [float(np.mean(colours(obj.data))) for obj in (heads + [joined])]
     row = {"objects": count, "vertices": len(joined.data.vertices), "samples": samples,
            "separate_s": round(separate, 3), "joined_s": round(one, 3), "join_s": round(join_s, 3),
            "mean_separate": round(float(np.mean(means[:-1])), 5), "mean_joined": round(means[-1], 5)}
     print("  ".join("{} {}".format(k, v) for k, v in row.items()))
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "bake_objects.csv"), "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(row))
-        writer.writeheader()
-        writer.writerow(row)
+    write_csv(os.path.join(out, "bake_objects.csv"), [row])
     print(json.dumps({"bpy": bpy.app.version_string, "row": row}))
     return 0
-
-
-def _bake_selected(bpy, sc, objs, samples):
-    sc.cycles.samples = samples
-    with bpy.context.temp_override(active_object=objs[0], object=objs[0], selected_objects=objs,
-                                   selected_editable_objects=objs):
-        start = time.perf_counter()
-        result = bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT', 'INDIRECT'}, target='VERTEX_COLORS',
-                                     use_clear=True)
-    if 'FINISHED' not in result:
-        raise RuntimeError("the bake did not finish: {}".format(result))
-    return time.perf_counter() - start
-
-
-def _colours(mesh):
-    attribute = mesh.color_attributes["E"]
-    values = np.empty(len(attribute.data) * 4, np.float32)
-    attribute.data.foreach_get("color", values)
-    return values.reshape(-1, 4)[:, :3]
 
 
 def main(argv=None):
@@ -234,12 +220,11 @@ def main(argv=None):
         return objects(bpy, args.objects, args.level, args.samples, args.out)
     sc, temp, white = scene(bpy, args.level)
     mesh = temp.data
-    mesh.color_attributes.active_color = mesh.color_attributes.new("E", 'FLOAT_COLOR', 'POINT')
     n, corners = len(mesh.vertices), len(mesh.loops)
     rows = []
     runs = {}
     for seed in (0, 1):
-        runs[seed] = bake(bpy, sc, temp, args.samples, seed)
+        runs[seed] = (bake(bpy, sc, [temp], args.samples, seed), colours(mesh))
     reference = 0.5 * (runs[0][1] + runs[1][1])
 
     def row(kind, samples, paths, pair):
@@ -256,8 +241,8 @@ def main(argv=None):
     for samples in (int(v) for v in args.proxy_samples.split(",")):
         pair = []
         for seed in (0, 1):
-            seconds, values = bake(bpy, sc, obj, samples, seed)
-            pair.append((seconds, values[:n]))
+            seconds = bake(bpy, sc, [obj], samples, seed)
+            pair.append((seconds, colours(obj.data)[:n]))
         row("one corner per vertex", samples, samples * (1.0 + 2.0 * left / n), pair)
     print("vertices {}, corners {} ({:.2f} per vertex); proxy: {} packed triangles, {} tiny ones".format(
         n, corners, corners / n, packed, left))
@@ -266,13 +251,7 @@ def main(argv=None):
     for r in rows:
         print("{bake:>24} {samples:>8} {paths_per_vertex:>10} {seconds:>9} {mean:>9} {noise:>8} "
               "{mean_vs_corner_bake:>+10}".format(**r))
-    os.makedirs(args.out, exist_ok=True)
-    path = os.path.join(args.out, "bake.csv")
-    with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    print("wrote " + path)
+    write_csv(os.path.join(args.out, "bake.csv"), rows)
     print(json.dumps({"bpy": bpy.app.version_string, "vertices": n, "corners": corners, "rows": rows}))
     return 0
 
