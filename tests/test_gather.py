@@ -12,6 +12,7 @@ import pytest
 
 import profiles
 from profiles import gather as G
+from profiles import octree as O
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -322,8 +323,9 @@ def test_numba_and_numpy_build_the_same_tree(monkeypatch):
 
 
 def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
-    """Each query's sum runs on one thread in a fixed order, so the parallel gather does not depend
-    on how many threads share the queries (issue 13: same results to the last bit)."""
+    """Each query's sum runs on one thread in a fixed order, and each node's moments too, so neither
+    the parallel tree build nor the parallel gather depends on how many threads share the work
+    (issue 13: same results to the last bit)."""
     numba = pytest.importorskip("numba")
     assert profiles.HAVE_NUMBA, profiles.NUMBA_ERROR
     rng = np.random.default_rng(3)
@@ -337,17 +339,19 @@ def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba has one thread on this machine: no thread counts to compare")
     previous = numba.get_num_threads()
-    out = {}
+    out, trees = {}, {}
     try:
         for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS), numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(threads)
             out[threads] = G.gather(positions, areas, irradiance, sides, positions, {"a": lut},
                                     [("a", "front"), ("a", "back")], method="tree", parallel=True)
+            trees[threads] = O.Octree(positions, areas, irradiance, sides).rows
     finally:
         numba.set_num_threads(previous)
     first = out[1]
     for threads, values in out.items():
         assert np.array_equal(values, first), threads
+        assert np.array_equal(trees[threads], trees[1]), threads
 
 
 def test_several_fields_in_one_traversal_are_the_separate_gathers(luts):
