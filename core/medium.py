@@ -18,14 +18,17 @@ def layer_medium(settings, layer_key):
     colour. ``AUTO`` asks profiles.choose_model for the cheapest model within ``auto_tolerance``;
     with artist input the colour is first inverted with QD (the most accurate model) to find the
     medium, then again with the chosen model. The near-source correction is used only where
-    near_source_allowed says so (basic layer with single scattering, QD or Auto).
+    near_source_allowed says so (basic layer with single scattering, QD or Auto); ``near_source`` is
+    then the fit it uses (profiles/near_source_fit.py): "shape" for artist input (the inversion sets
+    the total), "total" for physical input (the coefficients do); False where it is not used.
     """
     layer = settings[layer_key]
     model = model_key(layer["model"])
     eta = settings["ior"]
     single = includes_single(settings, layer_key)
     allowed = near_source_allowed(settings, layer_key)
-    near = allowed and model == "qd"
+    fit = "shape" if layer["input_mode"] == "ARTIST" else "total"
+    near = fit if allowed and model == "qd" else False
 
     def inverted(with_model, with_near):
         try:
@@ -40,7 +43,7 @@ def layer_medium(settings, layer_key):
         sigma_a, sigma_s_prime = np.array(layer["sigma_a"], float), np.array(layer["sigma_s_prime"], float)
     if model == "auto":
         model, near, _ = profiles.choose_model(sigma_a, sigma_s_prime, eta, tolerance=settings["auto_tolerance"])
-        near = near and allowed
+        near = fit if near and allowed else False
         if layer["input_mode"] == "ARTIST" and (model != "qd" or near):
             sigma_a, sigma_s_prime = inverted(model, near)
     return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta, near

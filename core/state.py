@@ -13,6 +13,9 @@ from .contract import LAYERS, SSS_COMPONENTS
 from .settings import components, includes_single, layer_mfp, layer_needed, model_key, near_source_allowed
 
 LUT_FORMAT_VERSION = 2
+# The near-source correction's definition: 1 = pbrt-v3's kappa on every channel; 2 = its scale and
+# weight measured per channel (profiles/near_source_fit.py). Tables baked with another are stale.
+NEAR_SOURCE_VERSION = 2
 
 BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
 
@@ -37,7 +40,7 @@ def layer_inputs(settings, layer_key):
     if inputs["model"] == "auto":
         inputs["auto_tolerance"] = _rounded([settings["auto_tolerance"]])[0]
     if near_source_allowed(settings, layer_key):
-        inputs["near_source"] = True
+        inputs["near_source"] = NEAR_SOURCE_VERSION
     return inputs
 
 

@@ -37,29 +37,35 @@ __all__ = [
 ]
 
 
-def _options(model, near_source):
+def _options(model, near_source, g):
     model = _validate.model_name(model)
-    return model, ({"near_source": True} if _validate.near_source_flag(model, near_source) else {})
+    g = _validate.g_array(g)
+    fit = _validate.near_source_flag(model, near_source)
+    return model, ({"near_source": fit, "g": g} if fit else {})
 
 
-def rd(model, r, sigma_a, sigma_s_prime, eta, near_source=False):
+def rd(model, r, sigma_a, sigma_s_prime, eta, near_source=False, g=0.0):
     """Multiple-scattering radial diffuse reflectance of ``model`` (1/length^2), shape r.shape + C.
 
-    near_source=True (qd only) applies the kappa correction of photon beam diffusion (near_source.py).
+    near_source (qd only) applies photon beam diffusion's near-source correction with the
+    parameters measured per channel (near_source.py, near_source_fit.py): True or "shape" for
+    coefficients from the albedo inversion (whose total it sets), "total" for physical coefficients;
+    g (the phase function's mean cosine, per channel) only selects those parameters: diffusion
+    depends on sigma_s' alone.
     """
-    model, kw = _options(model, near_source)
+    model, kw = _options(model, near_source, g)
     return _PROFILE[model][0](r, sigma_a, sigma_s_prime, eta, **kw)
 
 
-def rd_cumulative(model, r, sigma_a, sigma_s_prime, eta, near_source=False):
+def rd_cumulative(model, r, sigma_a, sigma_s_prime, eta, near_source=False, g=0.0):
     """Energy within radius r, ∫0^r 2 pi r' Rd dr' (exact closed forms), shape r.shape + C."""
-    model, kw = _options(model, near_source)
+    model, kw = _options(model, near_source, g)
     return _PROFILE[model][1](r, sigma_a, sigma_s_prime, eta, **kw)
 
 
-def rd_total(model, sigma_a, sigma_s_prime, eta, near_source=False):
+def rd_total(model, sigma_a, sigma_s_prime, eta, near_source=False, g=0.0):
     """Total multiple-scattering diffuse reflectance ∫ 2 pi r Rd dr (per unit entered power)."""
-    model, kw = _options(model, near_source)
+    model, kw = _options(model, near_source, g)
     return _PROFILE[model][2](sigma_a, sigma_s_prime, eta, **kw)
 
 

@@ -76,9 +76,17 @@ def tolerance_value(tolerance):
     return t
 
 
+NEAR_SOURCE_FITS = ("shape", "total")
+
+
 def near_source_flag(model, near_source):
-    if not isinstance(near_source, (bool, np.bool_)):
-        raise ValueError(f"near_source: expected True or False, got {near_source!r}")
-    if near_source and model != "qd":
+    """False, or the near-source fit to use: True = "shape" (near_source_fit.py), "shape" or "total"."""
+    if isinstance(near_source, (bool, np.bool_)):
+        mode = "shape" if near_source else False
+    elif isinstance(near_source, str) and near_source in NEAR_SOURCE_FITS:
+        mode = near_source
+    else:
+        raise ValueError(f"near_source: expected True, False, 'shape' or 'total', got {near_source!r}")
+    if mode and model != "qd":
         raise ValueError(f"near_source: the near-source correction applies to model 'qd' only, not {model!r}")
-    return bool(near_source)
+    return mode

@@ -13,6 +13,7 @@ import numpy as np
 from . import _validate as V
 from . import models as M
 from . import near_source as NS
+from . import near_source_fit as NSF
 from . import qd as Q
 from . import single as S
 from .validity import ValidityWarning
@@ -26,8 +27,11 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
     if model == "qd":
         total = Q.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
         if near_source:
-            total = total - (np.array([NS.removed_total(float(a), eta) for a in np.ravel(alpha)]).reshape(
-                np.shape(alpha)) if exact else NS.removed_total_interpolated(alpha, eta))
+            # artist input has g = 0: the correction measured for isotropic media
+            at = NSF.ISOTROPIC[V.near_source_flag("qd", near_source)]
+            total = total - (np.array([NS.removed_total(float(a), eta, 1e-3, *at(a, eta))
+                                       for a in np.ravel(alpha)]).reshape(np.shape(alpha)) if exact
+                             else NS.removed_total_interpolated(alpha, eta, params=at))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:
@@ -50,9 +54,11 @@ def invert(model, albedo, radius, eta, include_single=False, near_source=False):
     albedo: total diffuse reflectance per channel in [0, 1]; radius: mean free path 1/sigma_t' (> 0,
     in scene units). Albedos above what the model can reach at alpha' = 1 are clamped to alpha' = 1
     with a ValidityWarning (only QD's 1e-6 shortfall and single-scattering totals reach that).
+    near_source (qd): the correction the coefficients will be baked with (True or "shape", the fit for
+    inverted input, or "total"), so that the baked total is the albedo.
     """
     model = V.model_name(model)
-    V.near_source_flag(model, near_source)
+    near_source = V.near_source_flag(model, near_source)
     albedo = V.nonneg_array("albedo", albedo)
     if np.any(albedo > 1.0):
         raise ValueError(f"albedo: scatter colour must be in [0, 1] (got {albedo.tolist()})")
@@ -71,15 +77,15 @@ def invert(model, albedo, radius, eta, include_single=False, near_source=False):
     alpha = 0.5 * (lo + hi)
     if near_source and model == "qd":
         # the bisection ran on the interpolated correction; polish with the exact one (secant steps)
-        a0, f0 = alpha, _total_of_alpha(model, alpha, eta, include_single, True, exact=True) - target
+        a0, f0 = alpha, _total_of_alpha(model, alpha, eta, include_single, near_source, exact=True) - target
         a1 = np.clip(alpha - 1e-4, 0.0, 1.0)
-        f1 = _total_of_alpha(model, a1, eta, include_single, True, exact=True) - target
+        f1 = _total_of_alpha(model, a1, eta, include_single, near_source, exact=True) - target
         for _ in range(3):
             with np.errstate(invalid="ignore", divide="ignore"):
                 step = np.where(f1 != f0, f1 * (a1 - a0) / (f1 - f0), 0.0)
             a0, f0 = a1, f1
             a1 = np.clip(a1 - step, 0.0, 1.0)
-            f1 = _total_of_alpha(model, a1, eta, include_single, True, exact=True) - target
+            f1 = _total_of_alpha(model, a1, eta, include_single, near_source, exact=True) - target
         alpha = np.where(np.abs(f1) < np.abs(f0), a1, a0)
     alpha = np.where(target <= 0.0, 0.0, alpha)
     unreachable = target > top + 1e-12

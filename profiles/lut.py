@@ -158,10 +158,11 @@ def _profile_functions(model, sigma_a, sigma_s_prime, eta, g, tolerance, near_so
             return (lambda r: Q.qd_rd_table(r, stp, V_, W_), lambda r: Q.qd_cumulative_table(r, stp, V_, W_),
                     W_.sum(axis=0))
         alpha = M.coefficients(sigma_a, sigma_s_prime)[3]
-        return (lambda r: M._qd_corrected(Q.qd_rd_table(r, stp, V_, W_), stp, alpha, eta, r, False, tolerance),
+        return (lambda r: M._qd_corrected(Q.qd_rd_table(r, stp, V_, W_), stp, alpha, eta, r, False, tolerance, g,
+                                          near_source),
                 lambda r: M._qd_corrected(Q.qd_cumulative_table(r, stp, V_, W_), stp, alpha, eta, r, True,
-                                          tolerance),
-                M.qd_total(sigma_a, sigma_s_prime, eta, tolerance=tolerance, near_source=True))
+                                          tolerance, g, near_source),
+                M.qd_total(sigma_a, sigma_s_prime, eta, tolerance=tolerance, near_source=near_source, g=g))
     return (lambda r: rd(r, sigma_a, sigma_s_prime, eta), lambda r: cum(r, sigma_a, sigma_s_prime, eta),
             tot(sigma_a, sigma_s_prime, eta))
 
@@ -187,7 +188,11 @@ def bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=1e-3, g=0.0, r_limit=
     sigma_a, sigma_s_prime: per-channel coefficients (1/length), shape (C,) or scalar.
     tolerance: energy left out and interpolation error, each relative to the channel's total.
     r_limit: optional cap on r_max (the geometry scale); energy beyond it is reported as left out.
-    near_source: qd only, the kappa near-source correction (near_source.py).
+    near_source: qd only, the near-source correction (near_source.py, its (scale, weight) measured per
+    channel's alpha', eta and g: near_source_fit.py): True or "shape" for coefficients from the albedo
+    inversion (artist input), "total" for physical input.
+    g: the phase function's mean cosine per channel (physical input); single scattering uses it, and
+    the near-source correction's parameters depend on it.
     """
     model = V.model_name(model, V.MODELS + ("single",))
     near_source = V.near_source_flag(model, near_source)

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _validate as V
 from . import near_source as NS
+from . import near_source_fit as NSF
 from .fresnel import boundary_constants, jensen_A
 from .qd import _qd_setup, qd_cumulative_table, qd_rd_table
 
@@ -156,57 +157,75 @@ def better_dipole_total(sigma_a, sigma_s_prime, eta):
     return w * (c_phi * phi + c_e * flux)
 
 
-def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance):
-    """Light the kappa correction removes: profile (scaled) or cumulative energy, per channel."""
+def near_source_params(alpha, eta, g=0.0, fit="shape"):
+    """[(scale, weight)] per channel: the measured near-source correction (near_source_fit.py)."""
+    alpha = np.ravel(alpha)
+    try:
+        g = np.broadcast_to(V.g_array(g), alpha.shape)
+    except ValueError:
+        raise ValueError(f"g: expected a scalar or one value per channel ({alpha.size}), got {g!r}") from None
+    return [NSF.params(a, eta, gc, fit) for a, gc in zip(alpha, g)]
+
+
+def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="shape"):
+    """Light the near-source correction removes: profile (scaled) or cumulative energy, per channel."""
     flat_r = np.asarray(R, dtype=np.float64).ravel()
     out = np.zeros((flat_r.size, stp.size))
-    for c, (st, a) in enumerate(zip(stp.ravel(), alpha.ravel())):
+    for c, (st, a, sw) in enumerate(zip(stp.ravel(), alpha.ravel(), near_source_params(alpha, eta, g, fit))):
         if st <= 0 or a <= 0:
             continue
         x = flat_r * st
         if cumulative:
-            out[:, c] = NS.removed_cumulative(x, float(a), eta, tolerance)
+            out[:, c] = NS.removed_cumulative(x, float(a), eta, tolerance, *sw)
         else:
-            out[:, c] = NS.removed_fraction_table(x, float(a), eta, tolerance)   # the caller multiplies
+            out[:, c] = NS.removed_fraction_table(x, float(a), eta, tolerance, *sw)   # the caller multiplies
     return out
 
 
-def _qd_corrected(values, stp, alpha, eta, R, cumulative, tolerance):
+def _qd_corrected(values, stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="shape"):
     if cumulative:
-        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance), 0.0)
-    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance))
+        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance, g, fit), 0.0)
+    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance, g, fit))
 
 
-def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
+def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0.0):
     """Quantized diffusion, S(wi)SS eq. (6) (d'Eon & Irving 2011): Rd ~ alpha' sum_i w_R(i) w_i G2D(v_i, r),
-    the Gaussians of profiles.qd scaled by sigma_t'^2; near_source applies photon beam diffusion's kappa."""
+    the Gaussians of profiles.qd scaled by sigma_t'^2; near_source applies the near-source correction
+    (photon beam diffusion's kappa with the (scale, weight) measured per alpha', eta and g, the phase
+    function's mean cosine: the diffusion itself depends on sigma_s' only). near_source: False, True
+    or "shape" (the fit for inverted, artist input), "total" (the fit for physical input)."""
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())                                     # validates r
     out = qd_rd_table(R, stp, V_, W_)
     if near_source:
         alpha = coefficients(sigma_a, sigma_s_prime)[3]
-        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, False, tolerance)
+        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, False, tolerance, g,
+                            V.near_source_flag("qd", near_source))
     return out.reshape(R.shape + stp.shape)
 
 
-def qd_cumulative(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
+def qd_cumulative(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0.0):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
     R = np.asarray(r, dtype=np.float64)
     _outer(R, ())
     out = qd_cumulative_table(R, stp, V_, W_)
     if near_source:
         alpha = coefficients(sigma_a, sigma_s_prime)[3]
-        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, True, tolerance)
+        out = _qd_corrected(out, stp, alpha, V.eta_value(eta), R, True, tolerance, g,
+                            V.near_source_flag("qd", near_source))
     return out.reshape(R.shape + stp.shape)
 
 
-def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False):
+def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0.0):
     stp, V_, W_ = _qd_setup(sigma_a, sigma_s_prime, eta, tolerance)
     total = W_.sum(axis=0)
     if near_source:
         alpha = coefficients(sigma_a, sigma_s_prime)[3].ravel()
-        total = total - np.array([NS.removed_total(float(a), V.eta_value(eta), tolerance) for a in alpha])
+        eta = V.eta_value(eta)
+        fit = V.near_source_flag("qd", near_source)
+        total = total - np.array([NS.removed_total(float(a), eta, tolerance, *sw)
+                                  for a, sw in zip(alpha, near_source_params(alpha, eta, g, fit))])
     return np.maximum(total, 0.0).reshape(stp.shape)
 
 

@@ -21,6 +21,14 @@ of a smooth integrand) and cached per (alpha', eta, QD tolerance). Optical units
 Measured against the Monte Carlo (tools/bench_profiles.py): the median shape error over the
 Jensen materials falls from 5.9 % (QD) to 2.6 % (extended source with kappa), and the absolute
 error from 9.6 % to 4.9 %.
+
+The family. pbrt's kappa is one member of kappa = 1 - w exp(-2 s sigma_t' (d_r + z)): ``scale`` s
+stretches the depth over which light near the source is removed (s < 1: further), ``weight`` w in
+[0, 1] how much of it (the removed light is linear in w, so only s enters the cached tables). pbrt:
+s = w = 1. Measured against the Monte Carlo, kappa removes too much at low albedo (QD alone is
+better below alpha' ~ 0.6) and too little too close in forward-scattering media (g = 0.8: the
+low-order light that leaves near the source has hardly turned, so the deficit reaches further
+than one reduced free path). near_source_fit.py holds the (s, w) measured per (alpha', eta, g).
 """
 import functools
 import math
@@ -48,7 +56,7 @@ def _params(alpha, eta):
 
 
 @njit
-def _delta_kernel(x, alpha, c_phi, c_e, D, s, zb, t, tw, z_max, out, ext):
+def _delta_kernel(x, alpha, c_phi, c_e, D, s, zb, t, tw, z_max, scale, out, ext):
     four_pi = 4.0 * math.pi
     for j in range(x.shape[0]):
         xj = x[j]
@@ -68,12 +76,12 @@ def _delta_kernel(x, alpha, c_phi, c_e, D, s, zb, t, tw, z_max, out, ext):
             flux = (z * (1.0 + s * d1) * e1 / (d1 * d1 * d1) + zv * (1.0 + s * d2) * e2 / (d2 * d2 * d2)) / four_pi
             term = alpha * math.exp(-z) * (c_phi * phi + c_e * flux) * dz
             acc_ext += term
-            acc += term * math.exp(-2.0 * (d1 + z))
+            acc += term * math.exp(-2.0 * scale * (d1 + z))
         out[j] = alpha * acc
         ext[j] = alpha * acc_ext
 
 
-def _delta_numpy(x, alpha, c_phi, c_e, D, s, zb):
+def _delta_numpy(x, alpha, c_phi, c_e, D, s, zb, scale=1.0):
     """(Delta, R_ext) at optical radii x (numpy mirror of _delta_kernel)."""
     T = np.arcsinh(Z_MAX / x)[:, None]
     tt = T * _T[None, :]
@@ -86,10 +94,10 @@ def _delta_numpy(x, alpha, c_phi, c_e, D, s, zb):
     phi = (e1 / d1 - e2 / d2) / (4.0 * math.pi * D)
     flux = (z * (1.0 + s * d1) * e1 / d1 ** 3 + zv * (1.0 + s * d2) * e2 / d2 ** 3) / (4.0 * math.pi)
     term = alpha * np.exp(-z) * (c_phi * phi + c_e * flux) * dz
-    return alpha * np.sum(term * np.exp(-2.0 * (d1 + z)), axis=1), alpha * np.sum(term, axis=1)
+    return alpha * np.sum(term * np.exp(-2.0 * scale * (d1 + z)), axis=1), alpha * np.sum(term, axis=1)
 
 
-def _both(x, alpha, eta):
+def _both(x, alpha, eta, scale=1.0):
     x = np.asarray(x, dtype=np.float64)
     delta_, ext = np.zeros(x.shape), np.zeros(x.shape)
     if alpha <= 0.0:
@@ -99,54 +107,64 @@ def _both(x, alpha, eta):
     c_phi, c_e, D, s, zb = _params(alpha, eta)
     if HAVE_NUMBA and xs.size >= 16:
         d_part, e_part = np.empty(xs.size), np.empty(xs.size)
-        _delta_kernel(xs, alpha, c_phi, c_e, D, s, zb, _T, _TW, Z_MAX, d_part, e_part)
+        _delta_kernel(xs, alpha, c_phi, c_e, D, s, zb, _T, _TW, Z_MAX, float(scale), d_part, e_part)
     else:
-        d_part, e_part = _delta_numpy(xs, alpha, c_phi, c_e, D, s, zb)
+        d_part, e_part = _delta_numpy(xs, alpha, c_phi, c_e, D, s, zb, scale)
     delta_[inside] = d_part
     ext[inside] = e_part
     return delta_, ext
 
 
-def delta(x, alpha, eta):
+def delta(x, alpha, eta, scale=1.0):
     """Delta(x), the light kappa removes from the continuous extended source (optical units)."""
-    return _both(x, alpha, eta)[0]
+    return _both(x, alpha, eta, scale)[0]
 
 
-def removed_fraction(x, alpha, eta):
-    """f(x) = Delta / R_ext in [0, 1): the fraction of the profile at x that kappa removes."""
-    d, e = _both(x, alpha, eta)
+def removed_fraction(x, alpha, eta, scale=1.0):
+    """f(x) = Delta / R_ext in [0, 1): the fraction of the profile at x that kappa (w = 1) removes."""
+    d, e = _both(x, alpha, eta, scale)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(e > 0, np.clip(d / np.where(e > 0, e, 1.0), 0.0, 1.0), 0.0)
 
 
+def _check(scale, weight):
+    if not (math.isfinite(scale) and 0.05 <= scale <= 20.0):
+        raise ValueError(f"near-source scale: expected a number in [0.05, 20], got {scale!r}")
+    if not (math.isfinite(weight) and 0.0 <= weight <= 1.0):
+        raise ValueError(f"near-source weight: expected a number in [0, 1], got {weight!r}")
+    return float(scale), float(weight)
+
+
 @functools.lru_cache(maxsize=2048)
-def _cumulative_table(alpha, eta, tolerance):
+def _cumulative_table(alpha, eta, tolerance, scale=1.0):
     """(u grid, energy kappa removes from QD within x = X_MAX u^2, its slope dC/du), one channel."""
     u = np.linspace(0.0, 1.0, _N_CUM)
     x = X_MAX * u * u
     v, w, _ = qd_gaussians(alpha, eta, tolerance)
     r_qd = qd_rd_table(x, np.ones(1), v[:, None], w[:, None])[:, 0]          # optical units, sigma_t' = 1
-    fraction = removed_fraction(x, alpha, eta)
+    fraction = removed_fraction(x, alpha, eta, scale)
     integrand = 2.0 * math.pi * x * fraction * r_qd * (2.0 * X_MAX * u)      # 2 pi x R dx/du, smooth in u
     cum = np.concatenate(([0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(u))))
     return u, cum, integrand, fraction
 
 
-def removed_fraction_table(x, alpha, eta, tolerance=1e-3):
-    """f(x) interpolated (linearly in sqrt(x)) from the cached table: what the LUT bake uses."""
+def removed_fraction_table(x, alpha, eta, tolerance=1e-3, scale=1.0, weight=1.0):
+    """w f(x) interpolated (linearly in sqrt(x)) from the cached table: what the LUT bake uses."""
     x = np.asarray(x, dtype=np.float64)
-    if alpha <= 0.0:
+    scale, weight = _check(scale, weight)
+    if alpha <= 0.0 or weight == 0.0:
         return np.zeros(x.shape)
-    u_grid, _, _, fraction = _cumulative_table(float(alpha), float(eta), float(tolerance))
-    return np.where(x < X_MAX, np.interp(np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX), u_grid, fraction), 0.0)
+    u_grid, _, _, fraction = _cumulative_table(float(alpha), float(eta), float(tolerance), scale)
+    return weight * np.where(x < X_MAX, np.interp(np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX), u_grid, fraction), 0.0)
 
 
-def removed_cumulative(x, alpha, eta, tolerance=1e-3):
+def removed_cumulative(x, alpha, eta, tolerance=1e-3, scale=1.0, weight=1.0):
     """Energy kappa removes within optical radius x (one channel), cubic Hermite on the cached table."""
     x = np.asarray(x, dtype=np.float64)
-    if alpha <= 0.0:
+    scale, weight = _check(scale, weight)
+    if alpha <= 0.0 or weight == 0.0:
         return np.zeros(x.shape)
-    u_grid, cum, slope, _ = _cumulative_table(float(alpha), float(eta), float(tolerance))
+    u_grid, cum, slope, _ = _cumulative_table(float(alpha), float(eta), float(tolerance), scale)
     n1 = u_grid.size - 1
     u = np.sqrt(np.clip(x, 0.0, X_MAX) / X_MAX) * n1
     i = np.minimum(u.astype(np.int64), n1 - 1)
@@ -154,26 +172,34 @@ def removed_cumulative(x, alpha, eta, tolerance=1e-3):
     h = 1.0 / n1
     val = ((2 * t ** 3 - 3 * t ** 2 + 1) * cum[i] + (t ** 3 - 2 * t ** 2 + t) * h * slope[i]
            + (-2 * t ** 3 + 3 * t ** 2) * cum[i + 1] + (t ** 3 - t ** 2) * h * slope[i + 1])
-    return np.clip(val, np.minimum(cum[i], cum[i + 1]), np.maximum(cum[i], cum[i + 1]))
+    return weight * np.clip(val, np.minimum(cum[i], cum[i + 1]), np.maximum(cum[i], cum[i + 1]))
 
 
-def removed_total(alpha, eta, tolerance=1e-3):
+def removed_total(alpha, eta, tolerance=1e-3, scale=1.0, weight=1.0):
     """Total energy kappa removes from the QD profile (optical units, one channel)."""
-    if alpha <= 0.0:
+    scale, weight = _check(scale, weight)
+    if alpha <= 0.0 or weight == 0.0:
         return 0.0
-    return float(_cumulative_table(float(alpha), float(eta), float(tolerance))[1][-1])
+    return weight * float(_cumulative_table(float(alpha), float(eta), float(tolerance), scale)[1][-1])
 
 
 @functools.lru_cache(maxsize=64)
-def _total_curve(eta, tolerance):
-    """removed_total on a grid of y = sqrt(1 - alpha') (129 nodes), for fast inversion."""
+def _total_curve(eta, tolerance, params):
+    """removed_total on a grid of y = sqrt(1 - alpha') (129 nodes), for fast inversion; ``params``
+    maps alpha' to (scale, weight) (a hashable callable: pbrt's kappa or the measured fit)."""
     y = np.linspace(0.0, 1.0, 129)
-    values = np.array([removed_total(1.0 - yy * yy, eta, tolerance) for yy in y])
+    values = np.array([removed_total(1.0 - yy * yy, eta, tolerance, *params(1.0 - yy * yy, eta))
+                       for yy in y])
     return y, values
 
 
-def removed_total_interpolated(alpha, eta, tolerance=1e-3):
+def pbrt_params(alpha, eta):
+    """pbrt-v3's kappa: scale = weight = 1 whatever the medium."""
+    return 1.0, 1.0
+
+
+def removed_total_interpolated(alpha, eta, tolerance=1e-3, params=pbrt_params):
     """removed_total for an array of alpha' by linear interpolation in sqrt(1 - alpha')."""
-    y_grid, values = _total_curve(float(eta), float(tolerance))
+    y_grid, values = _total_curve(float(eta), float(tolerance), params)
     y = np.sqrt(np.clip(1.0 - np.asarray(alpha, dtype=np.float64), 0.0, 1.0))
     return np.interp(y, y_grid, values)

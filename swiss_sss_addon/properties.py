@@ -122,8 +122,9 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
     near_source: BoolProperty(
         name="Near-Source Correction", default=plain_settings.DEFAULTS["near_source"], update=_changed,
         description="For quantized diffusion on the basic layer with single scattering: apply photon beam "
-                    "diffusion's near-source correction (kappa), which halves the profile error against "
-                    "Monte Carlo (docs/physics.md)")
+                    "diffusion's near-source correction (kappa), its strength and reach measured per colour "
+                    "channel (albedo, IOR, anisotropy) against Monte Carlo, which more than halves the "
+                    "profile error (docs/physics.md)")
     thin_parts: BoolProperty(
         name="Thin Parts", default=plain_settings.DEFAULTS["thin_parts"], update=_changed,
         description="Measure each sample's thickness (a ray inward) and let thin parts (ears, nostrils, fingers) "

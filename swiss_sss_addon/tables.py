@@ -58,12 +58,13 @@ def bake_profiles(material, force=False):
             with python_warnings.catch_warnings():
                 # The same validity messages are stored on the image and shown in the panel.
                 python_warnings.simplefilter("ignore", profiles.ValidityWarning)
+                # Physical input carries g per channel (σs = σs′/(1 − g)); artist input has g = 0.
+                # Single scattering uses it, and the near-source correction's parameters depend on it.
+                g = np.array(settings[layer_key]["g"], float) \
+                    if settings[layer_key]["input_mode"] == "PHYSICAL" else 0.0
                 luts = {layer_key: profiles.bake_lut(model, sigma_a, sigma_s_prime, eta, tolerance=tolerance,
-                                                    near_source=near)}
+                                                    near_source=near, g=g if near else 0.0)}
                 if SINGLE_TABLE in tables:
-                    # Physical input carries g per channel (σs = σs′/(1 − g)); artist input has g = 0.
-                    g = np.array(settings[layer_key]["g"], float) \
-                        if settings[layer_key]["input_mode"] == "PHYSICAL" else 0.0
                     luts[SINGLE_TABLE] = profiles.bake_lut("single", sigma_a, sigma_s_prime, eta,
                                                            tolerance=tolerance, g=g)
         except ValueError as error:
@@ -79,6 +80,7 @@ def bake_profiles(material, force=False):
             image = lut_images.write_table(material, table_key, lut, digest,
                                            "single" if table_key == SINGLE_TABLE else model, warnings)
             image["near_source"] = bool(near and table_key == layer_key)
+            image["near_source_fit"] = near if near and table_key == layer_key else ""
             if table_key == layer_key:
                 fit = preview_fit.fit_lut(lut, settings["ior"],
                                           preview_fit.CYCLES_RW_REFLECTANCE[compat.RANDOM_WALK_TABLE])

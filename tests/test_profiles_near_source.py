@@ -1,5 +1,7 @@
 """QD with the near-source correction kappa (profiles/near_source.py): exact, stable, and better vs MC."""
 import math
+import os
+import sys
 import warnings
 
 import numpy as np
@@ -8,12 +10,16 @@ from scipy.integrate import quad
 
 import profiles
 from profiles import near_source as NS
+from profiles import near_source_fit as NSF
 from reference import metrics as MT
 from reference.montecarlo import load_dataset
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools"))
 
-def _kappa_profile(x, alpha, eta):
-    """Extended-source better dipole with kappa = 1 - e^{-2(d_r + z)} (pbrt BeamDiffusionMS), by quad."""
+
+def _kappa_profile(x, alpha, eta, scale=1.0, weight=1.0):
+    """Extended-source better dipole with kappa = 1 - w e^{-2 s (d_r + z)} (pbrt BeamDiffusionMS: s = w = 1),
+    by quad."""
     c_phi, c_e, A = profiles.boundary_constants(eta)
     D = (2 - alpha) / 3
     s = math.sqrt((1 - alpha) / D)
@@ -25,17 +31,21 @@ def _kappa_profile(x, alpha, eta):
         d2 = math.hypot(x, zv)
         phi = (math.exp(-s * d1) / d1 - math.exp(-s * d2) / d2) / (4 * math.pi * D)
         flux = (z * (1 + s * d1) * math.exp(-s * d1) / d1 ** 3 + zv * (1 + s * d2) * math.exp(-s * d2) / d2 ** 3) / (4 * math.pi)
-        return alpha * alpha * math.exp(-z) * (1 - math.exp(-2 * (d1 + z))) * (c_phi * phi + c_e * flux)
+        kappa = 1 - weight * math.exp(-2 * scale * (d1 + z))
+        return alpha * alpha * math.exp(-z) * kappa * (c_phi * phi + c_e * flux)
 
     return quad(f, 0, 4 * x + 1, limit=400, epsrel=1e-11)[0] + quad(f, 4 * x + 1, np.inf, limit=400)[0]
 
 
 @pytest.mark.parametrize("alpha", [0.5, 0.9, 0.999])
 @pytest.mark.parametrize("eta", [1.0, 1.3, 1.5])
-def test_corrected_profile_is_the_kappa_integral(alpha, eta):
+@pytest.mark.parametrize("g,fit", [(0.0, "shape"), (0.8, "shape"), (0.0, "total"), (0.8, "total")])
+def test_corrected_profile_is_the_kappa_integral(alpha, eta, g, fit):
+    """The profile is the extended source times kappa with the (scale, weight) measured for the medium."""
     x = np.geomspace(0.05, 20, 25)
-    ref = np.array([_kappa_profile(v, alpha, eta) for v in x])
-    got = profiles.rd("qd", x, 1 - alpha, alpha, eta, near_source=True)
+    scale, weight = NSF.params(alpha, eta, g, fit)
+    ref = np.array([_kappa_profile(v, alpha, eta, scale, weight) for v in x])
+    got = profiles.rd("qd", x, 1 - alpha, alpha, eta, near_source=fit, g=g)
     weight = ref * x * x
     # QD itself is within its bin tolerance of the continuous source; the correction adds no error
     assert float(np.sum(weight * np.abs(got / ref - 1)) / weight.sum()) < 2e-3
@@ -50,7 +60,10 @@ def test_total_and_cumulative_are_the_integral(alpha):
     assert integral == pytest.approx(total, rel=1e-4)
     assert float(profiles.rd_cumulative("qd", np.array([1e5]), sa, ssp, 1.3, near_source=True)[0]) == \
         pytest.approx(total, rel=1e-4)
-    assert total < float(profiles.rd_total("qd", sa, ssp, 1.3))      # kappa only removes energy
+    plain = float(profiles.rd_total("qd", sa, ssp, 1.3))
+    assert total <= plain                                              # kappa only removes energy
+    if NSF.params(alpha, 1.3)[1] > 0:
+        assert total < plain
 
 
 def test_delta_kernel_matches_numpy():
@@ -78,10 +91,11 @@ def test_better_than_plain_qd_against_monte_carlo():
 
 
 @pytest.mark.parametrize("eta", [1.0, 1.3, 1.5, 2.5])
-def test_inversion_with_correction(eta):
+@pytest.mark.parametrize("fit", [True, "shape", "total"])
+def test_inversion_with_correction(eta, fit):
     albedo = np.array([0.0, 0.1, 0.5, 0.8, 0.95, 0.999])
-    sa, ssp = profiles.invert("qd", albedo, 2.0, eta, include_single=True, near_source=True)
-    total = profiles.rd_total("qd", sa, ssp, eta, near_source=True) + profiles.rd_single_total(sa, ssp, 0.0, eta)
+    sa, ssp = profiles.invert("qd", albedo, 2.0, eta, include_single=True, near_source=fit)
+    total = profiles.rd_total("qd", sa, ssp, eta, near_source=fit) + profiles.rd_single_total(sa, ssp, 0.0, eta)
     np.testing.assert_allclose(total, albedo, atol=1e-4)
 
 
@@ -103,7 +117,7 @@ def test_stable(albedo, eta):
     assert np.all(np.isfinite(v)) and np.all(v >= 0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", profiles.ValidityWarning)
-        lut = profiles.bake_lut("qd", (1 - albedo) * np.ones(3), albedo * np.ones(3), eta, near_source=True)
+        lut = profiles.bake_lut("qd", (1 - albedo) * np.ones(3), albedo * np.ones(3), eta, near_source="total")
     assert np.all(np.isfinite(lut.values)) and np.all(lut.values >= 0) and np.all(lut.total <= 1)
 
 
@@ -113,3 +127,101 @@ def test_only_for_qd(model):
         profiles.rd(model, np.array([1.0]), 0.1, 0.9, 1.3, near_source=True)
     with pytest.raises(ValueError, match="near_source"):
         profiles.bake_lut(model, 0.1, 0.9, 1.3, near_source=True)
+
+
+def test_fit_table_is_what_the_monte_carlo_says():
+    """The committed (scale, weight) tables are what tools/gen_near_source_fit.py chooses on the data."""
+    import gen_near_source_fit as gen
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", profiles.ValidityWarning)
+        tables = gen.table()
+    for fit in NSF.FITS:
+        assert tables[fit][0] == NSF.LOG2_SCALE[fit]
+        assert tables[fit][1] == NSF.WEIGHT[fit]
+
+
+def _fit_errors(kinds):
+    """[(case, alpha', errors)]: errors (4, 2) = (shape, absolute) error of QD alone, pbrt's kappa and
+    the two fits, against the MC, for the dataset's cases of ``kinds``."""
+    import gen_near_source_fit as gen
+    rows = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", profiles.ValidityWarning)
+        for c in load_dataset():
+            if c["kind"] not in kinds:
+                continue
+            qd, single, mc = gen.parts(c)
+            ap = gen.reduced(c)[4]
+            e = [gen.errors(c, qd, single, mc, 0.0), gen.errors(c, qd, single, mc, gen.removed(c, 1.0, 1.0))]
+            e += [gen.errors(c, qd, single, mc, gen.removed(c, *NSF.params(ap, c["eta"], c["g"], fit)))
+                  for fit in NSF.FITS]
+            rows.append((c, ap, np.array(e)))
+    return rows
+
+
+HELD_OUT = ("holdout", "jensen", "aniso")      # none of them is a fit node
+NOISE = 0.005                                   # the MC's noise on these metrics, with margin
+
+
+def test_shape_fit_beats_pbrt_kappa_on_cases_it_was_not_chosen_on():
+    """Hold-out MC cases (alpha', eta, g between the grid's nodes), the Jensen materials and the first
+    anisotropic cases: the shape fit's shape error is better than pbrt's kappa as a rule, never worse
+    by more than the MC's noise where diffusion holds (alpha' >= 0.5; at alpha' = 0.4, g = 0.65 the
+    interpolated weight gives 4.4 % against 2.6 %), within the issue's 5 % worst channel where the
+    similarity relation holds too (g <= 0.8), and within 6 % everywhere (g = 0.85, alpha' 0.4-0.6:
+    5.5-5.8 %, pbrt 9.4-12.5 %)."""
+    rows = _fit_errors(HELD_OUT)
+    assert len(rows) >= 60
+    pbrt, fit = np.array([r[2][1, 0] for r in rows]), np.array([r[2][2, 0] for r in rows])
+    assert np.median(fit) <= np.median(pbrt) - NOISE
+    worse = [(r[0]["name"], r[2][1, 0], r[2][2, 0]) for r in rows
+             if r[1] >= 0.5 and r[2][2, 0] > r[2][1, 0] + NOISE]
+    assert not worse, worse
+    valid = np.array([r[1] >= 0.5 and r[0]["g"] <= 0.8 for r in rows])
+    assert fit[valid].max() <= 0.05
+    assert fit.max() <= 0.06
+
+
+def test_total_fit_gets_the_total_right_without_losing_the_shape():
+    """Physical input: the total fit's absolute error (the total included) is well below pbrt's kappa,
+    in the median and the worst case, and its shape error no worse in the worst case."""
+    rows = _fit_errors(HELD_OUT)
+    pbrt, fit = np.array([r[2][1] for r in rows]), np.array([r[2][3] for r in rows])
+    assert np.median(fit[:, 1]) <= np.median(pbrt[:, 1]) - 2 * NOISE
+    assert fit[:, 1].max() < pbrt[:, 1].max()
+    assert fit[:, 0].max() <= pbrt[:, 0].max() + NOISE
+
+
+def test_fit_helps_forward_scattering_media():
+    """g >= 0.8 (physical input): pbrt's kappa removes the light too close to the source."""
+    rows = [r for r in _fit_errors(("aniso", "holdout")) if r[0]["g"] >= 0.8]
+    assert len(rows) >= 10
+    assert np.median([r[2][2, 0] for r in rows]) <= np.median([r[2][1, 0] for r in rows]) - 2 * NOISE
+
+
+def test_correction_is_per_channel():
+    """Each channel gets its own (scale, weight): a three-channel profile is the three one-channel ones,
+    and a channel whose measured weight is 0 is plain QD."""
+    alpha = np.array([0.3, 0.9, 0.999])
+    g = np.array([0.0, 0.8, 0.5])
+    r = np.geomspace(0.01, 20, 40)
+    both = profiles.rd("qd", r, 1 - alpha, alpha, 1.3, near_source=True, g=g)
+    for c in range(3):
+        one = profiles.rd("qd", r, 1 - alpha[c], alpha[c], 1.3, near_source=True, g=g[c])
+        np.testing.assert_allclose(both[:, c], one.ravel(), rtol=1e-12)
+    assert NSF.params(0.3, 1.3, 0.0)[1] == 0.0
+    np.testing.assert_allclose(both[:, 0], profiles.rd("qd", r, 0.7, 0.3, 1.3), rtol=1e-12)
+    assert np.all(both[:, 1] < profiles.rd("qd", r, 0.1, 0.9, 1.3))
+
+
+def test_bad_g_and_parameters_are_refused():
+    with pytest.raises(ValueError, match="g"):
+        profiles.rd("qd", np.array([1.0]), 0.1, 0.9, 1.3, near_source=True, g=1.0)
+    with pytest.raises(ValueError, match="g"):
+        profiles.bake_lut("qd", [0.1, 0.1], [0.9, 0.9], 1.3, near_source=True, g=[0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="scale"):
+        NS.removed_total(0.9, 1.3, 1e-3, 0.0, 1.0)
+    with pytest.raises(ValueError, match="weight"):
+        NS.removed_total(0.9, 1.3, 1e-3, 1.0, 1.5)
+    with pytest.raises(ValueError, match="near_source"):
+        profiles.rd("qd", np.array([1.0]), 0.1, 0.9, 1.3, near_source="both")

@@ -63,9 +63,9 @@ def test_high_albedo_stress_cases(case):
 def test_single_scattering_matches_mc_order_one():
     """Exact single scattering against the MC's order-1 tally (an independent check of single.py)."""
     for c in CASES:
-        if c["albedo"] < 0.05 or c["g"]:
-            continue                                       # g != 0 cases are in sigma_t = 1 units of sigma_s
-        sigma_s, sa = c["albedo"], max(0.0, 1.0 - c["albedo"])
+        if c["albedo"] < 0.05:
+            continue
+        sigma_s, sa = c["albedo"], max(0.0, 1.0 - c["albedo"])    # sigma_t = 1 units, g != 0 included
         total = float(profiles.rd_single_total(sa, sigma_s, c["g"], c["eta"]))
         assert total == pytest.approx(c["total_single"], abs=4 * c["se_total_single"] + 1e-4)
         e = c["edges"]

@@ -8,8 +8,11 @@ For every model and setting (tolerance -> QD time bins and LUT size) it measures
   * shape_err:  energy-weighted shape error of LUT profile + exact single scattering against the
                 project's Monte Carlo, median and max over the g = 0 Jensen materials (and per case in
                 the CSV); also the absolute (not normalised) error.
-Reference rows: the paper-style QD (mid-point bin weights, golden-ratio bins) and QD with pbrt's
-near-source correction kappa (extended source integrated numerically; no LUT speed measured).
+QD with the near-source correction comes in its two measured fits (profiles/near_source_fit.py):
+qd_near_source (True = "shape", for inverted artist input) and qd_near_source_total ("total", for
+physical input; its shape error is higher, its absolute error lower). Reference rows: the
+paper-style QD (mid-point bin weights, golden-ratio bins) and QD with pbrt's near-source correction
+kappa (extended source integrated numerically; no LUT speed measured).
 
 Writes out/bench/profiles.csv, out/bench/profiles_cases.csv and out/bench/profiles.png (copy the
 PNG into docs/figures with --docs). Usage: python tools/bench_profiles.py [--quick] [--docs]
@@ -60,7 +63,7 @@ def median_time(fn, repeats):
 
 
 VARIANTS = (("dipole", "dipole", False), ("better_dipole", "better_dipole", False), ("qd", "qd", False),
-            ("qd_near_source", "qd", True))
+            ("qd_near_source", "qd", True), ("qd_near_source_total", "qd", "total"))
 
 
 def bake_material(model, tolerance, near_source=False):
@@ -252,7 +255,8 @@ def plot(rows, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    colours = {"dipole": "tab:blue", "better_dipole": "tab:orange", "qd": "tab:green", "qd_near_source": "tab:red"}
+    colours = {"dipole": "tab:blue", "better_dipole": "tab:orange", "qd": "tab:green", "qd_near_source": "tab:red",
+               "qd_near_source_total": "tab:purple"}
     for model, colour in colours.items():
         sel = [r for r in rows if r["model"] == model]
         for ax, key, label in ((axes[0], "bake_ms", "bake 3 layers x RGB [ms]"),

@@ -6,7 +6,12 @@ see PHYSICS.md section 8b) for
   1. the Jensen et al. 2001 materials (PHYSICS.md section 7) per RGB channel, g = 0,
      albedo = alpha' = sigma_s'/(sigma_s' + sigma_a), eta = 1.3 (Marble: 1.5, PHYSICS.md section 10);
   2. stress cases alpha in {0.3, 0.5, 0.7, 0.9, 0.99, 0.999} x eta in {1.0, 1.3, 1.5}, g = 0;
-  3. a few anisotropic (g != 0) cases at eta = 1.3.
+  3. a few anisotropic (g != 0) cases at eta = 1.3;
+  4. the anisotropic grid (kind "aniso_grid"): reduced albedo alpha' in STRESS_ALPHA x eta in STRESS_ETA x
+     g in GRID_G, the data the near-source fit (profiles/near_source_fit.py, tools/gen_near_source_fit.py)
+     is chosen on;
+  5. hold-out cases (kind "holdout") between those grid points (alpha', eta and g none of the grid's),
+     used only to check that fit, never to make it.
 All runs are in sigma_t = 1 units (radii in mfp).
 
 Deterministic: each case's seed is fixed from its name (crc32), and its photon count comes from a
@@ -55,6 +60,10 @@ JENSEN_ETA = {"Marble": 1.5}
 STRESS_ALPHA = (0.3, 0.5, 0.7, 0.9, 0.99, 0.999)
 STRESS_ETA = (1.0, 1.3, 1.5)
 ANISO = ((0.9, 1.3, 0.8), (0.99, 1.3, 0.8), (0.95, 1.3, 0.5))  # (alpha, eta, g)
+GRID_G = (0.5, 0.8, 0.9)
+HOLDOUT_ALPHA = (0.4, 0.6, 0.8, 0.95, 0.995)      # reduced albedo alpha'
+HOLDOUT_ETA = (1.2, 1.4)
+HOLDOUT_G = (0.0, 0.65, 0.85)
 
 STEPS_PER_CASE = 1.5e8      # free paths traced per case (about 5 s at 2 threads)
 N_MIN = 50_000
@@ -80,7 +89,28 @@ def cases():
         out.append(dict(name=f"aniso_a{a:g}_eta{eta:g}_g{g:g}", kind="aniso", material="", channel="",
                         sigma_s_prime=float("nan"), sigma_a=float("nan"),
                         albedo=a, eta=eta, g=g))
+    grid = [("aniso_grid", ap, eta, g) for g in GRID_G for eta in STRESS_ETA for ap in STRESS_ALPHA]
+    grid += [("holdout", ap, eta, g) for g in HOLDOUT_G for eta in HOLDOUT_ETA for ap in HOLDOUT_ALPHA]
+    for kind, ap, eta, g in grid:
+        # named by the reduced albedo; the walk takes the single-scattering albedo alpha (sigma_t = 1)
+        out.append(dict(name=f"{kind}_ap{ap:g}_eta{eta:g}_g{g:g}", kind=kind, material="", channel="",
+                        sigma_s_prime=float("nan"), sigma_a=float("nan"),
+                        albedo=reduced_to_single(ap, g), eta=eta, g=g))
     return out
+
+
+def reduced_to_single(alpha_prime, g):
+    """alpha = sigma_s / sigma_t from alpha' = sigma_s (1 - g) / (sigma_a + sigma_s (1 - g))."""
+    return alpha_prime / (1.0 - g + g * alpha_prime)
+
+
+def budget(case):
+    """Step budget factor: the grid and hold-out cases of forward-scattering media take 1/(1 - g) more
+    free paths per reduced free path, so they get that many more steps (at most 8x), for a profile
+    resolved like the isotropic cases' (mid-field annuli ~1-2 %) where the near-source fit reads it."""
+    if case["kind"] in ("aniso_grid", "holdout"):
+        return min(8.0, 1.0 / (1.0 - case["g"]))
+    return 1.0
 
 
 def round2(n):
@@ -114,14 +144,14 @@ def main():
         spp = pilot["n_steps"] / N_PILOT
         cv = pilot["se_total"] * np.sqrt(N_PILOT) / pilot["total"]
         n_se = (cv / TARGET_REL_SE) ** 2
-        n = round2(min(N_MAX, max(N_MIN, n_se, STEPS_PER_CASE * args.budget_scale / spp)))
+        n = round2(min(N_MAX, max(N_MIN, n_se, STEPS_PER_CASE * budget(c) * args.budget_scale / spp)))
         r = mc.simulate(c["albedo"], c["eta"], c["g"], n_photons=n, seed=seed, n_batches=N_BATCHES)
         dt = time.time() - t0
         r.update(c)
         r["seed"] = seed
         r["time_s"] = dt
         results.append(r)
-        print(f"[{i + 1:2d}/{len(cs)}] {c['name']:28s} alpha={c['albedo']:.6f} eta={c['eta']:.1f} g={c['g']:.1f} "
+        print(f"[{i + 1:2d}/{len(cs)}] {c['name']:28s} alpha={c['albedo']:.6f} eta={c['eta']:.1f} g={c['g']:.2f} "
               f"N={n:8d} steps/photon={spp:7.1f}  SS={r['total_single']:.5f}  MS={r['total_multiple']:.5f} "
               f"total={r['total']:.5f}+-{r['se_total']:.5f} ({100 * r['se_total'] / r['total']:.2f}%)  {dt:5.1f} s",
               flush=True)

@@ -29,8 +29,9 @@ def test_basic_layer_with_single_scattering_uses_the_correction(api):
     lut1, lut2 = material.swiss_sss.lut_sss1, material.swiss_sss.lut_sss2
     assert lut1["near_source"] is True or lut1["near_source"] == 1
     assert not lut2["near_source"]                    # no single scattering to pair with on layer 2
+    assert lut1["near_source_fit"] == "total"          # physical input: the fit that gets the total right
     expected = profiles.rd_total("qd", np.array(LAYER["sigma_a"]), np.array(LAYER["sigma_s_prime"]), 1.3,
-                                 near_source=True)
+                                 near_source="total")
     np.testing.assert_allclose(lut1["total"], expected, rtol=1e-6)
     plain = profiles.rd_total("qd", np.array(LAYER["sigma_a"]), np.array(LAYER["sigma_s_prime"]), 1.3)
     np.testing.assert_allclose(lut2["total"], plain, rtol=1e-6)
@@ -58,5 +59,5 @@ def test_artist_colour_is_reproduced_with_the_correction(api):
         "near_source": True, "sss1": {"model": "QD", "scatter_color": (0.8, 0.5, 0.3), "single_weight": 1.0}})
     api.bake_profiles(material)
     lut, single = material.swiss_sss.lut_sss1, material.swiss_sss.lut_sss1_single
-    assert lut["near_source"]
+    assert lut["near_source"] and lut["near_source_fit"] == "shape"    # the inversion sets the total
     np.testing.assert_allclose(np.array(lut["total"]) + np.array(single["total"]), (0.8, 0.5, 0.3), atol=1e-3)

@@ -14,14 +14,15 @@ def mc_annulus_energy(case):
 def model_annulus_energy(profiles, model, case, include_single=True, tolerance=1e-3, near_source=False):
     """Exact annulus energies of ``model`` (+ exact single scattering) from closed-form cumulatives."""
     alpha, eta, g = case["albedo"], case["eta"], case["g"]
-    sa, ssp = 1.0 - alpha, alpha                       # sigma_t' = 1 (g = 0: sigma_s = sigma_s')
+    sa, ss = 1.0 - alpha, alpha                        # the MC's units: sigma_t = 1, albedo = sigma_s / sigma_t
+    ssp = ss * (1.0 - g)                               # similarity (g = 0: sigma_s' = sigma_s)
     e = case["edges"]
     if model == "qd":
-        cum = profiles.models.qd_cumulative(e, sa, ssp, eta, tolerance=tolerance, near_source=near_source)
+        cum = profiles.models.qd_cumulative(e, sa, ssp, eta, tolerance=tolerance, near_source=near_source, g=g)
     else:
         cum = profiles.rd_cumulative(model, e, sa, ssp, eta)
     if include_single:
-        cum = cum + profiles.single_cumulative(e, sa, ssp / (1.0 - g), g, eta)
+        cum = cum + profiles.single_cumulative(e, sa, ss, g, eta)
     return np.diff(cum)
 
 

@@ -1,0 +1,107 @@
+"""The near-source correction's parameters, measured per reduced albedo, eta and g.
+
+near_source.py's family kappa = 1 - w exp(-2 s sigma_t' (d_r + z)) has pbrt-v3's kappa at s = w = 1.
+Against the project's Monte Carlo that one member removes too much light at low albedo (QD alone is
+better below alpha' ~ 0.6) and, in forward-scattering media (g = 0.8), removes it too close to the
+source. The tables below hold one scale s per g and, per grid node (alpha' x eta x g), the weight w
+chosen against the MC (tests/data kinds "stress" and "aniso_grid") by tools/gen_near_source_fit.py,
+which printed them (tests/test_profiles_near_source.py checks they are still what the data give),
+for two fits:
+
+  "shape"  the smallest shape error of QD + correction + exact single scattering (unit-energy
+           profiles): for coefficients from the albedo inversion (artist input), whose total the
+           inversion sets, so that only the shape is left to get right;
+  "total"  the smallest shape + absolute error: for physical input, whose coefficients fix the
+           total, which diffusion overestimates (PHYSICS.md §8d) and the correction lowers.
+
+Between nodes log2 s is interpolated linearly in g, and w in log10(1 - alpha'), eta and g;
+outside the grid the nearest edge holds. The hold-out cases (kind "holdout", none of the grid's
+alpha', eta or g) check the interpolation; docs/physics.md §2.2 has the figures.
+
+Per channel: a material whose red channel has alpha' = 0.999 and blue 0.4 gets a near-full
+correction in red and little or none in blue.
+"""
+import math
+
+import numpy as np
+
+FITS = ("shape", "total")
+ALBEDOS = (0.3, 0.5, 0.7, 0.9, 0.99, 0.999)       # reduced albedo alpha'
+ETAS = (1.0, 1.3, 1.5)
+GS = (0.0, 0.5, 0.8, 0.9)
+# LOG2_SCALE[fit][g], WEIGHT[fit][g][eta][alpha'] (printed by tools/gen_near_source_fit.py)
+LOG2_SCALE = {
+    'shape': (-0.3333, 0.0, -0.6667, -1.3333),
+    'total': (-2.3333, 0.3333, 0.0, -0.3333),
+}
+WEIGHT = {
+    'shape': (
+        ((0.0, 0.0, 0.03, 0.44, 0.74, 0.85),
+         (0.0, 0.0, 0.38, 0.65, 0.8, 0.87),
+         (0.0, 0.0, 0.44, 0.87, 0.69, 0.74)),
+        ((1.0, 1.0, 1.0, 0.97, 0.99, 0.98),
+         (0.87, 0.87, 1.0, 1.0, 0.92, 0.87),
+         (0.19, 0.61, 0.96, 1.0, 0.92, 0.74)),
+        ((1.0, 0.77, 0.71, 0.72, 0.75, 0.73),
+         (0.19, 0.59, 0.81, 0.83, 0.73, 0.73),
+         (0.0, 0.41, 0.8, 0.92, 0.78, 0.7)),
+        ((0.45, 0.49, 0.59, 0.63, 0.61, 0.62),
+         (0.0, 0.44, 0.73, 0.75, 0.69, 0.66),
+         (0.0, 0.32, 0.77, 0.83, 0.75, 0.72)),
+    ),
+    'total': (
+        ((0.63, 0.58, 0.52, 0.5, 0.51, 0.49),
+         (0.64, 0.52, 0.41, 0.32, 0.3, 0.29),
+         (0.61, 0.49, 0.37, 0.23, 0.16, 0.16)),
+        ((1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+         (0.87, 0.91, 0.98, 1.0, 1.0, 1.0),
+         (0.69, 0.78, 0.94, 1.0, 1.0, 0.89)),
+        ((0.67, 0.83, 0.8, 0.87, 0.87, 0.88),
+         (0.11, 0.49, 0.73, 0.85, 0.92, 0.92),
+         (0.0, 0.46, 0.72, 0.89, 0.92, 0.87)),
+        ((0.0, 0.31, 0.54, 0.66, 0.7, 0.71),
+         (0.0, 0.29, 0.56, 0.71, 0.79, 0.78),
+         (0.0, 0.25, 0.61, 0.75, 0.81, 0.86)),
+    ),
+}
+
+_X = -np.log10(1.0 - np.array(ALBEDOS))            # increasing
+
+
+def _bracket(grid, value):
+    """(index, fraction) of ``value`` in an increasing grid, clamped to its ends."""
+    value = min(max(value, grid[0]), grid[-1])
+    i = min(int(np.searchsorted(grid, value, side="right")) - 1, len(grid) - 2)
+    return i, (value - grid[i]) / (grid[i + 1] - grid[i])
+
+
+def params(alpha_prime, eta, g=0.0, fit="shape"):
+    """(scale, weight) of the near-source correction for one channel."""
+    if fit not in FITS:
+        raise ValueError(f"near_source: expected one of {FITS}, got {fit!r}")
+    alpha_prime, eta, g = float(alpha_prime), float(eta), float(g)
+    x = -math.log10(max(1.0 - min(alpha_prime, 1.0), 1.0 - ALBEDOS[-1]))
+    ia, fa = _bracket(_X, x)
+    ie, fe = _bracket(ETAS, eta)
+    ig, fg = _bracket(GS, max(g, 0.0))
+    scales, weights = LOG2_SCALE[fit], WEIGHT[fit]
+    ls = (1.0 - fg) * scales[ig] + fg * scales[ig + 1]
+    wt = 0.0
+    for dg, cg in ((0, 1.0 - fg), (1, fg)):
+        for de, ce in ((0, 1.0 - fe), (1, fe)):
+            for da, ca in ((0, 1.0 - fa), (1, fa)):
+                c = cg * ce * ca
+                if c:
+                    wt += c * weights[ig + dg][ie + de][ia + da]
+    return 2.0 ** ls, min(max(wt, 0.0), 1.0)
+
+
+def _isotropic(fit):
+    def at(alpha_prime, eta):
+        return params(alpha_prime, eta, 0.0, fit)
+    return at
+
+
+# params at g = 0 per fit (hashable, one object each: the inversion caches curves by them);
+# artist input has no anisotropy
+ISOTROPIC = {fit: _isotropic(fit) for fit in FITS}
