@@ -20,7 +20,12 @@ and accuracy.md into --out.
 --slab-ratios prints only the slab ratios of Thin Parts (profiles/slab.py) against the
 finite-slab Monte Carlo (docs/accuracy.md §6), in about a minute.
 
+Every run also draws the speed-against-accuracy chart (accuracy_chart.png: per medium, the error of
+the thin and of the thick regions against the time per frame, one point per model and Thin Parts
+option); --chart CSV draws it again from a stored CSV without Blender (--docs: into docs/figures).
+
 Usage: bench_accuracy.py --slab-ratios
+       bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
                          [--thin-parts off,on] [--prepass-samples 16] [--edge 1] [--truth tests/data/truth] [--out out/bench]
 """
@@ -133,6 +138,12 @@ def slab_ratios(photons=100_000):
     return rows
 
 
+def _read_csv(path):
+    import csv
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenes", default=",".join(truth.SCENES))
@@ -147,7 +158,18 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     parser.add_argument("--slab-ratios", action="store_true",
                         help="only print Thin Parts' slab ratios against the slab Monte Carlo (no Blender)")
+    parser.add_argument("--chart", metavar="CSV",
+                        help="only draw the speed-against-accuracy chart from a CSV this tool wrote (no Blender)")
+    parser.add_argument("--docs", action="store_true", help="with --chart: also copy it to docs/figures/accuracy_speed.png")
     args = parser.parse_args(argv)
+    if args.chart:
+        os.makedirs(args.out, exist_ok=True)
+        print("wrote " + chart(args.chart, args.out, docs=args.docs))
+        for medium, by_key in chart_points(_read_csv(args.chart)).items():
+            for (model, thin), (frame, thin_err, thick_err) in by_key.items():
+                print("{} {} thin_parts={}: {:.2f} s per frame, thin regions {:.1f} %, thick {:.1f} %".format(
+                    medium, model, thin, frame, 100 * thin_err, 100 * thick_err))
+        return 0
     if args.slab_ratios:
         print("| albedo | tau | R(d)/R(inf) model | Monte Carlo | T(d)/R(inf) model | Monte Carlo |")
         print("|---|---|---|---|---|---|")
@@ -194,7 +216,9 @@ def main(argv=None):
                     api.bake_profiles(material)
                     api.bake_prepass(samples=args.prepass_samples, write_cache_files=False)
                     prepass_s = time.perf_counter() - start
+                    start = time.perf_counter()
                     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
+                    render_s = time.perf_counter() - start
                     for region, mask in regions(kind, alpha).items():
                         if mask.sum() < 4:
                             continue
@@ -204,20 +228,80 @@ def main(argv=None):
                                      "pixels": int(mask.sum()), "rel_rmse": round(rmse, 4),
                                      "rel_rmse_noise_free": round(clean, 4), "ratio_r": round(float(ratio[0]), 3),
                                      "ratio_g": round(float(ratio[1]), 3), "ratio_b": round(float(ratio[2]), 3),
-                                     "prepass_s": round(prepass_s, 2)})
+                                     "prepass_s": round(prepass_s, 2), "render_s": round(render_s, 2)})
                         print(" ".join("{}={}".format(k, v) for k, v in rows[-1].items()), flush=True)
     finally:
         demo.disable_extension(bpy, enabled)
     columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("thin_parts", "thin parts"),
                ("region", "region"),
                ("pixels", "pixels"), ("rel_rmse", "rel. RMSE"), ("rel_rmse_noise_free", "without truth noise"),
-               ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s")]
+               ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s"),
+               ("render_s", "render s")]
     md, csv_path = figures.write_table(os.path.join(args.out, "accuracy.md"), os.path.join(args.out, "accuracy.csv"),
                                        columns, rows, title="S(wi)SS against the volumetric truth",
                                        notes=["bpy {}, truth from {}".format(bpy.app.version_string, args.truth)])
     print("wrote " + md)
     print("wrote " + csv_path)
+    print("wrote " + chart(csv_path, args.out))
     return 0
+
+
+# Region classes of the chart: where the part is thin against its profile, and where it is not.
+THIN_REGIONS = {("plate", "whole"), ("wedge", "thin half"), ("bowl", "whole")}
+THICK_REGIONS = {("sphere", "whole"), ("cylinder", "whole"), ("wedge", "thick half")}
+
+
+def chart_points(rows):
+    """{medium: {(model, thin parts): (median frame s, RMS error thin regions, RMS error thick regions)}}:
+    frame = prepass + render of one scene; the error is each region's relative RMSE without the
+    truth's noise, combined as the root mean square over the class's regions."""
+    out = {}
+    for medium in sorted({r["medium"] for r in rows}):
+        mine = [r for r in rows if r["medium"] == medium]
+        for key in sorted({(r["model"], r["thin_parts"]) for r in mine}):
+            these = [r for r in mine if (r["model"], r["thin_parts"]) == key]
+            frames = {(r["scene"]): float(r["prepass_s"]) + float(r["render_s"]) for r in these}
+
+            def rms(regions):
+                e = [float(r["rel_rmse_noise_free"]) for r in these if (r["scene"], r["region"]) in regions]
+                return float(np.sqrt(np.mean(np.square(e)))) if e else float("nan")
+            out.setdefault(medium, {})[key] = (float(np.median(list(frames.values()))), rms(THIN_REGIONS),
+                                               rms(THICK_REGIONS))
+    return out
+
+
+def chart(csv_path, out_dir, docs=False):
+    """Scene error against time per frame, per medium: one point per model and Thin Parts option,
+    filled for the thin regions, open for the thick ones (THIN_REGIONS, THICK_REGIONS)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = _read_csv(csv_path)
+    if not rows or "render_s" not in rows[0]:
+        raise SystemExit("{}: no rows with render times (rerun bench_accuracy.py)".format(csv_path))
+    points = chart_points(rows)
+    fig, axes = plt.subplots(1, len(points), figsize=(4.2 * len(points), 3.6), squeeze=False)
+    colours = {"QD": "C0", "BETTER_DIPOLE": "C1", "DIPOLE": "C2"}
+    for ax, (medium, by_key) in zip(axes[0], points.items()):
+        for (model, thin), (frame, thin_err, thick_err) in by_key.items():
+            marker = "o" if thin == "on" else "s"
+            ax.plot(frame, 100 * thin_err, marker, color=colours.get(model, "k"), ms=8,
+                    label="{} Thin Parts {}".format(model.lower().replace("_", " "), thin))
+            ax.plot(frame, 100 * thick_err, marker, color=colours.get(model, "k"), ms=8, mfc="none")
+        ax.set_title(medium)
+        ax.set_xlabel("time per frame, s (prepass + render, median)")
+        ax.set_ylabel("relative RMSE, %  (filled: thin regions, open: thick)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    path = os.path.join(out_dir, "accuracy_chart.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    if docs:
+        import shutil
+        shutil.copyfile(path, os.path.join(ROOT, "docs", "figures", "accuracy_speed.png"))
+    return path
 
 
 if __name__ == "__main__":
