@@ -84,3 +84,22 @@ def test_slab_totals_match_adding_doubling(albedo, tau, g, eta):
     for index, (key, se) in enumerate((("R", "se_R"), ("T", "se_T"))):
         spread = abs(values[16][index] - values[24][index])
         assert abs(out[key] - values[24][index]) <= 4 * out[se] + spread, (key, out[key], values)
+
+
+@pytest.mark.parametrize("mu0", [0.5, 0.2588])
+def test_an_oblique_beam_matches_the_closed_forms(mu0):
+    """A beam at cosine mu0 (index-matched): the unscattered part exp(-tau/mu0) and Chandrasekhar's
+    single-scattering reflectance; grazing light scatters back more (the profiles assume a normal
+    beam: docs/accuracy.md §7)."""
+    out = simulate_slab(0.9, 2.0, g=0.0, n_photons=N, mu0=mu0)
+    ballistic = math.exp(-2.0 / mu0)
+    assert abs(out["T_ballistic"] - ballistic) <= 4 * _se(ballistic), (out["T_ballistic"], ballistic)
+    single = single_scattering_reflectance(0.9, 2.0, mu0=mu0)
+    assert abs(out["R_single"] - single) <= 4 * _se(single), (out["R_single"], single)
+    assert single > single_scattering_reflectance(0.9, 2.0)
+    semi = single_scattering_reflectance(0.9, 1e6, mu0=mu0)
+    assert semi == pytest.approx(0.45 * (1.0 - mu0 * math.log(1.0 + 1.0 / mu0)), rel=1e-6)
+    normal = simulate_slab(0.9, 2.0, g=0.0, n_photons=N, mu0=1.0)
+    assert normal["R"] == simulate_slab(0.9, 2.0, g=0.0, n_photons=N)["R"]     # mu0 = 1: the normal beam
+    with pytest.raises(ValueError, match="mu0"):
+        simulate_slab(0.9, 2.0, mu0=0.0)

@@ -24,7 +24,12 @@ Every run also draws the speed-against-accuracy chart (accuracy_chart.png: per m
 the thin and of the thick regions against the time per frame, one point per model and Thin Parts
 option); --chart CSV draws it again from a stored CSV without Blender (--docs: into docs/figures).
 
+--oblique prints the semi-infinite media's reflectance under an oblique beam against the normal
+beam the profiles assume (the finite-slab Monte Carlo), and its average over a lit sphere: the
+curved-surface deficit of docs/accuracy.md §7, in a few minutes.
+
 Usage: bench_accuracy.py --slab-ratios
+       bench_accuracy.py --oblique
        bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
                          [--thin-parts off,on] [--prepass-samples 16] [--edge 1] [--truth tests/data/truth] [--out out/bench]
@@ -138,6 +143,31 @@ def slab_ratios(photons=100_000):
     return rows
 
 
+OBLIQUE_NODES = 5              # Gauss-Legendre nodes in mu0 for the average over a lit sphere
+
+
+def oblique_factors(photons=100_000):
+    """[(medium, channel, reduced albedo, {mu0: R(mu0) / R(1)}, lit-sphere average)]: the semi-infinite
+    medium's total reflectance (single + multiple) under a beam at cosine mu0, against the normal
+    beam that the profiles assume (the finite-slab Monte Carlo at tau = 200, eta = 1, g = 0, the
+    truth media's reduced albedos). The lit-sphere average 2 ∫ R(mu0) mu0 dmu0 / R(1) is what a
+    distant light on a sphere (or any smooth convex part) sees, by Gauss-Legendre in mu0."""
+    sys.path.insert(0, ROOT)
+    from tests.reference.slab_mc import simulate_slab
+    x, w = np.polynomial.legendre.leggauss(OBLIQUE_NODES)
+    mus, weights = 0.5 * (x + 1.0), 0.5 * w
+    rows = []
+    for medium, (sigma_s, sigma_a, _g) in truth.MEDIA.items():
+        for channel in range(3):
+            albedo = sigma_s[channel] / (sigma_s[channel] + sigma_a[channel])
+            normal = simulate_slab(albedo, 200.0, n_photons=photons, seed=11)["R"]
+            ratios = {float(m): simulate_slab(albedo, 200.0, n_photons=photons, seed=12 + k, mu0=float(m))["R"] / normal
+                      for k, m in enumerate(mus)}
+            average = 2.0 * float(sum(wt * m * ratios[float(m)] for m, wt in zip(mus, weights)))
+            rows.append((medium, "RGB"[channel], albedo, ratios, average))
+    return rows
+
+
 def _read_csv(path):
     import csv
     with open(path, newline="") as f:
@@ -158,10 +188,22 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     parser.add_argument("--slab-ratios", action="store_true",
                         help="only print Thin Parts' slab ratios against the slab Monte Carlo (no Blender)")
+    parser.add_argument("--oblique", action="store_true",
+                        help="only print the oblique-incidence factors R(mu0)/R(1) of the truth media (no Blender)")
     parser.add_argument("--chart", metavar="CSV",
                         help="only draw the speed-against-accuracy chart from a CSV this tool wrote (no Blender)")
     parser.add_argument("--docs", action="store_true", help="with --chart: also copy it to docs/figures/accuracy_speed.png")
     args = parser.parse_args(argv)
+    if args.oblique:
+        rows = oblique_factors()
+        mus = list(rows[0][3])
+        print("| medium | channel | albedo | " + " | ".join("R({:.3f})/R(1)".format(m) for m in mus)
+              + " | lit-sphere average |")
+        print("|---|---|---|" + "---|" * len(mus) + "---|")
+        for medium, channel, albedo, ratios, average in rows:
+            print("| {} | {} | {:.4f} | ".format(medium, channel, albedo)
+                  + " | ".join("{:.3f}".format(ratios[m]) for m in mus) + " | {:.3f} |".format(average))
+        return 0
     if args.chart:
         os.makedirs(args.out, exist_ok=True)
         print("wrote " + chart(args.chart, args.out, docs=args.docs))

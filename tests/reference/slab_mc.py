@@ -3,7 +3,7 @@ thickness): the ground truth of thin parts (issue 15, PHYSICS.md §11) for the p
 volumetric Cycles renders of tools/gen_truth_scenes.py.
 
 Setup: optical units (sigma_t = 1, lengths in mean free paths); a slab 0 <= z <= tau, the same
-relative index eta on both faces; a pencil beam at normal incidence enters at the origin along +z
+relative index eta on both faces; a pencil beam (normal incidence, or cosine mu0) enters at the origin along +z
 with weight 1 (per unit power entering: no specular term). Free paths -ln(xi); implicit capture
 w *= albedo at each scattering event; Henyey-Greenstein phase function g. At a face the weight
 w * (1 - Fr(eta, mu)) escapes (exact unpolarised Fresnel; eta = 1 gives Fr = 0) and w * Fr is
@@ -43,7 +43,7 @@ def _hg(g, xi):
 
 
 @njit(cache=True)
-def _run_batch(albedo, tau, eta, g, n, seed, stream, edges, rad_r, rad_t, tot):
+def _run_batch(albedo, tau, eta, g, mu0, n, seed, stream, edges, rad_r, rad_t, tot):
     s = _seed_state(seed, stream)
     two_pi = 2.0 * np.pi
     photon = np.zeros(N_TOT)
@@ -51,9 +51,9 @@ def _run_batch(albedo, tau, eta, g, n, seed, stream, edges, rad_r, rad_t, tot):
         x = 0.0
         y = 0.0
         z = 0.0
-        ux = 0.0
+        ux = np.sqrt(1.0 - mu0 * mu0)         # 0 exactly at normal incidence
         uy = 0.0
-        uz = 1.0
+        uz = mu0
         w = 1.0
         order = 0
         photon[:] = 0.0
@@ -125,17 +125,21 @@ def _run_batch(albedo, tau, eta, g, n, seed, stream, edges, rad_r, rad_t, tot):
 
 
 @njit(cache=True, parallel=True)
-def _run_all(albedo, tau, eta, g, counts, seed, edges, rad_r, rad_t, tot):
+def _run_all(albedo, tau, eta, g, mu0, counts, seed, edges, rad_r, rad_t, tot):
     for bi in prange(counts.size):
-        _run_batch(albedo, tau, eta, g, counts[bi], seed, bi, edges, rad_r[bi], rad_t[bi], tot[bi])
+        _run_batch(albedo, tau, eta, g, mu0, counts[bi], seed, bi, edges, rad_r[bi], rad_t[bi], tot[bi])
 
 
-def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=None, n_batches=64):
-    """The slab's reflectance and transmittance for a normally incident pencil beam (see the
-    module docstring). Returns a dict: R, T (totals: T includes the unscattered beam), R_single,
+def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=None, n_batches=64, mu0=1.0):
+    """The slab's reflectance and transmittance for a pencil beam (see the module docstring).
+    mu0: the cosine of the beam's direction inside the medium to the inward normal (1: normal
+    incidence; at eta = 1 the cosine of the angle of incidence); the radial tallies stay radii
+    about the entry point. Returns a dict: R, T (totals: T includes the unscattered beam), R_single,
     R_multiple, T_ballistic, T_single, T_multiple, se_R, se_T (standard errors of R and T), the
     radial rd, td (1/mfp^2 per annulus of edges, beyond the last edge dropped) and the inputs."""
-    albedo, tau, g, eta = float(albedo), float(tau), float(g), float(eta)
+    albedo, tau, g, eta, mu0 = float(albedo), float(tau), float(g), float(eta), float(mu0)
+    if not 0.0 < mu0 <= 1.0:
+        raise ValueError("mu0 (cosine of the beam to the normal) must be in (0, 1]")
     if not 0.0 <= albedo < 1.0:
         raise ValueError("albedo must be in [0, 1)")
     if not tau > 0.0:
@@ -152,7 +156,7 @@ def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=
     rad_r = np.zeros((n_batches, edges.size))
     rad_t = np.zeros((n_batches, edges.size))
     tot = np.zeros((n_batches, 2 * N_TOT + 2))
-    _run_all(albedo, tau, eta, g, counts, np.uint64(int(seed)), edges, rad_r, rad_t, tot)
+    _run_all(albedo, tau, eta, g, mu0, counts, np.uint64(int(seed)), edges, rad_r, rad_t, tot)
     T = tot.sum(axis=0)
     R_r, R_t = rad_r.sum(axis=0), rad_t.sum(axis=0)
     N = float(n_photons)
@@ -164,14 +168,15 @@ def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=
     return {"R": R, "T": Tr, "R_single": means[0], "R_multiple": means[1], "T_ballistic": means[2],
             "T_single": means[3], "T_multiple": means[4], "se_R": np.sqrt(var_r / max(N - 1, 1)),
             "se_T": np.sqrt(var_t / max(N - 1, 1)), "rd": R_r[:-1] / N / area, "td": R_t[:-1] / N / area,
-            "edges": edges.copy(), "albedo": albedo, "tau": tau, "g": g, "eta": eta,
+            "edges": edges.copy(), "albedo": albedo, "tau": tau, "g": g, "eta": eta, "mu0": mu0,
             "n_photons": n_photons, "seed": int(seed), "n_batches": n_batches}
 
 
-def single_scattering_reflectance(albedo, tau, n=20_000):
+def single_scattering_reflectance(albedo, tau, n=20_000, mu0=1.0):
     """Closed form of the single-scattering reflectance of an isotropic (g = 0), index-matched slab
-    under a normal beam: R1 = (albedo / 2) ∫_0^1 μ/(1 + μ) (1 − exp(−τ (1 + μ)/μ)) dμ (the beam
-    scatters at depth z with density e^{−z}, a quarter of 1/(4π) per steradian leaves upward with
-    e^{−z/μ}); midpoint rule in μ."""
+    under a beam at cosine mu0 (per unit power entering): R1 = (albedo / 2) ∫_0^1 μ/(μ0 + μ)
+    (1 − exp(−τ (1/μ0 + 1/μ))) dμ (the beam scatters at depth z with density e^{−z/μ0}/μ0, 1/(4π) per
+    steradian leaves upward with e^{−z/μ}; Chandrasekhar's R1 = (albedo/2)(1 − μ0 ln(1 + 1/μ0)) at
+    τ = ∞); midpoint rule in μ."""
     mu = (np.arange(n) + 0.5) / n
-    return 0.5 * albedo * float(np.mean(mu / (1.0 + mu) * (1.0 - np.exp(-tau * (1.0 + mu) / mu))))
+    return 0.5 * albedo * float(np.mean(mu / (mu0 + mu) * (1.0 - np.exp(-tau * (1.0 / mu0 + 1.0 / mu)))))
