@@ -19,8 +19,9 @@ z-integrals use z = x sinh(t), which takes out the 1/d^2 peak at z ~ x. The ener
 of a smooth integrand) and cached per (alpha', eta, QD tolerance). Optical units (sigma_t' = 1).
 
 Measured against the Monte Carlo (tools/bench_profiles.py): the median shape error over the
-Jensen materials falls from 5.9 % (QD) to 2.6 % (extended source with kappa), and the absolute
-error from 9.6 % to 4.9 %.
+Jensen materials falls from 5.9 % (QD) to 2.6 % (extended source with pbrt's kappa), and the
+absolute error from 9.6 % to 4.9 %; with the members measured per channel (near_source_fit.py,
+docs/physics.md §2.2) to 1.8 % (fit "shape"), or the absolute error to 3.2 % (fit "total").
 
 The family. pbrt's kappa is one member of kappa = 1 - w exp(-2 s sigma_t' (d_r + z)): ``scale`` s
 stretches the depth over which light near the source is removed (s < 1: further), ``weight`` w in
@@ -39,7 +40,8 @@ from ._jit import HAVE_NUMBA, njit
 from .fresnel import boundary_constants
 from .qd import qd_gaussians, qd_rd_table
 
-X_MAX = 30.0                 # e^{-2 x} < 1e-26 beyond: Delta is zero there to double precision
+X_MAX = 30.0                 # Delta is taken as 0 beyond: e^{-2 x} < 1e-26 for pbrt's kappa; at the fits' smallest
+                             # scale (1/8) the light removed beyond is < 1.2e-6 of the total (alpha' 0.9-0.999)
 X_FLOOR = 1e-4               # below, Delta is evaluated at X_FLOOR (the clamp keeps R >= 0 anyway)
 Z_MAX = 15.0                 # e^{-3 z} < 3e-20 beyond
 _T, _TW = np.polynomial.legendre.leggauss(24)       # Delta to ~1e-9 (checked against scipy quad)
