@@ -21,6 +21,7 @@ alpha', eta or g) check the interpolation; docs/physics.md §2.2 has the figures
 Per channel: a material whose red channel has alpha' = 0.999 and blue 0.4 gets a near-full
 correction in red and little or none in blue.
 """
+import functools
 import math
 
 import numpy as np
@@ -79,7 +80,11 @@ def params(alpha_prime, eta, g=0.0, fit="shape"):
     """(scale, weight) of the near-source correction for one channel."""
     if fit not in FITS:
         raise ValueError(f"near_source: expected one of {FITS}, got {fit!r}")
-    alpha_prime, eta, g = float(alpha_prime), float(eta), float(g)
+    return _params(float(alpha_prime), float(eta), float(g), fit)
+
+
+@functools.lru_cache(maxsize=4096)          # a LUT bake asks for the same channel at every refinement
+def _params(alpha_prime, eta, g, fit):
     x = -math.log10(max(1.0 - min(alpha_prime, 1.0), 1.0 - ALBEDOS[-1]))
     ia, fa = _bracket(_X, x)
     ie, fe = _bracket(ETAS, eta)
