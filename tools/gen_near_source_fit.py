@@ -16,7 +16,7 @@ One scale per g (the one whose best weights give the smallest summed objective o
 nodes), one weight per node: s and w trade against each other (a weaker correction reaching
 further looks like a stronger one closer), and a free (s, w) per node let noise pick points along
 that valley that interpolate badly (hold-out worst shape error 7.3 % against 5.8 % with a scale per
-g). Prints the tables as the literals of profiles/near_source_fit.py;
+g, a development comparison on the same data). Prints the tables as the literals of profiles/near_source_fit.py;
 tests/test_profiles_near_source.py checks that the committed tables are what this prints.
 
 --report then lists every case's errors with QD alone, pbrt's kappa and both fits (interpolated
