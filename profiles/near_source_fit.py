@@ -26,7 +26,9 @@ import math
 
 import numpy as np
 
-FITS = ("shape", "total")
+from ._validate import NEAR_SOURCE_FITS
+
+FITS = NEAR_SOURCE_FITS                            # "shape", "total": the values near_source= accepts
 ALBEDOS = (0.3, 0.5, 0.7, 0.9, 0.99, 0.999)       # reduced albedo alpha'
 ETAS = (1.0, 1.3, 1.5)
 GS = (0.0, 0.5, 0.8, 0.9)

@@ -266,27 +266,16 @@ class Octree:
         return int(sum(a.nbytes for a in arrays))
 
 
-MOMENT_BLOCK = 256                 # nodes per parallel task of the moments kernel
-
-
-@njit(parallel=True)
+@njit
 def _moments_kernel(nodei, pos, irr, area, rho, side, rows):
     """Octree._moments_level for every node at once (numba): the same quantities, summed in sample
-    order. Nodes are independent (each writes its own rows), so blocks of them run in parallel and
-    the result is the same to the last bit whatever the thread count."""
-    nblocks = (nodei.shape[0] + MOMENT_BLOCK - 1) // MOMENT_BLOCK
-    for blk in prange(nblocks):
-        _moments_block(nodei, pos, irr, area, rho, side, rows, blk * MOMENT_BLOCK,
-                       min(nodei.shape[0], (blk + 1) * MOMENT_BLOCK))
-
-
-@njit
-def _moments_block(nodei, pos, irr, area, rho, side, rows, k0, k1):
+    order. Serial on purpose: it is 0.16 s of a 0.78 s build at 1M samples, and a parallel version
+    (blocks of nodes under prange) measured 0.14 s in a development run."""
     nc = irr.shape[1]
     wsum = np.zeros(nc)
     dip = np.zeros(3 * nc)
     ba = np.zeros(nc)
-    for k in range(k0, k1):
+    for k in range(nodei.shape[0]):
         s0 = nodei[k, 0]
         s1 = s0 + nodei[k, 1]
         for sd in range(2):

@@ -323,9 +323,9 @@ def test_numba_and_numpy_build_the_same_tree(monkeypatch):
 
 
 def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
-    """Each query's sum runs on one thread in a fixed order, and each node's moments too, so neither
-    the parallel tree build nor the parallel gather depends on how many threads share the work
-    (issue 13: same results to the last bit)."""
+    """Each query's sum runs on one thread in a fixed order and each node's moments are summed in
+    sample order, so neither the tree nor the parallel gather depends on how many threads share
+    the work (issue 13: same results to the last bit)."""
     numba = pytest.importorskip("numba")
     assert profiles.HAVE_NUMBA, profiles.NUMBA_ERROR
     rng = np.random.default_rng(3)

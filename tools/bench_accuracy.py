@@ -302,7 +302,7 @@ def chart_points(rows):
         mine = [r for r in rows if r["medium"] == medium]
         for key in sorted({(r["model"], r["thin_parts"]) for r in mine}):
             these = [r for r in mine if (r["model"], r["thin_parts"]) == key]
-            frames = {(r["scene"]): float(r["prepass_s"]) + float(r["render_s"]) for r in these}
+            frames = {r["scene"]: float(r["prepass_s"]) + float(r["render_s"]) for r in these}   # one per scene
 
             def rms(regions):
                 e = [float(r["rel_rmse_noise_free"]) for r in these if (r["scene"], r["region"]) in regions]
