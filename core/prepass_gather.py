@@ -41,7 +41,8 @@ THIN_FRACTION = 1e-3    # T(d) / R(inf) above which a sample is in a thin part (
 FAR_FLOOR = 0.5
 # The energy weights and the normal weights in one traversal when at least this share of the
 # samples is thin (below, the normal weights' three fields at every sample cost more than a second
-# traversal at the thin ones).
+# traversal at the thin ones); the same for the gather of a table's thin and thick samples (four
+# fields at every sample against the thick samples' one and the thin samples' four).
 MERGE_THIN = 0.5
 
 
@@ -293,17 +294,30 @@ class ComponentGather:
         if len(self.positions) and count:
             for key, wanted in by_table.items():
                 outputs = [(key, side) for _component, side in wanted]
-                gatherers.append((wanted, None, profile_gather.Gatherer(
-                    self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
-                    outputs, method=self.method, n_queries=count), False))
+                merged = key in self.thin and len(self.thin[key][0]) >= MERGE_THIN * len(self.positions)
+                if not merged:
+                    gatherers.append((wanted, None, profile_gather.Gatherer(
+                        self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
+                        outputs, method=self.method, n_queries=count), False))
                 if key in self.thin:
                     # the thin samples in one traversal of four fields: (a + b)/2, then (a - b)/2 n_i,k
                     # read with the query normal's k
                     rows, even, odd = self.thin[key]
                     fields = np.stack([even] + [odd * self.normals[rows, k:k + 1] for k in range(3)], axis=1)
-                    gatherers.append((wanted, "normal", profile_gather.Gatherer(
-                        self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
-                        outputs, method=self.method, n_queries=count), True))
+                    if merged:
+                        # most samples thin: the thick ones ride in the first field (their (a + b)/2 is
+                        # their power, (a - b)/2 is 0), one traversal of every sample instead of two
+                        every = np.zeros((len(self.positions), 4, 3))
+                        every[:, 0] = irradiance[key]           # the thin rows are 0 there
+                        every[rows] += fields
+                        gatherers.append((wanted, "normal", profile_gather.Gatherer(
+                            self.positions, self.areas, every, self.sides, {key: self.luts[key]},
+                            outputs, method=self.method, n_queries=count), True))
+                        self.info.setdefault("thin_merged", []).append(key)
+                    else:
+                        gatherers.append((wanted, "normal", profile_gather.Gatherer(
+                            self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
+                            outputs, method=self.method, n_queries=count), True))
         thin_s = 0.0
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]

@@ -154,7 +154,8 @@ def test_the_far_side_weight_is_one_traversal_consistent_with_the_kernel_sum(mon
     alone is a tree approximation good to ~0.2 %, but where the far side takes a few hundredths of
     the kernel (single scattering through a 2-6 mm part) two separate traversals made b_i noise: the
     single-scattering exitance in red was 19 % RMS off the exact sums on this ellipsoid. Gathered in
-    one traversal (both the merged pass and the separate one) it is 1.1 % (red), within 2 %."""
+    one traversal (both the merged pass and the separate one) it is 1.1 % (red), within 2 %. The
+    same with a table's thin and thick samples gathered in one traversal (merged) or two."""
     from profiles import gather as G
     import core.prepass_gather as PG
     positions, normals, areas, thickness = _ellipsoid(20000)
@@ -174,9 +175,13 @@ def test_the_far_side_weight_is_one_traversal_consistent_with_the_kernel_sum(mon
 
     runs = {"merged": run()}
     assert runs["merged"].info.get("weights_merged")
+    # most samples thin: each table's thin and thick samples gathered in one traversal too
+    assert set(runs["merged"].info.get("thin_merged", ())) == {"sss1", "sss1_single"} & set(runs["merged"].thin)
+    assert runs["merged"].info["thin_merged"]
     monkeypatch.setattr(PG, "MERGE_THIN", 2.0)
     runs["separate"] = run()
     assert not runs["separate"].info.get("weights_merged")
+    assert not runs["separate"].info.get("thin_merged")
     monkeypatch.setattr(G, "ERROR_BOUND", 0.0)
     exact = run().results
     for name, gather in runs.items():
