@@ -288,36 +288,49 @@ class ComponentGather:
         irradiance = self.corrected_irradiance(by_table)
         # Σ B A: the power entering the object over π c, in the units of Σ V A over its surface.
         self.info["entering"] = [float(v) for v in (self.power * self.areas[:, None]).sum(axis=0)]
-        # One tree per table, built once and queried chunk by chunk (chunked results are identical
-        # to one call; rebuilding per chunk dominated the gather at 400k samples).
+        # The trees are built once and queried chunk by chunk (chunked results are identical to one
+        # call; rebuilding per chunk dominated the gather at 400k samples).
         gatherers = []
         if len(self.positions) and count:
-            for key, wanted in by_table.items():
-                outputs = [(key, side) for _component, side in wanted]
-                merged = key in self.thin and len(self.thin[key][0]) >= MERGE_THIN * len(self.positions)
-                if not merged:
-                    gatherers.append((wanted, None, profile_gather.Gatherer(
-                        self.positions, self.areas, irradiance[key], self.sides, {key: self.luts[key]},
-                        outputs, method=self.method, n_queries=count), False))
+            # the tables' (thick) gathers in one traversal: each table's irradiance a field, each output
+            # reading its own table's (the tree and the traversal shared: 2.2 -> 1.0 s for four tables
+            # at 126 k samples, tools/bench_gather.py's scene)
+            plain = [key for key in by_table
+                     if not (key in self.thin and len(self.thin[key][0]) >= MERGE_THIN * len(self.positions))]
+            if plain:
+                wanted = [pair for key in plain for pair in by_table[key]]
+                outputs = [(key, side) for key in plain for _component, side in by_table[key]]
+                gatherers.append((wanted, None, profile_gather.Gatherer(
+                    self.positions, self.areas, np.stack([irradiance[key] for key in plain], axis=1), self.sides,
+                    {key: self.luts[key] for key in plain}, outputs, method=self.method, n_queries=count,
+                    field_of=[plain.index(key) for key, _side in outputs]), False))
+            # the thin samples of a table in one traversal of four fields: (a + b)/2, then (a - b)/2 n_i,k
+            # read with the query normal's k. A table whose samples are mostly thin gathers every
+            # sample so (the thick ones ride in the first field: their (a + b)/2 is their power, their
+            # (a - b)/2 is 0), and all such tables share that traversal (four fields each).
+            merged = [key for key in by_table if key not in plain]
+            if merged:
+                every = np.zeros((len(self.positions), 4 * len(merged), 3))
+                for number, key in enumerate(merged):
+                    rows, even, odd = self.thin[key]
+                    every[:, 4 * number] = irradiance[key]          # the thin rows are 0 there
+                    every[rows, 4 * number] += even
+                    every[rows, 4 * number + 1:4 * number + 4] = odd[:, None, :] * self.normals[rows, :, None]
+                wanted = [pair for key in merged for pair in by_table[key]]
+                outputs = [(key, side) for key in merged for _component, side in by_table[key]]
+                gatherers.append((wanted, "normal", profile_gather.Gatherer(
+                    self.positions, self.areas, every, self.sides, {key: self.luts[key] for key in merged},
+                    outputs, method=self.method, n_queries=count, field_of=[4 * merged.index(key) for key, _ in outputs],
+                    span=4), True))
+                self.info["thin_merged"] = merged
+            for key in plain:
                 if key in self.thin:
-                    # the thin samples in one traversal of four fields: (a + b)/2, then (a - b)/2 n_i,k
-                    # read with the query normal's k
                     rows, even, odd = self.thin[key]
                     fields = np.stack([even] + [odd * self.normals[rows, k:k + 1] for k in range(3)], axis=1)
-                    if merged:
-                        # most samples thin: the thick ones ride in the first field (their (a + b)/2 is
-                        # their power, (a - b)/2 is 0), one traversal of every sample instead of two
-                        every = np.zeros((len(self.positions), 4, 3))
-                        every[:, 0] = irradiance[key]           # the thin rows are 0 there
-                        every[rows] += fields
-                        gatherers.append((wanted, "normal", profile_gather.Gatherer(
-                            self.positions, self.areas, every, self.sides, {key: self.luts[key]},
-                            outputs, method=self.method, n_queries=count), True))
-                        self.info.setdefault("thin_merged", []).append(key)
-                    else:
-                        gatherers.append((wanted, "normal", profile_gather.Gatherer(
-                            self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
-                            outputs, method=self.method, n_queries=count), True))
+                    gatherers.append((by_table[key], "normal", profile_gather.Gatherer(
+                        self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
+                        [(key, side) for _component, side in by_table[key]], method=self.method,
+                        n_queries=count), True))
         thin_s = 0.0
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]

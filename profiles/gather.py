@@ -32,13 +32,17 @@ FRONT, BACK = 0, 1
 
 
 def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="brute", chunk=256,
-           near_field="disk", **options):
+           near_field="disk", field_of=None, span=1, **options):
     """Exitance (M, len(outputs), 3) at ``queries`` for each output (lut_key, side).
 
     positions (N, 3), areas (N,), irradiance (N, 3), sides (N,) 0 = front / 1 = back,
     queries (M, 3), luts {key: profiles.LUT}, outputs [(lut_key, "front" | "back" | "all"), ...].
     irradiance may also be (N, F, 3): F fields of RGB values gathered in the one traversal (each
-    LUT value read once for all of them); the result is then (M, len(outputs), F, 3).
+    LUT value read once for all of them); the result is then (M, len(outputs), F, 3). With
+    ``field_of`` (one field index per output) output o reads only the ``span`` fields from
+    field_of[o] (the gathers of several tables, each its own irradiance, in one traversal: the
+    tree's geometry and the traversal shared): the result is (M, len(outputs), 3) for span 1, else
+    (M, len(outputs), span, 3).
 
     method: "brute" (exact O(N M) reference), "tree" (octree, profiles/octree.py) or "auto" (brute
     while N * M <= AUTO_BRUTE_PAIRS, else tree).
@@ -60,7 +64,7 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
     queries = _check_queries(queries)
     stats = options.pop("stats", None)
     g = Gatherer(positions, areas, irradiance, sides, luts, outputs, method=method, chunk=chunk,
-                 near_field=near_field, n_queries=queries.shape[0], **options)
+                 near_field=near_field, n_queries=queries.shape[0], field_of=field_of, span=span, **options)
     return g(queries, stats=stats)
 
 
@@ -74,7 +78,7 @@ class Gatherer:
     """
 
     def __init__(self, positions, areas, irradiance, sides, luts, outputs, method="auto", chunk=256,
-                 near_field="disk", n_queries=None, **options):
+                 near_field="disk", n_queries=None, field_of=None, span=1, **options):
         positions, areas, irradiance, sides = _check_samples(positions, areas, irradiance, sides)
         outputs = [tuple(o) for o in outputs]
         for key, side in outputs:
@@ -96,19 +100,46 @@ class Gatherer:
         self.method, self.near_field, self.outputs = method, near_field, outputs
         # F fields: one array of 3F channels (channel c reads the LUT's colour c % 3)
         self.fields = irradiance.shape[1] if irradiance.ndim == 3 else None
+        self.col0 = _first_columns(field_of, span, self.fields, len(outputs))
+        if field_of is not None:
+            self.fields = None if span == 1 else span
+        width = 3 * span if field_of is not None else None
         irradiance = irradiance.reshape(n, int(np.prod(irradiance.shape[1:])))
         self._samples = (positions, areas, irradiance, sides)
-        self._luts, self._chunk = luts, chunk
-        self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, **options) \
-            if method == "tree" else None
+        self._luts, self._chunk, self._width = luts, chunk, width
+        self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, self.col0, width,
+                           **options) if method == "tree" else None
 
     def __call__(self, queries, stats=None):
         queries = _check_queries(queries)
         if self._tree is None:
-            out = _brute(*self._samples, queries, self._luts, self.outputs, self._chunk, self.near_field)
+            positions, areas, irradiance, sides = self._samples
+            width = irradiance.shape[1] if self._width is None else self._width
+            out = np.zeros((queries.shape[0], len(self.outputs), width))
+            for c0 in np.unique(self.col0):          # the outputs reading the same columns together
+                pick = np.flatnonzero(self.col0 == c0)
+                out[:, pick] = _brute(positions, areas, irradiance[:, c0:c0 + width], sides, queries, self._luts,
+                                      [self.outputs[o] for o in pick], self._chunk, self.near_field)
         else:
             out = self._tree.query(queries, stats)
         return out if self.fields is None else out.reshape(out.shape[0], out.shape[1], self.fields, 3)
+
+
+def _first_columns(field_of, span, fields, n_outputs):
+    """(n_outputs,) int64: the first sample column each output reads (0 without field_of)."""
+    if field_of is None:
+        if span != 1:
+            raise ValueError("span: applies with field_of only")
+        return np.zeros(n_outputs, np.int64)
+    if fields is None:
+        raise ValueError("field_of: needs an (N, F, 3) irradiance (fields to pick from)")
+    first = np.asarray(field_of, np.int64).reshape(-1)
+    if first.shape != (n_outputs,):
+        raise ValueError("field_of: expected one field index per output")
+    span = int(span)
+    if span < 1 or np.any(first < 0) or np.any(first + span > fields):
+        raise ValueError(f"field_of: each output's fields [f, f + {span}) must lie within the {fields} fields")
+    return 3 * first
 
 
 def _check_samples(positions, areas, irradiance, sides):
@@ -146,8 +177,8 @@ def _check_queries(queries):
 class _Tree:
     """The octree side of a Gatherer: tree, LUT tables and output descriptors, built once."""
 
-    def __init__(self, positions, areas, irradiance, sides, luts, outputs, near_field, error_bound=None,
-                 leaf_size=None, parallel=None, use_numba=None):
+    def __init__(self, positions, areas, irradiance, sides, luts, outputs, near_field, col0, width=None,
+                 error_bound=None, leaf_size=None, parallel=None, use_numba=None):
 
         bound = ERROR_BOUND if error_bound is None else float(error_bound)
         if not (0.0 <= bound < 1.0):
@@ -156,7 +187,8 @@ class _Tree:
         if leaf_size < 1:
             raise ValueError("leaf_size: expected >= 1")
         self.n_out = len(outputs)
-        self.channels = irradiance.shape[1]
+        self.channels = irradiance.shape[1] if width is None else width      # output channels
+        self.col0 = col0
         self.empty = positions.shape[0] == 0 or not outputs
         self.bound, self.parallel, self.near_field = bound, parallel, near_field
         self.numba = HAVE_NUMBA if use_numba is None else (bool(use_numba) and HAVE_NUMBA)
@@ -193,14 +225,14 @@ class _Tree:
                 import numba as _nb
                 previous = _nb.set_parallel_chunksize(4)     # dynamic hand-out of 4 x 64 queries: shared cores
                 try:
-                    T._gather_parallel(queries, qorder, *args, out, counts, 64)
+                    T._gather_parallel(queries, qorder, *args, out, counts, self.col0, 64)
                 finally:
                     _nb.set_parallel_chunksize(previous)
             else:
-                T._gather_serial(queries, qorder, *args, out, counts)
+                T._gather_serial(queries, qorder, *args, out, counts, self.col0)
         else:
             T._gather_numpy(queries, qorder, tree, self.keys_luts, self.tab, self.n1s, self.scales, self.out_lut,
-                            self.out_mask, self.rfar, self.bound, self.near_field, out, counts)
+                            self.out_mask, self.rfar, self.bound, self.near_field, out, counts, self.col0)
         if stats is not None:
             stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]),
                          sample_pairs=int(counts[2]), n_nodes=tree.n_nodes,

@@ -414,8 +414,8 @@ def _energy_within(tab, n1, rmax, tots, li, r, c):
 
 
 @njit(inline="always")
-def _lookup_add(tab, n1, scale, li, r, b, a, acc, o):
-    """acc[o, :] += Rd_li(r) * (b[:] * a) (the arithmetic of profiles.lut_lookup)."""
+def _lookup_add(tab, n1, scale, li, r, b, a, acc, o, co):
+    """acc[o, :] += Rd_li(r) * (b[co:co + 3] * a) (the arithmetic of profiles.lut_lookup)."""
     u = math.sqrt(r) * scale
     if u >= n1:
         return
@@ -423,11 +423,11 @@ def _lookup_add(tab, n1, scale, li, r, b, a, acc, o):
     f = u - i
     for c in range(3):
         v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
-        acc[o, c] += v * (b[c] * a)
+        acc[o, c] += v * (b[co + c] * a)
 
 
 @njit(inline="always")
-def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o):
+def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o, co):
     """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar.
     A zero-area sample contributes exactly nothing (also at r = 0)."""
     u = math.sqrt(r) * scale
@@ -440,7 +440,7 @@ def _far_add(tab, n1, scale, li, r, rho, b, a, acc, o):
         v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
         g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
         g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
-        acc[o, c] += (v + q * (g2 + g1 / r)) * (b[c] * a)
+        acc[o, c] += (v + q * (g2 + g1 / r)) * (b[co + c] * a)
 
 
 @njit(inline="always")
@@ -461,7 +461,7 @@ def _disk_nodes(d, rho, gc, gs, gw, gbuf):
 
 
 @njit(inline="always")
-def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
+def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf, co):
     """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
     s0 = 0.0
     s1 = 0.0
@@ -481,16 +481,17 @@ def _disk_add(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
         s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
         s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
         s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
-    acc[o, 0] += s0 * b[0]
-    acc[o, 1] += s1 * b[1]
-    acc[o, 2] += s2 * b[2]
+    acc[o, 0] += s0 * b[co]
+    acc[o, 1] += s1 * b[co + 1]
+    acc[o, 2] += s2 * b[co + 2]
 
 
 @njit(inline="always")
-def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
+def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o, nc, co):
     """acc[o, :] += the node's sum by its expansion about the centroid to second order:
     W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)] + W qn (Rd'' + Rd'/d),
-    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point")."""
+    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point"); the row holds nc
+    sample columns, the output reads three from column co."""
     u = math.sqrt(d) * scale
     if u >= n1:
         return
@@ -503,8 +504,9 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
         v = tab[li, 0, i, c] + (tab[li, 0, i + 1, c] - tab[li, 0, i, c]) * f
         g1 = tab[li, 1, i, c] + (tab[li, 1, i + 1, c] - tab[li, 1, i, c]) * f
         g2 = tab[li, 2, i, c] + (tab[li, 2, i + 1, c] - tab[li, 2, i, c]) * f
-        udc = nd[NODE_W + 3 + 3 * c] * ux + nd[NODE_W + 4 + 3 * c] * uy + nd[NODE_W + 5 + 3 * c] * uz
-        val = nd[NODE_W + c] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
+        k = co + c
+        udc = nd[NODE_W + nc + 3 * k] * ux + nd[NODE_W + nc + 1 + 3 * k] * uy + nd[NODE_W + nc + 2 + 3 * k] * uz
+        val = nd[NODE_W + k] * (v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)) - g1 * udc
         acc[o, c] += val
 
 
@@ -513,23 +515,23 @@ def _node_add(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o):
 # (measured with tools/bench_gather.py: generic loops in the same inlined functions cost that).
 
 @njit(inline="always")
-def _lookup_add_f(tab, n1, scale, li, r, b, a, acc, o):
-    """acc[o, :] += Rd_li(r) * (b[:] * a) (the arithmetic of profiles.lut_lookup); channel c reads
-    the LUT's colour c % 3."""
+def _lookup_add_f(tab, n1, scale, li, r, b, a, acc, o, co):
+    """acc[o, c] += Rd_li(r) * (b[co + c] * a) (the arithmetic of profiles.lut_lookup); channel c
+    reads the LUT's colour c % 3."""
     u = math.sqrt(r) * scale
     if u >= n1:
         return
     i = int(u)
     f = u - i
-    nc = b.shape[0]
+    nc = acc.shape[1]
     for k in range(3):
         v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * f
         for c in range(k, nc, 3):
-            acc[o, c] += v * (b[c] * a)
+            acc[o, c] += v * (b[co + c] * a)
 
 
 @njit(inline="always")
-def _far_add_f(tab, n1, scale, li, r, rho, b, a, acc, o):
+def _far_add_f(tab, n1, scale, li, r, rho, b, a, acc, o, co):
     """acc[o, :] += A [Rd(r) + rho^2/8 (Rd''(r) + Rd'(r)/r)] * B: a sample disk seen from afar.
     A zero-area sample contributes exactly nothing (also at r = 0)."""
     u = math.sqrt(r) * scale
@@ -538,18 +540,18 @@ def _far_add_f(tab, n1, scale, li, r, rho, b, a, acc, o):
     i = int(u)
     f = u - i
     q = rho * rho * 0.125
-    nc = b.shape[0]
+    nc = acc.shape[1]
     for k in range(3):
         v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * f
         g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * f
         g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * f
         e = v + q * (g2 + g1 / r)
         for c in range(k, nc, 3):
-            acc[o, c] += e * (b[c] * a)
+            acc[o, c] += e * (b[co + c] * a)
 
 
 @njit(inline="always")
-def _disk_add_f(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
+def _disk_add_f(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf, co):
     """acc[o, :] += B * the integral of Rd(|x - y|) over the sample's disk (centre at distance d)."""
     s0 = 0.0
     s1 = 0.0
@@ -569,18 +571,18 @@ def _disk_add_f(tab, n1, scale, rmax, tots, li, d, rho, b, acc, o, nq, gbuf):
         s0 += wk * (tab[li, 0, i, 0] + (tab[li, 0, i + 1, 0] - tab[li, 0, i, 0]) * f)
         s1 += wk * (tab[li, 0, i, 1] + (tab[li, 0, i + 1, 1] - tab[li, 0, i, 1]) * f)
         s2 += wk * (tab[li, 0, i, 2] + (tab[li, 0, i + 1, 2] - tab[li, 0, i, 2]) * f)
-    for c in range(0, b.shape[0], 3):
-        acc[o, c] += s0 * b[c]
-        acc[o, c + 1] += s1 * b[c + 1]
-        acc[o, c + 2] += s2 * b[c + 2]
+    for c in range(0, acc.shape[1], 3):
+        acc[o, c] += s0 * b[co + c]
+        acc[o, c + 1] += s1 * b[co + c + 1]
+        acc[o, c + 2] += s2 * b[co + c + 2]
 
 
 @njit(inline="always")
-def _node_add_f(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o, nc):
+def _node_add_f(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o, nc, co):
     """acc[o, :] += the node's sum by its expansion about the centroid to second order:
     W Rd(d) - Rd'(d) u.D + W/2 [Rd''(d) u.S.u + Rd'(d)/d (tr S - u.S.u)] + W qn (Rd'' + Rd'/d),
-    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point"); nc channels,
-    channel c reading the LUT's colour c % 3."""
+    qn the weighted mean of rho^2/8 (near_field="disk") or 0 (near_field="point"); the row holds nc
+    sample columns, channel c reads column co + c and the LUT's colour c % 3."""
     u = math.sqrt(d) * scale
     if u >= n1:
         return
@@ -595,100 +597,15 @@ def _node_add_f(tab, n1, scale, li, d, ux, uy, uz, nd, qn, acc, o, nc):
         g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * f
         g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * f
         e = v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)
-        for c in range(k, nc, 3):
-            udc = nd[nd_d + 3 * c] * ux + nd[nd_d + 1 + 3 * c] * uy + nd[nd_d + 2 + 3 * c] * uz
-            acc[o, c] += nd[NODE_W + c] * e - g1 * udc
+        for c in range(k, acc.shape[1], 3):
+            j = co + c
+            udc = nd[nd_d + 3 * j] * ux + nd[nd_d + 1 + 3 * j] * uy + nd[nd_d + 2 + 3 * j] * uz
+            acc[o, c] += nd[NODE_W + j] * e - g1 * udc
 
 
 @njit
 def _traverse(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
-              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats):
-    n_out = out_lut.shape[0]
-    stack[0] = 0
-    smask[0] = 3
-    top = 1
-    while top > 0:
-        top -= 1
-        nid = stack[top]
-        mask = smask[top]
-        leaf = nodei[nid, 3] == 0
-        stats[0] += 1
-        open_mask = 0
-        leaf_mask = 0
-        for sd in range(2):
-            if (mask >> sd) & 1 == 0:
-                continue
-            row = nodei[nid, 4 + sd]
-            if row < 0:
-                continue
-            nd = rows[row]
-            rs = nd[NODE_R]
-            dx = x[0] - nd[NODE_C]
-            dy = x[1] - nd[NODE_C + 1]
-            dz = x[2] - nd[NODE_C + 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            d = math.sqrt(d2)
-            if d - rs > rfar[sd]:
-                continue
-            if leaf and (nodei[nid, 1] < LEAF_APPROX_MIN or rs * rs > bound * d2 or d2 == 0.0):
-                leaf_mask |= 1 << sd
-            elif rs * rs <= bound * d2 and d2 > 0.0:
-                stats[1] += 1
-                ux = dx / d
-                uy = dy / d
-                uz = dz / d
-                qn = nd[NODE_Q] if nf == 1 else 0.0
-                for o in range(n_out):
-                    if (out_mask[o] >> sd) & 1:
-                        li = out_lut[o]
-                        _node_add(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o)
-            else:
-                open_mask |= 1 << sd
-        if leaf_mask:
-            for j in range(nodei[nid, 0], nodei[nid, 0] + nodei[nid, 1]):
-                sd = side[j]
-                if (leaf_mask >> sd) & 1 == 0:
-                    continue
-                stats[2] += 1
-                dx = x[0] - pos[j, 0]
-                dy = x[1] - pos[j, 1]
-                dz = x[2] - pos[j, 2]
-                d = math.sqrt(dx * dx + dy * dy + dz * dz)
-                if nf == 1:
-                    if d < NEAR_K * rho[j]:
-                        nq = _disk_nodes(d, rho[j], gc, gs, gw, gbuf)
-                        for o in range(n_out):
-                            if (out_mask[o] >> sd) & 1:
-                                li = out_lut[o]
-                                _disk_add(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
-                                          nq, gbuf)
-                    else:
-                        for o in range(n_out):
-                            if (out_mask[o] >> sd) & 1:
-                                li = out_lut[o]
-                                _far_add(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o)
-                elif d < rho[j]:
-                    for o in range(n_out):
-                        if (out_mask[o] >> sd) & 1:
-                            li = out_lut[o]
-                            for c in range(3):
-                                acc[o, c] += _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c) * irr[j, c]
-                else:
-                    for o in range(n_out):
-                        if (out_mask[o] >> sd) & 1:
-                            li = out_lut[o]
-                            _lookup_add(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o)
-        if open_mask:
-            for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
-                stack[top] = k
-                smask[top] = open_mask
-                top += 1
-
-
-# the traversal of several fields: _traverse's decisions with the *_f helpers
-@njit
-def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
-              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats):
+              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats, col0):
     n_out = out_lut.shape[0]
     nc = irr.shape[1]
     stack[0] = 0
@@ -728,7 +645,95 @@ def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rma
                 for o in range(n_out):
                     if (out_mask[o] >> sd) & 1:
                         li = out_lut[o]
-                        _node_add_f(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o, nc)
+                        _node_add(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o, nc, col0[o])
+            else:
+                open_mask |= 1 << sd
+        if leaf_mask:
+            for j in range(nodei[nid, 0], nodei[nid, 0] + nodei[nid, 1]):
+                sd = side[j]
+                if (leaf_mask >> sd) & 1 == 0:
+                    continue
+                stats[2] += 1
+                dx = x[0] - pos[j, 0]
+                dy = x[1] - pos[j, 1]
+                dz = x[2] - pos[j, 2]
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if nf == 1:
+                    if d < NEAR_K * rho[j]:
+                        nq = _disk_nodes(d, rho[j], gc, gs, gw, gbuf)
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _disk_add(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
+                                          nq, gbuf, col0[o])
+                    else:
+                        for o in range(n_out):
+                            if (out_mask[o] >> sd) & 1:
+                                li = out_lut[o]
+                                _far_add(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o, col0[o])
+                elif d < rho[j]:
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1:
+                            li = out_lut[o]
+                            for c in range(3):
+                                acc[o, c] += (_energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c)
+                                              * irr[j, col0[o] + c])
+                else:
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1:
+                            li = out_lut[o]
+                            _lookup_add(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o, col0[o])
+        if open_mask:
+            for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
+                stack[top] = k
+                smask[top] = open_mask
+                top += 1
+
+
+# the traversal of several fields: _traverse's decisions with the *_f helpers
+@njit
+def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
+              rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats, col0):
+    n_out = out_lut.shape[0]
+    nc = irr.shape[1]
+    stack[0] = 0
+    smask[0] = 3
+    top = 1
+    while top > 0:
+        top -= 1
+        nid = stack[top]
+        mask = smask[top]
+        leaf = nodei[nid, 3] == 0
+        stats[0] += 1
+        open_mask = 0
+        leaf_mask = 0
+        for sd in range(2):
+            if (mask >> sd) & 1 == 0:
+                continue
+            row = nodei[nid, 4 + sd]
+            if row < 0:
+                continue
+            nd = rows[row]
+            rs = nd[NODE_R]
+            dx = x[0] - nd[NODE_C]
+            dy = x[1] - nd[NODE_C + 1]
+            dz = x[2] - nd[NODE_C + 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            d = math.sqrt(d2)
+            if d - rs > rfar[sd]:
+                continue
+            if leaf and (nodei[nid, 1] < LEAF_APPROX_MIN or rs * rs > bound * d2 or d2 == 0.0):
+                leaf_mask |= 1 << sd
+            elif rs * rs <= bound * d2 and d2 > 0.0:
+                stats[1] += 1
+                ux = dx / d
+                uy = dy / d
+                uz = dz / d
+                qn = nd[NODE_Q] if nf == 1 else 0.0
+                for o in range(n_out):
+                    if (out_mask[o] >> sd) & 1:
+                        li = out_lut[o]
+                        _node_add_f(tab, n1s[li], scales[li], li, d, ux, uy, uz, nd, qn, acc, o, nc, col0[o])
             else:
                 open_mask |= 1 << sd
         if leaf_mask:
@@ -748,23 +753,24 @@ def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rma
                             if (out_mask[o] >> sd) & 1:
                                 li = out_lut[o]
                                 _disk_add_f(tab, n1s[li], scales[li], rmaxs[li], tots, li, d, rho[j], irr[j], acc, o,
-                                          nq, gbuf)
+                                            nq, gbuf, col0[o])
                     else:
                         for o in range(n_out):
                             if (out_mask[o] >> sd) & 1:
                                 li = out_lut[o]
-                                _far_add_f(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o)
+                                _far_add_f(tab, n1s[li], scales[li], li, d, rho[j], irr[j], area[j], acc, o, col0[o])
                 elif d < rho[j]:
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
-                            for c in range(nc):
-                                acc[o, c] += _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c % 3) * irr[j, c]
+                            for c in range(acc.shape[1]):
+                                acc[o, c] += (_energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], c % 3)
+                                              * irr[j, col0[o] + c])
                 else:
                     for o in range(n_out):
                         if (out_mask[o] >> sd) & 1:
                             li = out_lut[o]
-                            _lookup_add_f(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o)
+                            _lookup_add_f(tab, n1s[li], scales[li], li, d, irr[j], area[j], acc, o, col0[o])
         if open_mask:
             for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
                 stack[top] = k
@@ -774,29 +780,29 @@ def _traverse_f(x, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rma
 
 @njit
 def _gather_serial(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                   out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats):
+                   out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, col0):
     stack = np.empty(STACK, np.int64)
     smask = np.empty(STACK, np.int64)
     gbuf = np.empty((2, gc.shape[0]))
     st = np.zeros(3, np.int64)
-    fields = irr.shape[1] != 3
+    fields = out.shape[2] != 3          # several fields per output (else three columns from col0)
     for k in range(qidx.shape[0]):
         q = qidx[k]
         if fields:
             _traverse_f(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
-                        out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+                        out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st, col0)
         else:
             _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut,
-                      out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+                      out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st, col0)
     for k in range(3):
         stats[k] += st[k]
 
 
 @njit(parallel=True)
 def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                     out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, block):
+                     out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, col0, block):
     nq = qidx.shape[0]
-    fields = irr.shape[1] != 3
+    fields = out.shape[2] != 3          # several fields per output (else three columns from col0)
     nblocks = (nq + block - 1) // block
     st_all = np.zeros((nblocks, 3), np.int64)
     for b in prange(nblocks):
@@ -808,10 +814,10 @@ def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab,
             q = qidx[k]
             if fields:
                 _traverse_f(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                            out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+                            out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st, col0)
             else:
                 _traverse(queries[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots,
-                          out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st)
+                          out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st, col0)
         for k in range(3):
             st_all[b, k] = st[k]
     for k in range(3):
@@ -882,12 +888,12 @@ def _accumulate(acc, q, values):
 
 
 def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask, rfar, bound, near_field, out,
-                  stats, chunk=1024):
+                  stats, col0, chunk=1024):
     n_out = out_lut.shape[0]
     nodei = tree.nodei
-    nc = tree.channels
+    nc = out.shape[2]                   # output channels: sample columns col0[o] ... col0[o] + nc - 1
     pick = colours(nc)
-    nd_d = node_dipole(nc)
+    nd_d = node_dipole(tree.channels)
     for q0 in range(0, qidx.shape[0], chunk):
         rows = qidx[q0:q0 + chunk]
         xq = queries[rows]
@@ -932,11 +938,11 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                             v, g1, g2 = _lookup_np(tab[li], n1s[li], scales[li], da, nrows=3)
                             val = np.empty((v.shape[0], nc))
                             for c in range(nc):
-                                k = pick[c]
-                                udc = (na[:, nd_d + 3 * c] * ux + na[:, nd_d + 1 + 3 * c] * uy
-                                       + na[:, nd_d + 2 + 3 * c] * uz)
+                                k, j = pick[c], col0[o] + c
+                                udc = (na[:, nd_d + 3 * j] * ux + na[:, nd_d + 1 + 3 * j] * uy
+                                       + na[:, nd_d + 2 + 3 * j] * uz)
                                 e = v[:, k] + 0.5 * (g2[:, k] * suu + g1[:, k] / da * (trs - suu)) + qn * (g2[:, k] + g1[:, k] / da)
-                                val[:, c] = na[:, NODE_W + c] * e - g1[:, k] * udc
+                                val[:, c] = na[:, NODE_W + j] * e - g1[:, k] * udc
                             _accumulate(acc[:, o], qa, val)
             lm = leaf_mask != 0
             if np.any(lm):
@@ -962,7 +968,8 @@ def _gather_numpy(queries, qidx, tree, luts, tab, n1s, scales, out_lut, out_mask
                     li = out_lut[o]
                     ju = j[use]
                     _accumulate(acc[:, o], pq[use], pair_np(tab[li], n1s[li], scales[li], luts[li], d[use],
-                                                            tree.rho[ju], tree.irr[ju], tree.area[ju], near_field))
+                                                            tree.rho[ju], tree.irr[ju, col0[o]:col0[o] + nc],
+                                                            tree.area[ju], near_field))
             om = open_mask != 0
             if not np.any(om):
                 break

@@ -383,3 +383,47 @@ def test_several_fields_in_one_traversal_are_the_separate_gathers(luts):
     np.testing.assert_allclose(point, alone_point, rtol=1e-10, atol=1e-12 * scale)
     with pytest.raises(ValueError, match="irradiance"):
         G.gather(pos, areas, fields[:, :, :2], sides, q, luts, OUTPUTS)
+
+
+def test_each_output_reading_its_own_field_is_its_own_gather(luts):
+    """field_of: output o reads only field field_of[o] (span 1) or the span fields from it: the
+    tables of one object, each with its own (energy-scaled) irradiance, gathered in one traversal.
+    Exactly the separate gathers for the brute force and bound 0, within the tree's error otherwise
+    (the tree's centroids weigh every field); the numpy tree, serial and parallel agree."""
+    pos, areas, irr, sides = sphere(2500)
+    rng = np.random.default_rng(9)
+    keys = list(dict.fromkeys(k for k, _ in OUTPUTS))
+    fields = np.stack([irr * rng.uniform(0.2, 2.0, irr.shape) for _ in keys], axis=1)      # one per table
+    field_of = [keys.index(k) for k, _ in OUTPUTS]
+    q = pos[::5] * 1.001
+    alone = np.stack([G.gather(pos, areas, fields[:, field_of[o]], sides, q, luts, [OUTPUTS[o]])[:, 0]
+                      for o in range(len(OUTPUTS))], axis=1)
+    scale = np.abs(alone).max()
+    brute = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, field_of=field_of)
+    assert brute.shape == (len(q), len(OUTPUTS), 3)
+    np.testing.assert_allclose(brute, alone, rtol=1e-12, atol=1e-13 * scale)
+    exact = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", error_bound=0.0, field_of=field_of)
+    np.testing.assert_allclose(exact, alone, rtol=1e-10, atol=1e-12 * scale)
+    tree = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", field_of=field_of)
+    assert np.abs(tree - alone).max() < 0.01 * scale
+    numpy_tree = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", use_numba=False, field_of=field_of)
+    np.testing.assert_allclose(numpy_tree, tree, rtol=1e-10, atol=1e-14 * scale)
+    serial = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", parallel=False, field_of=field_of)
+    parallel = G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, method="tree", parallel=True, field_of=field_of)
+    np.testing.assert_array_equal(serial, parallel)
+    # span 2: each output its two fields (the Thin Parts tables' groups of fields)
+    pairs = np.concatenate([fields, -0.5 * fields], axis=1)            # field f + len(keys): -f / 2
+    order = np.stack([pairs[:, i // 2 + (len(keys) if i % 2 else 0)] for i in range(2 * len(keys))], axis=1)
+    both = G.gather(pos, areas, order, sides, q, luts, OUTPUTS, method="tree", error_bound=0.0,
+                    field_of=[2 * f for f in field_of], span=2)
+    assert both.shape == (len(q), len(OUTPUTS), 2, 3)
+    np.testing.assert_allclose(both[:, :, 0], alone, rtol=1e-10, atol=1e-12 * scale)
+    np.testing.assert_allclose(both[:, :, 1], -0.5 * alone, rtol=1e-10, atol=1e-12 * scale)
+    for bad, kwargs in (("one field index per output", dict(field_of=field_of[:-1])),
+                        ("must lie within", dict(field_of=[len(keys)] * len(OUTPUTS))),
+                        ("must lie within", dict(field_of=field_of, span=len(keys) + 1)),
+                        ("applies with field_of only", dict(span=2))):
+        with pytest.raises(ValueError, match=bad):
+            G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, **kwargs)
+    with pytest.raises(ValueError, match="needs an"):
+        G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, field_of=[0] * len(OUTPUTS))

@@ -16,6 +16,8 @@ output array (which is the result) and the inputs.
 Usage: bench_gather.py [--sizes 10000,100000,1000000] [--sweep] [--docs] [--repeat 3]
 Prints a table and one JSON line; writes out/bench/gather.csv and out/bench/gather.png
 (--docs copies the PNG to docs/figures/gather_speed_accuracy.png).
+bench_gather.py --tables N [--repeat 3]: the prepass's final gather of the four tables on N samples,
+one Gatherer per table against one traversal for all (field_of), medians and their ratio.
 """
 import argparse
 import csv
@@ -133,12 +135,18 @@ def main():
     ap.add_argument("--leaf-size", type=int, default=None, help="samples per octree leaf (default: the octree's)")
     ap.add_argument("--prepass", type=int, default=0, metavar="N",
                     help="only: build a Gatherer on N samples, query 65536 of them in 2048-chunks and at once")
+    ap.add_argument("--tables", type=int, default=0, metavar="N",
+                    help="only: the four tables on N samples, one Gatherer per table against one traversal "
+                         "(field_of: each output its own table's irradiance), queried at every sample")
     a = ap.parse_args()
     global NEAR_FIELD, LEAF_SIZE
     NEAR_FIELD, LEAF_SIZE = a.near_field, a.leaf_size
     luts, outputs = layers()
     if a.prepass:
         prepass_use(a.prepass, luts, outputs)
+        return
+    if a.tables:
+        tables_use(a.tables, luts, outputs, a.repeat)
         return
     rng = np.random.default_rng(7)
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=True)     # compile
@@ -218,6 +226,47 @@ def prepass_use(n, luts, outputs):
     print(f"N = {n}: Gatherer build {t_build:.2f} s; 65536 queries in 2048-chunks (serial) {t_chunks:.2f} s, "
           f"in one call (parallel) {t_one:.2f} s; identical: {bool(np.array_equal(parts, whole))}; "
           f"load average {os.getloadavg()[0]:.2f}")
+
+
+def tables_use(n, luts, outputs, repeat):
+    """The prepass's final gather: each table (layer) its own energy-scaled irradiance. One Gatherer
+    per table (a tree and a traversal each) against one Gatherer reading each output's own table's
+    field (field_of): build + query at every sample, the rounds interleaved, medians."""
+    pos, areas, irr, sides = scene(n)
+    keys = list(dict.fromkeys(k for k, _ in outputs))
+    rng = np.random.default_rng(3)
+    power = np.stack([irr * rng.uniform(0.8, 1.2, irr.shape) for _ in keys], axis=1)     # per-table scales
+    field_of = [keys.index(k) for k, _ in outputs]
+
+    def separate(p, q):
+        return [G.Gatherer(p, areas[:len(p)], power[:len(p), t], sides[:len(p)], {k: luts[k]},
+                           [o for o in outputs if o[0] == k], method="tree")(q) for t, k in enumerate(keys)]
+
+    def together(p, q):
+        return G.Gatherer(p, areas[:len(p)], power[:len(p)], sides[:len(p)], luts, outputs, method="tree",
+                          field_of=field_of)(q)
+
+    separate(pos[:3000], pos[:3000])              # compile
+    together(pos[:3000], pos[:3000])
+    times = {"per table": [], "one traversal": []}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        apart = separate(pos, pos)
+        times["per table"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        one = together(pos, pos)
+        times["one traversal"].append(time.perf_counter() - t0)
+    apart = np.concatenate(apart, axis=1)
+    order = [o for k in keys for o in range(len(outputs)) if outputs[o][0] == k]
+    diff = float(np.abs(one[:, order] - apart).max() / np.abs(apart).max())
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    print(f"N = {n}, {len(keys)} tables, {len(outputs)} outputs, queries at every sample, {repeat} rounds:")
+    for k, v in med.items():
+        print(f"  {k}: median {v:.2f} s (build + query)")
+    print(f"  ratio {med['per table'] / med['one traversal']:.2f}; largest difference {diff:.1e} of the "
+          f"largest value (the trees' approximations differ); load average {os.getloadavg()[0]:.2f}")
+    print(json.dumps({"bench": "gather_tables", "n": n, **{k.replace(" ", "_") + "_s": v for k, v in med.items()},
+                      "max_rel_diff": diff}))
 
 
 def plane_table():
