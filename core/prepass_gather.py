@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from . import prepass_math as pm
-from ._physics import gather as profile_gather, slab
+from ._physics import gather as profile_gather, oblique, slab
 from .contract import COMPONENT_SOURCE, SINGLE_TABLE
 
 QUERY_CHUNK = 2048      # queries per Gatherer call: chunked results equal one call; progress per chunk
@@ -52,7 +52,7 @@ class ComponentGather:
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
                  quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
-                 query_normals=None, thickness=None, media=None):
+                 query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=()):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
@@ -77,6 +77,11 @@ class ComponentGather:
         # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
         # texture); the energy cap and the quadrature factors stay those of the geometry.
         self.entry_scale = {key: np.asarray(value, np.float64)[keep] for key, value in (entry_scale or {}).items()}
+        # Oblique Light: (N, 3) each sample's mean incident cosine (outside); its light is raised by
+        # what the table's medium reflects more at that incidence than under the normal beam.
+        self.incidence = None if incidence is None else np.asarray(incidence, np.float64)[keep]
+        # the tables whose factor is normalised to uniform light (artist input: its colour holds)
+        self.incidence_diffuse = set(incidence_diffuse)
         self.luts, self.components = luts, list(components)
         self.conserve_energy, self.quadrature, self.method = conserve_energy, quadrature, method
         self.results = {}
@@ -149,6 +154,8 @@ class ComponentGather:
                 self.info["normal_weights_s"] = time.perf_counter() - normals_start
         for number, key in enumerate(by_table):
             power = self.power * self.entry_scale[key] if key in self.entry_scale else self.power
+            if self.incidence is not None:
+                power = power * self._oblique(key)
             if weights is not None:
                 lattice = self._lattice(self.luts[key]) if self.quadrature else None
                 scale = pm.energy_scale(weights[:, number], self.luts[key].total, lattice)
@@ -164,6 +171,28 @@ class ComponentGather:
         if self.thickness is not None:
             self.info["thin_fraction"] = {k: float(len(v[0]) / max(1, len(self.positions))) for k, v in self.thin.items()}
         self.info["energy_s"] = time.perf_counter() - start
+        return out
+
+    def _oblique(self, key):
+        """(N, 3) the table's oblique-incidence factor at each sample's incidence (profiles.oblique):
+        single scattering's for the single-scattering table (its g), diffusion's for the others."""
+        medium = self.medium(key)
+        sigma_a, sigma_s_prime = np.asarray(medium[0], np.float64), np.asarray(medium[1], np.float64)
+        single = key == SINGLE_TABLE or self.luts[key].model == "single"
+        diffuse = key in self.incidence_diffuse
+        out = np.empty_like(self.incidence)
+        for c in range(3):
+            if single:
+                f = oblique.factors("single", self.incidence[:, c], medium[2], diffuse=diffuse,
+                                    g=np.broadcast_to(medium[3] if len(medium) > 3 else 0.0, (3,))[c])
+            else:
+                total = sigma_a[c] + sigma_s_prime[c]
+                f = oblique.factors("multiple", self.incidence[:, c], medium[2], diffuse=diffuse,
+                                    alpha_prime=[sigma_s_prime[c] / total if total > 0 else 0.0])
+            out[:, c] = f[:, 0]
+        weight = self.power * self.areas[:, None]
+        self.info.setdefault("oblique_factor", {})[key] = [float(v) for v in (
+            (out * weight).sum(axis=0) / np.maximum(weight.sum(axis=0), 1e-300))]
         return out
 
     def _slab_factors(self, by_table):

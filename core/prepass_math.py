@@ -318,3 +318,12 @@ def lattice_factor(lut, spacing, max_cells=300, gather=None):
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where(total > 0, value / np.where(total > 0, total, 1.0), 1.0)
     return np.where(np.isfinite(f) & (f > 0), f, 1.0)
+
+
+def incidence_cosine(irradiance, incidence):
+    """(samples, 3) the mean incident cosine per sample and colour: B / 2T of the irradiance bake
+    B and the incidence bake T (swiss_sss_addon.prepass_bake._bake_incidence); 1 (the normal beam,
+    no correction) where either bake saw no light."""
+    b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
+    lit = (b > 1e-12) & (t > 1e-12)
+    return np.clip(np.where(lit, b / np.where(lit, 2.0 * t, 1.0), 1.0), 0.0, 1.0)

@@ -62,6 +62,9 @@ def prepass_hash(settings):
     # without it (off, or before the setting existed) are stale where it is on.
     if settings.get("thin_parts"):
         parts.append("thin_parts")
+    # Oblique Light (each sample's light raised for its incidence, profiles.oblique): another gather.
+    if settings.get("oblique_light"):
+        parts.append("oblique_light")
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()
 
 

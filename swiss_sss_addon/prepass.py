@@ -71,7 +71,7 @@ class _Part:
         self.vertices = None        # the evaluated vertices it is gathered at (None: every vertex)
         self.first = self.count = 0  # its rows in the object's queries
         self.areas = None
-        self.media = None           # {table key: (sigma_a, sigma_s', eta)} with Thin Parts on
+        self.media = None           # {table key: (sigma_a, sigma_s', eta[, g])} with Thin Parts or Oblique Light on
 
 
 class _Item:
@@ -95,6 +95,7 @@ class _Item:
         self.info = {}
         self.names = list(self.components)   # what it writes: the components, then each light group's share
         self.group_irradiance = {}           # {light group: (samples, 3)} its bake
+        self.incidence = None                # Oblique Light: (samples, 3) the incidence bake (T)
 
     @property
     def material(self):
@@ -119,6 +120,12 @@ def entry_scale(part):
             if table_key == layer_key or table_key.startswith(layer_key + "_"):
                 out[table_key] = factor
     return out
+
+
+def artist_tables(settings, luts):
+    """The table keys of the artist-input layers (Oblique Light keeps their colour under uniform light)."""
+    return [key for key in luts
+            if settings["sss1" if key == SINGLE_TABLE else key]["input_mode"] != "PHYSICAL"]
 
 
 def table_media(settings, luts):
@@ -285,8 +292,8 @@ class PrepassJob:
                     tables[part.material.name] = material_luts(part.material, part.settings)
                     yield self._progress("tables of {}".format(part.material.name))
                 part.luts = tables[part.material.name]
-                if part.settings["thin_parts"]:
-                    # the media of the diffusion tables: their slab factors (core.prepass_gather)
+                if part.settings["thin_parts"] or part.settings["oblique_light"]:
+                    # the media of the tables: their slab factors and oblique factors (core.prepass_gather)
                     part.media = table_media(part.settings, part.luts)
 
     def _step_samples(self):
@@ -334,7 +341,8 @@ class PrepassJob:
         if pending:
             start = time.perf_counter()
             prepass_bake.bake_irradiance(self.context, pending, self.items, self.samples, self.albedo, self._restore,
-                                         self.light_groups)
+                                         self.light_groups, incidence=any(part.settings["oblique_light"]
+                                                                          for item in pending for part in item.parts))
             for item in pending:
                 item.info["bake_s"] = (time.perf_counter() - start) / len(pending)
         self._done += 1
@@ -346,6 +354,9 @@ class PrepassJob:
                 item.results = {c: np.zeros((len(item.query_positions), 3)) for c in item.names}
                 # The whole light, then each light group's (its own bake, the same gather).
                 sources = [(None, item.irradiance)] + [(g, item.group_irradiance[g]) for g in self.light_groups]
+                # Oblique Light: the mean incident cosine of the whole light (the light groups' shares
+                # take the same factor, so they still sum to the whole)
+                cosine = None if item.incidence is None else pm.incidence_cosine(item.irradiance, item.incidence)
                 for part in item.parts:
                     # The part's areas count its own faces only: a sample of another material's faces
                     # carries none and is left out (light does not cross a material boundary).
@@ -362,7 +373,9 @@ class PrepassJob:
                                                  normals=item.normals if thin else None,
                                                  query_normals=item.query_normals[rows] if thin else None,
                                                  thickness=item.thickness if thin else None,
-                                                 media=part.media if thin else None)
+                                                 media=part.media,
+                                                 incidence=cosine if part.settings["oblique_light"] else None,
+                                                 incidence_diffuse=artist_tables(part.settings, part.luts))
                         label = item.obj.name if group is None else "{} (light group {})".format(item.obj.name, group)
                         for fraction in gather.steps():
                             yield self._progress("gathering {} {:.0%}".format(label, fraction), fraction)

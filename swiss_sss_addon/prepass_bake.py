@@ -21,10 +21,14 @@ from .tables import material_luts
 
 LAMBERT_NODE = "SwissSSS prepass Lambert"
 EMISSION_NODE = "SwissSSS prepass map"
+TOON_NODE = "SwissSSS prepass incidence"
 MAP_ATTRIBUTE = "swiss_sss_prepass_map_{}"      # + layer key: the Scatter Map at the samples
 
 
 BAKE_SEED = 0
+# The incidence bake (Oblique Light) takes a quarter of the irradiance bake's samples: its value
+# only sets the mean incident cosine, which the gather smooths over the profile (docs/accuracy.md §8).
+INCIDENCE_SAMPLES_DIVISOR = 4
 
 
 def _bake_diffuse(context, scene, view_layer, temps, what):
@@ -36,9 +40,10 @@ def _bake_diffuse(context, scene, view_layer, temps, what):
         raise SwissSSSError("{} did not finish ({})".format(what, result))
 
 
-def bake_irradiance(context, items, all_items, samples, albedo, restore, light_groups=()):
+def bake_irradiance(context, items, all_items, samples, albedo, restore, light_groups=(), incidence=False):
     """Bake ``items`` (those not read from the cache); ``all_items`` are hidden from rendering.
-    Then once per light group in ``light_groups``, into ``item.group_irradiance[group]``."""
+    Then once per light group in ``light_groups``, into ``item.group_irradiance[group]``; with
+    ``incidence``, the bake of the incident radiance without the cosine (``item.incidence``)."""
     scene, view_layer = context.scene, context.view_layer
     for item in items:
         scene.collection.objects.link(item.temp)
@@ -77,6 +82,8 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore, light_g
             _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of light group {!r}".format(group))
         for item in items:
             item.group_irradiance[group] = _read(item.temp.data, item.bake_attribute)
+    if incidence:
+        _bake_incidence(context, scene, view_layer, temps, items, samples, restore)
     for layer_key in LAYERS:
         mapped = [(item, part) for item in items for part in item.parts if layer_key in part.maps]
         if mapped:
@@ -88,6 +95,41 @@ def _read(mesh, name):
     values = np.empty(len(attribute.data) * 4, np.float32)
     attribute.data.foreach_get("color", values)
     return pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
+
+
+def _bake_incidence(context, scene, view_layer, temps, items, samples, restore):
+    """Oblique Light: the same DIFFUSE bake with every S(wi)SS material a Toon diffuse of size 1 and
+    smooth 0 (Cycles evaluates it as a constant over the hemisphere, without the cosine): T =
+    ∫ L dω / 2π against the irradiance bake's B = ∫ L cos dω / π, so B / 2T is the mean incident
+    cosine (the harmonic mean over the light; exact for one direction), ``prepass_math.incidence_cosine``."""
+    for material in scene_materials(scene):
+        tree = material.node_tree
+        lambert = tree.nodes.get(LAMBERT_NODE)
+        output = compat.material_output_node(tree)
+        if lambert is None or output is None:
+            continue
+        toon = tree.nodes.new("ShaderNodeBsdfToon")
+        toon.name = toon.label = TOON_NODE
+        toon.component = 'DIFFUSE'
+        compat.socket(toon.inputs, "Size").default_value = 1.0
+        compat.socket(toon.inputs, "Smooth").default_value = 0.0
+        compat.socket(toon.inputs, "Color").default_value = compat.socket(lambert.inputs, "Color").default_value
+        tree.links.new(toon.outputs[0], compat.socket(output.inputs, "Surface"))
+        restore.append(lambda material=material, node_name=toon.name: _remove_node(material, node_name))
+    kept = scene.cycles.samples
+    scene.cycles.samples = max(1, samples // INCIDENCE_SAMPLES_DIVISOR)
+    try:
+        _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of the incident light (Oblique Light)")
+    finally:
+        scene.cycles.samples = kept
+    for item in items:
+        item.incidence = _read(item.temp.data, item.bake_attribute)
+    for material in scene_materials(scene):       # the Lambert stand-ins again
+        _remove_node(material, TOON_NODE)
+        lambert = material.node_tree.nodes.get(LAMBERT_NODE)
+        output = compat.material_output_node(material.node_tree)
+        if lambert is not None and output is not None:
+            material.node_tree.links.new(lambert.outputs[0], compat.socket(output.inputs, "Surface"))
 
 
 def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore):

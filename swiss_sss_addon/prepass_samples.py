@@ -236,6 +236,8 @@ def thin_reach(parts):
     (beyond, every part is thick)."""
     reach = 0.0
     for part in parts:
+        if not part.settings["thin_parts"]:
+            continue
         for key, medium in (part.media or {}).items():
             if key != SINGLE_TABLE:      # single scattering reaches less far than diffusion
                 reach = max(reach, float(np.max(slab.thin_limit(medium[0], medium[1], medium[2], THIN_FRACTION))))

@@ -130,6 +130,12 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         description="Measure each sample's thickness (a ray inward) and let thin parts (ears, nostrils, fingers) "
                     "transmit the light that enters their far side, as a finite slab does, instead of a "
                     "semi-infinite medium's reflection (docs/accuracy.md)")
+    oblique_light: BoolProperty(
+        name="Oblique Light", default=plain_settings.DEFAULTS["oblique_light"], update=_changed,
+        description="Bake the incident light's mean angle too (a second, quarter-sample bake) and raise each "
+                    "sample's light by what a medium reflects more under oblique than under normal "
+                    "incidence (single scattering most: up to 1.5x at 60 degrees), as measured against Monte "
+                    "Carlo (docs/accuracy.md)")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

@@ -7,7 +7,8 @@ gets an S(wi)SS material of the same medium: physical input on the basic layer (
 g of gen_truth_scenes.MEDIA, in 1/m), IOR 1 (the truth is index-matched), front, back and single
 scattering at weight 1, the other layers, the diffuse and both speculars off. Then Bake Prepass
 (--prepass-samples) and a render at the truth's size and samples, for each --models and each
---thin-parts setting (the material's Thin Parts: off, on). The meshes are first split until no
+--thin-parts setting (the material's Thin Parts: off, on) and each --oblique-light setting (the
+material's Oblique Light, off, on; default on, as the material). The meshes are first split until no
 edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
 and S(wi)SS's results live at the vertices.
 
@@ -32,7 +33,8 @@ Usage: bench_accuracy.py --slab-ratios
        bench_accuracy.py --oblique
        bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
-                         [--thin-parts off,on] [--prepass-samples 16] [--edge 1] [--truth tests/data/truth] [--out out/bench]
+                         [--thin-parts off,on] [--oblique-light on] [--prepass-samples 16] [--edge 1]
+                         [--truth tests/data/truth] [--out out/bench]
 """
 import argparse
 import json
@@ -77,9 +79,9 @@ def regions(kind, alpha):
     return out
 
 
-def swiss_settings(medium, model, thin_parts=False):
+def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
     sigma_s, sigma_a, g = truth.MEDIA[medium]
-    return {"ior": 1.0, "thin_parts": bool(thin_parts), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+    return {"ior": 1.0, "thin_parts": bool(thin_parts), "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
             "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
                      "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
                      "back_weight": 1.0, "single_weight": 1.0},
@@ -179,6 +181,8 @@ def main(argv=None):
     parser.add_argument("--scenes", default=",".join(truth.SCENES))
     parser.add_argument("--media", default=",".join(truth.MEDIA))
     parser.add_argument("--models", default=",".join(MODELS))
+    parser.add_argument("--oblique-light", default="on",
+                        help="the Oblique Light setting to measure with: off, on or both (off,on)")
     parser.add_argument("--thin-parts", default="off,on",
                         help="the Thin Parts setting to measure with: off, on or both (off,on)")
     parser.add_argument("--prepass-samples", type=int, default=16)
@@ -220,10 +224,11 @@ def main(argv=None):
         return 0
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
     thin_options = [v for v in args.thin_parts.split(",") if v]
+    oblique_options = [v for v in args.oblique_light.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
-        [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on")]
-    if bad or not (scenes and media and models and thin_options):
-        parser.error("unknown scene, medium, model or thin-parts option: " + (", ".join(bad) or "(none)"))
+        [m for m in models if m not in MODELS] + [v for v in thin_options + oblique_options if v not in ("off", "on")]
+    if bad or not (scenes and media and models and thin_options and oblique_options):
+        parser.error("unknown scene, medium, model, thin-parts or oblique-light option: " + (", ".join(bad) or "(none)"))
     import bpy
     enabled = demo.enable_extension(bpy)
     os.makedirs(args.out, exist_ok=True)
@@ -240,7 +245,7 @@ def main(argv=None):
                     mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     alpha = data["alpha"]
-                for model, thin in ((m, t) for m in models for t in thin_options):
+                for model, thin, oblique in ((m, t, o) for m in models for t in thin_options for o in oblique_options):
                     sigma_s, sigma_a, g = truth.MEDIA[medium]
                     scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
                     scene.swiss_sss.plain_renders = 'OFF'      # the results made just before the render
@@ -250,7 +255,8 @@ def main(argv=None):
                         for obj in [o for o in scene.objects if o.type == 'MESH']:
                             densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
-                    material = api.setup_material(first, settings=swiss_settings(medium, model, thin == "on"))
+                    material = api.setup_material(first, settings=swiss_settings(medium, model, thin == "on",
+                                                                                  oblique == "on"))
                     for obj in scene.objects:
                         if obj.type == 'MESH' and obj is not first:
                             obj.data.materials.append(material)
@@ -266,7 +272,7 @@ def main(argv=None):
                             continue
                         rmse, clean, ratio = errors(image, mean, diff, mask)
                         rows.append({"scene": kind, "medium": medium, "model": model, "thin_parts": thin,
-                                     "region": region,
+                                     "oblique_light": oblique, "region": region,
                                      "pixels": int(mask.sum()), "rel_rmse": round(rmse, 4),
                                      "rel_rmse_noise_free": round(clean, 4), "ratio_r": round(float(ratio[0]), 3),
                                      "ratio_g": round(float(ratio[1]), 3), "ratio_b": round(float(ratio[2]), 3),
@@ -275,7 +281,7 @@ def main(argv=None):
     finally:
         demo.disable_extension(bpy, enabled)
     columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("thin_parts", "thin parts"),
-               ("region", "region"),
+               ("oblique_light", "oblique light"), ("region", "region"),
                ("pixels", "pixels"), ("rel_rmse", "rel. RMSE"), ("rel_rmse_noise_free", "without truth noise"),
                ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s"),
                ("render_s", "render s")]
@@ -298,6 +304,10 @@ def chart_points(rows):
     frame = prepass + render of one scene; the error is each region's relative RMSE without the
     truth's noise, combined as the root mean square over the class's regions."""
     out = {}
+    # one point per model and Thin Parts option, at the material's Oblique Light (on; rows made
+    # before the setting existed have none: they were without it)
+    oblique = {r.get("oblique_light", "off") for r in rows}
+    rows = [r for r in rows if r.get("oblique_light", "off") == ("on" if "on" in oblique else "off")]
     for medium in sorted({r["medium"] for r in rows}):
         mine = [r for r in rows if r["medium"] == medium]
         for key in sorted({(r["model"], r["thin_parts"]) for r in mine}):

@@ -123,6 +123,7 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         layout.prop(settings, "auto_tolerance")
         layout.prop(settings, "near_source")
         layout.prop(settings, "thin_parts")
+        layout.prop(settings, "oblique_light")
 
 
 def _draw_layer(layout, layer, basic):
