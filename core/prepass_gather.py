@@ -78,8 +78,18 @@ class ComponentGather:
         # texture); the energy cap and the quadrature factors stay those of the geometry.
         self.entry_scale = {key: np.asarray(value, np.float64)[keep] for key, value in (entry_scale or {}).items()}
         # Oblique Light: (N, 3) each sample's mean incident cosine (outside); its light is raised by
-        # what the table's medium reflects more at that incidence than under the normal beam.
-        self.incidence = None if incidence is None else np.asarray(incidence, np.float64)[keep]
+        # what the table's medium reflects more at that incidence than under the normal beam. Or a
+        # list of (share, cosine) pairs, (N, 3) each, the shares of the light summing to 1: the light
+        # of several sources (light groups) each at its own incidence, so that the whole light's
+        # result is the sum of the sources' results (the factor is not linear in the cosine).
+        if incidence is None:
+            self.incidence = None
+        elif isinstance(incidence, (list, tuple)):
+            self.incidence = [(np.asarray(share, np.float64)[keep], np.asarray(mu, np.float64)[keep])
+                              for share, mu in incidence]
+        else:
+            self.incidence = [(np.ones_like(np.asarray(incidence, np.float64)[keep]),
+                               np.asarray(incidence, np.float64)[keep])]
         # the tables whose factor is normalised to uniform light (artist input: its colour holds)
         self.incidence_diffuse = set(incidence_diffuse)
         self.luts, self.components = luts, list(components)
@@ -168,6 +178,11 @@ class ComponentGather:
             else:
                 out[key] = power
         self.info["energy_capped_fraction"] = capped
+        if self.incidence is not None and len(self.positions):
+            weight = self.power * self.areas[:, None]        # the light's mean incident cosine
+            mean = sum(share * mu for share, mu in self.incidence)
+            self.info["incidence_mean"] = [float(v) for v in (mean * weight).sum(axis=0) /
+                                           np.maximum(weight.sum(axis=0), 1e-300)]
         if self.thickness is not None:
             self.info["thin_fraction"] = {k: float(len(v[0]) / max(1, len(self.positions))) for k, v in self.thin.items()}
         self.info["energy_s"] = time.perf_counter() - start
@@ -180,16 +195,17 @@ class ComponentGather:
         sigma_a, sigma_s_prime = np.asarray(medium[0], np.float64), np.asarray(medium[1], np.float64)
         single = key == SINGLE_TABLE or self.luts[key].model == "single"
         diffuse = key in self.incidence_diffuse
-        out = np.empty_like(self.incidence)
-        for c in range(3):
-            if single:
-                f = oblique.factors("single", self.incidence[:, c], medium[2], diffuse=diffuse,
-                                    g=np.broadcast_to(medium[3] if len(medium) > 3 else 0.0, (3,))[c])
-            else:
-                total = sigma_a[c] + sigma_s_prime[c]
-                f = oblique.factors("multiple", self.incidence[:, c], medium[2], diffuse=diffuse,
-                                    alpha_prime=[sigma_s_prime[c] / total if total > 0 else 0.0])
-            out[:, c] = f[:, 0]
+        out = np.zeros((len(self.positions), 3))
+        for share, mu in self.incidence:
+            for c in range(3):
+                if single:
+                    f = oblique.factors("single", mu[:, c], medium[2], diffuse=diffuse,
+                                        g=np.broadcast_to(medium[3] if len(medium) > 3 else 0.0, (3,))[c])
+                else:
+                    total = sigma_a[c] + sigma_s_prime[c]
+                    f = oblique.factors("multiple", mu[:, c], medium[2], diffuse=diffuse,
+                                        alpha_prime=[sigma_s_prime[c] / total if total > 0 else 0.0])
+                out[:, c] += share[:, c] * f[:, 0]
         weight = self.power * self.areas[:, None]
         self.info.setdefault("oblique_factor", {})[key] = [float(v) for v in (
             (out * weight).sum(axis=0) / np.maximum(weight.sum(axis=0), 1e-300))]

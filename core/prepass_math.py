@@ -320,6 +320,22 @@ def lattice_factor(lut, spacing, max_cells=300, gather=None):
     return np.where(np.isfinite(f) & (f > 0), f, 1.0)
 
 
+def incidence_shares(irradiance, incidence, groups):
+    """Oblique Light with light groups: [(share, cosine)] of the whole light, one pair per group
+    (its bakes B_g, T_g from ``groups`` = [(B_g, T_g)]) and one for the light in no group (B - Σ B_g,
+    T - Σ T_g), each share its part of the light (summing to 1): the whole light's factor is then the
+    groups' factors and the rest's, so its result is their results' sum (core.prepass_gather)."""
+    b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
+    parts = [(np.asarray(bg, np.float64), np.asarray(tg, np.float64)) for bg, tg in groups]
+    rest_b = np.maximum(b - sum(p[0] for p in parts), 0.0) if parts else b
+    rest_t = np.maximum(t - sum(p[1] for p in parts), 0.0) if parts else t
+    parts.append((rest_b, rest_t))
+    whole = sum(p[0] for p in parts)
+    lit = whole > 0
+    return [(np.where(lit, bg / np.where(lit, whole, 1.0), 1.0 / len(parts)), incidence_cosine(bg, tg))
+            for bg, tg in parts]
+
+
 def incidence_cosine(irradiance, incidence):
     """(samples, 3) the mean incident cosine per sample and colour: B / 2T of the irradiance bake
     B and the incidence bake T (swiss_sss_addon.prepass_bake._bake_incidence); 1 (the normal beam,

@@ -96,6 +96,7 @@ class _Item:
         self.names = list(self.components)   # what it writes: the components, then each light group's share
         self.group_irradiance = {}           # {light group: (samples, 3)} its bake
         self.incidence = None                # Oblique Light: (samples, 3) the incidence bake (T)
+        self.group_incidence = {}            # {light group: (samples, 3)} its incidence bake
 
     @property
     def material(self):
@@ -354,9 +355,15 @@ class PrepassJob:
                 item.results = {c: np.zeros((len(item.query_positions), 3)) for c in item.names}
                 # The whole light, then each light group's (its own bake, the same gather).
                 sources = [(None, item.irradiance)] + [(g, item.group_irradiance[g]) for g in self.light_groups]
-                # Oblique Light: the mean incident cosine of the whole light (the light groups' shares
-                # take the same factor, so they still sum to the whole)
-                cosine = None if item.incidence is None else pm.incidence_cosine(item.irradiance, item.incidence)
+                # Oblique Light: the mean incident cosine of each source's own light (a light group's
+                # share is the prepass with only its lights), the whole light's as its groups' and the
+                # rest's (so the groups' results and the rest's sum to the whole)
+                cosines = {}
+                if item.incidence is not None:
+                    cosines[None] = pm.incidence_shares(item.irradiance, item.incidence, [
+                        (item.group_irradiance[g], item.group_incidence[g]) for g in self.light_groups])
+                    for g in self.light_groups:
+                        cosines[g] = pm.incidence_cosine(item.group_irradiance[g], item.group_incidence[g])
                 for part in item.parts:
                     # The part's areas count its own faces only: a sample of another material's faces
                     # carries none and is left out (light does not cross a material boundary).
@@ -374,7 +381,7 @@ class PrepassJob:
                                                  query_normals=item.query_normals[rows] if thin else None,
                                                  thickness=item.thickness if thin else None,
                                                  media=part.media,
-                                                 incidence=cosine if part.settings["oblique_light"] else None,
+                                                 incidence=cosines.get(group) if part.settings["oblique_light"] else None,
                                                  incidence_diffuse=artist_tables(part.settings, part.luts))
                         label = item.obj.name if group is None else "{} (light group {})".format(item.obj.name, group)
                         for fraction in gather.steps():

@@ -80,10 +80,15 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore, light_g
     for group in light_groups:
         with isolated(scene, view_layer, group, restore):
             _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of light group {!r}".format(group))
-        for item in items:
-            item.group_irradiance[group] = _read(item.temp.data, item.bake_attribute)
+            for item in items:
+                item.group_irradiance[group] = _read(item.temp.data, item.bake_attribute)
+            if incidence:                # the group's own incidence: its share is the prepass with its light only
+                for item, values in _bake_incidence(context, scene, view_layer, temps, items, samples, restore,
+                                                    " of light group {!r}".format(group)).items():
+                    item.group_incidence[group] = values
     if incidence:
-        _bake_incidence(context, scene, view_layer, temps, items, samples, restore)
+        for item, values in _bake_incidence(context, scene, view_layer, temps, items, samples, restore).items():
+            item.incidence = values
     for layer_key in LAYERS:
         mapped = [(item, part) for item in items for part in item.parts if layer_key in part.maps]
         if mapped:
@@ -97,11 +102,12 @@ def _read(mesh, name):
     return pm.sanitize(values.reshape(-1, 4)[:, :3]).astype(np.float64)
 
 
-def _bake_incidence(context, scene, view_layer, temps, items, samples, restore):
+def _bake_incidence(context, scene, view_layer, temps, items, samples, restore, what=""):
     """Oblique Light: the same DIFFUSE bake with every S(wi)SS material a Toon diffuse of size 1 and
     smooth 0 (Cycles evaluates it as a constant over the hemisphere, without the cosine): T =
     ∫ L dω / 2π against the irradiance bake's B = ∫ L cos dω / π, so B / 2T is the mean incident
-    cosine (the harmonic mean over the light; exact for one direction), ``prepass_math.incidence_cosine``."""
+    cosine (the harmonic mean over the light; exact for one direction), ``prepass_math.incidence_cosine``.
+    Returns {item: (samples, 3) T}."""
     for material in scene_materials(scene):
         tree = material.node_tree
         lambert = tree.nodes.get(LAMBERT_NODE)
@@ -119,17 +125,18 @@ def _bake_incidence(context, scene, view_layer, temps, items, samples, restore):
     kept = scene.cycles.samples
     scene.cycles.samples = max(1, samples // INCIDENCE_SAMPLES_DIVISOR)
     try:
-        _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of the incident light (Oblique Light)")
+        _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of the incident light" + what +
+                      " (Oblique Light)")
     finally:
         scene.cycles.samples = kept
-    for item in items:
-        item.incidence = _read(item.temp.data, item.bake_attribute)
+    out = {item: _read(item.temp.data, item.bake_attribute) for item in items}
     for material in scene_materials(scene):       # the Lambert stand-ins again
         _remove_node(material, TOON_NODE)
         lambert = material.node_tree.nodes.get(LAMBERT_NODE)
         output = compat.material_output_node(material.node_tree)
         if lambert is not None and output is not None:
             material.node_tree.links.new(lambert.outputs[0], compat.socket(output.inputs, "Surface"))
+    return out
 
 
 def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore):

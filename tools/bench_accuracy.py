@@ -149,24 +149,32 @@ OBLIQUE_NODES = 5              # Gauss-Legendre nodes in mu0 for the average ove
 
 
 def oblique_factors(photons=100_000):
-    """[(medium, channel, reduced albedo, {mu0: R(mu0) / R(1)}, lit-sphere average)]: the semi-infinite
+    """[(medium, channel, reduced albedo, {mu0: R(mu0) / R(1)}, lit-sphere average, {mu0: model},
+    model's lit-sphere average)]: the semi-infinite
     medium's total reflectance (single + multiple) under a beam at cosine mu0, against the normal
     beam that the profiles assume (the finite-slab Monte Carlo at tau = 200, eta = 1, g = 0, the
     truth media's reduced albedos). The lit-sphere average 2 ∫ R(mu0) mu0 dmu0 / R(1) is what a
-    distant light on a sphere (or any smooth convex part) sees, by Gauss-Legendre in mu0."""
+    distant light on a sphere (or any smooth convex part) sees, by Gauss-Legendre in mu0. The model
+    is Oblique Light's (profiles/oblique.py): its single- and multiple-scattering factors weighted by
+    the Monte Carlo's own single-scattering share of the normal beam's reflectance."""
     sys.path.insert(0, ROOT)
     from tests.reference.slab_mc import simulate_slab
+    from profiles import oblique
     x, w = np.polynomial.legendre.leggauss(OBLIQUE_NODES)
     mus, weights = 0.5 * (x + 1.0), 0.5 * w
     rows = []
     for medium, (sigma_s, sigma_a, _g) in truth.MEDIA.items():
         for channel in range(3):
             albedo = sigma_s[channel] / (sigma_s[channel] + sigma_a[channel])
-            normal = simulate_slab(albedo, 200.0, n_photons=photons, seed=11)["R"]
+            run = simulate_slab(albedo, 200.0, n_photons=photons, seed=11)
+            normal, share = run["R"], run["R_single"] / run["R"]
             ratios = {float(m): simulate_slab(albedo, 200.0, n_photons=photons, seed=12 + k, mu0=float(m))["R"] / normal
                       for k, m in enumerate(mus)}
+            model = {float(m): share * oblique.factors("single", [m], 1.0)[0, 0]
+                     + (1.0 - share) * oblique.factors("multiple", [m], 1.0, alpha_prime=[albedo])[0, 0] for m in mus}
             average = 2.0 * float(sum(wt * m * ratios[float(m)] for m, wt in zip(mus, weights)))
-            rows.append((medium, "RGB"[channel], albedo, ratios, average))
+            model_average = 2.0 * float(sum(wt * m * model[float(m)] for m, wt in zip(mus, weights)))
+            rows.append((medium, "RGB"[channel], albedo, ratios, average, model, model_average))
     return rows
 
 
@@ -201,12 +209,14 @@ def main(argv=None):
     if args.oblique:
         rows = oblique_factors()
         mus = list(rows[0][3])
+        print("Monte Carlo / Oblique Light's model (profiles/oblique.py)")
         print("| medium | channel | albedo | " + " | ".join("R({:.3f})/R(1)".format(m) for m in mus)
               + " | lit-sphere average |")
         print("|---|---|---|" + "---|" * len(mus) + "---|")
-        for medium, channel, albedo, ratios, average in rows:
+        for medium, channel, albedo, ratios, average, model, model_average in rows:
             print("| {} | {} | {:.4f} | ".format(medium, channel, albedo)
-                  + " | ".join("{:.3f}".format(ratios[m]) for m in mus) + " | {:.3f} |".format(average))
+                  + " | ".join("{:.3f} / {:.3f}".format(ratios[m], model[m]) for m in mus)
+                  + " | {:.3f} / {:.3f} |".format(average, model_average))
         return 0
     if args.chart:
         os.makedirs(args.out, exist_ok=True)
