@@ -90,7 +90,8 @@ class ComponentGather:
         else:
             self.incidence = [(np.ones_like(np.asarray(incidence, np.float64)[keep]),
                                np.asarray(incidence, np.float64)[keep])]
-        # the tables whose factor is normalised to uniform light (artist input: its colour holds)
+        # the tables whose factor is divided by its average over directions (artist input: its colour
+        # holds on average over a lit convex part)
         self.incidence_diffuse = set(incidence_diffuse)
         self.luts, self.components = luts, list(components)
         self.conserve_energy, self.quadrature, self.method = conserve_energy, quadrature, method
@@ -206,6 +207,9 @@ class ComponentGather:
                     f = oblique.factors("multiple", mu[:, c], medium[2], diffuse=diffuse,
                                         alpha_prime=[sigma_s_prime[c] / total if total > 0 else 0.0])
                 out[:, c] += share[:, c] * f[:, 0]
+        # never more than the light entering: the table's total times its factor stays <= 1
+        total = np.asarray(self.luts[key].total, np.float64)
+        out = np.minimum(out, np.where(total > 0, 1.0 / np.where(total > 0, total, 1.0), np.inf))
         weight = self.power * self.areas[:, None]
         self.info.setdefault("oblique_factor", {})[key] = [float(v) for v in (
             (out * weight).sum(axis=0) / np.maximum(weight.sum(axis=0), 1e-300))]

@@ -27,9 +27,9 @@ and almost all of it is single scattering (docs/accuracy.md §8). Per unit of li
 
 ``factors(kind, ..., mu)`` gives the product per channel for outside cosines mu, for the prepass's
 per-sample correction (the sample's mean incident cosine from two Cycles bakes, docs/accuracy.md
-§8). ``diffuse=True`` divides it by its own average under uniform (sky) light, 2 ∫ F(mu) mu dmu:
-the artist-input layers' colour (what a flat region renders) then still holds under sky light,
-and the factor only redistributes between normal and grazing light.
+§8). ``diffuse=True`` divides it by its average over directions, 2 ∫ F(mu) mu dmu (a lit sphere's,
+or uniform light's): the artist-input layers' colour then holds on average over a lit convex
+part, and the factor only redistributes between normal and grazing light.
 """
 import functools
 import math
@@ -110,7 +110,7 @@ def factors(kind, mu, eta, alpha_prime=None, g=0.0, diffuse=False):
 
     kind "single": a single-scattering table (g per channel, or one g); kind "multiple": a
     diffusion table of reduced albedo alpha_prime (C,). Both include the entry Fresnel ratio.
-    mu is clipped to [MU_FLOOR, 1]. diffuse: divided by the factor's average under uniform light."""
+    mu is clipped to [MU_FLOOR, 1]. diffuse: divided by the factor's average over directions."""
     if kind not in KINDS:
         raise ValueError(f"kind: expected one of {KINDS} (got {kind!r})")
     eta = V.eta_value(eta)

@@ -124,7 +124,7 @@ def entry_scale(part):
 
 
 def artist_tables(settings, luts):
-    """The table keys of the artist-input layers (Oblique Light keeps their colour under uniform light)."""
+    """The table keys of the artist-input layers (Oblique Light keeps their colour on average over directions)."""
     return [key for key in luts
             if settings["sss1" if key == SINGLE_TABLE else key]["input_mode"] != "PHYSICAL"]
 

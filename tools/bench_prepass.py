@@ -24,6 +24,7 @@ docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
                                      [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts on|off]
+                                     [--oblique-light on|off]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
 """
@@ -107,6 +108,8 @@ def single(args):
             api.configure(material, {"illumination_source": "MANUAL", "illumination_density": args.density})
         if args.thin_parts:
             api.configure(material, {"thin_parts": args.thin_parts == "on"})
+        if args.oblique_light:
+            api.configure(material, {"oblique_light": args.oblique_light == "on"})
         api.bake_profiles(material)
         options = {"samples": args.samples, "method": args.method, "albedo": args.albedo,
                    "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
@@ -308,6 +311,8 @@ def main(argv=None):
                     help="manual density (samples per mean free path); default Auto")
     ap.add_argument("--size", type=int, default=192, help="render resolution (sets the pixel footprint)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per setting (the fastest counts)")
+    ap.add_argument("--oblique-light", choices=("on", "off"), default=None,
+                    help="the material's Oblique Light setting (default: the preset's)")
     ap.add_argument("--thin-parts", choices=("on", "off"), default=None,
                     help="the material's Thin Parts setting (default: the preset's)")
     ap.add_argument("--albedo", default="material", choices=("material", "white"),

@@ -193,12 +193,16 @@ def add_slab(size, cuts, name="Slab", location=(0.0, 0.0, 0.0)):
     return slab
 
 
-def swiss(obj, model="DIPOLE", albedo=ALBEDO, mfp=MFP, **layer1):
+def swiss(obj, model="DIPOLE", albedo=ALBEDO, mfp=MFP, oblique_light=False, **layer1):
+    """The radiometric tests' material on ``obj``: layer 1 of ``model`` alone, profiles baked. Oblique
+    Light off by default: these tests hold the prepass to the normal-beam formulas of
+    docs/prepass.md §5; its factors on top are tests/test_oblique.py and test_oblique_light.py."""
     api = module("api")
     sss1 = {"model": model, "scatter_color": albedo, "scatter_radius": (1.0, 1.0, 1.0), "radius_scale": mfp,
             "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0}
     sss1.update(layer1)
-    material = api.setup_material(obj, settings={"sss1": sss1, "specular1": {"weight": 0.0}}, allow_shared=True)
+    material = api.setup_material(obj, settings={"sss1": sss1, "specular1": {"weight": 0.0},
+                                                 "oblique_light": oblique_light}, allow_shared=True)
     api.bake_profiles(material)
     return material
 

@@ -23,7 +23,7 @@ def test_the_incidence_bake_measures_the_suns_cosine_and_raises_single_scatterin
     """A sun 60 degrees from the normal: B / 2T of the two bakes is cos 60 = 0.5 (Cycles' Toon
     diffuse of size 1 weighs the hemisphere without the cosine, on every Blender version); the
     single-scattering and the diffusion components are the normal-incidence gather times their
-    tables' factors at 0.5 (the layer is artist input: normalised to uniform light)."""
+    tables' factors at 0.5 (the layer is artist input: divided by their averages over directions)."""
     oblique = core("_physics").oblique
     results = {}
     for on in (False, True):

@@ -27,7 +27,9 @@ def _material(obj, name, medium):
     obj.data.materials.append(material)
     sss1 = {"model": "DIPOLE", "scatter_color": medium["albedo"], "scatter_radius": (1.0, 1.0, 1.0),
             "radius_scale": medium["mfp"], "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0}
-    api.setup_material(material, settings={"sss1": sss1, "specular1": {"weight": 0.0}}, allow_shared=True)
+    # Oblique Light off: the references are the normal-beam formulas (docs/prepass.md §5)
+    api.setup_material(material, settings={"sss1": sss1, "specular1": {"weight": 0.0}, "oblique_light": False},
+                       allow_shared=True)
     api.configure(material, DENSITY)
     api.bake_profiles(material)
     return material

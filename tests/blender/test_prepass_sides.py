@@ -118,10 +118,11 @@ def test_exitance_of_a_closed_object_never_exceeds_the_power_entering(swiss_sss)
     for obj in (sphere, box):
         material = swiss(obj, "DIPOLE", albedo=(0.9, 0.7, 0.4), back_weight=1.0)
         ratios = {}
-        for conserve, thin_parts in ((False, False), (True, False), ("thin", True)):
+        for conserve, thin_parts in ((False, False), (True, False), ("thin", True), ("oblique", True)):
             # Thin Parts replaces the cap by the slab's R + T, which may exceed the semi-infinite
-            # total (a small part absorbs less than a deep one), never the light entering.
-            module("api").configure(material, {"thin_parts": thin_parts})
+            # total (a small part absorbs less than a deep one), never the light entering; so may
+            # Oblique Light (oblique light is absorbed less than the normal beam).
+            module("api").configure(material, {"thin_parts": thin_parts, "oblique_light": conserve == "oblique"})
             report = prepass.bake_prepass(objects=[obj], samples=4, write_cache_files=False,
                                           conserve_energy=bool(conserve))
             samples = report["objects"][obj.name]
@@ -136,10 +137,11 @@ def test_exitance_of_a_closed_object_never_exceeds_the_power_entering(swiss_sss)
             ratios[conserve] = out / np.array(samples["entering"])
         total = np.array(material.swiss_sss.lut_sss1["total"])
         print(obj.name, "exitance / entering power without the cap", ratios[False], "with", ratios[True],
-              "with Thin Parts", ratios["thin"],
+              "with Thin Parts", ratios["thin"], "and Oblique Light", ratios["oblique"],
               "profile total", total)
         assert np.all(ratios[True] <= 1.0) and np.all(ratios[True] <= total * 1.01)
         assert np.all(ratios["thin"] <= 1.0)
+        assert np.all(ratios["oblique"] <= 1.0) and np.all(np.isfinite(ratios["oblique"]))
         if obj is box:
             assert np.any(ratios[False] > total)          # the thin box needs the cap
         assert np.all(np.isfinite(ratios[True]))

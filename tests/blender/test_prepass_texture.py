@@ -33,7 +33,9 @@ def textured_plane(pre):
     plane.name = "Plane"
     sss1 = {"model": "DIPOLE", "scatter_color": COLOUR, "scatter_radius": (1.0, 1.0, 1.0), "radius_scale": MFP,
             "weight": 1.0, "back_weight": 0.0, "single_weight": 0.0, "pre_scatter": pre}
-    material = api.setup_material(plane, settings={"sss1": sss1, "specular1": {"weight": 0.0}}, allow_shared=True)
+    # Oblique Light off: the references are the normal-beam formulas (docs/prepass.md §5)
+    material = api.setup_material(plane, settings={"sss1": sss1, "specular1": {"weight": 0.0}, "oblique_light": False},
+                                  allow_shared=True)
     api.configure(material, {"illumination_source": "MANUAL", "illumination_density": 2.0})
     api.bake_profiles(material)
     tree = material.node_tree
