@@ -342,8 +342,8 @@ class ComponentGather:
         gatherers = []
         if len(self.positions) and count:
             # the tables' (thick) gathers in one traversal: each table's irradiance a field, each output
-            # reading its own table's (the tree and the traversal shared: 2.2 -> 1.0 s for four tables
-            # at 126 k samples, tools/bench_gather.py's scene)
+            # reading its own table's (the tree and the traversal shared: four tables at 126 k samples
+            # 3.25 -> 1.63 s, tools/bench_gather.py --tables 126000)
             plain = [key for key in by_table
                      if not (key in self.thin and len(self.thin[key][0]) >= MERGE_THIN * len(self.positions))]
             if plain:

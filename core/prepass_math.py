@@ -327,9 +327,7 @@ def incidence_shares(irradiance, incidence, groups):
     groups' factors and the rest's, so its result is their results' sum (core.prepass_gather)."""
     b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
     parts = [(np.asarray(bg, np.float64), np.asarray(tg, np.float64)) for bg, tg in groups]
-    rest_b = np.maximum(b - sum(p[0] for p in parts), 0.0) if parts else b
-    rest_t = np.maximum(t - sum(p[1] for p in parts), 0.0) if parts else t
-    parts.append((rest_b, rest_t))
+    parts.append((np.maximum(b - sum(p[0] for p in parts), 0.0), np.maximum(t - sum(p[1] for p in parts), 0.0)))
     whole = sum(p[0] for p in parts)
     lit = whole > 0
     return [(np.where(lit, bg / np.where(lit, whole, 1.0), 1.0 / len(parts)), incidence_cosine(bg, tg))

@@ -6,7 +6,7 @@ an angle enters shallower: the single-scattering events lie nearer the surface a
 out more easily, and the first diffusion sources lie higher. Against the slab Monte Carlo
 (``tests/reference/slab_mc.simulate_slab(..., mu0=)``, eta = 1, g = 0) the total reflectance of a
 skin-like medium at an inside cosine 0.5 is 1.16 / 1.28 / 1.34 x the normal beam's (R / G / B),
-and almost all of it is single scattering (docs/accuracy.md §8). Per unit of light entering:
+most of it single scattering (docs/accuracy.md §8). Per unit of light entering:
 
 * **single scattering** (exact, Chandrasekhar's single-scattering integral of a collimated beam):
   R_s(mu0) = alpha ∫ p(cos Theta) mu / (mu0 + mu) (1 - Fr(mu)) dOmega over the exit hemisphere,
@@ -17,10 +17,10 @@ and almost all of it is single scattering (docs/accuracy.md §8). Per unit of li
   s = sqrt(3 (1 - alpha')), **less the single scattering of the same reduced, isotropic medium**
   (the light the extended source scatters once, which diffusion counts as diffused): the ratio of
   that difference at mu0 and at 1. The same construction as Thin Parts' slab ratios
-  (``profiles.slab``); against the Monte Carlo's multiple-scattering ratios within 0.01-0.03 (a
-  skin-like blue channel: 1.20 against 1.19 at mu0 = 0.5, 1.26 against 1.27 at 0.23; a
-  translucent red channel 0.91 against 0.92 at 0.23 — multiple scattering changes little, and
-  at high albedo falls);
+  (``profiles.slab``); against the Monte Carlo's multiple-scattering ratios within 0.03
+  (tests/test_oblique.py; in a development run a skin-like blue channel 1.20 against 1.19 at
+  mu0 = 0.5, a translucent red channel 0.91 against 0.92 at 0.23 — multiple scattering changes
+  little, and at high albedo falls);
 * **entry**: the Fresnel transmittance of the boundary at the outside angle, 1 - Fr(mu), against
   the diffuse transmittance c = 1 - 2 C1(1/eta) that the prepass's radiometry assumes for every
   light (docs/prepass.md §5; 1 at eta = 1), and Snell's law from the outside cosine to the inside one.

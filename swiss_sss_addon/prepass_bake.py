@@ -130,13 +130,19 @@ def _bake_incidence(context, scene, view_layer, temps, items, samples, restore, 
     finally:
         scene.cycles.samples = kept
     out = {item: _read(item.temp.data, item.bake_attribute) for item in items}
-    for material in scene_materials(scene):       # the Lambert stand-ins again
-        _remove_node(material, TOON_NODE)
+    _lamberts_back(scene, TOON_NODE)
+    return out
+
+
+def _lamberts_back(scene, node_name):
+    """Every S(wi)SS material's temporary ``node_name`` removed and its Lambert stand-in on the
+    Surface again (after a bake that put another shader there)."""
+    for material in scene_materials(scene):
+        _remove_node(material, node_name)
         lambert = material.node_tree.nodes.get(LAMBERT_NODE)
         output = compat.material_output_node(material.node_tree)
         if lambert is not None and output is not None:
             material.node_tree.links.new(lambert.outputs[0], compat.socket(output.inputs, "Surface"))
-    return out
 
 
 def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, restore):
@@ -175,12 +181,7 @@ def _bake_map(context, scene, view_layer, temps, layer_key, items, mapped, resto
     for item, part in mapped:
         part.map_values[layer_key] = _read(item.temp.data, name)
     # the Lambert stand-ins again, for a later map bake's restore order (each undo removes its node)
-    for material in scene_materials(scene):
-        _remove_node(material, EMISSION_NODE)
-        lambert = material.node_tree.nodes.get(LAMBERT_NODE)
-        output = compat.material_output_node(material.node_tree)
-        if lambert is not None and output is not None:
-            material.node_tree.links.new(lambert.outputs[0], compat.socket(output.inputs, "Surface"))
+    _lamberts_back(scene, EMISSION_NODE)
 
 
 def _remove_node(material, node_name):
