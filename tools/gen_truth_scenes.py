@@ -21,6 +21,11 @@ from the camera, orthographic camera on -Y, film transparent: alpha is the objec
   sphere    spheres of radius 2, 10 and 30 mm side by side
   cylinder  a cylinder of radius 5 mm
   bowl      a concave bowl (a thick hemispherical shell) seen from inside
+  head      the head-like hold-out scene (``HEAD_PARTS``): cranium, face, nose and two 4 mm ears,
+            ellipsoids joined and voxel-remeshed (1 mm) into one closed surface, 0.22 m tall; seen
+            from the front left (the left ear in view), its lights 2.5x as far, the key on the
+            camera's side; its .npz also holds ``labels`` (per pixel: 1 ears, 2 face, 3 rest,
+            ``head_labels``), the parts bench_accuracy.py measures apart
 and the validation set (``slab_checks``), compared in tests/blender/test_volumetric_truth.py with
 the finite-slab Monte Carlo (tests/reference/slab_mc.py):
   slab R    a slab under a uniform white world with a black backing: by reciprocity the pixel at
@@ -65,10 +70,26 @@ MEDIA = {
     "marble": ((2190.0, 2620.0, 3000.0), (2.1, 4.1, 7.1), 0.0),
     "translucent": ((200.0, 250.0, 300.0), (2.0, 20.0, 60.0), 0.0),
 }
-SCENES = ("plate", "wedge", "sphere", "cylinder", "bowl")
+SCENES = ("plate", "wedge", "sphere", "cylinder", "bowl", "head")
 SLAB_TAUS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0)   # optical thicknesses of the stored slabs
 VOLUME_BOUNCES = 1024
 CAMERA_WIDTH = 0.12    # m: what the geometry scenes' orthographic camera sees across
+
+# The head-like hold-out scene: a union of ellipsoids made one closed surface by a voxel remesh.
+# {part: (centre, half-axes, rotation about z in degrees)}, metres; it faces -Y, z is up, the ears
+# are 4 mm thick plates at the sides, their front edges sunk into the cranium.
+HEAD_PARTS = {
+    "cranium": ((0.0, 0.012, 0.022), (0.074, 0.092, 0.094), 0.0),
+    "face": ((0.0, -0.018, -0.032), (0.060, 0.072, 0.078), 0.0),
+    "nose": ((0.0, -0.086, -0.012), (0.011, 0.018, 0.024), 0.0),
+    "ear_l": ((-0.079, 0.014, -0.002), (0.002, 0.019, 0.030), 28.0),
+    "ear_r": ((0.079, 0.014, -0.002), (0.002, 0.019, 0.030), -28.0),
+}
+HEAD_VOXEL = 1.0 * MM              # the remesh's voxel: the mesh's edge length
+HEAD_SCALE = 2.5                   # its lights: the small scenes' 2.5x as far (2.5² as strong), the key mirrored
+HEAD_CAMERA_WIDTH = 0.26           # m; the camera looks from the front left (the left ear in view)
+HEAD_CAMERA_YAW = 55.0             # degrees from -Y towards -X
+HEAD_LABELS = {"ears": 1, "face": 2, "rest": 3}
 
 
 def _clear(bpy):
@@ -313,11 +334,90 @@ def _geometry(bpy, kind, material):
         solid = obj.modifiers.new("Shell", 'SOLIDIFY')
         solid.thickness = 8 * MM
         objects.append(obj)
+    elif kind == "head":
+        objects.append(_head(bpy))
     else:
         raise ValueError("unknown scene {!r} (known: {})".format(kind, ", ".join(SCENES)))
     for obj in objects:
         obj.data.materials.append(material)
     return objects
+
+
+def _head(bpy):
+    """The head (HEAD_PARTS): its ellipsoids joined and remeshed into one closed, manifold surface
+    (the Remesh modifier, voxel HEAD_VOXEL, applied), shaded smooth."""
+    from mathutils import Euler, Matrix
+    parts = []
+    for centre, axes, yaw in HEAD_PARTS.values():
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=1.0, segments=64, ring_count=32)
+        obj = bpy.context.active_object
+        obj.data.transform(Matrix.Translation(centre) @ Euler((0.0, 0.0, math.radians(yaw))).to_matrix().to_4x4()
+                           @ Matrix.Diagonal((*axes, 1.0)))
+        parts.append(obj)
+    bpy.ops.object.select_all(action='DESELECT')
+    for obj in parts:
+        obj.select_set(True)
+    bpy.context.view_layer.objects.active = parts[0]
+    bpy.ops.object.join()
+    head = bpy.context.active_object
+    head.name = "Head"
+    remesh = head.modifiers.new("Remesh", 'REMESH')
+    remesh.mode, remesh.voxel_size = 'VOXEL', HEAD_VOXEL
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    mesh = bpy.data.meshes.new_from_object(head.evaluated_get(depsgraph), depsgraph=depsgraph)
+    head.modifiers.clear()
+    old, head.data = head.data, mesh
+    bpy.data.meshes.remove(old)
+    mesh.shade_smooth() if hasattr(mesh, "shade_smooth") else mesh.polygons.foreach_set(
+        "use_smooth", [True] * len(mesh.polygons))
+    return head
+
+
+def head_part(points):
+    """HEAD_LABELS' label of each surface point (N, 3) of the head: ears where a point lies on an
+    ear's plate (within 1.5 mm of its ellipsoid, scaled) and not on the cranium; face in front of
+    the ears' plane, below the brow and between the cheeks; rest elsewhere."""
+    points = np.asarray(points, dtype=np.float64)
+
+    def inside(part, pad):
+        centre, axes, yaw = HEAD_PARTS[part]
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        d = points - np.asarray(centre)
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], axis=1)
+        return np.sum((local / (np.asarray(axes) + pad)) ** 2, axis=1) <= 1.0
+    ears = (inside("ear_l", 1.5 * MM) | inside("ear_r", 1.5 * MM)) & ~inside("cranium", 0.5 * MM)
+    face = ~ears & (points[:, 1] < -0.045) & (points[:, 2] < 0.055) & (np.abs(points[:, 0]) < 0.052)
+    return np.where(ears, HEAD_LABELS["ears"], np.where(face, HEAD_LABELS["face"], HEAD_LABELS["rest"]))
+
+
+def head_labels(bpy, scene):
+    """(H, W) uint8: the HEAD_LABELS part each pixel of the head scene's orthographic camera sees
+    (0: none), from a ray cast along the view through the head's mesh."""
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+    head = scene.objects["Head"]
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    tree = BVHTree.FromObject(head, depsgraph)             # object space; the head's matrix is the identity
+    camera = scene.camera
+    h, w = scene.render.resolution_y, scene.render.resolution_x
+    width = camera.data.ortho_scale
+    rotation = camera.matrix_world.to_3x3()
+    right, up, forward = rotation @ Vector((1, 0, 0)), rotation @ Vector((0, 1, 0)), rotation @ Vector((0, 0, -1))
+    labels = np.zeros((h, w), np.uint8)
+    hits, where = [], []
+    for row in range(h):
+        for col in range(w):
+            x = ((col + 0.5) / w - 0.5) * width
+            y = (0.5 - (row + 0.5) / h) * width * h / w
+            location, _normal, _index, _distance = tree.ray_cast(camera.location + right * x + up * y, forward)
+            if location is not None:
+                hits.append(tuple(location))
+                where.append((h - 1 - row, col))           # image rows bottom-up, as render_rgba reads them
+    if hits:
+        parts = head_part(np.array(hits))
+        for (row, col), part in zip(where, parts):
+            labels[row, col] = part
+    return labels
 
 
 def geometry_scene(bpy, kind, sigma_s, sigma_a, g, size, samples):
@@ -326,17 +426,24 @@ def geometry_scene(bpy, kind, sigma_s, sigma_a, g, size, samples):
     scene.render.film_transparent = True
     _world(bpy, scene, 0.0)
     _geometry(bpy, kind, medium_material(bpy, "Medium", sigma_s, sigma_a, g))
-    bpy.ops.object.light_add(type='AREA', location=(0.15, -0.25, 0.15))
+    k, side = (HEAD_SCALE, -1.0) if kind == "head" else (1.0, 1.0)     # the head's key on the camera's side
+    bpy.ops.object.light_add(type='AREA', location=(0.15 * k * side, -0.25 * k, 0.15 * k))
     key = bpy.context.active_object
-    key.data.energy, key.data.size = 1.5, 0.15
+    key.data.energy, key.data.size = 1.5 * k * k, 0.15 * k
     _aim(key, (0.0, 0.0, 0.0))
-    bpy.ops.object.light_add(type='SPOT', location=(0.0, 0.3, 0.05))
+    bpy.ops.object.light_add(type='SPOT', location=(0.0, 0.3 * k, 0.05 * k))
     rim = bpy.context.active_object
-    rim.data.energy = 8.0
+    rim.data.energy = 8.0 * k * k
     _aim(rim, (0.0, 0.0, 0.0))
     for light in (key, rim):
         light.visible_camera = False
-    _ortho_camera(bpy, scene, (0.0, -0.5, 0.0), (math.pi / 2, 0.0, 0.0), CAMERA_WIDTH)
+    if kind == "head":
+        yaw = math.radians(HEAD_CAMERA_YAW)
+        camera = _ortho_camera(bpy, scene, (-0.5 * math.sin(yaw), -0.5 * math.cos(yaw), 0.0), (0.0, 0.0, 0.0),
+                               HEAD_CAMERA_WIDTH)
+        _aim(camera, (0.0, 0.0, 0.0))
+    else:
+        _ortho_camera(bpy, scene, (0.0, -0.5, 0.0), (math.pi / 2, 0.0, 0.0), CAMERA_WIDTH)
     return scene
 
 
@@ -354,7 +461,7 @@ def render_geometry(bpy, kind, medium, size, samples):
         a, b = (render_rgba(bpy, scene, seed) for seed in (1, 2))
         out[name] = (0.5 * (a[..., 0] + b[..., 0]), a[..., 0] - b[..., 0])
         alpha = a[..., 3]
-    return out, alpha
+    return out, alpha, scene
 
 
 def main(argv=None):
@@ -409,13 +516,14 @@ def main(argv=None):
             return 0
     for kind in scenes:
         for medium in media:
-            images, alpha = render_geometry(bpy, kind, medium, args.size, args.samples)
+            images, alpha, scene = render_geometry(bpy, kind, medium, args.size, args.samples)
+            extra = {"labels": head_labels(bpy, scene)} if kind == "head" else {}
             meta = {"scene": kind, "medium": medium, "media": MEDIA[medium], "size": args.size,
                     "samples": args.samples, "seeds": [1, 2], "volume_bounces": VOLUME_BOUNCES,
                     "bpy": bpy.app.version_string}
             path = os.path.join(args.out, "{}_{}.npz".format(kind, medium))
             tmp = path + ".tmp.npz"
-            np.savez_compressed(tmp, alpha=alpha.astype(np.float32), meta=json.dumps(meta),
+            np.savez_compressed(tmp, alpha=alpha.astype(np.float32), meta=json.dumps(meta), **extra,
                                 **{"mean_" + c: v[0].astype(np.float32) for c, v in images.items()},
                                 **{"diff_" + c: v[1].astype(np.float32) for c, v in images.items()})
             os.replace(tmp, path)                  # atomic: a killed run leaves no half file

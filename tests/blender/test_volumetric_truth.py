@@ -84,3 +84,37 @@ def test_the_stored_slabs_match_the_slab_monte_carlo(medium, channel, tau):
     mc = simulate_slab(sigma_s[channel] / (sigma_s[channel] + sigma_a[channel]), tau, g=g, n_photons=100_000)
     for key in ("R", "T"):
         assert abs(stored[key] - mc[key]) <= 4.0 * math.hypot(stored["se_" + key], mc["se_" + key]), (key, stored, mc[key])
+
+
+def test_the_head_is_one_closed_surface_with_thin_ears_and_its_stored_parts():
+    """The head-like hold-out scene: a medium is only a medium inside a closed surface (every edge
+    of the remeshed head between exactly two faces); its ears are thin plates (a ray along an
+    ear's normal crosses 4 ± 1.5 mm of it: the ellipsoid's 4 mm, within the 1 mm voxels); the
+    stored labels (which pixel sees the ears, the face) are what the scene gives again; and a
+    face point, an ear point and a crown point get those labels."""
+    from mathutils import Vector
+    from mathutils.bvhtree import BVHTree
+    sigma_s, sigma_a, g = truth.MEDIA["skin"]
+    with np.load(os.path.join(DATA, "head_skin.npz")) as data:
+        meta, stored = json.loads(str(data["meta"])), data["labels"]
+    scene = truth.geometry_scene(bpy, "head", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
+    head = scene.objects["Head"]
+    mesh = head.data
+    edge_index = {tuple(sorted(e.vertices)): e.index for e in mesh.edges}
+    faces_per_edge = np.zeros(len(mesh.edges), np.int64)
+    for polygon in mesh.polygons:
+        for key in polygon.edge_keys:
+            faces_per_edge[edge_index[tuple(sorted(key))]] += 1
+    assert len(mesh.polygons) > 50_000 and np.all(faces_per_edge == 2), np.bincount(faces_per_edge)
+    tree = BVHTree.FromObject(head, bpy.context.evaluated_depsgraph_get())
+    centre, axes, yaw = truth.HEAD_PARTS["ear_l"]
+    normal = Vector((math.cos(math.radians(yaw)), math.sin(math.radians(yaw)), 0.0))
+    outside = Vector(centre) - 0.02 * normal            # the left ear's outer side is -x
+    near = tree.ray_cast(outside, normal)[0]
+    far = tree.ray_cast(near + 1e-5 * normal, normal)[0]
+    assert near is not None and far is not None
+    assert abs((far - near).length - 2 * axes[0]) <= 1.5 * truth.MM, (far - near).length
+    assert np.array_equal(truth.head_labels(bpy, scene), stored)
+    labels = dict(zip(("face", "ears", "rest"), truth.head_part([(0.0, -0.09, -0.03), tuple(near),
+                                                                  (0.0, 0.0, 0.115)])))
+    assert labels == {name: truth.HEAD_LABELS[name] for name in labels}, labels
