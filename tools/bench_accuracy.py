@@ -10,13 +10,14 @@ scattering at weight 1, the other layers, the diffuse and both speculars off. Th
 --thin-parts setting (the material's Thin Parts: off, on) and each --oblique-light setting (the
 material's Oblique Light, off, on; default on, as the material). The meshes are first split until no
 edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
-and S(wi)SS's results live at the vertices.
+and S(wi)SS's results live at the vertices (the head is remeshed at 1 mm already and kept as it is).
 
 Per scene, medium, model and region (whole object; the wedge's thin and thick halves; the
-spheres one by one): the relative RMSE sqrt(Σ (S - T)² / Σ T²) over the region's pixels and the
+spheres one by one; the head's ears and face): the relative RMSE sqrt(Σ (S - T)² / Σ T²) over the region's pixels and the
 three channels, the same with the truth's own noise taken out (its variance from the two seeds,
 subtracted from the squared error), and the mean ratio S / T per channel. Writes accuracy.csv
-and accuracy.md into --out.
+and accuracy.md into --out, and for the head head_<medium>.png (the truth and each S(wi)SS render,
+one exposure) and head_<medium>.npz (the same images, linear).
 
 --slab-ratios prints only the slab ratios of Thin Parts (profiles/slab.py) against the
 finite-slab Monte Carlo (docs/accuracy.md §6), in about a minute.
@@ -62,11 +63,16 @@ import gen_truth_scenes as truth  # noqa: E402
 MODELS = ("QD", "BETTER_DIPOLE", "DIPOLE")
 
 
-def regions(kind, alpha):
+def regions(kind, alpha, labels=None):
     """{region: mask} on screen: the whole object, and the parts that differ in thickness (by the
-    world x of each pixel column: the orthographic camera of gen_truth_scenes sees x to the right)."""
+    world x of each pixel column: the orthographic camera of gen_truth_scenes sees x to the right;
+    the head's ears and face by the part each pixel sees, ``labels``, stored with its truth)."""
     mask = alpha > 0.5
     out = {"whole": mask}
+    if kind == "head":
+        for name in ("ears", "face"):
+            out[name] = mask & (labels == truth.HEAD_LABELS[name])
+        return out
     width = truth.CAMERA_WIDTH
     x = (np.arange(alpha.shape[1]) + 0.5) / alpha.shape[1] * width - 0.5 * width
     x = np.broadcast_to(x, alpha.shape)
@@ -242,7 +248,7 @@ def main(argv=None):
     import bpy
     enabled = demo.enable_extension(bpy)
     os.makedirs(args.out, exist_ok=True)
-    rows = []
+    rows, heads = [], {}
     try:
         api, compat = demo.extension_modules(enabled, "swiss_sss_addon.api", "swiss_sss_addon.compat")
         for kind in scenes:
@@ -255,13 +261,15 @@ def main(argv=None):
                     mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
                     alpha = data["alpha"]
+                    labels = data["labels"] if "labels" in data.files else None
                 for model, thin, oblique in ((m, t, o) for m in models for t in thin_options for o in oblique_options):
                     sigma_s, sigma_a, g = truth.MEDIA[medium]
                     scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
                     scene.swiss_sss.plain_renders = 'OFF'      # the results made just before the render
                     for obj in [o for o in scene.objects if o.type == 'MESH']:
                         obj.data.materials.clear()
-                    if args.edge > 0:
+                    # the head is remeshed at HEAD_VOXEL already: its edges are not split again
+                    if args.edge > 0 and kind != "head":
                         for obj in [o for o in scene.objects if o.type == 'MESH']:
                             densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
@@ -277,7 +285,10 @@ def main(argv=None):
                     start = time.perf_counter()
                     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
                     render_s = time.perf_counter() - start
-                    for region, mask in regions(kind, alpha).items():
+                    if kind == "head":
+                        heads.setdefault(medium, [("truth", mean)]).append(
+                            ("{} Thin Parts {} Oblique {}".format(model.lower().replace("_", " "), thin, oblique), image))
+                    for region, mask in regions(kind, alpha, labels).items():
                         if mask.sum() < 4:
                             continue
                         rmse, clean, ratio = errors(image, mean, diff, mask)
@@ -301,12 +312,20 @@ def main(argv=None):
     print("wrote " + md)
     print("wrote " + csv_path)
     print("wrote " + chart(csv_path, args.out))
+    for medium, tiles in heads.items():
+        path = os.path.join(args.out, "head_{}.png".format(medium))
+        exposure = figures.exposure_for(tiles[0][1].reshape(1, -1, 3))
+        figures.grid(path, tiles, exposure, columns=min(4, len(tiles)),
+                     title="the head in {}: volumetric truth and S(wi)SS (one exposure)".format(medium))
+        print("wrote " + path)
+        np.savez_compressed(os.path.join(args.out, "head_{}.npz".format(medium)),
+                            **{label: image.astype(np.float32) for label, image in tiles})
     return 0
 
 
 # Region classes of the chart: where the part is thin against its profile, and where it is not.
-THIN_REGIONS = {("plate", "whole"), ("wedge", "thin half"), ("bowl", "whole")}
-THICK_REGIONS = {("sphere", "whole"), ("cylinder", "whole"), ("wedge", "thick half")}
+THIN_REGIONS = {("plate", "whole"), ("wedge", "thin half"), ("bowl", "whole"), ("head", "ears")}
+THICK_REGIONS = {("sphere", "whole"), ("cylinder", "whole"), ("wedge", "thick half"), ("head", "face")}
 
 
 def chart_points(rows):
