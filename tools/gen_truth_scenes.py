@@ -368,8 +368,7 @@ def _head(bpy):
     head.modifiers.clear()
     old, head.data = head.data, mesh
     bpy.data.meshes.remove(old)
-    mesh.shade_smooth() if hasattr(mesh, "shade_smooth") else mesh.polygons.foreach_set(
-        "use_smooth", [True] * len(mesh.polygons))
+    mesh.shade_smooth()
     return head
 
 
