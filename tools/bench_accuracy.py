@@ -85,6 +85,17 @@ def regions(kind, alpha, labels=None):
     return out
 
 
+def load_truth(path):
+    """(settings dict, mean (H, W, 3), seed difference (H, W, 3), alpha (H, W), labels (H, W) or None)
+    of a stored truth scene (tools/gen_truth_scenes.py; labels: the head's parts)."""
+    with np.load(path) as data:
+        meta = json.loads(str(data["meta"]))
+        mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+        diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
+        labels = data["labels"] if "labels" in data.files else None
+        return meta, mean, diff, data["alpha"], labels
+
+
 def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
     sigma_s, sigma_a, g = truth.MEDIA[medium]
     return {"ior": 1.0, "thin_parts": bool(thin_parts), "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
@@ -256,12 +267,7 @@ def main(argv=None):
                 path = os.path.join(args.truth, "{}_{}.npz".format(kind, medium))
                 if not os.path.isfile(path):
                     parser.error("no stored truth {} (tools/gen_truth_scenes.py writes it)".format(path))
-                with np.load(path) as data:
-                    meta = json.loads(str(data["meta"]))
-                    mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-                    diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-                    alpha = data["alpha"]
-                    labels = data["labels"] if "labels" in data.files else None
+                meta, mean, diff, alpha, labels = load_truth(path)
                 for model, thin, oblique in ((m, t, o) for m in models for t in thin_options for o in oblique_options):
                     sigma_s, sigma_a, g = truth.MEDIA[medium]
                     scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])

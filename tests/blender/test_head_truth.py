@@ -5,7 +5,6 @@ taken out, <= 16 % over the head, <= 17 % on the thin parts (the ears), <= 10 % 
 every channel's mean over the head within 15 % of the truth's. The scene is rebuilt as
 tools/bench_accuracy.py does (the remeshed head as it is).
 """
-import json
 import os
 
 import bpy
@@ -22,11 +21,7 @@ TARGETS = {"whole": 0.16, "ears": 0.17, "face": 0.10}
 
 def test_the_skin_head_meets_the_targets_against_the_volumetric_truth(swiss_sss):
     sigma_s, sigma_a, g = truth.MEDIA["skin"]
-    with np.load(os.path.join(ROOT, "tests", "data", "truth", "head_skin.npz")) as data:
-        meta = json.loads(str(data["meta"]))
-        mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-        diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-        alpha, labels = data["alpha"], data["labels"]
+    meta, mean, diff, alpha, labels = bench.load_truth(os.path.join(ROOT, "tests", "data", "truth", "head_skin.npz"))
     scene = truth.geometry_scene(bpy, "head", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
     scene.swiss_sss.plain_renders = 'OFF'
     head = scene.objects["Head"]

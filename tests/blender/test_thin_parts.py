@@ -10,7 +10,6 @@ through the light entering its far side, measured against the stored volumetric 
   (the light that crosses the plate is missing: too dark).
 The scene is rebuilt as tools/bench_accuracy.py does (its meshes split to 1 mm edges).
 """
-import json
 import os
 
 import bpy
@@ -28,11 +27,7 @@ DATA = os.path.join(ROOT, "tests", "data", "truth")
 
 def plate_scene(swiss_sss, medium, thin_parts):
     sigma_s, sigma_a, g = truth.MEDIA[medium]
-    with np.load(os.path.join(DATA, "plate_{}.npz".format(medium))) as data:
-        meta = json.loads(str(data["meta"]))
-        mean = np.stack([data["mean_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-        diff = np.stack([data["diff_" + c] for c in "RGB"], axis=-1).astype(np.float64)
-        alpha = data["alpha"]
+    meta, mean, diff, alpha, _labels = bench.load_truth(os.path.join(DATA, "plate_{}.npz".format(medium)))
     scene = truth.geometry_scene(bpy, "plate", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
     scene.swiss_sss.plain_renders = 'OFF'
     plate = next(o for o in scene.objects if o.type == 'MESH')

@@ -100,11 +100,9 @@ def test_the_head_is_one_closed_surface_with_thin_ears_and_its_stored_parts():
     scene = truth.geometry_scene(bpy, "head", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
     head = scene.objects["Head"]
     mesh = head.data
-    edge_index = {tuple(sorted(e.vertices)): e.index for e in mesh.edges}
-    faces_per_edge = np.zeros(len(mesh.edges), np.int64)
-    for polygon in mesh.polygons:
-        for key in polygon.edge_keys:
-            faces_per_edge[edge_index[tuple(sorted(key))]] += 1
+    loop_edges = np.empty(len(mesh.loops), np.int64)          # one face corner per face and edge
+    mesh.loops.foreach_get("edge_index", loop_edges)
+    faces_per_edge = np.bincount(loop_edges, minlength=len(mesh.edges))
     assert len(mesh.polygons) > 50_000 and np.all(faces_per_edge == 2), np.bincount(faces_per_edge)
     tree = BVHTree.FromObject(head, bpy.context.evaluated_depsgraph_get())
     centre, axes, yaw = truth.HEAD_PARTS["ear_l"]
