@@ -192,3 +192,66 @@ def thin_limit(sigma_a, sigma_s_prime, eta, fraction=1e-3):
         if len(above):
             out[c] = GRID[min(above[-1] + 1, len(GRID) - 1)] / stp[c]
     return out
+
+
+# -- the radial shapes: what a slab reflects and transmits at a distance r from the entry point ------
+
+def _radial_optical(alpha, s, zb, tau, r, pairs=PAIRS, nodes=DEPTH_NODES):
+    """(R(r), T(r)) per unit power entering, optical units (sigma_t' = 1), one channel: the
+    extended-source multipole's exitance at radii r (1-D) on the lit face (R) and the far face (T).
+    A point source at signed height z above a face hands it z (1 + s rho) e^{-s rho} / (4 pi rho^3)
+    (rho = sqrt(r^2 + z^2)) per unit power: the dipole's flux of Jensen et al. 2001, which
+    integrates to the totals of _totals_optical. tau = inf: the semi-infinite pair (T = 0)."""
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    finite = math.isfinite(tau)
+    d = tau if finite else 0.0
+    umax = -math.expm1(-d) if finite else 1.0
+    u = 0.5 * (x + 1.0) * umax
+    weights = 0.5 * w * umax
+    z0 = -np.log1p(-np.minimum(u, 1.0 - 1e-16))[None, :]
+    r = np.asarray(r, np.float64).reshape(-1, 1)
+
+    def flux(z):
+        rho = np.sqrt(r * r + z * z)
+        return z * (1.0 + s * rho) * np.exp(-s * rho) / (4.0 * math.pi * np.maximum(rho, 1e-300) ** 3)
+
+    if not finite:
+        R = flux(z0) + flux(z0 + 2.0 * zb)
+        T = np.zeros_like(R)
+    else:
+        R = np.zeros((r.shape[0], nodes))
+        T = np.zeros_like(R)
+        period = 2.0 * (d + 2.0 * zb)
+        for i in range(-int(pairs), int(pairs) + 1):
+            zr = i * period + z0
+            zv = i * period - z0 - 2.0 * zb
+            R += flux(zr) - flux(zv)
+            T += flux(d - zr) - flux(d - zv)
+    return alpha * (R * weights).sum(axis=1), alpha * (T * weights).sum(axis=1)
+
+
+def slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r):
+    """(R, T), each (len(r), C): the extended-source multipole's radial exitance per unit power
+    entering (1 / length^2) at lateral distance r from the entry point, on the lit face (R) and on
+    the far face (T), for a slab of thickness d (length unit of 1/sigma; np.inf: the semi-infinite
+    medium, T = 0). Their integrals 2 pi ∫ R r dr, 2 pi ∫ T r dr are slab_totals'."""
+    stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    r = np.asarray(r, np.float64).reshape(-1)
+    d = float(_thickness(thickness))
+    R = np.zeros((r.size, stp.size))
+    T = np.zeros((r.size, stp.size))
+    for c in range(stp.size):
+        if stp[c] > 0 and alpha[c] > 0:
+            R[:, c], T[:, c] = (v * stp[c] ** 2 for v in _radial_optical(alpha[c], s[c], zb[c], d * stp[c], r * stp[c]))
+    return np.clip(R, 0.0, None), np.clip(T, 0.0, None)
+
+
+def shape_ratios(sigma_a, sigma_s_prime, eta, thickness, r):
+    """(S_R, S_T), each (len(r), C): R(r; d) / R(r; inf) and T(r; d) / R(r; inf) of slab_profiles:
+    what the semi-infinite profile's shape becomes in a part of thickness d (on the lit face
+    narrower; the far face's T(r) is wider than R(r; inf) for thick parts). docs/accuracy.md §6."""
+    R, T = slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r)
+    R_inf = slab_profiles(sigma_a, sigma_s_prime, eta, np.inf, r)[0]
+    ok = R_inf > 0
+    inverse = np.where(ok, 1.0 / np.where(ok, R_inf, 1.0), 0.0)
+    return np.where(ok, R * inverse, 1.0), T * inverse

@@ -106,3 +106,47 @@ def test_bad_thickness_is_refused():
         slab.slab_factors(0.1, 1.0, 1.0, np.array([np.nan]))
     with pytest.raises(ValueError, match="g"):
         slab.single_slab_factors(0.1, 1.0, 1.0, np.array([1.0]))
+
+
+# -- the radial shapes (slab_profiles, shape_ratios) ------------------------------------------------
+
+@pytest.mark.parametrize("d", [0.5, 2.0, 6.0])
+def test_the_radial_profiles_integrate_to_the_slab_totals(d):
+    """2 pi ∫ R(r) r dr and 2 pi ∫ T(r) r dr of the radial flux sums are the totals of the depth
+    sums (slab_totals): the same multipole, summed two independent ways."""
+    sigma_a, sigma_s_prime, eta = [0.01, 0.2], [1.0, 0.9], 1.3
+    r = np.geomspace(1e-6, 400.0, 20001)
+    R, T = slab.slab_profiles(sigma_a, sigma_s_prime, eta, d, r)
+    R_tot, T_tot = slab.slab_totals(sigma_a, sigma_s_prime, eta, np.array([d]))
+    def integrate(f):               # trapezoid rule in r
+        g = 2.0 * np.pi * r[:, None] * f
+        return (0.5 * (g[1:] + g[:-1]) * np.diff(r)[:, None]).sum(axis=0)
+    assert np.allclose(integrate(R), R_tot[0], rtol=2e-3) and np.allclose(integrate(T), T_tot[0], rtol=2e-3)
+    S_R, S_T = slab.shape_ratios(sigma_a, sigma_s_prime, eta, np.inf, r[::100])
+    assert np.allclose(S_R, 1.0) and np.all(S_T == 0.0)
+
+
+# Measured in the same comparison (tools/bench_accuracy.py --slab-shapes, docs/accuracy.md §6):
+# the lit face's shape with S_R puts <= 1.8 % of the light in the wrong annuli at tau >= 2,
+# the far face's multipole T(r) <= 7.4 %; the semi-infinite shape 3-68 %.
+@pytest.mark.parametrize("albedo, tau", [(0.99, 2.0), (0.99, 8.0), (0.9, 4.0)])
+def test_a_slabs_radial_shapes_match_the_monte_carlo(albedo, tau):
+    """The light's radial distribution on each face of a slab against the finite-slab Monte Carlo
+    (multiple scattering, eta = 1, g = 0): the semi-infinite shape times S_R on the lit face, the
+    multipole's T(r) on the far face. Tolerances: diffusion's shape error at these albedos (the
+    semi-infinite profiles' is 1-3 % at albedo >= 0.9, docs/physics.md) and the tallies' noise
+    (200 k photons, 32 annuli: under 1 %); the semi-infinite shape, which Thin Parts scales by the
+    totals, must be clearly worse wherever it is off by more than the tolerance."""
+    from tests.reference.metrics import SHAPE_EDGES as edges, misplaced
+    mid = np.sqrt(np.maximum(edges[:-1], 0.01) * edges[1:])
+    area = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    semi = simulate_slab(albedo, 300.0, n_photons=200_000, seed=31, edges=edges)["rd_multiple"]
+    mc = simulate_slab(albedo, tau, n_photons=200_000, seed=32, edges=edges)
+    S_R, _ = slab.shape_ratios([1.0 - albedo], [albedo], 1.0, tau, mid)
+    T = slab.slab_profiles([1.0 - albedo], [albedo], 1.0, tau, mid)[1][:, 0]
+    lit, lit_now = misplaced(semi * S_R[:, 0], mc["rd_multiple"], area), misplaced(semi, mc["rd_multiple"], area)
+    far, far_now = misplaced(T, mc["td_multiple"], area), misplaced(semi, mc["td_multiple"], area)
+    assert lit <= 0.03, (lit, lit_now)
+    assert far <= (0.09 if tau < 4 else 0.05), (far, far_now)
+    for new, now in ((lit, lit_now), (far, far_now)):
+        assert now <= 0.03 or now >= 3.0 * new, (new, now)

@@ -22,6 +22,10 @@ one exposure) and head_<medium>.npz (the same images, linear).
 --slab-ratios prints only the slab ratios of Thin Parts (profiles/slab.py) against the
 finite-slab Monte Carlo (docs/accuracy.md §6), in about a minute.
 
+--slab-shapes prints only how much of a slab's light each radial shape puts in the wrong annuli
+against the finite-slab Monte Carlo: the semi-infinite shape Thin Parts scales by the totals, and
+the multipole's own shapes (profiles.slab.shape_ratios, slab_profiles), in a quarter of a minute.
+
 Every run also draws the speed-against-accuracy chart (accuracy_chart.png: per medium, the error of
 the thin and of the thick regions against the time per frame, one point per model and Thin Parts
 option); --chart CSV draws it again from a stored CSV without Blender (--docs: into docs/figures).
@@ -31,6 +35,7 @@ beam the profiles assume (the finite-slab Monte Carlo), and its average over a l
 curved-surface deficit of docs/accuracy.md §7, in a few minutes.
 
 Usage: bench_accuracy.py --slab-ratios
+       bench_accuracy.py --slab-shapes
        bench_accuracy.py --oblique
        bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
@@ -162,6 +167,37 @@ def slab_ratios(photons=100_000):
     return rows
 
 
+SLAB_SHAPE_ALBEDOS = (0.999, 0.99, 0.9)
+SLAB_SHAPE_TAUS = (1.0, 2.0, 4.0, 8.0, 16.0)
+def slab_shapes(photons=200_000):
+    """[(albedo, tau, R now, R multipole, T now, T multipole, mean radius R / T in the Monte Carlo)]:
+    the share of multiple scattering's light put in the wrong annuli (``misplaced``) by the radial
+    shapes of a slab against the finite-slab Monte Carlo's (eta = 1, g = 0, order >= 2). "now":
+    Thin Parts' semi-infinite shape scaled by the slab's totals, for both faces; "multipole": on the
+    lit face the semi-infinite shape times profiles.slab.shape_ratios' S_R, on the far face the
+    multipole's T(r) itself. The semi-infinite shape is the Monte Carlo's own (tau = 300), so only
+    the slab's effect on the shape is measured, not a model's semi-infinite error."""
+    sys.path.insert(0, ROOT)
+    from profiles import slab
+    from tests.reference.metrics import SHAPE_EDGES as edges, misplaced
+    from tests.reference.slab_mc import simulate_slab
+    mid = np.sqrt(np.maximum(edges[:-1], 0.01) * edges[1:])
+    area = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    rows = []
+    for albedo in SLAB_SHAPE_ALBEDOS:
+        semi = simulate_slab(albedo, 300.0, n_photons=photons, seed=21, edges=edges)["rd_multiple"]
+        for k, tau in enumerate(SLAB_SHAPE_TAUS):
+            mc = simulate_slab(albedo, tau, n_photons=photons, seed=22 + k, edges=edges)
+            S_R, _ = slab.shape_ratios([1.0 - albedo], [albedo], 1.0, tau, mid)
+            T = slab.slab_profiles([1.0 - albedo], [albedo], 1.0, tau, mid)[1]
+            rd, td = mc["rd_multiple"], mc["td_multiple"]
+            mean_r = [float((v * area * mid).sum() / (v * area).sum()) for v in (rd, td)]
+            rows.append((albedo, tau, misplaced(semi, rd, area), misplaced(semi * S_R[:, 0], rd, area),
+                         misplaced(semi, td, area), misplaced(T[:, 0], td, area), *mean_r,
+                         float((semi * area * mid).sum() / (semi * area).sum())))
+    return rows
+
+
 OBLIQUE_NODES = 5              # Gauss-Legendre nodes in mu0 for the average over a lit sphere
 
 
@@ -217,6 +253,9 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     parser.add_argument("--slab-ratios", action="store_true",
                         help="only print Thin Parts' slab ratios against the slab Monte Carlo (no Blender)")
+    parser.add_argument("--slab-shapes", action="store_true",
+                        help="only print the radial shapes of a slab's reflectance and transmittance against the "
+                             "slab Monte Carlo (no Blender)")
     parser.add_argument("--oblique", action="store_true",
                         help="only print the oblique-incidence factors R(mu0)/R(1) of the truth media (no Blender)")
     parser.add_argument("--chart", metavar="CSV",
@@ -248,6 +287,13 @@ def main(argv=None):
         print("|---|---|---|---|---|---|")
         for row in slab_ratios():
             print("| {} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} |".format(*row))
+        return 0
+    if args.slab_shapes:
+        print("| albedo | tau | lit face: semi-infinite shape | × S_R | far face: semi-infinite shape | multipole T(r) "
+              "| mean radius R / T (Monte Carlo; semi-infinite) |")
+        print("|---|---|---|---|---|---|---|")
+        for row in slab_shapes():
+            print("| {} | {} | {:.1%} | {:.1%} | {:.1%} | {:.1%} | {:.2f} / {:.2f} ({:.2f}) |".format(*row))
         return 0
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
     thin_options = [v for v in args.thin_parts.split(",") if v]

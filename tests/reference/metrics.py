@@ -41,3 +41,14 @@ def absolute_error(model_energy, mc_energy, edges, r_range=R_RANGE):
     """Energy-weighted mean |model/MC - 1| without normalisation (includes the total's error)."""
     inside = (edges[:-1] >= r_range[0] * 0.999) & (edges[1:] <= r_range[1] * 1.001)
     return float(np.sum(np.abs(model_energy[inside] - mc_energy[inside])) / mc_energy[inside].sum())
+
+
+SHAPE_EDGES = np.concatenate([[0.0], np.geomspace(0.05, 100.0, 32)])   # annuli of radial shapes, mean free paths
+
+
+def misplaced(shape, reference, area):
+    """The share of the light a radial profile puts in the wrong annuli: half the L1 distance of
+    the two profiles' energies per annulus (``shape``, ``reference`` per unit area, ``area`` the
+    annuli's), each normalised to 1; 0 is the same shape, 1 disjoint."""
+    a, b = np.asarray(shape) * area, np.asarray(reference) * area
+    return 0.5 * float(np.abs(a / a.sum() - b / b.sum()).sum())

@@ -14,7 +14,8 @@ front face (reflectance R) and the back face (transmittance T), each split into 
 (order 1), multiple (order >= 2; at eta != 1 also the beam reflected inside off the back face that
 leaves through the front unscattered, order 0) and, for T, the unscattered beam (order 0: exp(-tau)
 at eta = 1),
-and binned by the exit point's radius in annuli of ``edges`` (Rd(r), Td(r) in 1/mfp^2).
+and binned by the exit point's radius in annuli of ``edges`` (Rd(r), Td(r) in 1/mfp^2; also multiple
+scattering alone, order >= 2).
 
 Determinism: ``n_batches`` fixed batches, each with its own xoshiro256** stream (the RNG of
 ``montecarlo``, seeded from (seed, batch)); batches run in parallel (prange) and are reduced in a
@@ -43,7 +44,7 @@ def _hg(g, xi):
 
 
 @njit(cache=True)
-def _run_batch(albedo, tau, eta, g, mu0, n, seed, stream, edges, rad_r, rad_t, tot):
+def _run_batch(albedo, tau, eta, g, mu0, n, seed, stream, edges, rad_r, rad_t, rad_m, tot):
     s = _seed_state(seed, stream)
     two_pi = 2.0 * np.pi
     photon = np.zeros(N_TOT)
@@ -82,6 +83,8 @@ def _run_batch(albedo, tau, eta, g, mu0, n, seed, stream, edges, rad_r, rad_t, t
                     else:
                         column = 2 if order == 0 else (3 if order == 1 else 4)
                         rad_t[b] += esc
+                    if order >= 2:
+                        rad_m[face, b] += esc
                     photon[column] += esc
                 w = w * fr
                 if w <= 0.0:
@@ -125,9 +128,9 @@ def _run_batch(albedo, tau, eta, g, mu0, n, seed, stream, edges, rad_r, rad_t, t
 
 
 @njit(cache=True, parallel=True)
-def _run_all(albedo, tau, eta, g, mu0, counts, seed, edges, rad_r, rad_t, tot):
+def _run_all(albedo, tau, eta, g, mu0, counts, seed, edges, rad_r, rad_t, rad_m, tot):
     for bi in prange(counts.size):
-        _run_batch(albedo, tau, eta, g, mu0, counts[bi], seed, bi, edges, rad_r[bi], rad_t[bi], tot[bi])
+        _run_batch(albedo, tau, eta, g, mu0, counts[bi], seed, bi, edges, rad_r[bi], rad_t[bi], rad_m[bi], tot[bi])
 
 
 def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=None, n_batches=64, mu0=1.0):
@@ -136,7 +139,8 @@ def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=
     incidence; at eta = 1 the cosine of the angle of incidence); the radial tallies stay radii
     about the entry point. Returns a dict: R, T (totals: T includes the unscattered beam), R_single,
     R_multiple, T_ballistic, T_single, T_multiple, se_R, se_T (standard errors of R and T), the
-    radial rd, td (1/mfp^2 per annulus of edges, beyond the last edge dropped) and the inputs."""
+    radial rd, td (1/mfp^2 per annulus of edges, beyond the last edge dropped), the same of
+    multiple scattering alone (rd_multiple, td_multiple: order >= 2) and the inputs."""
     albedo, tau, g, eta, mu0 = float(albedo), float(tau), float(g), float(eta), float(mu0)
     if not 0.0 < mu0 <= 1.0:
         raise ValueError("mu0 (cosine of the beam to the normal) must be in (0, 1]")
@@ -155,10 +159,11 @@ def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=
     counts[: n_photons % n_batches] += 1
     rad_r = np.zeros((n_batches, edges.size))
     rad_t = np.zeros((n_batches, edges.size))
+    rad_m = np.zeros((n_batches, 2, edges.size))
     tot = np.zeros((n_batches, 2 * N_TOT + 2))
-    _run_all(albedo, tau, eta, g, mu0, counts, np.uint64(int(seed)), edges, rad_r, rad_t, tot)
+    _run_all(albedo, tau, eta, g, mu0, counts, np.uint64(int(seed)), edges, rad_r, rad_t, rad_m, tot)
     T = tot.sum(axis=0)
-    R_r, R_t = rad_r.sum(axis=0), rad_t.sum(axis=0)
+    R_r, R_t, R_m = rad_r.sum(axis=0), rad_t.sum(axis=0), rad_m.sum(axis=0)
     N = float(n_photons)
     means = T[:N_TOT] / N
     R, Tr = means[0] + means[1], means[2] + means[3] + means[4]
@@ -168,6 +173,7 @@ def simulate_slab(albedo, tau, g=0.0, eta=1.0, n_photons=200_000, seed=1, edges=
     return {"R": R, "T": Tr, "R_single": means[0], "R_multiple": means[1], "T_ballistic": means[2],
             "T_single": means[3], "T_multiple": means[4], "se_R": np.sqrt(var_r / max(N - 1, 1)),
             "se_T": np.sqrt(var_t / max(N - 1, 1)), "rd": R_r[:-1] / N / area, "td": R_t[:-1] / N / area,
+            "rd_multiple": R_m[0, :-1] / N / area, "td_multiple": R_m[1, :-1] / N / area,
             "edges": edges.copy(), "albedo": albedo, "tau": tau, "g": g, "eta": eta, "mu0": mu0,
             "n_photons": n_photons, "seed": int(seed), "n_batches": n_batches}
 
