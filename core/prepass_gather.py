@@ -44,6 +44,16 @@ FAR_FLOOR = 0.5
 # traversal at the thin ones); the same for the gather of a table's thin and thick samples (four
 # fields at every sample against the thick samples' one and the thin samples' four).
 MERGE_THIN = 0.5
+# Slab shapes: a thin sample hands its light out with the slab's own radial shapes (profiles.slab.
+# slab_tables), one pair of tables per class of thickness, classes SHAPE_CLASSES per octave of d.
+SLAB_SHAPES = False      # the default of ComponentGather(slab_shapes=None); the material setting decides
+SHAPE_CLASSES = 2
+# The far table peaks opposite the entry point (over a quarter of the thickness): the tree's
+# expansions need nodes smaller against their distance than the default bound to resolve it (the
+# two-plane slab's transmission 6 % low in blue at 0.2, 0.02 % at 0.05, tests/test_gather_thin.py).
+SHAPE_ERROR_BOUND = 0.2
+SHAPE_CACHE_SIZE = 512      # slab shape tables kept between gathers ({(table content, class, ...): tables})
+_SHAPE_CACHE = {}
 
 
 class ComponentGather:
@@ -52,7 +62,8 @@ class ComponentGather:
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
                  quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
-                 query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=()):
+                 query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=(),
+                 slab_shapes=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
@@ -74,6 +85,9 @@ class ComponentGather:
         # {table key: (sigma_a, sigma_s', eta[, g])} of the tables' media (default: the LUT's own params)
         self.media = dict(media or {})
         self.thin = {}          # {table key: (sample rows, (a + b)/2 power, (a - b)/2 power)}
+        # with slab shapes: {table key: [(sample rows, a power, b power, lit table, far table)] per class}
+        self.slab_shapes = SLAB_SHAPES if slab_shapes is None else bool(slab_shapes)
+        self.shaped = {}
         # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
         # texture); the energy cap and the quadrature factors stay those of the geometry.
         self.entry_scale = {key: np.asarray(value, np.float64)[keep] for key, value in (entry_scale or {}).items()}
@@ -146,7 +160,7 @@ class ComponentGather:
                 weights = hit[2]
             else:
                 weights_start = time.perf_counter()
-                merged = self._merged_weights(factors, by_table)
+                merged = None if self.slab_shapes else self._merged_weights(factors, by_table)
                 if merged is not None:
                     weights, toward = merged
                 else:
@@ -158,7 +172,12 @@ class ComponentGather:
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
         else:
             factors, toward = {}, None
-        if toward is None:              # not already from the merged traversal
+        shapes = {}
+        if self.slab_shapes and factors and weights is not None:
+            shapes_start = time.perf_counter()
+            shapes = self._shape_weights(factors)
+            self.info["shape_weights_s"] = time.perf_counter() - shapes_start
+        if toward is None and not self.slab_shapes:     # not already from the merged traversal
             normals_start = time.perf_counter()
             toward = self._normal_weights(factors, by_table)
             if toward is not None:
@@ -172,7 +191,9 @@ class ComponentGather:
                 scale = pm.energy_scale(weights[:, number], self.luts[key].total, lattice)
                 capped[key] = float(np.mean(scale < 0.999))
                 out[key] = power * scale
-                if key in factors:
+                if key in factors and self.slab_shapes:
+                    out[key] = self._split_shaped(key, factors[key], shapes, lattice, power, out[key])
+                elif key in factors:
                     out[key] = self._split_thin(key, factors[key], toward, lattice, power, out[key])
             elif self.quadrature:
                 out[key] = power / np.clip(self._lattice(self.luts[key]), pm.LATTICE_FLOOR, 1.0)
@@ -186,6 +207,8 @@ class ComponentGather:
                                            np.maximum(weight.sum(axis=0), 1e-300)]
         if self.thickness is not None:
             self.info["thin_fraction"] = {k: float(len(v[0]) / max(1, len(self.positions))) for k, v in self.thin.items()}
+            self.info["thin_fraction"].update({k: float(sum(len(c[0]) for c in v) / max(1, len(self.positions)))
+                                               for k, v in self.shaped.items()})
         self.info["energy_s"] = time.perf_counter() - start
         return out
 
@@ -304,6 +327,108 @@ class ComponentGather:
         self.info["weights_merged"] = True
         return np.ascontiguousarray(every[:, :, 0]), toward
 
+    def _shape_tables(self, key, number):
+        """(lit, far) tables of ``key`` for thickness class ``number`` (profiles.slab.slab_tables at
+        the class's geometric centre), kept for the session's later gathers of the same table
+        (_SHAPE_CACHE, keyed by the table's content: each prepass reads its tables anew)."""
+        lut = self.luts[key]
+        medium = self.medium(key)
+        content = hashlib.sha1(np.ascontiguousarray(lut.values).tobytes() + np.float64(lut.r_max).tobytes() +
+                               np.asarray(medium[:2], np.float64).tobytes() + np.float64(medium[2]).tobytes()).hexdigest()
+        cache_key = (content, int(number), SHAPE_CLASSES)
+        hit = _SHAPE_CACHE.get(cache_key)
+        if hit is not None:
+            return hit
+        tables = slab.slab_tables(lut, medium[0], medium[1], medium[2], 2.0 ** ((number + 0.5) / SHAPE_CLASSES))
+        if len(_SHAPE_CACHE) >= SHAPE_CACHE_SIZE:
+            _SHAPE_CACHE.clear()
+        _SHAPE_CACHE[cache_key] = tables
+        return tables
+
+    def opposite(self, rows):
+        """(len(rows), 3) the points one thickness along -N from samples ``rows``: where the light a
+        thin sample transmits comes out (the far table is read from there)."""
+        return self.positions[rows] - self.thickness[rows, None] * self.normals[rows]
+
+    def _shape_method(self):
+        """The slab shapes' gathers: the tree with SHAPE_ERROR_BOUND (numba), else the caller's method."""
+        if self.method in ("auto", "tree") and profile_gather.HAVE_NUMBA:
+            return {"method": "tree", "error_bound": SHAPE_ERROR_BOUND}
+        return {"method": self.method}
+
+    def _shape_weights(self, factors):
+        """{table key: {class: (rows, own weight, far weight, lit table, far table)}}: the kernel's
+        weights of the slab shapes (profiles.slab.slab_tables) on each side of every thin sample,
+        the lit table's read from the sample, the far table's from the point opposite it. Classes of
+        thickness, SHAPE_CLASSES per octave and the same for every table (everything under a quarter
+        of the shortest mean free path in the lowest), so that one traversal at a sample reads every
+        table's weights of its class: one tree, two queries per thin sample. A function of the
+        geometry and the tables: cached for the object's other gathers (light groups)."""
+        keys = list(factors)
+        if not keys:
+            return {}
+        rows = np.unique(np.concatenate([factors[k][0] for k in keys]))
+        digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
+                                       (self.positions, self.areas, self.normals, self.thickness[rows]))).hexdigest()
+        cache_key = ("shapes", digest, tuple((k, id(self.luts[k])) for k in keys), SHAPE_CLASSES, self.method)
+        hit = self.lattice_cache.get("shapes")
+        if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
+            return hit[2]
+        floor = min(0.25 / max(float(np.max(np.add(*(np.asarray(v, np.float64) for v in self.medium(k)[:2])))), 1e-300)
+                    for k in keys)
+        number = np.floor(np.log2(np.maximum(self.thickness[rows], floor)) * SHAPE_CLASSES).astype(np.int64)
+        tables, outputs = {}, []
+        for key in keys:
+            for k in np.unique(number[np.isin(rows, factors[key][0])]):
+                tables[key, k, "lit"], tables[key, k, "far"] = self._shape_tables(key, k)
+                outputs += [(key, k, "lit"), (key, k, "far")]
+        gatherer = profile_gather.Gatherer(self.positions, self.areas, self._weight_fields(),
+                                           np.zeros(len(self.positions), np.int8), tables,
+                                           [(o, "all") for o in outputs], n_queries=2 * len(rows), **self._shape_method())
+        out = {key: {} for key in keys}
+        for k in np.unique(number):
+            here = rows[number == k]
+            normals = self.normals[here]
+            lit = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "lit"]
+            far = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "far"]
+            own_part = gatherer(self.positions[here], select=lit)
+            far_part = gatherer(self.opposite(here), select=far)
+            for column, o in enumerate(lit):
+                key = outputs[o][0]
+                take = np.isin(here, factors[key][0])
+                own = 0.5 * (own_part[take, column, 0] + np.einsum("rac,ra->rc", own_part[take, column, 1:], normals[take]))
+                along = np.einsum("rac,ra->rc", far_part[take, column, 1:], normals[take])
+                far_weight = np.maximum(0.5 * (far_part[take, column, 0] - along), 0.0)
+                out[key][k] = (here[take], own, far_weight, tables[key, k, "lit"], tables[key, k, "far"])
+        self.lattice_cache["shapes"] = (cache_key, [self.luts[k] for k in keys], out)
+        return out
+
+    def _split_shaped(self, key, factor, shapes, lattice, power, thick_power):
+        """The thin samples of ``key`` with the slab's own shapes (self.shaped), per class of
+        thickness (_shape_weights): a_i for the lit table and b_i for the far one, as _split_thin
+        makes them from the semi-infinite table; their rows of the one-gather power set to 0."""
+        rows_all, f_R_all, f_T_all = factor
+        total = np.asarray(self.luts[key].total, np.float64)
+        lit = total > 0
+        classes = []
+        for k, (rows, own, far, lit_table, far_table) in sorted(shapes[key].items()):
+            at = np.searchsorted(rows_all, rows)
+            f_R, f_T = f_R_all[at], f_T_all[at]
+            lat = lattice[rows] if lattice is not None else np.ones_like(own)
+            # a flat far side would collect the far table's whole total (times the lattice's share)
+            expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total
+            with np.errstate(divide="ignore", invalid="ignore"):
+                b = np.where(lit, f_T * total / np.where(lit, np.maximum(far, FAR_FLOOR * expected), 1.0), 0.0)
+            # what the far side cannot take leaves on the sample's own side (as in _split_thin)
+            kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
+            a = (f_R + kept) * pm.energy_scale(own, total, lat)
+            classes.append((rows, power[rows] * a, power[rows] * b, lit_table, far_table))
+        self.shaped[key] = classes
+        self.info.setdefault("shape_classes", {})[key] = len(classes)
+        thick_power = np.array(thick_power, np.float64)
+        thick_power[rows_all] = 0.0
+        return thick_power
+
     def _split_thin(self, key, factor, toward, lattice, power, thick_power):
         """The thin samples' (a + b)/2 and (a - b)/2 powers of ``key`` (self.thin); their rows of the
         one-gather power set to 0."""
@@ -372,6 +497,17 @@ class ComponentGather:
                     outputs, method=self.method, n_queries=count, field_of=[4 * merged.index(key) for key, _ in outputs],
                     span=4), True))
                 self.info["thin_merged"] = merged
+            for key, classes in self.shaped.items():
+                # each class its own two trees over its samples (compact: a class's part of the mesh)
+                for rows, a_power, b_power, lit_table, far_table in classes:
+                    for part_power, table, sign, where in ((a_power, lit_table, 1.0, self.positions[rows]),
+                                                           (b_power, far_table, -1.0, self.opposite(rows))):
+                        fields = np.stack([0.5 * part_power] + [sign * 0.5 * part_power * self.normals[rows, k:k + 1]
+                                                              for k in range(3)], axis=1)
+                        gatherers.append((by_table[key], "normal", profile_gather.Gatherer(
+                            where, self.areas[rows], fields, self.sides[rows], {key: table},
+                            [(key, side) for _component, side in by_table[key]], n_queries=count,
+                            **self._shape_method()), True))
             for key in plain:
                 if key in self.thin:
                     rows, even, odd = self.thin[key]

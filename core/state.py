@@ -62,6 +62,9 @@ def prepass_hash(settings):
     # without it (off, or before the setting existed) are stale where it is on.
     if settings.get("thin_parts"):
         parts.append("thin_parts")
+        # Slab Shapes (the thin samples' light handed out with the slab's own radial shapes)
+        if settings.get("slab_shapes"):
+            parts.append("slab_shapes")
     # Oblique Light (each sample's light raised for its incidence, profiles.oblique): another gather.
     if settings.get("oblique_light"):
         parts.append("oblique_light")

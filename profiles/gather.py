@@ -110,18 +110,24 @@ class Gatherer:
         self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, self.col0, width,
                            **options) if method == "tree" else None
 
-    def __call__(self, queries, stats=None):
+    def __call__(self, queries, stats=None, select=None):
+        """(M, outputs, ...) at ``queries``; ``select`` (output indices) evaluates only those
+        outputs, in that order (the others cost nothing)."""
         queries = _check_queries(queries)
+        chosen = np.arange(len(self.outputs)) if select is None else np.asarray(select, np.int64).reshape(-1)
+        if chosen.size and (chosen.min() < 0 or chosen.max() >= len(self.outputs)):
+            raise ValueError("select: output indices out of range")
         if self._tree is None:
             positions, areas, irradiance, sides = self._samples
             width = irradiance.shape[1] if self._width is None else self._width
-            out = np.zeros((queries.shape[0], len(self.outputs), width))
-            for c0 in np.unique(self.col0):          # the outputs reading the same columns together
-                pick = np.flatnonzero(self.col0 == c0)
+            out = np.zeros((queries.shape[0], chosen.size, width))
+            col0 = self.col0[chosen]
+            for c0 in np.unique(col0):          # the outputs reading the same columns together
+                pick = np.flatnonzero(col0 == c0)
                 out[:, pick] = _brute(positions, areas, irradiance[:, c0:c0 + width], sides, queries, self._luts,
-                                      [self.outputs[o] for o in pick], self._chunk, self.near_field)
+                                      [self.outputs[o] for o in chosen[pick]], self._chunk, self.near_field)
         else:
-            out = self._tree.query(queries, stats)
+            out = self._tree.query(queries, stats, None if select is None else chosen)
         return out if self.fields is None else out.reshape(out.shape[0], out.shape[1], self.fields, 3)
 
 
@@ -208,16 +214,26 @@ class _Tree:
             for sd in SIDES[side]:
                 self.rfar[sd] = max(self.rfar[sd], luts[key].r_max)
 
-    def query(self, queries, stats=None):
+    def query(self, queries, stats=None, select=None):
         m = queries.shape[0]
-        out = np.zeros((m, self.n_out, self.channels))
-        if self.empty or m == 0:
+        if self.empty:
+            return np.zeros((m, self.n_out if select is None else len(select), self.channels))
+        out_lut, out_mask, col0, rfar = self.out_lut, self.out_mask, self.col0, self.rfar
+        if select is not None:
+            out_lut, out_mask, col0 = (np.ascontiguousarray(a[select]) for a in (out_lut, out_mask, col0))
+            rfar = np.full(2, -np.inf)
+            for o in select:
+                for sd in range(2):
+                    if (self.out_mask[o] >> sd) & 1:
+                        rfar[sd] = max(rfar[sd], self.keys_luts[self.out_lut[o]].r_max)
+        out = np.zeros((m, self.n_out if select is None else len(select), self.channels))
+        if m == 0 or out.shape[1] == 0:
             return out
         tree = self.tree
         qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
         counts = np.zeros(3, np.int64)
         args = (tree.nodei, tree.rows, tree.pos, tree.irr, tree.area, tree.rho, tree.side, self.tab, self.n1s,
-                self.scales, self.rmaxs, self.tots, self.out_lut, self.out_mask, self.rfar, self.bound,
+                self.scales, self.rmaxs, self.tots, out_lut, out_mask, rfar, self.bound,
                 1 if self.near_field == "disk" else 0, T.GAUSS_COS, T.GAUSS_SIN, T.GAUSS_W)
         if self.numba:
             par = (m >= PARALLEL_MIN) if self.parallel is None else bool(self.parallel)
@@ -225,14 +241,14 @@ class _Tree:
                 import numba as _nb
                 previous = _nb.set_parallel_chunksize(4)     # dynamic hand-out of 4 x 64 queries: shared cores
                 try:
-                    T._gather_parallel(queries, qorder, *args, out, counts, self.col0, 64)
+                    T._gather_parallel(queries, qorder, *args, out, counts, col0, 64)
                 finally:
                     _nb.set_parallel_chunksize(previous)
             else:
-                T._gather_serial(queries, qorder, *args, out, counts, self.col0)
+                T._gather_serial(queries, qorder, *args, out, counts, col0)
         else:
-            T._gather_numpy(queries, qorder, tree, self.keys_luts, self.tab, self.n1s, self.scales, self.out_lut,
-                            self.out_mask, self.rfar, self.bound, self.near_field, out, counts, self.col0)
+            T._gather_numpy(queries, qorder, tree, self.keys_luts, self.tab, self.n1s, self.scales, out_lut,
+                            out_mask, rfar, self.bound, self.near_field, out, counts, col0)
         if stats is not None:
             stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]),
                          sample_pairs=int(counts[2]), n_nodes=tree.n_nodes,

@@ -100,6 +100,37 @@ class LUT:
         val = np.where((flat > self.r_max)[:, None], self.total, val)
         return val.reshape(r.shape + (self.channels,))
 
+    def reshaped(self, values, total=None, trim=True):
+        """A table holding ``values`` (n, C, on this table's grid) instead, scaled so that its energy
+        (the exact integral of its own interpolant, linear in sqrt(r)) is ``total`` (default this
+        table's) in every channel that has any. With ``trim`` its range ends where every channel has
+        all but this table's tolerance of its energy (the values resampled onto the shorter grid):
+        a narrower shape costs the gather's traversal less. For profiles.slab.slab_tables."""
+        values = np.maximum(np.asarray(values, dtype=np.float64), 0.0)
+        if values.shape != self.values.shape:
+            raise ValueError("values: expected the table's shape {}".format(self.values.shape))
+        r_max = self.r_max
+        cumulative = _interpolant_energy(values, r_max)
+        if trim:
+            have = cumulative[-1]
+            enough = np.all((cumulative >= (1.0 - self.tolerance) * have[None, :]) | (have[None, :] <= 0), axis=1)
+            end = int(np.argmax(enough)) if np.any(enough) else self.n - 1
+            end = min(self.n - 1, max(end + 1, 2))
+            if end < self.n - 1:
+                r_new = self.r[end]
+                k = np.arange(self.n) / (self.n - 1)
+                at = np.sqrt(r_new * k * k / r_max) * (self.n - 1)        # positions on the old u grid
+                i = np.minimum(at.astype(np.int64), self.n - 2)
+                f = (at - i)[:, None]
+                values = values[i] * (1.0 - f) + values[i + 1] * f
+                r_max = r_new
+                cumulative = _interpolant_energy(values, r_max)
+        target = self.total if total is None else np.broadcast_to(np.asarray(total, np.float64), self.total.shape)
+        have = cumulative[-1]
+        scale = np.where(have > 0, target / np.where(have > 0, have, 1.0), 0.0)
+        return LUT(self.model, r_max, values * scale, cumulative * scale, np.where(have > 0, target, 0.0),
+                   np.zeros_like(self.total), self.tolerance, self.interpolation_error, self.params, self.warnings)
+
     def as_image_rows(self):
         """(2, n, C) float32: row 0 Rd(r_k), row 1 the cumulative energy (for float lookup textures)."""
         return np.stack([self.values, self.cumulative]).astype(np.float32)
@@ -107,6 +138,20 @@ class LUT:
     def __repr__(self):
         return (f"LUT(model={self.model!r}, n={self.n}, r_max={self.r_max:.6g}, "
                 f"total={np.array2string(self.total, precision=4)}, tolerance={self.tolerance:g})")
+
+
+def _interpolant_energy(values, r_max):
+    """(n, C) the cumulative energy 2 pi ∫0^r_k Rd r dr of a table's own interpolant (linear in
+    u = sqrt(r / r_max) (n - 1)): per segment a quartic in u, so 3-point Gauss is exact."""
+    n1 = values.shape[0] - 1
+    x, w = np.polynomial.legendre.leggauss(3)
+    t = 0.5 * (x + 1.0)
+    u = np.arange(n1)[:, None] + t[None, :]
+    r = r_max * (u / n1) ** 2
+    drdu = 2.0 * r_max * u / n1 ** 2
+    rd = values[:-1, None, :] * (1.0 - t)[None, :, None] + values[1:, None, :] * t[None, :, None]
+    pieces = np.einsum("k,skc->sc", 0.5 * w, 2.0 * np.pi * (r * drdu)[:, :, None] * rd)
+    return np.concatenate([np.zeros((1, values.shape[1])), np.cumsum(pieces, axis=0)])
 
 
 def _eval_numpy(values, r_max, r):

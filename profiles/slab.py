@@ -35,6 +35,8 @@ from .fresnel import jensen_A
 PAIRS = 12              # image pairs each side (i = -PAIRS .. PAIRS): converged to < 1e-9 for d >= 0.01 mfp
 DEPTH_NODES = 32        # Gauss-Legendre nodes of the depth average
 GRID = np.geomspace(1e-3, 1e3, 241)     # optical thicknesses (sigma_t' d) of the tables; beyond 1e3 thick
+SHAPE_NODES = 129       # nodes (uniform in sqrt(r)) the slab shapes are computed on (slab_tables)
+SPREAD = 0.5            # the far face's peak opposite the entry averaged over max(l/2, SPREAD d) (slab_tables)
 
 
 def _totals_optical(alpha, s, zb, tau, pairs=PAIRS, nodes=DEPTH_NODES):
@@ -255,3 +257,30 @@ def shape_ratios(sigma_a, sigma_s_prime, eta, thickness, r):
     ok = R_inf > 0
     inverse = np.where(ok, 1.0 / np.where(ok, R_inf, 1.0), 0.0)
     return np.where(ok, R * inverse, 1.0), T * inverse
+
+
+def slab_tables(lut, sigma_a, sigma_s_prime, eta, thickness):
+    """(lit, far): the layer's table ``lut`` reshaped for a part of thickness d, each with the
+    table's total:
+
+    * lit: Rd(r) x S_R(r; d) (shape_ratios), read at the distance from the entry point: the layer's
+      own near-source shape, less the far part that the slab's far boundary takes away;
+    * far: the multipole's T(r; d), read at the distance from the point opposite the entry (one
+      thickness along -N), its 1/r peak there (diffusion's sources at the far face) averaged out
+      over max(l/2, SPREAD d) (r -> sqrt(r^2 + that^2), l = 1/sigma_t' per channel).
+    """
+    d = float(_thickness(thickness))
+    # the shapes are smooth in sqrt(r): computed on SHAPE_NODES nodes, interpolated onto the table's
+    k = np.linspace(0.0, 1.0, SHAPE_NODES)
+    coarse = lut.r_max * k * k
+    at = np.sqrt(lut.r / lut.r_max)
+    S_R = shape_ratios(sigma_a, sigma_s_prime, eta, d, coarse)[0]
+    stp = _optical(sigma_a, sigma_s_prime, eta)[0]
+    lit = np.empty_like(lut.values)
+    far = np.zeros_like(lut.values)
+    for c in range(stp.size):
+        lit[:, c] = lut.values[:, c] * np.interp(at, k, S_R[:, c])
+        if stp[c] > 0:
+            spread = np.sqrt(coarse * coarse + max(0.5 / stp[c], SPREAD * d) ** 2)
+            far[:, c] = np.interp(at, k, slab_profiles(sigma_a, sigma_s_prime, eta, d, spread)[1][:, c])
+    return lut.reshaped(lit), lut.reshaped(far)

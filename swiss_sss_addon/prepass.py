@@ -380,6 +380,7 @@ class PrepassJob:
                                                  normals=item.normals if thin else None,
                                                  query_normals=item.query_normals[rows] if thin else None,
                                                  thickness=item.thickness if thin else None,
+                                                 slab_shapes=bool(part.settings.get("slab_shapes", False)),
                                                  media=part.media,
                                                  incidence=cosines.get(group) if part.settings["oblique_light"] else None,
                                                  incidence_diffuse=artist_tables(part.settings, part.luts))

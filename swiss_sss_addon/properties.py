@@ -130,6 +130,12 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         description="Measure each sample's thickness (a ray inward) and let thin parts (ears, nostrils, fingers) "
                     "transmit the light that enters their far side, as a finite slab does, instead of a "
                     "semi-infinite medium's reflection (docs/accuracy.md)")
+    slab_shapes: BoolProperty(
+        name="Slab Shapes", default=plain_settings.DEFAULTS["slab_shapes"], update=_changed,
+        description="With Thin Parts: hand a thin part's light out with a finite slab's own radial shapes "
+                    "(narrower on the lit side, the transmitted light spread from the point opposite) instead of "
+                    "the semi-infinite profile's; more accurate on ears and other thin parts of long-scattering "
+                    "media, and a slower prepass (docs/accuracy.md)")
     oblique_light: BoolProperty(
         name="Oblique Light", default=plain_settings.DEFAULTS["oblique_light"], update=_changed,
         description="Bake the incident light's mean angle too (a second, quarter-sample bake) and raise each "

@@ -38,11 +38,11 @@ def test_chart_refuses_a_csv_without_render_times(tmp_path):
     assert "no rows with render times" in result.stdout + result.stderr
 
 
-def test_slab_shapes_as_written():
-    """tools/bench_accuracy.py --slab-shapes (docs/accuracy.md §6's table of radial shapes) runs as
+def test_radial_shapes_as_written():
+    """tools/bench_accuracy.py --radial-shapes (docs/accuracy.md §6's table of radial shapes) runs as
     written: one row per albedo and thickness, the multipole's shapes no worse than the semi-infinite
     shape on either face wherever that one is off by more than the tallies' noise (3 %)."""
-    result = subprocess.run([os.path.join("tools", "bench_accuracy.py"), "--slab-shapes"],
+    result = subprocess.run([os.path.join("tools", "bench_accuracy.py"), "--radial-shapes"],
                             cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     rows = [line.split("|")[1:-1] for line in result.stdout.splitlines() if line.startswith("| 0.")]

@@ -427,3 +427,21 @@ def test_each_output_reading_its_own_field_is_its_own_gather(luts):
             G.gather(pos, areas, fields, sides, q, luts, OUTPUTS, **kwargs)
     with pytest.raises(ValueError, match="needs an"):
         G.gather(pos, areas, irr, sides, q, luts, OUTPUTS, field_of=[0] * len(OUTPUTS))
+
+
+def test_select_evaluates_only_the_chosen_outputs(luts):
+    """Gatherer(...)(queries, select=[...]): those outputs in that order, the full call's columns
+    (the traversal reaches only as far as the chosen tables do: what lies beyond adds nothing to
+    them), for the tree, the numpy tree and the brute force."""
+    pos, areas, irr, sides = sphere(2000)
+    q = pos[::7] * 1.001
+    for options in ({"method": "tree"}, {"method": "tree", "use_numba": False}, {"method": "brute"}):
+        g = G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS, **options)
+        full = g(q)
+        pick = [4, 0, 2]
+        part = g(q, select=pick)
+        assert part.shape == (len(q), 3, 3)
+        np.testing.assert_allclose(part, full[:, pick], rtol=1e-12, atol=1e-14 * np.abs(full).max())
+        assert g(q, select=[]).shape == (len(q), 0, 3)
+        with pytest.raises(ValueError, match="select"):
+            g(q, select=[len(OUTPUTS)])

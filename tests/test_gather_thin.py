@@ -189,3 +189,69 @@ def test_the_far_side_weight_is_one_traversal_consistent_with_the_kernel_sum(mon
             ref = exact[component].astype(float)
             rms = np.sqrt(np.mean((gather.results[component] - ref) ** 2, axis=0)) / ref.mean(axis=0)
             assert np.all(rms < 0.02), (name, component, rms)
+
+
+# -- Slab Shapes: the thin samples' light with the slab's own radial shapes -------------------------
+
+def shaped_exitance(medium, d, lit, slab_shapes, spacing=0.4, half=24.0, patch=None, queries=None):
+    lut = profiles.bake_lut("qd", medium[0], medium[1], 1.0)
+    positions, normals, areas, sides, n = two_planes(d, spacing, half)
+    light = np.zeros((2 * n, 3))
+    face = slice(n, None) if lit == "back" else slice(0, n)
+    light[face] = 1.0
+    if patch is not None:            # only a disk of that radius about the origin is lit
+        light[np.hypot(positions[:, 0], positions[:, 1]) > patch] = 0.0
+    if queries is None:
+        queries, query_normals = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+    else:
+        queries, query_normals = queries
+    gather = ComponentGather(positions, areas, light, sides, queries, {"sss1": lut}, ["sss1_front", "sss1_back"],
+                             normals=normals, query_normals=query_normals, thickness=np.full(2 * n, d),
+                             media={"sss1": (medium[0], medium[1], 1.0)}, slab_shapes=slab_shapes)
+    for _ in gather.steps():
+        pass
+    return lut, gather
+
+
+@pytest.mark.parametrize("medium, d", [(SKIN, 3.0), (MARBLE, 3.0), (SKIN, 1.0)])
+def test_slab_shapes_keep_the_slabs_totals(medium, d):
+    """The same totals as the semi-infinite shape's (f_R, f_T x the table's total on each face).
+    Tolerance 4 %: the far table peaks opposite the entry point (over a quarter of the thickness),
+    which the tree's expansions at their default bound resolve to 2-4 % (at error bound 0.05 the
+    skin's 1 mm slab is within 0.02 %; the semi-infinite shape's test above holds 2 %)."""
+    f_R, f_T = slab.slab_factors(medium[0], medium[1], 1.0, np.array([d]))
+    lut, back = shaped_exitance(medium, d, "back", True)
+    assert back.info["shape_classes"]["sss1"] == 1 and back.info["thin_fraction"]["sss1"] == 1.0
+    assert np.allclose(back.results["sss1_back"][0], f_T[0] * lut.total, rtol=0.04, atol=1e-4), \
+        (back.results["sss1_back"][0], f_T[0] * lut.total)
+    lut, front = shaped_exitance(medium, d, "front", True)
+    assert np.allclose(front.results["sss1_front"][0], f_R[0] * lut.total, rtol=0.04), \
+        (front.results["sss1_front"][0], f_R[0] * lut.total)
+
+
+def test_slab_shapes_spread_the_transmitted_light_as_the_monte_carlo():
+    """One sample lit on the front of a 4 mm marble slab (10.5 mean free paths in green): the light
+    coming out of the back spreads as in the finite-slab Monte Carlo (a pencil beam, multiple
+    scattering: energy-weighted mean radius 2.98 mm), within 30 %: the tables are those of the
+    thickness class's centre (4.76 mm for 4-5.66 mm: a slab that much thicker spreads its light
+    wider) and the far table's peak is averaged over a quarter of that (docs/accuracy.md §6); the
+    semi-infinite shape read at the 3D distance from the entry spreads it much wider (+77 %)."""
+    from tests.reference.slab_mc import simulate_slab
+    d = 4.0
+    sigma_t = MARBLE[0][1] + MARBLE[1][1]
+    edges = np.concatenate([[0.0], np.geomspace(0.02, 200.0, 60)])
+    mc = simulate_slab(MARBLE[1][1] / sigma_t, d * sigma_t, n_photons=200_000, seed=3, edges=edges)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    energy = mc["td_multiple"] * np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    expected = float((energy * mid).sum() / energy.sum()) / sigma_t
+    xs = np.linspace(0.0, 24.0, 97)
+    queries = np.stack([xs, np.zeros_like(xs), np.full_like(xs, -d)], 1)
+    query_normals = np.tile([0.0, 0.0, -1.0], (xs.size, 1))
+    means = {}
+    for shapes in (False, True):
+        _lut, g = shaped_exitance(MARBLE, d, "front", shapes, spacing=0.25, half=30.0, patch=0.1,
+                                  queries=(queries, query_normals))
+        back = g.results["sss1_front"][:, 1].astype(np.float64)     # the front sample's light, out of the back
+        means[shapes] = float(np.sum(xs * xs * back) / np.sum(xs * back))
+    assert abs(means[True] / expected - 1.0) <= 0.30, (means, expected)
+    assert abs(means[True] - expected) < 0.5 * abs(means[False] - expected), (means, expected)

@@ -126,7 +126,7 @@ def test_the_radial_profiles_integrate_to_the_slab_totals(d):
     assert np.allclose(S_R, 1.0) and np.all(S_T == 0.0)
 
 
-# Measured in the same comparison (tools/bench_accuracy.py --slab-shapes, docs/accuracy.md §6):
+# Measured in the same comparison (tools/bench_accuracy.py --radial-shapes, docs/accuracy.md §6):
 # the lit face's shape with S_R puts <= 1.8 % of the light in the wrong annuli at tau >= 2,
 # the far face's multipole T(r) <= 7.4 %; the semi-infinite shape 3-68 %.
 @pytest.mark.parametrize("albedo, tau", [(0.99, 2.0), (0.99, 8.0), (0.9, 4.0)])

@@ -22,7 +22,7 @@ one exposure) and head_<medium>.npz (the same images, linear).
 --slab-ratios prints only the slab ratios of Thin Parts (profiles/slab.py) against the
 finite-slab Monte Carlo (docs/accuracy.md §6), in about a minute.
 
---slab-shapes prints only how much of a slab's light each radial shape puts in the wrong annuli
+--radial-shapes prints only how much of a slab's light each radial shape puts in the wrong annuli
 against the finite-slab Monte Carlo: the semi-infinite shape Thin Parts scales by the totals, and
 the multipole's own shapes (profiles.slab.shape_ratios, slab_profiles), in a quarter of a minute.
 
@@ -35,7 +35,7 @@ beam the profiles assume (the finite-slab Monte Carlo), and its average over a l
 curved-surface deficit of docs/accuracy.md §7, in a few minutes.
 
 Usage: bench_accuracy.py --slab-ratios
-       bench_accuracy.py --slab-shapes
+       bench_accuracy.py --radial-shapes
        bench_accuracy.py --oblique
        bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
@@ -102,8 +102,10 @@ def load_truth(path):
 
 
 def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
+    """The material of a truth medium; thin_parts False / True, or "slab" (Thin Parts with Slab Shapes)."""
     sigma_s, sigma_a, g = truth.MEDIA[medium]
-    return {"ior": 1.0, "thin_parts": bool(thin_parts), "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+    return {"ior": 1.0, "thin_parts": bool(thin_parts), "slab_shapes": thin_parts == "slab",
+            "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
             "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
                      "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
                      "back_weight": 1.0, "single_weight": 1.0},
@@ -169,7 +171,7 @@ def slab_ratios(photons=100_000):
 
 SLAB_SHAPE_ALBEDOS = (0.999, 0.99, 0.9)
 SLAB_SHAPE_TAUS = (1.0, 2.0, 4.0, 8.0, 16.0)
-def slab_shapes(photons=200_000):
+def radial_shapes(photons=200_000):
     """[(albedo, tau, R now, R multipole, T now, T multipole, mean radius R / T in the Monte Carlo)]:
     the share of multiple scattering's light put in the wrong annuli (``misplaced``) by the radial
     shapes of a slab against the finite-slab Monte Carlo's (eta = 1, g = 0, order >= 2). "now":
@@ -245,7 +247,8 @@ def main(argv=None):
     parser.add_argument("--oblique-light", default="on",
                         help="the Oblique Light setting to measure with: off, on or both (off,on)")
     parser.add_argument("--thin-parts", default="off,on",
-                        help="the Thin Parts setting to measure with: off, on or both (off,on)")
+                        help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes) "
+                             "or several (off,on,slab)")
     parser.add_argument("--prepass-samples", type=int, default=16)
     parser.add_argument("--edge", type=float, default=1.0,
                         help="split the scenes' meshes until no edge is longer than this, in mm (0: as stored)")
@@ -253,7 +256,7 @@ def main(argv=None):
     parser.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     parser.add_argument("--slab-ratios", action="store_true",
                         help="only print Thin Parts' slab ratios against the slab Monte Carlo (no Blender)")
-    parser.add_argument("--slab-shapes", action="store_true",
+    parser.add_argument("--radial-shapes", action="store_true",
                         help="only print the radial shapes of a slab's reflectance and transmittance against the "
                              "slab Monte Carlo (no Blender)")
     parser.add_argument("--oblique", action="store_true",
@@ -288,18 +291,19 @@ def main(argv=None):
         for row in slab_ratios():
             print("| {} | {} | {:.3f} | {:.3f} | {:.3f} | {:.3f} |".format(*row))
         return 0
-    if args.slab_shapes:
+    if args.radial_shapes:
         print("| albedo | tau | lit face: semi-infinite shape | × S_R | far face: semi-infinite shape | multipole T(r) "
               "| mean radius R / T (Monte Carlo; semi-infinite) |")
         print("|---|---|---|---|---|---|---|")
-        for row in slab_shapes():
+        for row in radial_shapes():
             print("| {} | {} | {:.1%} | {:.1%} | {:.1%} | {:.1%} | {:.2f} / {:.2f} ({:.2f}) |".format(*row))
         return 0
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
     thin_options = [v for v in args.thin_parts.split(",") if v]
     oblique_options = [v for v in args.oblique_light.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
-        [m for m in models if m not in MODELS] + [v for v in thin_options + oblique_options if v not in ("off", "on")]
+        [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on", "slab")] + \
+        [v for v in oblique_options if v not in ("off", "on")]
     if bad or not (scenes and media and models and thin_options and oblique_options):
         parser.error("unknown scene, medium, model, thin-parts or oblique-light option: " + (", ".join(bad) or "(none)"))
     import bpy
@@ -325,7 +329,7 @@ def main(argv=None):
                         for obj in [o for o in scene.objects if o.type == 'MESH']:
                             densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
-                    material = api.setup_material(first, settings=swiss_settings(medium, model, thin == "on",
+                    material = api.setup_material(first, settings=swiss_settings(medium, model, "slab" if thin == "slab" else thin == "on",
                                                                                   oblique == "on"))
                     for obj in scene.objects:
                         if obj.type == 'MESH' and obj is not first:
@@ -417,7 +421,7 @@ def chart(csv_path, out_dir, docs=False):
     colours = {"QD": "C0", "BETTER_DIPOLE": "C1", "DIPOLE": "C2"}
     for ax, (medium, by_key) in zip(axes[0], points.items()):
         for (model, thin), (frame, thin_err, thick_err) in by_key.items():
-            marker = "o" if thin == "on" else "s"
+            marker = {"on": "o", "slab": "D"}.get(thin, "s")
             ax.plot(frame, 100 * thin_err, marker, color=colours.get(model, "k"), ms=8,
                     label="{} Thin Parts {}".format(model.lower().replace("_", " "), thin))
             ax.plot(frame, 100 * thick_err, marker, color=colours.get(model, "k"), ms=8, mfc="none")

@@ -23,7 +23,7 @@ Writes out/bench/prepass.csv and out/bench/prepass.png (--docs also copies the P
 docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
-                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts on|off]
+                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts on|off|slab]
                                      [--oblique-light on|off]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
@@ -107,7 +107,7 @@ def single(args):
         if args.density:
             api.configure(material, {"illumination_source": "MANUAL", "illumination_density": args.density})
         if args.thin_parts:
-            api.configure(material, {"thin_parts": args.thin_parts == "on"})
+            api.configure(material, {"thin_parts": args.thin_parts != "off", "slab_shapes": args.thin_parts == "slab"})
         if args.oblique_light:
             api.configure(material, {"oblique_light": args.oblique_light == "on"})
         api.bake_profiles(material)
@@ -313,8 +313,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=1, help="runs per setting (the fastest counts)")
     ap.add_argument("--oblique-light", choices=("on", "off"), default=None,
                     help="the material's Oblique Light setting (default: the preset's)")
-    ap.add_argument("--thin-parts", choices=("on", "off"), default=None,
-                    help="the material's Thin Parts setting (default: the preset's)")
+    ap.add_argument("--thin-parts", choices=("on", "off", "slab"), default=None,
+                    help="the material's Thin Parts setting (slab: on, with Slab Shapes; default: the preset's)")
     ap.add_argument("--albedo", default="material", choices=("material", "white"),
                     help="colour of the stand-in Lambert during the irradiance bake")
     ap.add_argument("--chart", action="store_true", help="speed/accuracy sweep: out/bench/prepass.{csv,png}")

@@ -123,6 +123,9 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         layout.prop(settings, "auto_tolerance")
         layout.prop(settings, "near_source")
         layout.prop(settings, "thin_parts")
+        row = layout.row()
+        row.active = settings.thin_parts
+        row.prop(settings, "slab_shapes")
         layout.prop(settings, "oblique_light")
 
 

@@ -1,14 +1,16 @@
-"""The head-like hold-out scene (tools/gen_truth_scenes.py "head", docs/accuracy.md §4.1): S(wi)SS with
-the material's defaults (QD, Thin Parts and Oblique Light on) in the skin-like medium against the
-stored volumetric truth is within issue 15's targets for skin — relative RMSE, the truth's own noise
-taken out, <= 16 % over the head, <= 17 % on the thin parts (the ears), <= 10 % on the face — and
-every channel's mean over the head within 15 % of the truth's. The scene is rebuilt as
-tools/bench_accuracy.py does (the remeshed head as it is).
+"""The head-like hold-out scene (tools/gen_truth_scenes.py "head", docs/accuracy.md §4.1): S(wi)SS
+against the stored volumetric truth is within issue 15's targets — relative RMSE, the truth's own
+noise taken out, over the head / on the thin parts (the ears) / on the face: skin <= 16 / 17 / 10 %
+with the material's defaults (QD, Thin Parts and Oblique Light on); marble <= 15 % everywhere and
+the translucent medium <= 25 / 30 / 15 % with Slab Shapes on as well (the defaults miss their ears:
+15.4 and 31.1 %, docs/accuracy.md §6) — and every channel's mean over the head within 15 % of the
+truth's. The scene is rebuilt as tools/bench_accuracy.py does (the remeshed head as it is).
 """
 import os
 
 import bpy
 import numpy as np
+import pytest
 
 import bench_accuracy as bench            # tools/ is on the path (conftest)
 import gen_truth_scenes as truth
@@ -16,23 +18,27 @@ import gen_truth_scenes as truth
 from .helpers import module
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-TARGETS = {"whole": 0.16, "ears": 0.17, "face": 0.10}
+TARGETS = {"skin": {"whole": 0.16, "ears": 0.17, "face": 0.10},
+           "marble": {"whole": 0.15, "ears": 0.15, "face": 0.15},
+           "translucent": {"whole": 0.25, "ears": 0.30, "face": 0.15}}
 
 
-def test_the_skin_head_meets_the_targets_against_the_volumetric_truth(swiss_sss):
-    sigma_s, sigma_a, g = truth.MEDIA["skin"]
-    meta, mean, diff, alpha, labels = bench.load_truth(os.path.join(ROOT, "tests", "data", "truth", "head_skin.npz"))
+@pytest.mark.parametrize("medium, thin_parts", [("skin", True), ("marble", "slab"), ("translucent", "slab")])
+def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medium, thin_parts):
+    sigma_s, sigma_a, g = truth.MEDIA[medium]
+    meta, mean, diff, alpha, labels = bench.load_truth(os.path.join(ROOT, "tests", "data", "truth",
+                                                                    "head_{}.npz".format(medium)))
     scene = truth.geometry_scene(bpy, "head", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
     scene.swiss_sss.plain_renders = 'OFF'
     head = scene.objects["Head"]
     head.data.materials.clear()
-    material = module("api").setup_material(head, settings=bench.swiss_settings("skin", "QD", True, True))
+    material = module("api").setup_material(head, settings=bench.swiss_settings(medium, "QD", thin_parts, True))
     module("api").bake_profiles(material)
     module("api").bake_prepass(samples=16, write_cache_files=False)
     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
     regions = bench.regions("head", alpha, labels)
     assert regions["ears"].sum() > 150 and regions["face"].sum() > 1000
-    for region, target in TARGETS.items():
+    for region, target in TARGETS[medium].items():
         _rmse, clean, ratio = bench.errors(image, mean, diff, regions[region])
         assert clean <= target, (region, clean, ratio)
         if region == "whole":
