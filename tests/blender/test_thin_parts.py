@@ -64,6 +64,28 @@ def test_the_setting_is_part_of_the_results_key(swiss_sss):
     assert plate.name in [name for name, _why in state.results_not_current(bpy.context.scene)]
 
 
+def test_slab_shapes_reach_the_gather_and_the_results_key(swiss_sss):
+    """Slab Shapes on: the prepass gathers the plate's thin samples in thickness classes (the plate
+    is 3 mm everywhere but its rims); switching it off makes the results stale, and with Thin Parts
+    off the setting does not count (nothing is thin)."""
+    state = module("scene_state")
+    scene, plate, material, _truth = plate_scene(swiss_sss, "skin", "slab")
+    module("api").bake_profiles(material)
+    job = module("prepass").PrepassJob(bpy.context, samples=4, write_cache_files=False)
+    job.run()
+    info = {item.obj.name: item for item in job.items}[plate.name].info
+    assert 1 <= info["shape_classes"]["sss1"] <= 4 and info["thin_fraction"]["sss1"] > 0.9
+    module("api").bake_prepass(samples=4, write_cache_files=False)
+    assert not state.results_not_current(bpy.context.scene)
+    module("api").configure(material, {"slab_shapes": False})
+    assert plate.name in [name for name, _why in state.results_not_current(bpy.context.scene)]
+    module("api").bake_prepass(samples=4, write_cache_files=False)
+    module("api").configure(material, {"thin_parts": False})
+    module("api").bake_prepass(samples=4, write_cache_files=False)
+    module("api").configure(material, {"slab_shapes": True})
+    assert not state.results_not_current(bpy.context.scene)
+
+
 @pytest.mark.parametrize("thin_parts", [True, False])
 def test_a_thin_skin_plate_against_the_volumetric_truth(swiss_sss, thin_parts):
     scene, plate, material, (mean, diff, alpha) = plate_scene(swiss_sss, "skin", thin_parts)
