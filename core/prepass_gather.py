@@ -23,6 +23,11 @@ the kernel's weight on the far side (the light the part transmits instead of a s
 reflectance from the far side); what a far side smaller than the profile cannot take goes to a_i. The normal factor is linear in n_x, so it is four fields of the
 thin samples (Rd B A (a + b)/2 and Rd B A (a - b)/2 n_i,k, k = x, y, z) in one traversal, the query
 normal applied afterwards; thick samples keep the one gather and the cap. docs/accuracy.md §6.
+
+Slab Shapes (``slab_shapes``): the thin samples' light goes out with the slab's own radial shapes
+instead of Rd's, per class of thickness (profiles.slab.slab_tables): a_i with the lit table from
+x_i, b_i with the far table from the point opposite, x_i - d_i n_i; a_i and b_i from the kernel
+weights of those two tables (``_shape_weights``).
 """
 import hashlib
 import time
@@ -48,9 +53,10 @@ MERGE_THIN = 0.5
 # slab_tables), one pair of tables per class of thickness, classes SHAPE_CLASSES per octave of d.
 SLAB_SHAPES = False      # the default of ComponentGather(slab_shapes=None); the material setting decides
 SHAPE_CLASSES = 2
-# The far table peaks opposite the entry point (over a quarter of the thickness): the tree's
-# expansions need nodes smaller against their distance than the default bound to resolve it (the
-# two-plane slab's transmission 6 % low in blue at 0.2, 0.02 % at 0.05, tests/test_gather_thin.py).
+# The far table peaks opposite the entry point (over a quarter of the thickness), which the tree's
+# expansions resolve less well than the semi-infinite shape: the two-plane slab's totals within
+# 3.4 % at the default bound, 0.9 % at 0.05, exact at 0 (tests/test_gather_thin.py); the tighter
+# bounds cost the traversal several times over.
 SHAPE_ERROR_BOUND = 0.2
 SHAPE_CACHE_SIZE = 512      # slab shape tables kept between gathers ({(table content, class, ...): tables})
 _SHAPE_CACHE = {}
@@ -374,8 +380,9 @@ class ComponentGather:
         hit = self.lattice_cache.get("shapes")
         if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
             return hit[2]
-        floor = min(0.25 / max(float(np.max(np.add(*(np.asarray(v, np.float64) for v in self.medium(k)[:2])))), 1e-300)
-                    for k in keys)
+        # the lowest class: under a quarter of the shortest mean free path of any table's medium
+        sigma_t = max(float(np.max(np.add(self.medium(k)[0], self.medium(k)[1]))) for k in keys)
+        floor = 0.25 / max(sigma_t, 1e-300)
         number = np.floor(np.log2(np.maximum(self.thickness[rows], floor)) * SHAPE_CLASSES).astype(np.int64)
         tables, outputs = {}, []
         for key in keys:

@@ -217,8 +217,8 @@ def shaped_exitance(medium, d, lit, slab_shapes, spacing=0.4, half=24.0, patch=N
 def test_slab_shapes_keep_the_slabs_totals(medium, d):
     """The same totals as the semi-infinite shape's (f_R, f_T x the table's total on each face).
     Tolerance 4 %: the far table peaks opposite the entry point (over a quarter of the thickness),
-    which the tree's expansions at their default bound resolve to 2-4 % (at error bound 0.05 the
-    skin's 1 mm slab is within 0.02 %; the semi-infinite shape's test above holds 2 %)."""
+    which the tree's expansions at their default bound resolve to 2-4 % (at error bound 0.05
+    within 0.9 %, at 0 exact; the semi-infinite shape's test above holds 2 %)."""
     f_R, f_T = slab.slab_factors(medium[0], medium[1], 1.0, np.array([d]))
     lut, back = shaped_exitance(medium, d, "back", True)
     assert back.info["shape_classes"]["sss1"] == 1 and back.info["thin_fraction"]["sss1"] == 1.0
