@@ -58,7 +58,8 @@ SHAPE_CLASSES = 2
 # 3.4 % at the default bound, 0.9 % at 0.05, exact at 0 (tests/test_gather_thin.py); the tighter
 # bounds cost the traversal several times over.
 SHAPE_ERROR_BOUND = 0.2
-SHAPE_CACHE_SIZE = 512      # slab shape tables kept between gathers ({(table content, class, ...): tables})
+SHAPE_CACHE_SIZE = 128      # slab shape tables kept between gathers ({(table content, class, ...): tables}; a skin
+#                             material: 4 tables x about 12 classes; each entry up to ~0.4 MB)
 _SHAPE_CACHE = {}
 
 
