@@ -63,6 +63,20 @@ SHAPE_CACHE_SIZE = 128      # slab shape tables kept between gathers ({(table co
 _SHAPE_CACHE = {}
 
 
+def _side_factors(f_R, f_T, total, own, far, expected, lattice):
+    """(a, b), each (n, 3): the factors on a thin sample's power for its own side and the far side
+    from the kernel's weights there (own, far), so that its own side gets f_R x total and the far
+    side f_T x total; ``expected`` is what a flat far side would weigh (the far weight is taken as
+    at least FAR_FLOOR of it, where the far side is sampled sparsely)."""
+    lit = total > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = np.where(lit, f_T * total / np.where(lit, np.maximum(far, FAR_FLOOR * expected), 1.0), 0.0)
+    # What the far side cannot take (it is smaller than the profile: a small object, a rim)
+    # leaves on the sample's own side: the light the slab does not absorb still comes out.
+    kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
+    return (f_R + kept) * pm.energy_scale(own, total, lattice), b
+
+
 class ComponentGather:
     """The gather of ``components`` for one object: ``steps()`` yields the fraction done; then
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
@@ -417,19 +431,13 @@ class ComponentGather:
         makes them from the semi-infinite table; their rows of the one-gather power set to 0."""
         rows_all, f_R_all, f_T_all = factor
         total = np.asarray(self.luts[key].total, np.float64)
-        lit = total > 0
         classes = []
         for k, (rows, own, far, lit_table, far_table) in sorted(shapes[key].items()):
             at = np.searchsorted(rows_all, rows)
             f_R, f_T = f_R_all[at], f_T_all[at]
             lat = lattice[rows] if lattice is not None else np.ones_like(own)
             # a flat far side would collect the far table's whole total (times the lattice's share)
-            expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total
-            with np.errstate(divide="ignore", invalid="ignore"):
-                b = np.where(lit, f_T * total / np.where(lit, np.maximum(far, FAR_FLOOR * expected), 1.0), 0.0)
-            # what the far side cannot take leaves on the sample's own side (as in _split_thin)
-            kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
-            a = (f_R + kept) * pm.energy_scale(own, total, lat)
+            a, b = _side_factors(f_R, f_T, total, own, far, np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total, lat)
             classes.append((rows, power[rows] * a, power[rows] * b, lit_table, far_table))
         self.shaped[key] = classes
         self.info.setdefault("shape_classes", {})[key] = len(classes)
@@ -449,14 +457,7 @@ class ComponentGather:
         lat = lattice[rows] if lattice is not None else np.ones_like(own)
         # the kernel's energy beyond the thickness: what a flat far side would collect
         beyond = np.clip(1.0 - lut.energy_within(self.thickness[rows]) / np.where(total > 0, total, 1.0), 1e-6, 1.0)
-        expected = np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond
-        lit = total > 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            b = np.where(lit, f_T * total / np.where(lit, np.maximum(far, FAR_FLOOR * expected), 1.0), 0.0)
-        # What the far side cannot take (it is smaller than the profile: a small object, a rim)
-        # leaves on the sample's own side: the light the slab does not absorb still comes out.
-        kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
-        a = (f_R + kept) * pm.energy_scale(own, total, lat)
+        a, b = _side_factors(f_R, f_T, total, own, far, np.clip(lat, pm.LATTICE_FLOOR, 1.0) * total * beyond, lat)
         self.thin[key] = (rows, power[rows] * (0.5 * (a + b)), power[rows] * (0.5 * (a - b)))
         thick_power = np.array(thick_power, np.float64)
         thick_power[rows] = 0.0
