@@ -51,7 +51,6 @@ FAR_FLOOR = 0.5
 MERGE_THIN = 0.5
 # Slab shapes: a thin sample hands its light out with the slab's own radial shapes (profiles.slab.
 # slab_tables), one pair of tables per class of thickness, classes SHAPE_CLASSES per octave of d.
-SLAB_SHAPES = False      # the default of ComponentGather(slab_shapes=None); the material setting decides
 SHAPE_CLASSES = 2
 # The far table peaks opposite the entry point (over a quarter of the thickness), which the tree's
 # expansions resolve less well than the semi-infinite shape: the two-plane slab's totals within
@@ -84,7 +83,7 @@ class ComponentGather:
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
                  quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
                  query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=(),
-                 slab_shapes=None):
+                 slab_shapes=False):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
@@ -107,7 +106,7 @@ class ComponentGather:
         self.media = dict(media or {})
         self.thin = {}          # {table key: (sample rows, (a + b)/2 power, (a - b)/2 power)}
         # with slab shapes: {table key: [(sample rows, a power, b power, lit table, far table)] per class}
-        self.slab_shapes = SLAB_SHAPES if slab_shapes is None else bool(slab_shapes)
+        self.slab_shapes = bool(slab_shapes)
         self.shaped = {}
         # {table key: (N, 3)} a factor on the light entering that table's gather (a pre-scatter
         # texture); the energy cap and the quadrature factors stay those of the geometry.
@@ -348,14 +347,19 @@ class ComponentGather:
         self.info["weights_merged"] = True
         return np.ascontiguousarray(every[:, :, 0]), toward
 
-    def _shape_tables(self, key, number):
+    def _shape_content(self, key):
+        """A digest of table ``key``'s values and medium: the shape tables' cache key (each prepass
+        reads its tables anew, so the table objects differ between prepasses)."""
+        lut, medium = self.luts[key], self.medium(key)
+        return hashlib.sha1(np.ascontiguousarray(lut.values).tobytes() + np.float64(lut.r_max).tobytes() +
+                            np.asarray(medium[:2], np.float64).tobytes() + np.float64(medium[2]).tobytes()).hexdigest()
+
+    def _shape_tables(self, key, number, content):
         """(lit, far) tables of ``key`` for thickness class ``number`` (profiles.slab.slab_tables at
         the class's geometric centre), kept for the session's later gathers of the same table
-        (_SHAPE_CACHE, keyed by the table's content: each prepass reads its tables anew)."""
+        (_SHAPE_CACHE, keyed by ``content``, the table's _shape_content)."""
         lut = self.luts[key]
         medium = self.medium(key)
-        content = hashlib.sha1(np.ascontiguousarray(lut.values).tobytes() + np.float64(lut.r_max).tobytes() +
-                               np.asarray(medium[:2], np.float64).tobytes() + np.float64(medium[2]).tobytes()).hexdigest()
         cache_key = (content, int(number), SHAPE_CLASSES)
         hit = _SHAPE_CACHE.get(cache_key)
         if hit is not None:
@@ -401,8 +405,9 @@ class ComponentGather:
         number = np.floor(np.log2(np.maximum(self.thickness[rows], floor)) * SHAPE_CLASSES).astype(np.int64)
         tables, outputs = {}, []
         for key in keys:
+            content = self._shape_content(key)          # once per table, not per class
             for k in np.unique(number[np.isin(rows, factors[key][0])]):
-                tables[key, k, "lit"], tables[key, k, "far"] = self._shape_tables(key, k)
+                tables[key, k, "lit"], tables[key, k, "far"] = self._shape_tables(key, k, content)
                 outputs += [(key, k, "lit"), (key, k, "far")]
         gatherer = profile_gather.Gatherer(self.positions, self.areas, self._weight_fields(),
                                            np.zeros(len(self.positions), np.int8), tables,
