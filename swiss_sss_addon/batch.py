@@ -224,8 +224,12 @@ def _broken_output(paths, wanted):
 
 
 def _render_frame(scene, frame, paths, prepass, file_output, scratch, log):
-    shutil.rmtree(scratch, ignore_errors=True)
-    os.makedirs(scratch)
+    # The scratch folder lives from the first frame to the job's end (the finally in render_frames):
+    # only its contents are cleared per frame, so a job killed anywhere after its first frame began
+    # leaves the folder under its pid and the next job removes it (was: removed and made again per
+    # frame, and a kill between the two left nothing to say the job had died there)
+    shutil.rmtree(os.path.join(scratch, "components"), ignore_errors=True)
+    os.makedirs(scratch, exist_ok=True)
     scene.frame_set(frame)
     start = time.perf_counter()
     if prepass is not None:
