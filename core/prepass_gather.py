@@ -57,6 +57,19 @@ SHAPE_CLASSES = 2
 # 3.4 % at the default bound, 0.9 % at 0.05, exact at 0 (tests/test_gather_thin.py); the tighter
 # bounds cost the traversal several times over.
 SHAPE_ERROR_BOUND = 0.2
+# Slab Shapes' weights are read at one representative sample per cell of SHAPE_CELL x the lower edge
+# of its thickness class (and per facing: the normal's dominant axis and sign) and shared by the
+# cell's other samples: they are the kernels' coverage of the surface around the sample and around
+# the point opposite, which changes over the kernels' scale (the thickness), not from one sample to
+# the next; what does (the quadrature of the sample's spacing, its near field) is carried over by
+# the ratio of the two samples' own plain kernel sums. Only samples at least SHAPE_POOL times finer
+# than the cell are pooled (a coarse sample is its own representative). (Thin Parts' far-side
+# weight cannot be shared so: it collects the semi-infinite kernel's energy beyond the thickness,
+# which changes by e^(-sigma_tr dd) between two samples of one class.)
+SHAPE_CELL = 0.5
+SHAPE_POOL = 2.0
+SHAPE_NORMAL_BIN = 0.1
+SHAPE_THICKNESS_BINS = 8
 SHAPE_CACHE_SIZE = 128      # slab shape tables kept between gathers ({(table content, class, ...): tables}; a skin
 #                             material: 4 tables x about 12 classes; each entry up to ~0.4 MB)
 _SHAPE_CACHE = {}
@@ -195,7 +208,7 @@ class ComponentGather:
         shapes = {}
         if self.slab_shapes and factors and weights is not None:
             shapes_start = time.perf_counter()
-            shapes = self._shape_weights(factors)
+            shapes = self._shape_weights(factors, {key: weights[:, number] for number, key in enumerate(by_table)})
             self.info["shape_weights_s"] = time.perf_counter() - shapes_start
         if toward is None and not self.slab_shapes:     # not already from the merged traversal
             normals_start = time.perf_counter()
@@ -381,7 +394,7 @@ class ComponentGather:
             return {"method": "tree", "error_bound": SHAPE_ERROR_BOUND}
         return {"method": self.method}
 
-    def _shape_weights(self, factors):
+    def _shape_weights(self, factors, plain):
         """{table key: {class: (rows, own weight, far weight, lit table, far table)}}: the kernel's
         weights of the slab shapes (profiles.slab.slab_tables) on each side of every thin sample,
         the lit table's read from the sample, the far table's from the point opposite it. Classes of
@@ -413,22 +426,56 @@ class ComponentGather:
                                            np.zeros(len(self.positions), np.int8), tables,
                                            [(o, "all") for o in outputs], n_queries=2 * len(rows), **self._shape_method())
         out = {key: {} for key in keys}
+        queried = 0
         for k in np.unique(number):
             here = rows[number == k]
-            normals = self.normals[here]
+            first, share = self._representatives(here, 2.0 ** (k / SHAPE_CLASSES))
+            ask = here[first]
+            queried += len(ask)
+            normals = self.normals[ask]
             lit = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "lit"]
             far = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "far"]
-            own_part = gatherer(self.positions[here], select=lit)
-            far_part = gatherer(self.opposite(here), select=far)
+            own_part = gatherer(self.positions[ask], select=lit)
+            far_part = gatherer(self.opposite(ask), select=far)
             for column, o in enumerate(lit):
                 key = outputs[o][0]
+                own = 0.5 * (own_part[:, column, 0] + np.einsum("rac,ra->rc", own_part[:, column, 1:], normals))
+                along = np.einsum("rac,ra->rc", far_part[:, column, 1:], normals)
+                far_weight = np.maximum(0.5 * (far_part[:, column, 0] - along), 0.0)
                 take = np.isin(here, factors[key][0])
-                own = 0.5 * (own_part[take, column, 0] + np.einsum("rac,ra->rc", own_part[take, column, 1:], normals[take]))
-                along = np.einsum("rac,ra->rc", far_part[take, column, 1:], normals[take])
-                far_weight = np.maximum(0.5 * (far_part[take, column, 0] - along), 0.0)
-                out[key][k] = (here[take], own, far_weight, tables[key, k, "lit"], tables[key, k, "far"])
+                # the own weight carried over with the ratio of the two samples' plain sums
+                mine, theirs = plain[key][here[take]], plain[key][ask[share[take]]]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = np.where(theirs > 0, mine / np.where(theirs > 0, theirs, 1.0), 1.0)
+                out[key][k] = (here[take], own[share[take]] * ratio, far_weight[share[take]],
+                               tables[key, k, "lit"], tables[key, k, "far"])
+        self.info["shape_weight_queries"] = int(queried)
         self.lattice_cache["shapes"] = (cache_key, [self.luts[k] for k in keys], out)
         return out
+
+    def _representatives(self, rows, thickness):
+        """(first, share): ``rows[first]`` are the samples whose shape weights are gathered and
+        ``rows[first[share[j]]]`` the one whose weights sample ``rows[j]`` takes: one per cell of
+        SHAPE_CELL x ``thickness`` (the class's lower edge) and facing (the normal's dominant axis and
+        its sign), the cell's sample nearest its centroid; samples coarser than the cell / SHAPE_POOL
+        are their own."""
+        cell = SHAPE_CELL * thickness
+        positions, normals = self.positions[rows], self.normals[rows]
+        axis = np.argmax(np.abs(normals), axis=1)
+        facing = 2 * axis + (normals[np.arange(len(rows)), axis] < 0)
+        coarse = np.sqrt(self.areas[rows]) * SHAPE_POOL > cell
+        keys = np.column_stack([np.floor(positions / cell).astype(np.int64), facing,
+                                np.floor(normals / SHAPE_NORMAL_BIN).astype(np.int64),
+                                np.floor(np.log2(self.thickness[rows]) * SHAPE_THICKNESS_BINS).astype(np.int64),
+                                np.where(coarse, np.arange(len(rows)), -1)])
+        _cells, group = np.unique(keys, axis=0, return_inverse=True)
+        group = group.reshape(-1)
+        count = np.bincount(group)
+        centre = np.stack([np.bincount(group, positions[:, a]) for a in range(3)], axis=1) / count[:, None]
+        distance = np.einsum("ra,ra->r", positions - centre[group], positions - centre[group])
+        order = np.lexsort((distance, group))         # by cell, nearest the centroid first
+        first = order[np.r_[0, np.flatnonzero(np.diff(group[order])) + 1]]     # group[first] = 0, 1, ...
+        return first, group
 
     def _split_shaped(self, key, factor, shapes, lattice, power, thick_power):
         """The thin samples of ``key`` with the slab's own shapes (self.shaped), per class of
@@ -546,6 +593,6 @@ class ComponentGather:
                         thin_s += time.perf_counter() - chunk_start
             yield min(1.0, (first + QUERY_CHUNK) / max(1, count))
         self.results = {c: pm.sanitize(v) for c, v in results.items()}
-        if self.thin:
+        if self.thin or self.shaped:
             self.info["thin_gather_s"] = thin_s        # the thin samples' gather (queries only)
         self.info["gather_s"] = time.perf_counter() - start

@@ -255,3 +255,49 @@ def test_slab_shapes_spread_the_transmitted_light_as_the_monte_carlo():
         means[shapes] = float(np.sum(xs * xs * back) / np.sum(xs * back))
     assert abs(means[True] / expected - 1.0) <= 0.30, (means, expected)
     assert abs(means[True] - expected) < 0.5 * abs(means[False] - expected), (means, expected)
+
+
+def test_slab_shapes_weights_shared_in_a_cell_match_each_samples_own(monkeypatch):
+    """Slab Shapes read the kernels' weights at one sample per cell (half the thickness class's lower
+    edge, the same facing, normal and thickness bins: core.prepass_gather._representatives) and
+    share them there. Against every sample's own weights: on plates so small that every sample is
+    near a rim, lit from behind, within 3 % RMS and 1 % in total, from a tenth of the queries or
+    fewer; on the flat ellipsoid (curved everywhere, 1.5-58 mm thick, its tips where the points
+    opposite neighbours fan out), lit from above, within 1.5 % RMS on either side (measured 0.2-0.8 %;
+    the tree's own error there 0.3-0.5 %, and 4 % before the normal and thickness bins)."""
+    import core.prepass_gather as prepass_gather
+    cell = prepass_gather.SHAPE_CELL
+
+    def run(positions, normals, areas, thickness, light, sides, medium, size, components):
+        monkeypatch.setattr(prepass_gather, "SHAPE_CELL", size)
+        luts = {"sss1": profiles.bake_lut("qd", medium[0], medium[1], 1.0)}
+        gather = ComponentGather(positions, areas, light, sides, positions, luts, components, normals=normals,
+                                 query_normals=normals, thickness=thickness,
+                                 media={"sss1": (medium[0], medium[1], 1.0)}, slab_shapes=True)
+        for _ in gather.steps():
+            pass
+        return {c: gather.results[c].astype(np.float64) for c in components}, gather.info["shape_weight_queries"]
+
+    for medium, d, half in ((SKIN, 2.0, 4.0), (MARBLE, 3.0, 6.0)):
+        positions, normals, areas, sides, n = two_planes(d, 0.25, half)
+        light = np.zeros((2 * n, 3))
+        light[n:] = 1.0
+        scene = (positions, normals, areas, np.full(2 * n, d), light, sides, medium)
+        own, every = run(*scene, 1e-9, ["sss1_back"])
+        shared, fewer = run(*scene, cell, ["sss1_back"])
+        assert every == 2 * n and fewer * 10 <= every, (fewer, every)
+        own, shared = own["sss1_back"], shared["sss1_back"]
+        rms = np.sqrt(np.mean((shared - own) ** 2, axis=0)) / np.mean(own, axis=0)
+        assert np.all(rms < 0.03), (d, rms)
+        assert np.allclose(shared.sum(axis=0), own.sum(axis=0), rtol=0.01), (shared.sum(axis=0), own.sum(axis=0))
+    positions, normals, areas, thickness = _ellipsoid(20000)
+    light = np.maximum(normals @ np.array([0.3, 0.2, 0.93]), 0.0)[:, None] * np.array([1.0, 0.9, 0.8])
+    sides = (normals[:, 2] < 0).astype(np.int8)
+    for medium in (SKIN, MARBLE):
+        scene = (positions, normals, areas, thickness, light, sides, medium)
+        own, every = run(*scene, 1e-9, ["sss1_front", "sss1_back"])
+        shared, fewer = run(*scene, cell, ["sss1_front", "sss1_back"])
+        assert fewer * 2 < every, (fewer, every)
+        for component in own:
+            rms = np.sqrt(np.mean((shared[component] - own[component]) ** 2, axis=0)) / np.mean(own[component], axis=0)
+            assert np.all(rms < 0.015), (component, rms)

@@ -6,6 +6,12 @@ Phases per run: sampling (temporary mesh from the evaluated object, refinement, 
 the Cycles bake of the irradiance, the gather (energy cap + outputs) and writing the results (with
 the OpenEXR cache). Prints a table and one JSON line (the last line of the output).
 
+--thin-parts off,on,slab runs the prepass with each Thin Parts option in turn within every repeat
+(the ratios between options come from neighbouring runs of one machine) and prints the median per
+option and its ratio to the first; --render-samples SPP renders the frame after each prepass (Cycles
+F12 at that many samples per pixel, nothing written) so that the figure is the time per frame,
+prepass + render.
+
 --chart (or --docs) runs the speed/accuracy sweep instead: the prepass with Manual density (set so
 high that the sample budget decides) at several sample budgets (--budgets: 8000 / 32000 / 128000
 give 0 / 1 / 2 edge-halving refinements of the evaluated head, 8k / 32k / 127k samples) and Cycles
@@ -23,7 +29,8 @@ Writes out/bench/prepass.csv and out/bench/prepass.png (--docs also copies the P
 docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
-                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts on|off|slab]
+                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts off,on,slab]
+                                     [--render-samples SPP]
                                      [--oblique-light on|off]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
@@ -95,45 +102,95 @@ def _row(run, wall, report, head):
             "spacing": info["spacing"], "mfp_min": info["mfp_min"], "footprint": info["footprint"],
             "components": info["components"], "back_fraction": info["back_fraction"],
             "entering": info["entering"], "thin_samples": info.get("thin_samples"),
-            "thin_fraction": info.get("thin_fraction")}
+            "thin_fraction": info.get("thin_fraction"),
+            # the gather's parts (absent when not run): the energy cap's kernel weights, Thin Parts'
+            # normal weights, Slab Shapes' weights, the thin samples' own gathers; Thin Parts' rays
+            **{key: info[key] for key in ("energy_weights_s", "normal_weights_s", "shape_weights_s",
+                                          "thin_gather_s", "thickness_s") if key in info}}
+
+
+def _render_seconds(bpy, scene, samples):
+    """One Cycles F12 render of the scene at ``samples`` per pixel, nothing written: its wall time."""
+    scene.cycles.samples = samples
+    start = time.perf_counter()
+    bpy.ops.render.render(write_still=False)
+    return time.perf_counter() - start
+
+
+def _median(values):
+    values = sorted(values)
+    middle = len(values) // 2
+    return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
 
 
 def single(args):
     bpy, enabled, api, prepass, transfer, profiles = _setup(args)
     rows = []
+    options_list = args.thin_parts.split(",") if args.thin_parts else [None]
     try:
         scene, head = demo.build_scene(bpy, args.size, 4)
         material = api.setup_material(head, preset="skin")
         if args.density:
             api.configure(material, {"illumination_source": "MANUAL", "illumination_density": args.density})
-        if args.thin_parts:
-            api.configure(material, {"thin_parts": args.thin_parts != "off", "slab_shapes": args.thin_parts == "slab"})
         if args.oblique_light:
             api.configure(material, {"oblique_light": args.oblique_light == "on"})
-        api.bake_profiles(material)
         options = {"samples": args.samples, "method": args.method, "albedo": args.albedo,
                    "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
         if args.max_samples:
             options["max_samples"] = args.max_samples
+        # The options one after the other within each repeat: the ratios between them come from runs
+        # minutes apart on the same machine, not from runs at different times of a noisy one.
         for run in range(args.repeat):
-            start = time.perf_counter()
-            report = prepass.bake_prepass(objects=[head], **options)
-            wall = time.perf_counter() - start
-            row = _row(run, wall, report, head)
-            row["mean_result"] = {c: [float(v) for v in _mean_attribute(head, c)] for c in row["components"]}
-            rows.append(row)
+            for option in options_list:
+                if option is not None:
+                    api.configure(material, {"thin_parts": option != "off", "slab_shapes": option == "slab"})
+                api.bake_profiles(material)
+                start = time.perf_counter()
+                report = prepass.bake_prepass(objects=[head], **options)
+                wall = time.perf_counter() - start
+                row = _row(run, wall, report, head)
+                row["thin_parts"] = option or "preset"
+                row["mean_result"] = {c: [float(v) for v in _mean_attribute(head, c)] for c in row["components"]}
+                if args.render_samples:
+                    row["render_s"] = _render_seconds(bpy, scene, args.render_samples)
+                    row["frame_s"] = wall + row["render_s"]
+                rows.append(row)
     finally:
         demo.disable_extension(bpy, enabled)
-    print("\nS(wi)SS prepass on the demo scene (Blender {}, {} bake samples, gather {}, numba {})".format(
-        bpy.app.version_string, args.samples, args.method, profiles.HAVE_NUMBA))
-    print("| run | samples | queries | sampling s | bake s | gather s (of it energy cap) | write s | total s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\nS(wi)SS prepass on the demo scene (Blender {}, {} bake samples, gather {}, numba {}, {} px{})".format(
+        bpy.app.version_string, args.samples, args.method, profiles.HAVE_NUMBA, args.size,
+        ", render {} spp".format(args.render_samples) if args.render_samples else ""))
+    render = bool(args.render_samples)
+    print("| run | thin parts | samples | queries | sampling s | bake s | gather s (of it energy cap) | write s | "
+          "prepass s |" + (" render s | frame s |" if render else ""))
+    print("|---|---|---|---|---|---|---|---|---|" + ("---|---|" if render else ""))
     for r in rows:
-        print("| {run} | {samples} | {queries} | {sample_s:.2f} | {bake_s:.2f} | {gather_s:.2f} ({energy_s:.2f}) | "
-              "{commit_s:.2f} | {wall_s:.2f} |".format(**r))
-    best = min(rows, key=lambda r: r["wall_s"])
-    print(json.dumps({"bench": "prepass", "blender": bpy.app.version_string, "bake_samples": args.samples,
-                      "method": args.method, "numba": bool(profiles.HAVE_NUMBA), **best}))
+        print("| {run} | {thin_parts} | {samples} | {queries} | {sample_s:.2f} | {bake_s:.2f} | {gather_s:.2f} ({energy_s:.2f}) | "
+              "{commit_s:.2f} | {wall_s:.2f} |".format(**r) +
+              (" {render_s:.2f} | {frame_s:.2f} |".format(**r) if render else ""))
+    if len(options_list) > 1:
+        key = "frame_s" if render else "wall_s"
+        base = options_list[0]
+        medians = {o: _median([r[key] for r in rows if r["thin_parts"] == o]) for o in options_list}
+        print("\nmedian {} per option (ratio to {}): {}".format(
+            "time per frame (prepass + render)" if render else "prepass time", base,
+            ", ".join("{} {:.2f} s ({:.2f}x)".format(o, medians[o], medians[o] / medians[base]) for o in options_list)))
+    summary = {}
+    for option in options_list:
+        mine = [r for r in rows if r["thin_parts"] == (option or "preset")]
+        best = dict(min(mine, key=lambda r: r["wall_s"]))
+        best["prepass_median_s"] = _median([r["wall_s"] for r in mine])
+        if render:
+            best["render_median_s"] = _median([r["render_s"] for r in mine])
+            best["frame_median_s"] = _median([r["frame_s"] for r in mine])
+        summary[option or "preset"] = best
+    line = {"bench": "prepass", "blender": bpy.app.version_string, "bake_samples": args.samples,
+            "method": args.method, "numba": bool(profiles.HAVE_NUMBA), "render_samples": args.render_samples}
+    if len(summary) == 1:
+        line.update(next(iter(summary.values())))
+    else:
+        line["options"] = summary
+    print(json.dumps(line))
     return 0
 
 
@@ -313,8 +370,12 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=1, help="runs per setting (the fastest counts)")
     ap.add_argument("--oblique-light", choices=("on", "off"), default=None,
                     help="the material's Oblique Light setting (default: the preset's)")
-    ap.add_argument("--thin-parts", choices=("on", "off", "slab"), default=None,
-                    help="the material's Thin Parts setting (slab: on, with Slab Shapes; default: the preset's)")
+    ap.add_argument("--thin-parts", default=None,
+                    help="the material's Thin Parts setting, or several comma-separated, run one after the "
+                         "other in each repeat: off, on, slab (on, with Slab Shapes); default: the preset's")
+    ap.add_argument("--render-samples", type=int, default=None,
+                    help="after each prepass, render the frame (F12, nothing written) at this many samples "
+                         "per pixel and report the time per frame (prepass + render)")
     ap.add_argument("--albedo", default="material", choices=("material", "white"),
                     help="colour of the stand-in Lambert during the irradiance bake")
     ap.add_argument("--chart", action="store_true", help="speed/accuracy sweep: out/bench/prepass.{csv,png}")
@@ -325,6 +386,10 @@ def main(argv=None):
     ap.add_argument("--ref-samples", type=int, default=16, help="sweep: the reference's bake samples")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     args = ap.parse_args(argv)
+    if args.thin_parts and not set(args.thin_parts.split(",")) <= {"off", "on", "slab"}:
+        ap.error("--thin-parts: a comma-separated list of off, on, slab (got {!r})".format(args.thin_parts))
+    if args.render_samples is not None and args.render_samples < 1:
+        ap.error("--render-samples must be >= 1")
     if args.chart or args.docs:
         return sweep(args)
     return single(args)
