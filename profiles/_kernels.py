@@ -54,3 +54,49 @@ def qd_cumulative_kernel(r, stp, v, w, out):
                 if w[k, c] != 0.0:
                     acc += w[k, c] * -math.expm1(-x2 / (2.0 * v[k, c]))
             out[j, c] = acc
+
+
+@njit
+def _point_flux(r2, z, s):
+    rho = math.sqrt(r2 + z * z)
+    if rho < 1e-300:
+        rho = 1e-300
+    return z * (1.0 + s * rho) * math.exp(-s * rho) / (4.0 * math.pi * rho * rho * rho)
+
+
+@njit
+def slab_radial_kernel(s, zb, d, r, z0, weights, pairs, tolerance, R, T):
+    """R[j], T[j] += sum over the depth nodes k (weights[k]) of the finite slab's image series at
+    radius r[j] (profiles.slab._radial_optical, its numpy loop, per radius): pair 0, then +-1, +-2,
+    ... until a step adds at most ``tolerance`` of the sum on both faces, or ``pairs``."""
+    period = 2.0 * (d + 2.0 * zb)
+    for j in range(r.shape[0]):
+        r2 = r[j] * r[j]
+        acc_R = 0.0
+        acc_T = 0.0
+        for i in range(pairs + 1):
+            step_R = 0.0
+            step_T = 0.0
+            mag_R = 0.0
+            mag_T = 0.0
+            for k in range(z0.shape[0]):
+                sr = 0.0
+                st = 0.0
+                for sign in (1, -1):
+                    if i == 0 and sign == -1:
+                        break
+                    m = i * sign
+                    zr = m * period + z0[k]
+                    zv = m * period - z0[k] - 2.0 * zb
+                    sr += _point_flux(r2, zr, s) - _point_flux(r2, zv, s)
+                    st += _point_flux(r2, d - zr, s) - _point_flux(r2, d - zv, s)
+                step_R += weights[k] * sr
+                step_T += weights[k] * st
+                mag_R += weights[k] * abs(sr)
+                mag_T += weights[k] * abs(st)
+            acc_R += step_R
+            acc_T += step_T
+            if i > 0 and mag_R <= tolerance * abs(acc_R) and mag_T <= tolerance * max(abs(acc_T), 1e-300):
+                break
+        R[j] = acc_R
+        T[j] = acc_T

@@ -29,11 +29,13 @@ import math
 
 import numpy as np
 
-from . import _validate as V
+from . import _kernels, _validate as V
+from ._jit import HAVE_NUMBA
 from .fresnel import jensen_A
 
 PAIRS = 12              # image pairs each side (i = -PAIRS .. PAIRS): converged to < 1e-9 for d >= 0.01 mfp
 DEPTH_NODES = 32        # Gauss-Legendre nodes of the depth average
+RADIAL_TOLERANCE = 1e-7  # the radial shapes' image series stops where a pair adds less than this share
 GRID = np.geomspace(1e-3, 1e3, 241)     # optical thicknesses (sigma_t' d) of the tables; beyond 1e3 thick
 SHAPE_NODES = 129       # nodes (uniform in sqrt(r)) the slab shapes are computed on (slab_tables)
 SPREAD = 0.5            # the far face's peak opposite the entry averaged over max(l/2, SPREAD d) (slab_tables)
@@ -220,32 +222,64 @@ def _radial_optical(alpha, s, zb, tau, r, pairs=PAIRS, nodes=DEPTH_NODES):
     if not finite:
         R = flux(z0) + flux(z0 + 2.0 * zb)
         T = np.zeros_like(R)
+    elif HAVE_NUMBA:
+        R, T = np.zeros(r.shape[0]), np.zeros(r.shape[0])
+        _kernels.slab_radial_kernel(float(s), float(zb), float(d), np.ascontiguousarray(r[:, 0]),
+                                    np.ascontiguousarray(z0[0]), np.ascontiguousarray(weights), int(pairs),
+                                    RADIAL_TOLERANCE, R, T)
+        return alpha * R, alpha * T
     else:
         R = np.zeros((r.shape[0], nodes))
         T = np.zeros_like(R)
         period = 2.0 * (d + 2.0 * zb)
-        for i in range(-int(pairs), int(pairs) + 1):
-            zr = i * period + z0
-            zv = i * period - z0 - 2.0 * zb
-            R += flux(zr) - flux(zv)
-            T += flux(d - zr) - flux(d - zv)
+        # image pairs i = 0, then +-1, +-2, ...: each pair's flux falls with |i| (its sources
+        # farther, e^{-s rho} / rho^3), so the series stops where a step adds less than
+        # RADIAL_TOLERANCE of what is summed, at every radius (thick slabs: a pair or two)
+        for i in range(0, int(pairs) + 1):
+            step_R, step_T = np.zeros_like(R), np.zeros_like(T)
+            for j in ((0,) if i == 0 else (i, -i)):
+                zr = j * period + z0
+                zv = j * period - z0 - 2.0 * zb
+                step_R += flux(zr) - flux(zv)
+                step_T += flux(d - zr) - flux(d - zv)
+            R += step_R
+            T += step_T
+            if i > 0 and all(np.all(np.abs(step) @ weights <= RADIAL_TOLERANCE * np.abs(total) @ weights)
+                             for step, total in ((step_R, R), (step_T, T))):
+                break
     return alpha * (R * weights).sum(axis=1), alpha * (T * weights).sum(axis=1)
 
 
-def slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r):
+def slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r, channels=None):
     """(R, T), each (len(r), C): the extended-source multipole's radial exitance per unit power
     entering (1 / length^2) at lateral distance r from the entry point, on the lit face (R) and on
     the far face (T), for a slab of thickness d (length unit of 1/sigma; np.inf: the semi-infinite
-    medium, T = 0). Their integrals 2 pi ∫ R r dr, 2 pi ∫ T r dr are slab_totals'."""
+    medium, T = 0). Their integrals 2 pi ∫ R r dr, 2 pi ∫ T r dr are slab_totals'. ``channels``:
+    only those computed (the others 0)."""
     stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
     r = np.asarray(r, np.float64).reshape(-1)
     d = float(_thickness(thickness))
     R = np.zeros((r.size, stp.size))
     T = np.zeros((r.size, stp.size))
-    for c in range(stp.size):
+    for c in range(stp.size) if channels is None else channels:
         if stp[c] > 0 and alpha[c] > 0:
             R[:, c], T[:, c] = (v * stp[c] ** 2 for v in _radial_optical(alpha[c], s[c], zb[c], d * stp[c], r * stp[c]))
     return np.clip(R, 0.0, None), np.clip(T, 0.0, None)
+
+
+_SEMI_INFINITE = {}      # {(medium, radii): R(r; inf)}: the same for every thickness class of a table
+
+
+def _semi_infinite(sigma_a, sigma_s_prime, eta, r):
+    """slab_profiles' R(r; inf), kept for the next call with the same medium and radii (a few)."""
+    key = b"".join(np.ascontiguousarray(np.broadcast_to(np.asarray(v, np.float64), np.shape(v))).tobytes()
+                   for v in (sigma_a, sigma_s_prime, eta, r))
+    hit = _SEMI_INFINITE.get(key)
+    if hit is None:
+        if len(_SEMI_INFINITE) >= 16:
+            _SEMI_INFINITE.clear()
+        hit = _SEMI_INFINITE[key] = slab_profiles(sigma_a, sigma_s_prime, eta, np.inf, r)[0]
+    return hit.copy()
 
 
 def shape_ratios(sigma_a, sigma_s_prime, eta, thickness, r):
@@ -253,7 +287,7 @@ def shape_ratios(sigma_a, sigma_s_prime, eta, thickness, r):
     what the semi-infinite profile's shape becomes in a part of thickness d (on the lit face
     narrower; the far face's T(r) is wider than R(r; inf) for thick parts). docs/accuracy.md §6."""
     R, T = slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r)
-    R_inf = slab_profiles(sigma_a, sigma_s_prime, eta, np.inf, r)[0]
+    R_inf = _semi_infinite(sigma_a, sigma_s_prime, eta, r)
     ok = R_inf > 0
     inverse = np.where(ok, 1.0 / np.where(ok, R_inf, 1.0), 0.0)
     return np.where(ok, R * inverse, 1.0), T * inverse
@@ -282,5 +316,5 @@ def slab_tables(lut, sigma_a, sigma_s_prime, eta, thickness):
         lit[:, c] = lut.values[:, c] * np.interp(at, k, S_R[:, c])
         if stp[c] > 0:
             spread = np.sqrt(coarse * coarse + max(0.5 / stp[c], SPREAD * d) ** 2)
-            far[:, c] = np.interp(at, k, slab_profiles(sigma_a, sigma_s_prime, eta, d, spread)[1][:, c])
+            far[:, c] = np.interp(at, k, slab_profiles(sigma_a, sigma_s_prime, eta, d, spread, channels=[c])[1][:, c])
     return lut.reshaped(lit), lut.reshaped(far)

@@ -150,3 +150,17 @@ def test_a_slabs_radial_shapes_match_the_monte_carlo(albedo, tau):
     assert far <= (0.09 if tau < 4 else 0.05), (far, far_now)
     for new, now in ((lit, lit_now), (far, far_now)):
         assert now <= 0.03 or now >= 3.0 * new, (new, now)
+
+
+@pytest.mark.parametrize("tau", [0.02, 0.3, 3.0, 40.0])
+def test_radial_shapes_numba_kernel_equals_the_numpy_series(tau, monkeypatch):
+    """The radial shapes' image series (profiles._kernels.slab_radial_kernel, used with numba) gives
+    the numpy loop's R(r) and T(r) to 1e-7 of their peaks: both stop where a pair adds less than
+    RADIAL_TOLERANCE, per radius (numba) or for all radii (numpy)."""
+    r = np.concatenate([[0.0], np.geomspace(1e-3, 60.0, 80)])
+    jitted = slab._radial_optical(0.93, 0.45, 0.71, tau, r)
+    monkeypatch.setattr(slab, "HAVE_NUMBA", False)
+    plain = slab._radial_optical(0.93, 0.45, 0.71, tau, r)
+    for a, b in zip(jitted, plain):
+        assert np.all(np.isfinite(a))
+        assert np.max(np.abs(a - b)) <= 1e-7 * max(np.max(np.abs(b)), 1e-300), (tau, np.max(np.abs(a - b)))
