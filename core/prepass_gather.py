@@ -27,7 +27,8 @@ normal applied afterwards; thick samples keep the one gather and the cap. docs/a
 Slab Shapes (``slab_shapes``): the thin samples' light goes out with the slab's own radial shapes
 instead of Rd's, per class of thickness (profiles.slab.slab_tables): a_i with the lit table from
 x_i, b_i with the far table from the point opposite, x_i - d_i n_i; a_i and b_i from the kernel
-weights of those two tables (``_shape_weights``).
+weights of those two tables (``_shape_weights``), read at one sample per cell of half the
+thickness and shared in it (``_representatives``).
 """
 import hashlib
 import time
@@ -400,8 +401,10 @@ class ComponentGather:
         the lit table's read from the sample, the far table's from the point opposite it. Classes of
         thickness, SHAPE_CLASSES per octave and the same for every table (everything under a quarter
         of the shortest mean free path in the lowest), so that one traversal at a sample reads every
-        table's weights of its class: one tree, two queries per thin sample. A function of the
-        geometry and the tables: cached for the object's other gathers (light groups)."""
+        table's weights of its class: one tree, two queries per representative (_representatives:
+        one per cell; the cell's other samples take its weights, the own weight times the ratio of
+        their plain kernel sums, ``plain``: {table key: (N, 3)} from the energy pass). A function
+        of the geometry and the tables: cached for the object's other gathers (light groups)."""
         keys = list(factors)
         if not keys:
             return {}
