@@ -480,6 +480,26 @@ class ComponentGather:
         first = order[np.r_[0, np.flatnonzero(np.diff(group[order])) + 1]]     # group[first] = 0, 1, ...
         return first, group
 
+    def _in_reach(self, points, reach):
+        """(Q,) bool: the queries within ``reach`` of any of ``points`` (conservatively: in a cell of
+        side ``reach`` next to one holding a point; all of them where the cells would not fit)."""
+        queries = self.queries
+        if not len(points) or not np.isfinite(reach) or reach <= 0:
+            return np.ones(len(queries), bool)
+        low = np.minimum(points.min(axis=0), queries.min(axis=0))
+        span = np.ceil((np.maximum(points.max(axis=0), queries.max(axis=0)) - low) / reach).astype(np.int64) + 3
+        if np.prod(span.astype(np.float64)) > 2.0 ** 62:
+            return np.ones(len(queries), bool)
+
+        def cell(p):
+            index = np.floor((p - low) / reach).astype(np.int64) + 1
+            return (index[:, 0] * span[1] + index[:, 1]) * span[2] + index[:, 2]
+
+        occupied = np.unique(cell(points))
+        offsets = np.array([(i * span[1] + j) * span[2] + k for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+        near = np.unique((occupied[:, None] + offsets[None, :]).ravel())
+        return np.isin(cell(queries), near)
+
     def _split_shaped(self, key, factor, shapes, lattice, power, thick_power):
         """The thin samples of ``key`` with the slab's own shapes (self.shaped), per class of
         thickness (_shape_weights): a_i for the lit table and b_i for the far one, as _split_thin
@@ -538,7 +558,7 @@ class ComponentGather:
             if plain:
                 wanted = [pair for key in plain for pair in by_table[key]]
                 outputs = [(key, side) for key in plain for _component, side in by_table[key]]
-                gatherers.append((wanted, None, profile_gather.Gatherer(
+                gatherers.append((wanted, None, None, profile_gather.Gatherer(
                     self.positions, self.areas, np.stack([irradiance[key] for key in plain], axis=1), self.sides,
                     {key: self.luts[key] for key in plain}, outputs, method=self.method, n_queries=count,
                     field_of=[plain.index(key) for key, _side in outputs]), False))
@@ -556,7 +576,7 @@ class ComponentGather:
                     every[rows, 4 * number + 1:4 * number + 4] = odd[:, None, :] * self.normals[rows, :, None]
                 wanted = [pair for key in merged for pair in by_table[key]]
                 outputs = [(key, side) for key in merged for _component, side in by_table[key]]
-                gatherers.append((wanted, "normal", profile_gather.Gatherer(
+                gatherers.append((wanted, "normal", None, profile_gather.Gatherer(
                     self.positions, self.areas, every, self.sides, {key: self.luts[key] for key in merged},
                     outputs, method=self.method, n_queries=count, field_of=[4 * merged.index(key) for key, _ in outputs],
                     span=4), True))
@@ -568,7 +588,11 @@ class ComponentGather:
                                                            (b_power, far_table, -1.0, self.opposite(rows))):
                         fields = np.stack([0.5 * part_power] + [sign * 0.5 * part_power * self.normals[rows, k:k + 1]
                                                               for k in range(3)], axis=1)
-                        gatherers.append((by_table[key], "normal", profile_gather.Gatherer(
+                        # only the queries within the table's reach (r_max and a sample's size) of the
+                        # class's points are asked (the others get exactly 0); each query costs a
+                        # traversal of every class's tree otherwise (the head's 172 k vertices)
+                        gatherers.append((by_table[key], "normal", self._in_reach(where, table.r_max + np.sqrt(self.areas[rows].max())),
+                                          profile_gather.Gatherer(
                             where, self.areas[rows], fields, self.sides[rows], {key: table},
                             [(key, side) for _component, side in by_table[key]], n_queries=count,
                             **self._shape_method()), True))
@@ -576,7 +600,7 @@ class ComponentGather:
                 if key in self.thin:
                     rows, even, odd = self.thin[key]
                     fields = np.stack([even] + [odd * self.normals[rows, k:k + 1] for k in range(3)], axis=1)
-                    gatherers.append((by_table[key], "normal", profile_gather.Gatherer(
+                    gatherers.append((by_table[key], "normal", None, profile_gather.Gatherer(
                         self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
                         [(key, side) for _component, side in by_table[key]], method=self.method,
                         n_queries=count), True))
@@ -584,14 +608,16 @@ class ComponentGather:
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]
             if len(part):
-                for wanted, axis, gatherer, thin in gatherers:
+                for wanted, axis, reach, gatherer, thin in gatherers:
                     chunk_start = time.perf_counter()
-                    out = gatherer(part)
-                    if axis == "normal":        # (even) + sum_k (odd n_i,k) n_x,k
-                        out = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:],
-                                                       self.query_normals[first:first + len(part)])
-                    for column, (component, _side) in enumerate(wanted):
-                        results[component][first:first + len(part)] += out[:, column]
+                    ask = np.arange(first, first + len(part)) if reach is None else \
+                        first + np.flatnonzero(reach[first:first + len(part)])
+                    if len(ask):
+                        out = gatherer(self.queries[ask])
+                        if axis == "normal":        # (even) + sum_k (odd n_i,k) n_x,k
+                            out = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:], self.query_normals[ask])
+                        for column, (component, _side) in enumerate(wanted):
+                            results[component][ask] += out[:, column]
                     if thin:
                         thin_s += time.perf_counter() - chunk_start
             yield min(1.0, (first + QUERY_CHUNK) / max(1, count))

@@ -301,3 +301,30 @@ def test_slab_shapes_weights_shared_in_a_cell_match_each_samples_own(monkeypatch
         for component in own:
             rms = np.sqrt(np.mean((shared[component] - own[component]) ** 2, axis=0)) / np.mean(own[component], axis=0)
             assert np.all(rms < 0.015), (component, rms)
+
+
+def test_slab_shapes_ask_only_the_queries_within_reach(monkeypatch):
+    """Each thickness class's gathers are asked only at the queries within its tables' reach of its
+    points (ComponentGather._in_reach): the same exitance as asking every query, exactly, and a
+    query beyond every table's reach gets 0 without being asked."""
+    xs = np.linspace(-20.0, 20.0, 41)
+    far_away = [[300.0, 0.0, 0.0], [0.0, -250.0, -1.0]]
+    queries = np.concatenate([np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], 1), far_away])
+    query_normals = np.tile([0.0, 0.0, 1.0], (len(queries), 1))
+    asked = []
+    original = ComponentGather._in_reach
+
+    def spy(self, points, reach):
+        mask = original(self, points, reach)
+        asked.append(mask)
+        return mask
+
+    monkeypatch.setattr(ComponentGather, "_in_reach", spy)
+    _lut, masked = shaped_exitance(SKIN, 2.0, "back", True, spacing=0.5, half=30.0, queries=(queries, query_normals))
+    assert asked and all(not m[-2:].any() for m in asked) and all(m[:len(xs)].all() for m in asked)
+    monkeypatch.setattr(ComponentGather, "_in_reach", lambda self, points, reach: np.ones(len(self.queries), bool))
+    _lut, every = shaped_exitance(SKIN, 2.0, "back", True, spacing=0.5, half=30.0, queries=(queries, query_normals))
+    for component in ("sss1_front", "sss1_back"):
+        assert np.array_equal(masked.results[component], every.results[component])
+        assert np.all(masked.results[component][-2:] == 0.0)
+    assert np.all(masked.results["sss1_back"][:len(xs)] > 0)
