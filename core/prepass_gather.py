@@ -59,7 +59,9 @@ SHAPE_CLASSES = 2
 # bounds cost the traversal several times over.
 SHAPE_ERROR_BOUND = 0.2
 # Slab Shapes' weights are read at one representative sample per cell of SHAPE_CELL x the lower edge
-# of its thickness class (and per facing: the normal's dominant axis and sign) and shared by the
+# of its thickness class (and per facing: the normal's dominant axis and sign; per bin of
+# SHAPE_NORMAL_BIN in each normal component and of 1/SHAPE_THICKNESS_BINS octave of thickness, so
+# that the points opposite a cell's samples stay together on a curved part) and shared by the
 # cell's other samples: they are the kernels' coverage of the surface around the sample and around
 # the point opposite, which changes over the kernels' scale (the thickness), not from one sample to
 # the next; what does (the quadrature of the sample's spacing, its near field) is carried over by
@@ -459,8 +461,8 @@ class ComponentGather:
     def _representatives(self, rows, thickness):
         """(first, share): ``rows[first]`` are the samples whose shape weights are gathered and
         ``rows[first[share[j]]]`` the one whose weights sample ``rows[j]`` takes: one per cell of
-        SHAPE_CELL x ``thickness`` (the class's lower edge) and facing (the normal's dominant axis and
-        its sign), the cell's sample nearest its centroid; samples coarser than the cell / SHAPE_POOL
+        SHAPE_CELL x ``thickness`` (the class's lower edge), facing (the normal's dominant axis and
+        its sign), normal bin and thickness bin, the cell's sample nearest its centroid; samples coarser than the cell / SHAPE_POOL
         are their own."""
         cell = SHAPE_CELL * thickness
         positions, normals = self.positions[rows], self.normals[rows]
@@ -469,7 +471,8 @@ class ComponentGather:
         coarse = np.sqrt(self.areas[rows]) * SHAPE_POOL > cell
         keys = np.column_stack([np.floor(positions / cell).astype(np.int64), facing,
                                 np.floor(normals / SHAPE_NORMAL_BIN).astype(np.int64),
-                                np.floor(np.log2(self.thickness[rows]) * SHAPE_THICKNESS_BINS).astype(np.int64),
+                                np.floor(np.log2(np.maximum(self.thickness[rows], 1e-30)) *
+                                         SHAPE_THICKNESS_BINS).astype(np.int64),
                                 np.where(coarse, np.arange(len(rows)), -1)])
         _cells, group = np.unique(keys, axis=0, return_inverse=True)
         group = group.reshape(-1)
@@ -591,8 +594,8 @@ class ComponentGather:
                         # only the queries within the table's reach (r_max and a sample's size) of the
                         # class's points are asked (the others get exactly 0); each query costs a
                         # traversal of every class's tree otherwise (the head's 172 k vertices)
-                        gatherers.append((by_table[key], "normal", self._in_reach(where, table.r_max + np.sqrt(self.areas[rows].max())),
-                                          profile_gather.Gatherer(
+                        reach = self._in_reach(where, table.r_max + np.sqrt(self.areas[rows].max()))
+                        gatherers.append((by_table[key], "normal", reach, profile_gather.Gatherer(
                             where, self.areas[rows], fields, self.sides[rows], {key: table},
                             [(key, side) for _component, side in by_table[key]], n_queries=count,
                             **self._shape_method()), True))
