@@ -66,7 +66,7 @@ def _point_flux(r2, z, s):
 
 @njit
 def slab_radial_kernel(s, zb, d, r, z0, weights, pairs, tolerance, R, T):
-    """R[j], T[j] += sum over the depth nodes k (weights[k]) of the finite slab's image series at
+    """R[j], T[j] = sum over the depth nodes k (weights[k]) of the finite slab's image series at
     radius r[j] (profiles.slab._radial_optical, its numpy loop, per radius): pair 0, then +-1, +-2,
     ... until a step adds at most ``tolerance`` of the sum on both faces, or ``pairs``."""
     period = 2.0 * (d + 2.0 * zb)

@@ -267,27 +267,12 @@ def slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r, channels=None):
     return np.clip(R, 0.0, None), np.clip(T, 0.0, None)
 
 
-_SEMI_INFINITE = {}      # {(medium, radii): R(r; inf)}: the same for every thickness class of a table
-
-
-def _semi_infinite(sigma_a, sigma_s_prime, eta, r):
-    """slab_profiles' R(r; inf), kept for the next call with the same medium and radii (a few)."""
-    key = b"".join(np.ascontiguousarray(np.broadcast_to(np.asarray(v, np.float64), np.shape(v))).tobytes()
-                   for v in (sigma_a, sigma_s_prime, eta, r))
-    hit = _SEMI_INFINITE.get(key)
-    if hit is None:
-        if len(_SEMI_INFINITE) >= 16:
-            _SEMI_INFINITE.clear()
-        hit = _SEMI_INFINITE[key] = slab_profiles(sigma_a, sigma_s_prime, eta, np.inf, r)[0]
-    return hit.copy()
-
-
 def shape_ratios(sigma_a, sigma_s_prime, eta, thickness, r):
     """(S_R, S_T), each (len(r), C): R(r; d) / R(r; inf) and T(r; d) / R(r; inf) of slab_profiles:
     what the semi-infinite profile's shape becomes in a part of thickness d (on the lit face
     narrower; the far face's T(r) is wider than R(r; inf) for thick parts). docs/accuracy.md §6."""
     R, T = slab_profiles(sigma_a, sigma_s_prime, eta, thickness, r)
-    R_inf = _semi_infinite(sigma_a, sigma_s_prime, eta, r)
+    R_inf = slab_profiles(sigma_a, sigma_s_prime, eta, np.inf, r)[0]
     ok = R_inf > 0
     inverse = np.where(ok, 1.0 / np.where(ok, R_inf, 1.0), 0.0)
     return np.where(ok, R * inverse, 1.0), T * inverse

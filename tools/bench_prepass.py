@@ -138,13 +138,13 @@ def single(args):
                    "cache_dir": tempfile.mkdtemp(prefix="swiss_bench_")}
         if args.max_samples:
             options["max_samples"] = args.max_samples
+        api.bake_profiles(material)
         # The options one after the other within each repeat: the ratios between them come from runs
         # minutes apart on the same machine, not from runs at different times of a noisy one.
         for run in range(args.repeat):
             for option in options_list:
-                if option is not None:
+                if option is not None:      # a prepass setting: the profile tables stay as baked
                     api.configure(material, {"thin_parts": option != "off", "slab_shapes": option == "slab"})
-                api.bake_profiles(material)
                 start = time.perf_counter()
                 report = prepass.bake_prepass(objects=[head], **options)
                 wall = time.perf_counter() - start
