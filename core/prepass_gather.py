@@ -327,19 +327,28 @@ class ComponentGather:
         rows, keys, cache_key, hit = self._normals_key(factors, by_table)
         if hit is not None:
             return hit
-        # One traversal of four fields: 1 and the normals' axes (x, y, z), each in every colour, so
-        # each table value is read once for all: output (k) field 1 + a, colour c is sum_j Rd_c A_j n_j,a.
+        # One traversal of four grey fields, 1 and the normals' axes (x, y, z), combined at each
+        # query i into the plain sum and n_i . sum_j Rd A_j n_j (profiles.gather's weights).
         sides = np.zeros(len(self.positions), np.int8)
         part = profile_gather.gather(self.positions, self.areas, self._weight_fields(), sides, self.positions[rows],
-                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys], method=self.method)
+                                     {k: self.luts[k] for k in keys}, [(k, "all") for k in keys], method=self.method,
+                                     weights=self._normal_combinations(rows))
         return self._store_normals(rows, keys, cache_key, part)
 
     def _weight_fields(self):
-        n = len(self.positions)
-        return np.concatenate([np.ones((n, 1, 3)), np.repeat(self.normals[:, :, None], 3, axis=2)], axis=1)
+        """(N, 4) the kernel weights' grey fields: 1 and the sample's normal."""
+        return np.concatenate([np.ones((len(self.positions), 1)), self.normals], axis=1)
+
+    def _normal_combinations(self, rows):
+        """(len(rows), 2, 4) the plain sum (1, 0, 0, 0) and the normal-weighted one (0, n_i)."""
+        weights = np.zeros((len(rows), 2, 4))
+        weights[:, 0, 0] = 1.0
+        weights[:, 1, 1:] = self.normals[rows]
+        return weights
 
     def _store_normals(self, rows, keys, cache_key, part):
-        along = {k: np.einsum("rac,ra->rc", part[:, number, 1:], self.normals[rows]) for number, k in enumerate(keys)}
+        """part (len(rows), len(keys), 2, 3): the plain and the normal-weighted sums per table."""
+        along = {k: np.ascontiguousarray(part[:, number, 1]) for number, k in enumerate(keys)}
         both = {k: np.ascontiguousarray(part[:, number, 0]) for number, k in enumerate(keys)}
         self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, along, both))
         return rows, along, both
@@ -358,7 +367,7 @@ class ComponentGather:
         n = len(self.positions)
         every = profile_gather.gather(self.positions, self.areas, self._weight_fields(), np.zeros(n, np.int8),
                                       self.positions, {k: self.luts[k] for k in tables}, [(k, "all") for k in tables],
-                                      method=self.method)
+                                      method=self.method, weights=self._normal_combinations(np.arange(n)))
         toward = self._store_normals(rows, keys, cache_key, every[rows][:, [tables.index(k) for k in keys]])
         self.info["weights_merged"] = True
         return np.ascontiguousarray(every[:, :, 0]), toward
@@ -429,7 +438,8 @@ class ComponentGather:
                 outputs += [(key, k, "lit"), (key, k, "far")]
         gatherer = profile_gather.Gatherer(self.positions, self.areas, self._weight_fields(),
                                            np.zeros(len(self.positions), np.int8), tables,
-                                           [(o, "all") for o in outputs], n_queries=2 * len(rows), **self._shape_method())
+                                           [(o, "all") for o in outputs], n_queries=2 * len(rows), weighted=True,
+                                           **self._shape_method())
         out = {key: {} for key in keys}
         queried = 0
         for k in np.unique(number):
@@ -437,16 +447,16 @@ class ComponentGather:
             first, share = self._representatives(here, 2.0 ** (k / SHAPE_CLASSES))
             ask = here[first]
             queried += len(ask)
-            normals = self.normals[ask]
             lit = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "lit"]
             far = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "far"]
-            own_part = gatherer(self.positions[ask], select=lit)
-            far_part = gatherer(self.opposite(ask), select=far)
+            # the sample's own side weighs (1 + n_i . n_j) / 2, the far side (1 - n_i . n_j) / 2
+            half = np.concatenate([np.full((len(ask), 1, 1), 0.5), 0.5 * self.normals[ask][:, None, :]], axis=2)
+            own_part = gatherer(self.positions[ask], select=lit, weights=half)
+            far_part = gatherer(self.opposite(ask), select=far, weights=half * np.array([1.0, -1.0, -1.0, -1.0]))
             for column, o in enumerate(lit):
                 key = outputs[o][0]
-                own = 0.5 * (own_part[:, column, 0] + np.einsum("rac,ra->rc", own_part[:, column, 1:], normals))
-                along = np.einsum("rac,ra->rc", far_part[:, column, 1:], normals)
-                far_weight = np.maximum(0.5 * (far_part[:, column, 0] - along), 0.0)
+                own = own_part[:, column, 0]
+                far_weight = np.maximum(far_part[:, column, 0], 0.0)
                 take = np.isin(here, factors[key][0])
                 # the own weight carried over with the ratio of the two samples' plain sums
                 mine, theirs = plain[key][here[take]], plain[key][ask[share[take]]]

@@ -32,7 +32,7 @@ FRONT, BACK = 0, 1
 
 
 def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="brute", chunk=256,
-           near_field="disk", field_of=None, span=1, **options):
+           near_field="disk", field_of=None, span=1, weights=None, **options):
     """Exitance (M, len(outputs), 3) at ``queries`` for each output (lut_key, side).
 
     positions (N, 3), areas (N,), irradiance (N, 3), sides (N,) 0 = front / 1 = back,
@@ -42,7 +42,10 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
     ``field_of`` (one field index per output) output o reads only the ``span`` fields from
     field_of[o] (the gathers of several tables, each its own irradiance, in one traversal: the
     tree's geometry and the traversal shared): the result is (M, len(outputs), 3) for span 1, else
-    (M, len(outputs), span, 3).
+    (M, len(outputs), span, 3). With ``weights`` (M, P, F) the irradiance is (N, F) grey fields
+    (one value for every colour) and each query combines them with its own P weight rows: the
+    result is (M, len(outputs), P, 3), [m, o, p] = sum_f weights[m, p, f] x field f's sum (the
+    Thin Parts kernel weights, whose fields 1 and n_j are read with the query's normal).
 
     method: "brute" (exact O(N M) reference), "tree" (octree, profiles/octree.py) or "auto" (brute
     while N * M <= AUTO_BRUTE_PAIRS, else tree).
@@ -64,8 +67,9 @@ def gather(positions, areas, irradiance, sides, queries, luts, outputs, method="
     queries = _check_queries(queries)
     stats = options.pop("stats", None)
     g = Gatherer(positions, areas, irradiance, sides, luts, outputs, method=method, chunk=chunk,
-                 near_field=near_field, n_queries=queries.shape[0], field_of=field_of, span=span, **options)
-    return g(queries, stats=stats)
+                 near_field=near_field, n_queries=queries.shape[0], field_of=field_of, span=span,
+                 weighted=weights is not None, **options)
+    return g(queries, stats=stats, weights=weights)
 
 
 class Gatherer:
@@ -78,7 +82,20 @@ class Gatherer:
     """
 
     def __init__(self, positions, areas, irradiance, sides, luts, outputs, method="auto", chunk=256,
-                 near_field="disk", n_queries=None, field_of=None, span=1, **options):
+                 near_field="disk", n_queries=None, field_of=None, span=1, weighted=False, **options):
+        # weighted: irradiance (N, F) grey fields (one value for every colour), each query combining
+        # them with its own weights (__call__'s ``weights``); the numba tree has a kernel for it
+        # (octree._traverse_w), every other method gathers the F fields in three colours and
+        # combines them afterwards (the same sums up to rounding).
+        self.weighted = None
+        if weighted:
+            grey = np.asarray(irradiance, dtype=np.float64)
+            if grey.ndim != 2 or grey.shape[0] != np.asarray(positions).reshape(-1, 3).shape[0] or grey.shape[1] < 1:
+                raise ValueError("irradiance: weighted=True expects (N, F) grey fields")
+            if field_of is not None:
+                raise ValueError("field_of: does not apply with weighted=True")
+            self.weighted = grey.shape[1]
+            irradiance = np.repeat(grey[:, :, None], 3, axis=2)
         positions, areas, irradiance, sides = _check_samples(positions, areas, irradiance, sides)
         outputs = [tuple(o) for o in outputs]
         for key, side in outputs:
@@ -107,13 +124,42 @@ class Gatherer:
         irradiance = irradiance.reshape(n, int(np.prod(irradiance.shape[1:])))
         self._samples = (positions, areas, irradiance, sides)
         self._luts, self._chunk, self._width = luts, chunk, width
-        self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, self.col0, width,
-                           **options) if method == "tree" else None
+        self._grey_tree = None
+        if self.weighted and method == "tree" and options.get("use_numba", True) is not False and HAVE_NUMBA:
+            # the grey fields' own tree (F channels), queried by the weighted kernel
+            grey = np.ascontiguousarray(irradiance[:, 0::3])
+            self._grey_tree = _Tree(positions, areas, grey, sides, luts, outputs, near_field,
+                                    np.zeros(len(outputs), np.int64), None, **options)
+            self._tree = None
+        else:
+            self._tree = _Tree(positions, areas, irradiance, sides, luts, outputs, near_field, self.col0, width,
+                               **options) if method == "tree" else None
 
-    def __call__(self, queries, stats=None, select=None):
+    def __call__(self, queries, stats=None, select=None, weights=None):
         """(M, outputs, ...) at ``queries``; ``select`` (output indices) evaluates only those
-        outputs, in that order (the others cost nothing)."""
+        outputs, in that order (the others cost nothing). A weighted Gatherer takes ``weights``
+        (M, P, F), P combinations of its F grey fields per query, and gives (M, outputs, P, 3):
+        [m, o, p, c] = sum_f weights[m, p, f] x the output's sum of field f in colour c."""
         queries = _check_queries(queries)
+        if self.weighted is not None:
+            weights = np.ascontiguousarray(weights, dtype=np.float64) if weights is not None else None
+            if weights is None or weights.ndim != 3 or weights.shape[0] != queries.shape[0] \
+                    or weights.shape[2] != self.weighted or weights.shape[1] < 1:
+                raise ValueError("weights: expected (M, P, {}) for {} queries".format(self.weighted, queries.shape[0]))
+            if not np.all(np.isfinite(weights)):
+                raise ValueError("weights: must be finite")
+            if self._grey_tree is not None:
+                chosen = None if select is None else np.asarray(select, np.int64).reshape(-1)
+                if chosen is not None and chosen.size and (chosen.min() < 0 or chosen.max() >= len(self.outputs)):
+                    raise ValueError("select: output indices out of range")
+                return self._grey_tree.query_weighted(queries, weights, stats, chosen)
+            fields = self._call(queries, stats, select)          # (M, O, F, 3)
+            return np.einsum("mpf,mofc->mopc", weights, fields)
+        elif weights is not None:
+            raise ValueError("weights: only a Gatherer made with weighted=True takes them")
+        return self._call(queries, stats, select)
+
+    def _call(self, queries, stats, select):
         chosen = np.arange(len(self.outputs)) if select is None else np.asarray(select, np.int64).reshape(-1)
         if chosen.size and (chosen.min() < 0 or chosen.max() >= len(self.outputs)):
             raise ValueError("select: output indices out of range")
@@ -254,6 +300,44 @@ class _Tree:
                          sample_pairs=int(counts[2]), n_nodes=tree.n_nodes,
                          tree_bytes=tree.nbytes() + self.tab.nbytes, numba=self.numba, error_bound=self.bound)
         return out
+
+    def _selected(self, select):
+        """(out_lut, out_mask, rfar) of the outputs ``select`` (None: all)."""
+        if select is None:
+            return self.out_lut, self.out_mask, self.rfar
+        out_lut, out_mask = (np.ascontiguousarray(a[select]) for a in (self.out_lut, self.out_mask))
+        rfar = np.full(2, -np.inf)
+        for o in select:
+            for sd in range(2):
+                if (self.out_mask[o] >> sd) & 1:
+                    rfar[sd] = max(rfar[sd], self.keys_luts[self.out_lut[o]].r_max)
+        return out_lut, out_mask, rfar
+
+    def query_weighted(self, queries, weights, stats=None, select=None):
+        """(M, outputs, P, 3): the grey fields combined per query (octree._traverse_w, numba)."""
+        m, combos = queries.shape[0], weights.shape[1]
+        n_out = self.n_out if select is None else len(select)
+        out = np.zeros((m, n_out, 3 * combos))
+        if not self.empty and m and n_out:
+            out_lut, out_mask, rfar = self._selected(select)
+            tree = self.tree
+            qorder = np.argsort(T.morton(queries, tree.lo, tree.size), kind="stable")   # locality
+            counts = np.zeros(3, np.int64)
+            par = (m >= PARALLEL_MIN) if self.parallel is None else bool(self.parallel)
+            import numba as _nb
+            previous = _nb.set_parallel_chunksize(4 if par else 0)
+            try:
+                T._gather_weighted(queries, weights, qorder, tree.nodei, tree.rows, tree.pos, tree.irr, tree.area,
+                                   tree.rho, tree.side, self.tab, self.n1s, self.scales, self.rmaxs, self.tots,
+                                   out_lut, out_mask, rfar, self.bound, 1 if self.near_field == "disk" else 0,
+                                   T.GAUSS_COS, T.GAUSS_SIN, T.GAUSS_W, out, counts, 64 if par else max(1, m))
+            finally:
+                _nb.set_parallel_chunksize(previous)
+            if stats is not None:
+                stats.update(nodes_visited=int(counts[0]), approximations=int(counts[1]),
+                             sample_pairs=int(counts[2]), n_nodes=tree.n_nodes,
+                             tree_bytes=tree.nbytes() + self.tab.nbytes, numba=True, error_bound=self.bound)
+        return out.reshape(m, n_out, combos, 3)
 
 
 def _brute(positions, areas, irradiance, sides, queries, luts, outputs, chunk, near_field="point"):

@@ -824,6 +824,205 @@ def _gather_parallel(queries, qidx, nodei, rows, pos, irr, area, rho, side, tab,
         stats[k] += st_all[:, k].sum()
 
 
+# The weighted traversal (Gatherer(..., weighted=True)): F grey fields per sample (one value for
+# every colour: the kernel weights' 1 and n_x, n_y, n_z) and per query P combinations of them
+# (w (P, F)), each read in the three colours of the LUT: output channel 3p + k is
+# sum_f w[p, f] sum_j Rd_k(|x - x_j|) A_j field_f,j. A node's sums and dipoles are combined once per
+# node (not per output and colour), so the cost is about that of one field per combination: the
+# own-side weight (1 + n_i . n_j) / 2 of Thin Parts and Slab Shapes is one combination where the
+# coloured fields were four (docs/gather.md §6).
+
+@njit(inline="always")
+def _combine_node(nd, w, nf, ux, uy, uz, wp, up):
+    """wp[p] = sum_f w[p, f] W_f, up[p] = sum_f w[p, f] u . D_f of a node's row (nf grey fields)."""
+    for p in range(w.shape[0]):
+        s = 0.0
+        t = 0.0
+        for f in range(nf):
+            s += w[p, f] * nd[NODE_W + f]
+            j = NODE_W + nf + 3 * f
+            t += w[p, f] * (nd[j] * ux + nd[j + 1] * uy + nd[j + 2] * uz)
+        wp[p] = s
+        up[p] = t
+
+
+@njit
+def _traverse_w(x, w, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs, tots, out_lut, out_mask,
+                rfar, bound, nf, gc, gs, gw, acc, stack, smask, gbuf, stats, wp, up, sp):
+    n_out = out_lut.shape[0]
+    n_fields = irr.shape[1]
+    n_comb = w.shape[0]
+    stack[0] = 0
+    smask[0] = 3
+    top = 1
+    while top > 0:
+        top -= 1
+        nid = stack[top]
+        mask = smask[top]
+        leaf = nodei[nid, 3] == 0
+        stats[0] += 1
+        open_mask = 0
+        leaf_mask = 0
+        for sd in range(2):
+            if (mask >> sd) & 1 == 0:
+                continue
+            row = nodei[nid, 4 + sd]
+            if row < 0:
+                continue
+            nd = rows[row]
+            rs = nd[NODE_R]
+            dx = x[0] - nd[NODE_C]
+            dy = x[1] - nd[NODE_C + 1]
+            dz = x[2] - nd[NODE_C + 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            d = math.sqrt(d2)
+            if d - rs > rfar[sd]:
+                continue
+            if leaf and (nodei[nid, 1] < LEAF_APPROX_MIN or rs * rs > bound * d2 or d2 == 0.0):
+                leaf_mask |= 1 << sd
+            elif rs * rs <= bound * d2 and d2 > 0.0:
+                stats[1] += 1
+                ux = dx / d
+                uy = dy / d
+                uz = dz / d
+                qn = nd[NODE_Q] if nf == 1 else 0.0
+                _combine_node(nd, w, n_fields, ux, uy, uz, wp, up)
+                suu = (nd[NODE_S] * ux * ux + nd[NODE_S + 1] * uy * uy + nd[NODE_S + 2] * uz * uz
+                       + 2.0 * (nd[NODE_S + 3] * ux * uy + nd[NODE_S + 4] * ux * uz + nd[NODE_S + 5] * uy * uz))
+                trs = nd[NODE_S] + nd[NODE_S + 1] + nd[NODE_S + 2]
+                for o in range(n_out):
+                    if (out_mask[o] >> sd) & 1 == 0:
+                        continue
+                    li = out_lut[o]
+                    u = math.sqrt(d) * scales[li]
+                    if u >= n1s[li]:
+                        continue
+                    i = int(u)
+                    fr = u - i
+                    for k in range(3):
+                        v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * fr
+                        g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * fr
+                        g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * fr
+                        e = v + 0.5 * (g2 * suu + g1 / d * (trs - suu)) + qn * (g2 + g1 / d)
+                        for p in range(n_comb):
+                            acc[o, 3 * p + k] += wp[p] * e - g1 * up[p]
+            else:
+                open_mask |= 1 << sd
+        if leaf_mask:
+            for j in range(nodei[nid, 0], nodei[nid, 0] + nodei[nid, 1]):
+                sd = side[j]
+                if (leaf_mask >> sd) & 1 == 0:
+                    continue
+                stats[2] += 1
+                for p in range(n_comb):
+                    s = 0.0
+                    for f in range(n_fields):
+                        s += w[p, f] * irr[j, f]
+                    sp[p] = s
+                dx = x[0] - pos[j, 0]
+                dy = x[1] - pos[j, 1]
+                dz = x[2] - pos[j, 2]
+                d = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if nf == 1 and d < NEAR_K * rho[j]:
+                    nq = _disk_nodes(d, rho[j], gc, gs, gw, gbuf)
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1 == 0:
+                            continue
+                        li = out_lut[o]
+                        for k in range(3):
+                            s = 0.0
+                            if d < rho[j]:
+                                s = _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j] - d, k)
+                            for q in range(nq):
+                                r = gbuf[0, q]
+                                u = math.sqrt(r) * scales[li]
+                                if u >= n1s[li]:
+                                    continue
+                                i = int(u)
+                                fr = u - i
+                                s += gbuf[1, q] * (tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * fr)
+                            for p in range(n_comb):
+                                acc[o, 3 * p + k] += s * sp[p]
+                elif nf == 1:
+                    a = area[j]
+                    if a == 0.0:
+                        continue
+                    q8 = rho[j] * rho[j] * 0.125
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1 == 0:
+                            continue
+                        li = out_lut[o]
+                        u = math.sqrt(d) * scales[li]
+                        if u >= n1s[li]:
+                            continue
+                        i = int(u)
+                        fr = u - i
+                        for k in range(3):
+                            v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * fr
+                            g1 = tab[li, 1, i, k] + (tab[li, 1, i + 1, k] - tab[li, 1, i, k]) * fr
+                            g2 = tab[li, 2, i, k] + (tab[li, 2, i + 1, k] - tab[li, 2, i, k]) * fr
+                            e = v + q8 * (g2 + g1 / d)
+                            for p in range(n_comb):
+                                acc[o, 3 * p + k] += e * (sp[p] * a)
+                elif d < rho[j]:
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1 == 0:
+                            continue
+                        li = out_lut[o]
+                        for k in range(3):
+                            e = _energy_within(tab, n1s[li], rmaxs[li], tots, li, rho[j], k)
+                            for p in range(n_comb):
+                                acc[o, 3 * p + k] += e * sp[p]
+                else:
+                    a = area[j]
+                    for o in range(n_out):
+                        if (out_mask[o] >> sd) & 1 == 0:
+                            continue
+                        li = out_lut[o]
+                        u = math.sqrt(d) * scales[li]
+                        if u >= n1s[li]:
+                            continue
+                        i = int(u)
+                        fr = u - i
+                        for k in range(3):
+                            v = tab[li, 0, i, k] + (tab[li, 0, i + 1, k] - tab[li, 0, i, k]) * fr
+                            for p in range(n_comb):
+                                acc[o, 3 * p + k] += v * (sp[p] * a)
+        if open_mask:
+            for k in range(nodei[nid, 2], nodei[nid, 2] + nodei[nid, 3]):
+                stack[top] = k
+                smask[top] = open_mask
+                top += 1
+
+
+@njit(parallel=True)
+def _gather_weighted(queries, weights, qidx, nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs,
+                     tots, out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out, stats, block):
+    """The weighted traversal of every query (qidx: their order), in blocks of ``block`` queries
+    (one block: serial); out (M, n_out, 3P)."""
+    nq = qidx.shape[0]
+    nblocks = (nq + block - 1) // block
+    n_comb = weights.shape[1]
+    st_all = np.zeros((nblocks, 3), np.int64)
+    for b in prange(nblocks):
+        stack = np.empty(STACK, np.int64)
+        smask = np.empty(STACK, np.int64)
+        gbuf = np.empty((2, gc.shape[0]))
+        wp = np.empty(n_comb)
+        up = np.empty(n_comb)
+        sp = np.empty(n_comb)
+        st = np.zeros(3, np.int64)
+        for k in range(b * block, min(nq, (b + 1) * block)):
+            q = qidx[k]
+            _traverse_w(queries[q], weights[q], nodei, rows, pos, irr, area, rho, side, tab, n1s, scales, rmaxs,
+                        tots, out_lut, out_mask, rfar, bound, nf, gc, gs, gw, out[q], stack, smask, gbuf, st, wp, up,
+                        sp)
+        for k in range(3):
+            st_all[b, k] = st[k]
+    for k in range(3):
+        stats[k] += st_all[:, k].sum()
+
+
 # -------------------------------------------------------------------------------------- numpy path
 
 def _lookup_np(tab, n1, scale, r, nrows=1):

@@ -345,13 +345,16 @@ def test_the_tree_gather_gives_the_same_bits_whatever_the_thread_count():
             numba.set_num_threads(threads)
             out[threads] = G.gather(positions, areas, irradiance, sides, positions, {"a": lut},
                                     [("a", "front"), ("a", "back")], method="tree", parallel=True)
+            out[threads, "weighted"] = G.gather(positions, areas, irradiance, sides, positions, {"a": lut},
+                                                [("a", "front"), ("a", "back")], method="tree", parallel=True,
+                                                weights=np.broadcast_to(irradiance[:, None, :] - 1.0, (n, 2, 3)))
             trees[threads] = O.Octree(positions, areas, irradiance, sides).rows
     finally:
         numba.set_num_threads(previous)
-    first = out[1]
     for threads, values in out.items():
-        assert np.array_equal(values, first), threads
-        assert np.array_equal(trees[threads], trees[1]), threads
+        assert np.array_equal(values, out[1] if isinstance(threads, int) else out[1, "weighted"]), threads
+    for threads, rows in trees.items():
+        assert np.array_equal(rows, trees[1]), threads
 
 
 def test_several_fields_in_one_traversal_are_the_separate_gathers(luts):
@@ -445,3 +448,50 @@ def test_select_evaluates_only_the_chosen_outputs(luts):
         assert g(q, select=[]).shape == (len(q), 0, 3)
         with pytest.raises(ValueError, match="select"):
             g(q, select=[len(OUTPUTS)])
+
+
+def test_weighted_grey_fields_are_the_fields_combined_per_query(luts):
+    """weights (M, P, F) with (N, F) grey fields: each query's P combinations of the fields, the
+    same sums as the F fields gathered in three colours and combined afterwards (the Thin Parts
+    kernel weights: 1 and n_j read with the query's normal). Exactly so for the brute force and
+    bound 0, within rounding of the same tree for the numba kernel (which combines each node's
+    sums once), the numpy tree and the brute force; serial = parallel to the bit; select works;
+    bad weights name the argument."""
+    pos, areas, irr, sides = sphere(2500)
+    normals = pos / np.linalg.norm(pos, axis=1, keepdims=True)
+    rng = np.random.default_rng(10)
+    grey = np.concatenate([np.ones((len(pos), 1)), normals, rng.uniform(-1.0, 1.0, (len(pos), 1))], axis=1)
+    coloured = np.repeat(grey[:, :, None], 3, axis=2)
+    q = pos[::5] * 1.001
+    weights = rng.uniform(-1.0, 1.0, (len(q), 3, grey.shape[1]))
+    weights[:, 0] = [1.0, 0.0, 0.0, 0.0, 0.0]                    # the plain sum
+    weights[:, 1, 0], weights[:, 1, 1:4], weights[:, 1, 4] = 0.5, 0.5 * normals[::5], 0.0     # the own side
+
+    def combined(fields):
+        return np.einsum("mpf,mofc->mopc", weights, fields)
+
+    scale = np.abs(combined(G.gather(pos, areas, coloured, sides, q, luts, OUTPUTS))).max()
+    for options in ({}, {"method": "tree", "error_bound": 0.0}, {"method": "tree"},
+                    {"method": "tree", "use_numba": False}):
+        expected = combined(G.gather(pos, areas, coloured, sides, q, luts, OUTPUTS, **options))
+        got = G.gather(pos, areas, grey, sides, q, luts, OUTPUTS, weights=weights, **options)
+        assert got.shape == (len(q), len(OUTPUTS), 3, 3)
+        np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-13 * scale)
+    # the first combination is the plain kernel sum (within the tree's error: its centroids weigh
+    # every field)
+    plain = G.gather(pos, areas, np.ones((len(pos), 3)), sides, q, luts, OUTPUTS)
+    tree = G.gather(pos, areas, grey, sides, q, luts, OUTPUTS, weights=weights, method="tree")
+    assert np.abs(tree[:, :, 0] - plain).max() < 0.01 * np.abs(plain).max()
+    serial = G.gather(pos, areas, grey, sides, q, luts, OUTPUTS, weights=weights, method="tree", parallel=False)
+    parallel = G.gather(pos, areas, grey, sides, q, luts, OUTPUTS, weights=weights, method="tree", parallel=True)
+    np.testing.assert_array_equal(serial, parallel)
+    g = G.Gatherer(pos, areas, grey, sides, luts, OUTPUTS, method="tree", weighted=True)
+    np.testing.assert_allclose(g(q, weights=weights, select=[4, 1]), tree[:, [4, 1]], rtol=1e-12,
+                               atol=1e-14 * scale)
+    for bad in (weights[:, :, :3], weights[:-1], np.full_like(weights, np.nan), None):
+        with pytest.raises(ValueError, match="weights"):
+            g(q, weights=bad)
+    with pytest.raises(ValueError, match="weights"):
+        G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS)(q, weights=weights[:, :, :3])
+    with pytest.raises(ValueError, match="grey fields"):
+        G.Gatherer(pos, areas, coloured, sides, luts, OUTPUTS, weighted=True)

@@ -18,6 +18,10 @@ Prints a table and one JSON line; writes out/bench/gather.csv and out/bench/gath
 (--docs copies the PNG to docs/figures/gather_speed_accuracy.png).
 bench_gather.py --tables N [--repeat 3]: the prepass's final gather of the four tables on N samples,
 one Gatherer per table against one traversal for all (field_of), medians and their ratio.
+bench_gather.py --weights N [--repeat 3]: Thin Parts' kernel weights on N samples (the plain sums
+and the normal-weighted ones at every sample): the fields 1, n_x, n_y, n_z gathered in three
+colours and combined afterwards against the grey fields combined with each query's normal inside
+the traversal (weights=), medians and their ratio.
 """
 import argparse
 import csv
@@ -135,6 +139,9 @@ def main():
     ap.add_argument("--leaf-size", type=int, default=None, help="samples per octree leaf (default: the octree's)")
     ap.add_argument("--prepass", type=int, default=0, metavar="N",
                     help="only: build a Gatherer on N samples, query 65536 of them in 2048-chunks and at once")
+    ap.add_argument("--weights", type=int, default=0, metavar="N",
+                    help="only: Thin Parts' kernel weights on N samples, coloured fields combined afterwards "
+                         "against grey fields combined per query (weights=)")
     ap.add_argument("--tables", type=int, default=0, metavar="N",
                     help="only: the four tables on N samples, one Gatherer per table against one traversal "
                          "(field_of: each output its own table's irradiance), queried at every sample")
@@ -147,6 +154,9 @@ def main():
         return
     if a.tables:
         tables_use(a.tables, luts, outputs, a.repeat)
+        return
+    if a.weights:
+        weights_use(a.weights, luts, a.repeat)
         return
     rng = np.random.default_rng(7)
     G.gather(*scene(2000), scene(2000)[0], luts, outputs, method="tree", parallel=True)     # compile
@@ -266,6 +276,50 @@ def tables_use(n, luts, outputs, repeat):
     print(f"  ratio {med['per table'] / med['one traversal']:.2f}; largest difference {diff:.1e} of the "
           f"largest value (the trees' approximations differ); load average {os.getloadavg()[0]:.2f}")
     print(json.dumps({"bench": "gather_tables", "n": n, **{k.replace(" ", "_") + "_s": v for k, v in med.items()},
+                      "max_rel_diff": diff}))
+
+
+def weights_use(n, luts, repeat):
+    """Thin Parts' kernel weights (core.prepass_gather: the plain sum and n_i . sum_j Rd A_j n_j at
+    every sample i, every table, both sides): four coloured fields (N, 4, 3) combined with the
+    query's normal afterwards, against the four grey fields (N, 4) combined inside the traversal
+    (weights (N, 2, 4)); build + query at every sample, the rounds interleaved, medians."""
+    pos, areas, _irr, _sides = scene(n)
+    normals = pos / RADIUS
+    sides = np.zeros(n, np.int8)
+    outputs = [(k, "all") for k in luts]
+    grey = np.concatenate([np.ones((n, 1)), normals], axis=1)
+
+    def coloured(m):
+        part = G.gather(pos[:m], areas[:m], np.repeat(grey[:m, :, None], 3, axis=2), sides[:m], pos[:m], luts,
+                        outputs, method="tree")
+        return np.stack([part[:, :, 0], np.einsum("mofc,mf->moc", part[:, :, 1:], normals[:m])], axis=2)
+
+    def weighted(m):
+        weights = np.zeros((m, 2, 4))
+        weights[:, 0, 0] = 1.0
+        weights[:, 1, 1:] = normals[:m]
+        return G.gather(pos[:m], areas[:m], grey[:m], sides[:m], pos[:m], luts, outputs, method="tree",
+                        weights=weights)
+
+    coloured(3000)                 # compile
+    weighted(3000)
+    times = {"coloured fields": [], "weighted": []}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        a = coloured(n)
+        times["coloured fields"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        b = weighted(n)
+        times["weighted"].append(time.perf_counter() - t0)
+    diff = float(np.abs(a - b).max() / np.abs(a).max())
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    print(f"N = {n}, {len(luts)} tables, the plain and the normal-weighted sums at every sample, {repeat} rounds:")
+    for k, v in med.items():
+        print(f"  {k}: median {v:.2f} s (build + query)")
+    print(f"  ratio {med['coloured fields'] / med['weighted']:.2f}; largest difference {diff:.1e} of the "
+          f"largest value; load average {os.getloadavg()[0]:.2f}")
+    print(json.dumps({"bench": "gather_weights", "n": n, **{k.replace(" ", "_") + "_s": v for k, v in med.items()},
                       "max_rel_diff": diff}))
 
 
