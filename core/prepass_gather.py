@@ -50,6 +50,9 @@ FAR_FLOOR = 0.5
 # traversal at the thin ones); the same for the gather of a table's thin and thick samples (four
 # fields at every sample against the thick samples' one and the thin samples' four).
 MERGE_THIN = 0.5
+# The exit shape a thin part's transmitted single scattering is divided by is taken as at least this
+# (the node group floors it at 0: a grazing view of a high-index medium).
+EXIT_FLOOR = 0.05
 # Slab shapes: a thin sample hands its light out with the slab's own radial shapes (profiles.slab.
 # slab_tables), one pair of tables per class of thickness, classes SHAPE_CLASSES per octave of d.
 SHAPE_CLASSES = 2
@@ -99,7 +102,7 @@ class ComponentGather:
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
                  quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
                  query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=(),
-                 slab_shapes=False):
+                 slab_shapes=False, exit_shape=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
         # zero-area sample at a query point would be a 0 x infinity in the gather's point rule).
         keep = np.asarray(areas) > 0
@@ -143,6 +146,21 @@ class ComponentGather:
         # the tables whose factor is divided by its average over directions (artist input: its colour
         # holds on average over a lit convex part)
         self.incidence_diffuse = set(incidence_diffuse)
+        # The exit shapes (profiles.oblique.exit_shape and multiple_exit_shape; the node group
+        # multiplies each table's result by its table's shape at render time): a reflection's. The
+        # light a thin part transmits leaves another way, so its share at each query is divided by
+        # the shape at the camera's view, where the render multiplies it back (it stays Lambertian):
+        # ({table key: coefficients (K + 1, 3) of sum_k c_k mu^k}, (Q,) the queries' view cosines)
+        # or None. (Coefficients alone, not a dict: the single-scattering table's.)
+        self.exit_shape = None
+        if exit_shape is not None:
+            coefficients, view = exit_shape
+            if not isinstance(coefficients, dict):
+                coefficients = {SINGLE_TABLE: coefficients}
+            self.exit_shape = ({k: np.asarray(c, np.float64) for k, c in coefficients.items()},
+                               np.clip(np.asarray(view, np.float64), 0.0, 1.0))
+            if self.exit_shape[1].shape != (len(self.queries),):
+                raise ValueError("exit_shape: expected one view cosine per query")
         self.luts, self.components = luts, list(components)
         self.conserve_energy, self.quadrature, self.method = conserve_energy, quadrature, method
         self.results = {}
@@ -551,6 +569,29 @@ class ComponentGather:
         thick_power[rows] = 0.0
         return thick_power
 
+    def _exits(self, key):
+        """Whether table ``key`` has an exit shape (its transmitted light is divided by it)."""
+        return self.exit_shape is not None and key in self.exit_shape[0]
+
+    def _splits(self, key):
+        """Whether the thin samples of ``key`` are gathered as reflected and transmitted apart."""
+        return key in self.thin and self._exits(key)
+
+    def _exit_at(self, rows, key):
+        """(n, 3) table ``key``'s exit shape at the queries' view cosines, floored at EXIT_FLOOR."""
+        coefficients, view = self.exit_shape[0][key], self.exit_shape[1]
+        mu = view[rows]
+        value = sum(c[None, :] * mu[:, None] ** k for k, c in enumerate(coefficients))
+        return np.maximum(value, EXIT_FLOOR)
+
+    def _exit_columns(self, ask, outputs):
+        """(n, outputs, 3) the exit shape of each output's table at queries ``ask`` (1: none)."""
+        out = np.ones((len(ask), len(outputs), 3))
+        for column, (key, _side) in enumerate(outputs):
+            if self._exits(key):
+                out[:, column] = self._exit_at(ask, key)
+        return out
+
     def steps(self):
         start = time.perf_counter()
         by_table = self._by_table()
@@ -574,25 +615,33 @@ class ComponentGather:
                 gatherers.append((wanted, None, None, profile_gather.Gatherer(
                     self.positions, self.areas, np.stack([irradiance[key] for key in plain], axis=1), self.sides,
                     {key: self.luts[key] for key in plain}, outputs, method=self.method, n_queries=count,
-                    field_of=[plain.index(key) for key, _side in outputs]), False))
+                    field_of=[plain.index(key) for key, _side in outputs]), False, outputs))
             # the thin samples of a table in one traversal of four fields: (a + b)/2, then (a - b)/2 n_i,k
             # read with the query normal's k. A table whose samples are mostly thin gathers every
             # sample so (the thick ones ride in the first field: their (a + b)/2 is their power, their
             # (a - b)/2 is 0), and all such tables share that traversal (four fields each).
             merged = [key for key in by_table if key not in plain]
             if merged:
-                every = np.zeros((len(self.positions), 4 * len(merged), 3))
+                # with exit shapes, four more fields per table: (a - b)/2 and (a + b)/2 n_i,k, the
+                # reflected less the transmitted light (the thick samples: all reflected)
+                span = 8 if any(self._exits(key) for key in merged) else 4
+                every = np.zeros((len(self.positions), span * len(merged), 3))
                 for number, key in enumerate(merged):
                     rows, even, odd = self.thin[key]
-                    every[:, 4 * number] = irradiance[key]          # the thin rows are 0 there
-                    every[rows, 4 * number] += even
-                    every[rows, 4 * number + 1:4 * number + 4] = odd[:, None, :] * self.normals[rows, :, None]
+                    first = span * number
+                    every[:, first] = irradiance[key]          # the thin rows are 0 there
+                    every[rows, first] += even
+                    every[rows, first + 1:first + 4] = odd[:, None, :] * self.normals[rows, :, None]
+                    if span == 8:
+                        every[:, first + 4] = irradiance[key]
+                        every[rows, first + 4] += odd
+                        every[rows, first + 5:first + 8] = even[:, None, :] * self.normals[rows, :, None]
                 wanted = [pair for key in merged for pair in by_table[key]]
                 outputs = [(key, side) for key in merged for _component, side in by_table[key]]
-                gatherers.append((wanted, "normal", None, profile_gather.Gatherer(
+                gatherers.append((wanted, "split" if span == 8 else "normal", None, profile_gather.Gatherer(
                     self.positions, self.areas, every, self.sides, {key: self.luts[key] for key in merged},
-                    outputs, method=self.method, n_queries=count, field_of=[4 * merged.index(key) for key, _ in outputs],
-                    span=4), True))
+                    outputs, method=self.method, n_queries=count,
+                    field_of=[span * merged.index(key) for key, _ in outputs], span=span), True, outputs))
                 self.info["thin_merged"] = merged
             for key, classes in self.shaped.items():
                 # each class its own two trees over its samples (compact: a class's part of the mesh)
@@ -605,30 +654,44 @@ class ComponentGather:
                         # class's points are asked (the others get exactly 0); each query costs a
                         # traversal of every class's tree otherwise (the head's 172 k vertices)
                         reach = self._in_reach(where, table.r_max + np.sqrt(self.areas[rows].max()))
-                        gatherers.append((by_table[key], "normal", reach, profile_gather.Gatherer(
+                        # the transmitted light leaves as transmitted (not with the reflection's exit
+                        # shape the node group applies: divided by it here)
+                        axis = "transmitted" if sign < 0 and self._exits(key) else "normal"
+                        gatherers.append((by_table[key], axis, reach, profile_gather.Gatherer(
                             where, self.areas[rows], fields, self.sides[rows], {key: table},
                             [(key, side) for _component, side in by_table[key]], n_queries=count,
-                            **self._shape_method()), True))
+                            **self._shape_method()), True, [(key, side) for _component, side in by_table[key]]))
             for key in plain:
                 if key in self.thin:
                     rows, even, odd = self.thin[key]
-                    fields = np.stack([even] + [odd * self.normals[rows, k:k + 1] for k in range(3)], axis=1)
-                    gatherers.append((by_table[key], "normal", None, profile_gather.Gatherer(
-                        self.positions[rows], self.areas[rows], fields, self.sides[rows], {key: self.luts[key]},
-                        [(key, side) for _component, side in by_table[key]], method=self.method,
-                        n_queries=count), True))
+                    fields = [even] + [odd * self.normals[rows, k:k + 1] for k in range(3)]
+                    if self._splits(key):       # and (a - b)/2 + (a + b)/2 n_i . n_j: reflected less transmitted
+                        fields += [odd] + [even * self.normals[rows, k:k + 1] for k in range(3)]
+                    gatherers.append((by_table[key], "split" if self._splits(key) else "normal", None,
+                                      profile_gather.Gatherer(
+                                          self.positions[rows], self.areas[rows], np.stack(fields, axis=1),
+                                          self.sides[rows], {key: self.luts[key]},
+                                          [(key, side) for _component, side in by_table[key]], method=self.method,
+                                          n_queries=count), True, [(key, side) for _component, side in by_table[key]]))
         thin_s = 0.0
         for first in list(range(0, count, QUERY_CHUNK)) or [0]:
             part = self.queries[first:first + QUERY_CHUNK]
             if len(part):
-                for wanted, axis, reach, gatherer, thin in gatherers:
+                for wanted, axis, reach, gatherer, thin, tables in gatherers:
                     chunk_start = time.perf_counter()
                     ask = np.arange(first, first + len(part)) if reach is None else \
                         first + np.flatnonzero(reach[first:first + len(part)])
                     if len(ask):
                         out = gatherer(self.queries[ask])
-                        if axis == "normal":        # (even) + sum_k (odd n_i,k) n_x,k
-                            out = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:], self.query_normals[ask])
+                        normal = self.query_normals[ask] if axis else None
+                        if axis == "split":         # reflected + transmitted / the exit shape at the view
+                            both = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:4], normal)
+                            less = out[:, :, 4] + np.einsum("qokc,qk->qoc", out[:, :, 5:8], normal)
+                            out = 0.5 * (both + less) + 0.5 * (both - less) / self._exit_columns(ask, tables)
+                        elif axis in ("normal", "transmitted"):      # (even) + sum_k (odd n_i,k) n_x,k
+                            out = out[:, :, 0] + np.einsum("qokc,qk->qoc", out[:, :, 1:], normal)
+                            if axis == "transmitted":               # leaves as transmitted light
+                                out = out / self._exit_columns(ask, tables)
                         for column, (component, _side) in enumerate(wanted):
                             results[component][ask] += out[:, column]
                     if thin:

@@ -141,6 +141,22 @@ def classify_sides(positions, normals, camera):
     return np.where(facing >= 0.0, FRONT, BACK).astype(np.int8)
 
 
+def view_cosines(positions, normals, camera):
+    """(N,) |n · v| in [0, 1]: the cosine between each normal and the direction to the camera (the
+    orthographic camera's reverse view direction); 1 without a camera (a normal view)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if camera is None:
+        return np.ones(positions.shape[0])
+    if camera["type"] == "ORTHO":
+        towards = np.broadcast_to(-np.asarray(camera["forward"], dtype=np.float64)[None, :], positions.shape)
+    else:
+        towards = np.asarray(camera["location"], dtype=np.float64)[None, :] - positions
+    length = np.linalg.norm(towards, axis=1) * np.linalg.norm(normals, axis=1)
+    facing = np.abs(np.einsum("ij,ij->i", normals, towards)) / np.maximum(length, 1e-300)
+    return np.clip(facing, 0.0, 1.0)
+
+
 def pixel_footprint(camera, distance):
     """World-space width of one pixel at ``distance`` from the camera (the finest detail it sees).
 

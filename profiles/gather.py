@@ -25,7 +25,10 @@ from ._jit import HAVE_NUMBA
 ERROR_BOUND = 0.2          # (node radius / distance)^2 below which a node is its centroid (docs/gather.md)
 AUTO_BRUTE_PAIRS = 4_000_000
 NEAR_FIELDS = ("disk", "point")
-PARALLEL_MIN = 4096
+# Calls of at least this many queries run numba's parallel kernel (blocks of 64 queries): two blocks
+# keep both cores busy. It was 4096, which left the prepass's final gathers (chunks of 2048) and
+# Slab Shapes' per-class weight queries on one core (docs/gather.md §3; the same bits either way).
+PARALLEL_MIN = 128
 
 SIDES = {"front": (0,), "back": (1,), "all": (0, 1)}
 FRONT, BACK = 0, 1

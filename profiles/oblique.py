@@ -139,3 +139,102 @@ def diffuse_average(table):
     x, w = np.polynomial.legendre.leggauss(32)
     x, w = 0.5 * (x + 1.0), 0.5 * w
     return np.array([2.0 * np.sum(w * x * np.interp(x, grid, row)) for row in np.atleast_2d(table)])
+
+
+# -- the exit: single scattering's radiance is not Lambertian -------------------------------------
+
+EXIT_MU0 = 2.0 / 3.0    # outside incidence cosine the exit shape is taken at: a lit convex part's
+#                         irradiance-weighted mean, ∫ mu0 · mu0 dmu0 / ∫ mu0 dmu0 over its lit side
+EXIT_DEGREE = 4         # the shape as a quartic in the outside exit cosine (the node group evaluates it)
+
+
+def exit_shape(mu, g, eta, mu0=EXIT_MU0):
+    """(len(mu), C): single scattering's exit radiance at outside cosines mu over the Lambertian
+    radiance of the same exitance (M / pi), for a beam at outside cosine mu0, azimuth-averaged.
+
+    A collimated beam scattered once in a semi-infinite medium leaves, per unit solid angle,
+    L(mu) ∝ (1 - Fr(mu')) p̄(mu0', mu') / (mu0' + mu') (mu', mu0' the inside cosines, p̄ the
+    Henyey-Greenstein phase function averaged over the azimuth): grazing exits see a longer path
+    near the surface. Normalised so that its cosine-weighted mean 2 ∫ k mu dmu is 1 (the same
+    exitance). At eta = 1, g = 0 it is 1 / (4 (mu0 + mu) r(mu0)) with r(mu0) = (1 - mu0 ln(1 + 1/mu0)) / 2."""
+    eta = V.eta_value(eta)
+    g = np.atleast_1d(V.g_array(g)).astype(np.float64)
+    mu = np.clip(np.asarray(mu, np.float64).reshape(-1), 0.0, 1.0)
+    mu0_t = float(inside_cosine(eta, max(float(mu0), MU_FLOOR)))
+
+    def radiance(outside):
+        inside = inside_cosine(eta, outside)[:, None, None]
+        cos = math.sqrt(1.0 - mu0_t * mu0_t) * np.sqrt(1.0 - inside * inside) * np.cos(_P)[None, None, :] \
+            - mu0_t * inside
+        phase = np.einsum("xcp,p->xc", _hg(cos, g[None, :, None]), _PW) / math.pi
+        return (1.0 - fresnel_reflectance(eta, inside[:, 0, 0]))[:, None] * phase / (mu0_t + inside[:, :, 0])
+
+    mean = 2.0 * np.einsum("xc,x->c", radiance(_X), _XW * _X)
+    return radiance(mu) / mean[None, :]
+
+
+def h_function(albedo, mu):
+    """(len(mu), C) Chandrasekhar's H-function of isotropic scattering at single-scattering albedos
+    ``albedo`` (C,) in [0, 1]: H(mu) = 1 / (1 - (w/2) mu ∫_0^1 H(mu') / (mu + mu') dmu'), its fixed
+    point on the 64 Gauss nodes with each iterate scaled to the known moment ∫ H = (2/w)(1 - sqrt(1 - w))
+    (that converges in a few tens of iterations, also at w = 1 where the plain iteration crawls),
+    then at mu; H(1) = 2.9078 at w = 1 (as tabulated), 1.2513 at w = 0.5."""
+    w = np.clip(np.atleast_1d(np.asarray(albedo, np.float64)), 0.0, 1.0)
+    mu = np.clip(np.asarray(mu, np.float64).reshape(-1), 0.0, 1.0)
+    kernel = _XW[None, :] / (_X[:, None] + _X[None, :])             # (nodes, nodes)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        moment = np.where(w > 0, 2.0 / np.where(w > 0, w, 1.0) * (1.0 - np.sqrt(1.0 - w)), 1.0)
+    h = np.ones((len(w), len(_X)))
+    for _ in range(_H_ITERATIONS):
+        h = 1.0 / (1.0 - 0.5 * w[:, None] * _X[None, :] * (h @ kernel.T))
+        h *= (moment / (h @ _XW))[:, None]
+    at = _XW[None, :] / (mu[:, None] + _X[None, :])                   # (len(mu), nodes)
+    return 1.0 / (1.0 - 0.5 * w[None, :] * mu[:, None] * (at @ h.T))
+
+
+_H_ITERATIONS = 50
+
+
+def multiple_exit_shape(mu, alpha_prime, eta, mu0=EXIT_MU0):
+    """(len(mu), C): multiple scattering's exit radiance at outside cosines mu over the Lambertian
+    radiance of the same exitance, for a beam at outside cosine mu0, in the reduced isotropic medium
+    of albedo alpha_prime (C,) (similarity: g folded into sigma_s').
+
+    Chandrasekhar's diffuse reflection of a semi-infinite isotropic medium is
+    (w/4) H(mu) H(mu0) / (mu + mu0); its single-scattering term is (w/4) / (mu + mu0), so multiple
+    scattering leaves with L(mu) ∝ (H(mu) H(mu0) - 1) / (mu + mu0): limb-darkened at high albedo
+    (1.05x head-on, 0.86x at mu = 0.2 for w = 0.999), limb-brightened at low albedo (the low orders
+    are single scattering's shape). At eta > 1 the inside cosines and (1 - Fr) of the exit, as
+    ``exit_shape`` (the boundary's internal reflection is not in it). Normalised so that its
+    cosine-weighted mean 2 ∫ k mu dmu is 1; 1 where the medium has no multiple scattering."""
+    eta = V.eta_value(eta)
+    alpha = np.clip(np.atleast_1d(np.asarray(alpha_prime, np.float64)), 0.0, 1.0)
+    mu = np.clip(np.asarray(mu, np.float64).reshape(-1), 0.0, 1.0)
+    mu0_t = float(inside_cosine(eta, max(float(mu0), MU_FLOOR)))
+    h0 = h_function(alpha, [mu0_t])[0]
+
+    def radiance(outside):
+        inside = inside_cosine(eta, outside)
+        h = h_function(alpha, inside)
+        return (1.0 - fresnel_reflectance(eta, inside))[:, None] * (h * h0[None, :] - 1.0) / (mu0_t + inside)[:, None]
+
+    mean = 2.0 * np.einsum("xc,x->c", radiance(_X), _XW * _X)
+    some = mean > 1e-12
+    shape = radiance(mu) / np.where(some, mean, 1.0)[None, :]
+    return np.where(some[None, :], shape, 1.0)
+
+
+def exit_polynomial(g, eta, mu0=EXIT_MU0, degree=EXIT_DEGREE, alpha_prime=None):
+    """(degree + 1, C) coefficients c_k of sum_k c_k mu^k fitted to ``exit_shape`` (or, with
+    ``alpha_prime``, ``multiple_exit_shape``; g is then unused) over the exit hemisphere (least
+    squares weighted by mu, the exitance's measure), c_0 then set so that the polynomial's own
+    cosine-weighted mean is exactly 1: the exitance the prepass gathered is kept; within 3.1 % of
+    the shape for mu >= 0.1 at g <= 0.8, eta 1-1.4 (tests/test_oblique.py)."""
+    x = _X
+    shape = exit_shape(x, g, eta, mu0) if alpha_prime is None else multiple_exit_shape(x, alpha_prime, eta, mu0)
+    basis = np.stack([x ** k for k in range(degree + 1)], axis=1)
+    weight = np.sqrt(_XW * x)[:, None]
+    coefficients = np.linalg.lstsq(basis * weight, shape * weight, rcond=None)[0]
+    mean = 2.0 * np.einsum("xk,x,kc->c", basis, _XW * x, coefficients)
+    coefficients[0] += 1.0 - mean           # 2 ∫ c_0 mu dmu = c_0
+    return coefficients

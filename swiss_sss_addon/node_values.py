@@ -5,11 +5,14 @@
 Random Walk fitted per layer to the baked profile (``profiles.preview_fit``); before a table is
 baked it falls back to the artist colour (calibrated) and the layer's mean free path.
 """
+import functools
+
 import numpy as np
 
 from . import compat, lut_images, nodes
-from ..core import settings as plain_settings, state
-from ..core._physics import preview_fit, profiles
+from ..core import medium, settings as plain_settings, state
+from ..core.errors import SwissSSSError
+from ..core._physics import oblique, preview_fit, profiles
 
 
 def _random_walk_fit(total, mean_distance, ior):
@@ -81,6 +84,63 @@ def set_inputs(node, values):
         socket.default_value = value
 
 
+def exit_coefficients(settings):
+    """(EXIT_DEGREE + 1, 3): single scattering's exit shape as sum_k c_k mu^k (profiles.oblique.
+    exit_polynomial at the single-scattering table's g — physical input's, artist input 0 — and the
+    IOR) with Oblique Light on; off, 1 (the Lambertian exit the tables assume)."""
+    if settings["oblique_light"]:
+        layer = settings["sss1"]
+        g = layer["g"] if layer["input_mode"] == "PHYSICAL" else (0.0, 0.0, 0.0)
+        return oblique.exit_polynomial(g, settings["ior"])
+    coefficients = np.zeros((nodes.EXIT_DEGREE + 1, 3))
+    coefficients[0] = 1.0
+    return coefficients
+
+
+def layer_exit_coefficients(settings, layer_key):
+    """(EXIT_DEGREE + 1, 3): the layer's multiple scattering's exit shape as sum_k c_k mu^k
+    (profiles.oblique.exit_polynomial at the reduced albedo of its medium, core.medium.layer_medium,
+    and the IOR) with Oblique Light on; off, 1."""
+    coefficients = np.zeros((nodes.EXIT_DEGREE + 1, 3))
+    coefficients[0] = 1.0
+    if settings["oblique_light"]:
+        key = state.layer_hash(settings, layer_key)     # the layer's table inputs (the IOR among them)
+        alpha = _ALBEDOS.get(key)
+        if alpha is None:
+            try:
+                _model, sigma_a, sigma_s_prime = medium.layer_medium(settings, layer_key)[:3]
+            except SwissSSSError:
+                return coefficients             # the bake reports the failed inversion
+            total = np.asarray(sigma_a, float) + np.asarray(sigma_s_prime, float)
+            alpha = tuple(float(a) for a in np.where(total > 0, np.asarray(sigma_s_prime, float) /
+                                                     np.where(total > 0, total, 1.0), 0.0))
+            if len(_ALBEDOS) > 256:
+                _ALBEDOS.clear()
+            _ALBEDOS[key] = alpha
+        return _multiple_exit(alpha, float(settings["ior"])).copy()
+    return coefficients
+
+
+_ALBEDOS = {}       # {layer hash: reduced albedo (3,)}: the inversion once per layer setup, not per redraw
+
+
+@functools.lru_cache(maxsize=64)
+def _multiple_exit(alpha, eta):
+    return oblique.exit_polynomial(0.0, eta, alpha_prime=np.array(alpha))
+
+
+def exit_values(settings):
+    """{"SSS1 Single Exit k" and "<layer> Exit k": (3,)}: ``exit_coefficients`` and each needed
+    layer's ``layer_exit_coefficients`` as the group's inputs."""
+    values = {nodes.EXIT_INPUT.format(k): tuple(float(v) for v in row)
+              for k, row in enumerate(exit_coefficients(settings))}
+    for layer_key, label in nodes.LAYER_LABEL.items():
+        if plain_settings.layer_needed(settings, layer_key):
+            values.update({nodes.LAYER_EXIT_INPUT.format(label, k): tuple(float(v) for v in row)
+                           for k, row in enumerate(layer_exit_coefficients(settings, layer_key))})
+    return values
+
+
 def node_values(material, settings):
     """{group input name: value} that the material's group node gets (also used by tests)."""
     values = {"Live Preview": 1.0 if settings["live_preview"] else 0.0, "IOR": settings["ior"]}
@@ -98,6 +158,7 @@ def node_values(material, settings):
             values[label + " Map Reference"] = reference
             values[label + " Scatter Map"] = reference        # unlinked: the ratio is 1
             values[label + " Pre-Scatter"] = settings[layer_key]["pre_scatter"]
+    values.update(exit_values(settings))
     values["Diffuse Color"] = settings["diffuse_color"]
     values["Diffuse Weight"] = settings["diffuse_weight"]
     for key, label in (("specular1", "Specular 1"), ("specular2", "Specular 2")):

@@ -46,15 +46,20 @@ from . import compat
 from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as ALL_COMPONENTS, PREPASS_FLAG,
                              SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
+from ..core._physics import oblique
 
-GROUP_VERSION = 6  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
-#                   6: SSS AOVs and factors × (1 - the Random Walk preview's share)
+EXIT_DEGREE = oblique.EXIT_DEGREE
+
+GROUP_VERSION = 7  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
+#                   6: SSS AOVs and factors × (1 - the Random Walk preview's share); 7: single scattering's exit shape
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
 NODE_MARK = "swiss_sss_group"
 FACTOR_OUTPUT = "{} Factor"       # group output: the factor on the component's attribute (light groups)
 TEXTURE_INPUT = "{} Texture"      # group input fed by the prepass's Image Texture (UV route, docs/prepass.md §6)
+EXIT_INPUT = "SSS1 Single Exit {}"  # + k: the exit shape's coefficient of mu^k (profiles.oblique.exit_polynomial)
+LAYER_EXIT_INPUT = "{} Exit {}"     # layer label, k: its multiple scattering's (profiles.oblique.multiple_exit_shape)
 
 # Which group input weights each SSS component.
 COMPONENT_WEIGHT = {"sss1_front": "SSS1 Weight", "sss1_back": "SSS1 Back Weight",
@@ -261,6 +266,19 @@ def _inputs(group, components):
         panel = compat.new_interface_panel(group, label)
         for component in parts:
             number(COMPONENT_WEIGHT[component], 1.0, 0.0, 1.0, "Weight of " + component, panel, 'FACTOR')
+        if "sss1_single" in parts:
+            for k in range(EXIT_DEGREE + 1):
+                item = new(group, EXIT_INPUT.format(k), 'INPUT', 'NodeSocketVector', parent=panel,
+                           description="Set by S(wi)SS: single scattering's exit radiance over the Lambertian, "
+                                       "sum_k c_k mu^k in the view cosine mu (1, 0, ... with Oblique Light off)")
+                item.default_value = (1.0, 1.0, 1.0) if k == 0 else (0.0, 0.0, 0.0)
+        if any(c != "sss1_single" for c in parts):
+            for k in range(EXIT_DEGREE + 1):
+                item = new(group, LAYER_EXIT_INPUT.format(label, k), 'INPUT', 'NodeSocketVector', parent=panel,
+                           description="Set by S(wi)SS: the layer's multiple scattering's exit radiance over the "
+                                       "Lambertian, sum_k c_k mu^k in the view cosine mu (1, 0, ... with Oblique "
+                                       "Light off)")
+                item.default_value = (1.0, 1.0, 1.0) if k == 0 else (0.0, 0.0, 0.0)
         color(label + " Tint", (1.0, 1.0, 1.0), "Multiplies the layer after scattering", panel)
         color(label + " Scatter Map", (0.8, 0.8, 0.8), "Link a texture to colour the layer: a flat region renders "
               "the texture's colour; Pre-Scatter says how much of it acts before scattering (S(wi)SS sets the "
@@ -289,6 +307,22 @@ def _inputs(group, components):
         number(label + " Glossiness", 0.7, 0.0, 1.0, "Phong glossiness; roughness = (2/((1−g)^−3.5+1))^¼",
                panel, 'FACTOR')
         number(label + " IOR", 1.4, 1.0, 5.0, "Fresnel index of refraction", panel)
+
+
+def _exit_shape(b, geometry, source, name=EXIT_INPUT):
+    """sum_k c_k mu^k (Horner) of the inputs ``name``.format(k), floored at 0: mu = |N · I|, the
+    cosine between the surface normal and the direction it is seen from (Geometry: Normal, Incoming)."""
+    dot = b.node("ShaderNodeVectorMath", 1, operation='DOT_PRODUCT')
+    b.link(compat.socket(geometry.outputs, "Normal"), dot.inputs[0])
+    b.link(compat.socket(geometry.outputs, "Incoming"), dot.inputs[1])
+    mu = b.math('MINIMUM', b.math('ABSOLUTE', compat.socket(dot.outputs, "Value"), 0.0, 2), 1.0, 2)
+    value = source[name.format(EXIT_DEGREE)]
+    for k in range(EXIT_DEGREE - 1, -1, -1):
+        value = b.add_colors(b.scale_color(value, mu, 2), source[name.format(k)], 2)
+    floor = b.node("ShaderNodeVectorMath", 3, operation='MAXIMUM')
+    b.link(value, floor.inputs[0])
+    floor.inputs[1].default_value = (0.0, 0.0, 0.0)
+    return compat.socket(floor.outputs, "Vector")
 
 
 def _build(group, components):
@@ -331,7 +365,7 @@ def _build(group, components):
     # Exact SSS from the prepass attributes.
     sss_sum = aov_sum = None
     route = None
-    post_scatter = {}
+    post_scatter, exit_shapes = {}, {}
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
@@ -350,9 +384,18 @@ def _build(group, components):
             post_scatter[label] = b.multiply_colors(
                 source[label + " Tint"], b.map_factor(source[label + " Scatter Map"], source[label + " Map Reference"],
                                                       exponent, 1), 3)
-        tinted = b.multiply_colors(mix.outputs[2], post_scatter[label], 4)
+        factor = post_scatter[label]
+        # the exit radiance is not Lambertian: × the exit shape (single scattering's, or the layer's
+        # multiple scattering's; one per layer, shared by its front and back components)
+        if component == "sss1_single":
+            factor = b.multiply_colors(factor, _exit_shape(b, geometry, source), 3)
+        else:
+            if label not in exit_shapes:
+                exit_shapes[label] = _exit_shape(b, geometry, source, LAYER_EXIT_INPUT.format(label, "{}"))
+            factor = b.multiply_colors(factor, exit_shapes[label], 3)
+        tinted = b.multiply_colors(mix.outputs[2], factor, 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
-        b.link(shown(b.scale_color(post_scatter[label], source[COMPONENT_WEIGHT[component]], 4), 4),
+        b.link(shown(b.scale_color(factor, source[COMPONENT_WEIGHT[component]], 4), 4),
                out(FACTOR_OUTPUT.format(component)))
         aov_value = shown(weighted, 4)
         b.aov(component, aov_value, 4)

@@ -33,7 +33,8 @@ import time
 import bpy
 import numpy as np
 
-from . import instances, light_groups, nodes, prepass_bake, prepass_cache, prepass_results, prepass_samples, scatter_maps
+from . import (instances, light_groups, node_values, nodes, prepass_bake, prepass_cache, prepass_results,
+               prepass_samples, scatter_maps)
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, FINAL_QUALITY, MAX_BAKE_SAMPLES, PREVIEW_QUALITY,
@@ -127,6 +128,17 @@ def artist_tables(settings, luts):
     """The table keys of the artist-input layers (Oblique Light keeps their colour on average over directions)."""
     return [key for key in luts
             if settings["sss1" if key == SINGLE_TABLE else key]["input_mode"] != "PHYSICAL"]
+
+
+def exit_shape(part, item, rows, camera):
+    """({table key: coefficients}, view cosines) of the part's exit shapes at its queries (the node
+    group's: node_values.exit_coefficients for single scattering, layer_exit_coefficients for each
+    layer's multiple scattering), or None with Oblique Light off (the exit stays Lambertian)."""
+    if not part.settings["oblique_light"]:
+        return None
+    coefficients = {key: (node_values.exit_coefficients(part.settings) if key == SINGLE_TABLE else
+                          node_values.layer_exit_coefficients(part.settings, key)) for key in part.luts}
+    return coefficients, pm.view_cosines(item.query_positions[rows], item.query_normals[rows], camera)
 
 
 def table_media(settings, luts):
@@ -383,7 +395,8 @@ class PrepassJob:
                                                  slab_shapes=bool(part.settings.get("slab_shapes", False)),
                                                  media=part.media,
                                                  incidence=cosines.get(group) if part.settings["oblique_light"] else None,
-                                                 incidence_diffuse=artist_tables(part.settings, part.luts))
+                                                 incidence_diffuse=artist_tables(part.settings, part.luts),
+                                                 exit_shape=exit_shape(part, item, rows, self._camera) if thin else None)
                         label = item.obj.name if group is None else "{} (light group {})".format(item.obj.name, group)
                         for fraction in gather.steps():
                             yield self._progress("gathering {} {:.0%}".format(label, fraction), fraction)

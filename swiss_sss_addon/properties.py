@@ -134,14 +134,16 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         name="Slab Shapes", default=plain_settings.DEFAULTS["slab_shapes"], update=_changed,
         description="With Thin Parts: hand a thin part's light out with a finite slab's own radial shapes "
                     "(narrower on the lit side, the transmitted light spread from the point opposite) instead of "
-                    "the semi-infinite profile's; more accurate on ears and other thin parts of long-scattering "
-                    "media, and a slower prepass (docs/accuracy.md)")
+                    "the semi-infinite profile's; on by default: more accurate on ears and other thin parts, "
+                    "a slower prepass where much of an object is thin (docs/accuracy.md)")
     oblique_light: BoolProperty(
         name="Oblique Light", default=plain_settings.DEFAULTS["oblique_light"], update=_changed,
         description="Bake the incident light's mean angle too (a second, quarter-sample bake) and raise each "
                     "sample's light by what a medium reflects more under oblique than under normal "
                     "incidence (single scattering most: up to 1.5x at 60 degrees), as measured against Monte "
-                    "Carlo (docs/accuracy.md)")
+                    "Carlo; and let each component leave with its own angular shape (single scattering brighter "
+                    "at grazing views, high-albedo multiple scattering a little darker) instead of a Lambertian "
+                    "one (docs/accuracy.md)")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

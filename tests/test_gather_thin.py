@@ -328,3 +328,34 @@ def test_slab_shapes_ask_only_the_queries_within_reach(monkeypatch):
         assert np.array_equal(masked.results[component], every.results[component])
         assert np.all(masked.results[component][-2:] == 0.0)
     assert np.all(masked.results["sss1_back"][:len(xs)] > 0)
+
+
+@pytest.mark.parametrize("lit", ["front", "back"])
+@pytest.mark.parametrize("table, slab_shapes", [("sss1_single", False), ("sss1", False), ("sss1", True)])
+def test_a_thin_parts_transmitted_light_leaves_without_the_reflections_exit_shape(lit, table, slab_shapes):
+    """Oblique Light's exit shapes (profiles.oblique.exit_shape, multiple_exit_shape) are a
+    reflection's: the node group multiplies each table's result by its shape at render time, so the
+    gather divides the share a thin part transmits by it at the camera's view (the render gives that
+    share back as gathered) and leaves the reflected share as it is. A 1 mm skin slab lit from one
+    side, the query on the front face seen at view cosine 0.5: lit from the front, the result is
+    unchanged; from behind, divided — for single scattering (its own thin gather), for a diffusion
+    table whose samples are all thin (the merged traversal) and with Slab Shapes (the far table's
+    gather)."""
+    lut = profiles.bake_lut("single" if table == "sss1_single" else "qd", SKIN[0], SKIN[1], 1.0)
+    positions, normals, areas, sides, n = two_planes(1.0, 0.25, 10.0)
+    light = np.zeros((2 * n, 3))
+    light[(slice(None, n) if lit == "front" else slice(n, None))] = 1.0
+    coefficients = np.array([[1.3, 1.2, 1.1], [-0.4, -0.3, -0.2], [0.0] * 3, [0.0] * 3, [0.0] * 3])
+    component = "sss1_single" if table == "sss1_single" else "sss1_" + lit      # the lit side's samples
+    results = []
+    for shape in (None, ({table: coefficients}, np.array([0.5]))):
+        gather = ComponentGather(positions, areas, light, sides, np.array([[0.0, 0.0, 0.0]]), {table: lut},
+                                 [component], normals=normals, query_normals=np.array([[0.0, 0.0, 1.0]]),
+                                 thickness=np.full(2 * n, 1.0), media={table: (SKIN[0], SKIN[1], 1.0, 0.0)},
+                                 exit_shape=shape, slab_shapes=slab_shapes)
+        for _ in gather.steps():
+            pass
+        results.append(gather.results[component][0])
+    assert np.all(results[0] > 0)
+    expected = results[0] if lit == "front" else results[0] / (coefficients[0] + 0.5 * coefficients[1])
+    assert np.allclose(results[1], expected, rtol=1e-6, atol=1e-12), (results, expected)

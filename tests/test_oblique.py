@@ -162,3 +162,137 @@ def test_light_groups_shares_make_the_whole_the_sum_of_its_parts():
     (share, cosine), = pm.incidence_shares(b1, t[0], [])
     np.testing.assert_allclose(share, 1.0)
     np.testing.assert_allclose(cosine, mu[0])
+
+
+def _first_scattering_exit(g, eta, mu0, n=2_000_000, batches=4, bins=20, seed=7):
+    """Monte Carlo of the single-scattering exit, independent of profiles.oblique: a beam at outside
+    cosine mu0 refracts in, scatters once at an exponential depth (Henyey-Greenstein by its inverse
+    CDF), leaves upward with its attenuation and the exit Fresnel transmittance, refracts out.
+    Returns (bin centres in the outside exit cosine, radiance over the Lambertian of the same
+    exitance per bin)."""
+    rng = np.random.default_rng(seed)
+    inside0 = np.sqrt(1.0 - (1.0 - mu0 ** 2) / eta ** 2)
+    s0 = np.sqrt(1.0 - inside0 ** 2)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    flux = np.zeros(bins)
+    for _ in range(batches):
+        z = -np.log(rng.random(n)) * inside0                      # depth of the first event (mfp)
+        u = rng.random(n)
+        if abs(g) < 1e-6:
+            cos = 1.0 - 2.0 * u
+        else:
+            cos = (1.0 + g * g - ((1.0 - g * g) / (1.0 - g + 2.0 * g * u)) ** 2) / (2.0 * g)
+        sin = np.sqrt(np.clip(1.0 - cos ** 2, 0.0, 1.0))
+        # the beam travels along (s0, 0, -inside0); the scattered direction's z component
+        wz = -inside0 * cos + s0 * sin * np.cos(2.0 * np.pi * rng.random(n))
+        up = wz > 1e-9
+        weight = np.exp(-z[up] / wz[up]) * (1.0 - fresnel_reflectance(eta, wz[up]))
+        outside = np.sqrt(np.clip(1.0 - eta ** 2 * (1.0 - wz[up] ** 2), 0.0, 1.0))
+        flux += np.histogram(outside, edges, weights=weight)[0]
+    centres, width = 0.5 * (edges[1:] + edges[:-1]), edges[1] - edges[0]
+    return centres, flux / (centres * width) / (2.0 * flux.sum())
+
+
+def test_single_scattering_exit_shape_is_chandrasekhars_law_at_eta_1():
+    """Isotropic, index-matched: L(mu) ∝ mu0 / (mu0 + mu), so over the Lambertian of the same
+    exitance 1 / (4 (mu0 + mu) r(mu0)), r(mu0) = (1 - mu0 ln(1 + 1/mu0)) / 2."""
+    mu = np.linspace(0.0, 1.0, 11)
+    for mu0 in (1.0, 2.0 / 3.0, 0.3):
+        r = 0.5 * (1.0 - mu0 * np.log(1.0 + 1.0 / mu0))
+        assert np.allclose(O.exit_shape(mu, 0.0, 1.0, mu0)[:, 0], 1.0 / (4.0 * (mu0 + mu) * r), rtol=1e-6)
+
+
+@pytest.mark.parametrize("g, eta", [(0.5, 1.0), (0.0, 1.4), (0.8, 1.3)])
+def test_single_scattering_exit_shape_against_a_monte_carlo(g, eta):
+    """Within 3 % of a first-scattering Monte Carlo (8M events, 20 bins; at g = 0.8 few events turn
+    back and 32M give about 1 % noise per bin; the bins' own averaging of the curve is under that)
+    where the exit carries light (mu >= 0.15)."""
+    centres, mc = _first_scattering_exit(g, eta, O.EXIT_MU0, batches=16 if g > 0.6 else 4)
+    model = O.exit_shape(centres, g, eta)[:, 0]
+    keep = centres >= 0.15
+    assert np.allclose(model[keep], mc[keep], rtol=0.03), np.stack([centres, model, mc])[:, keep]
+
+
+@pytest.mark.parametrize("g, eta", [(0.0, 1.0), (0.5, 1.0), (0.8, 1.0), (0.0, 1.4), (0.8, 1.4)])
+def test_the_exit_polynomial_keeps_the_exitance_and_follows_the_shape(g, eta):
+    coefficients = O.exit_polynomial([g, 0.0, g], eta)
+    x, w = np.polynomial.legendre.leggauss(40)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    value = sum(c[None, :] * x[:, None] ** k for k, c in enumerate(coefficients))
+    assert np.allclose(2.0 * np.sum(w[:, None] * x[:, None] * value, axis=0), 1.0, atol=1e-12)
+    mu = np.linspace(0.1, 1.0, 46)
+    fit = sum(c[None, :] * mu[:, None] ** k for k, c in enumerate(coefficients))
+    assert np.allclose(fit, O.exit_shape(mu, [g, 0.0, g], eta), rtol=0.032)
+    assert coefficients.shape == (O.EXIT_DEGREE + 1, 3)
+
+
+def test_view_cosines_from_the_camera():
+    positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    persp = {"type": "PERSP", "location": np.array([0.0, 0.0, 1.0]), "forward": np.array([0.0, 0.0, -1.0])}
+    assert np.allclose(pm.view_cosines(positions, normals, persp), [1.0, np.sqrt(0.5), 0.0])
+    ortho = dict(persp, type="ORTHO", forward=np.array([0.0, -0.6, -0.8]))
+    assert np.allclose(pm.view_cosines(positions, -normals, ortho), [0.8, 0.8, 0.0])   # |n . v|: back faces too
+    assert np.allclose(pm.view_cosines(positions, normals, None), 1.0)
+
+
+def test_h_function_against_chandrasekhars_values():
+    """Isotropic scattering's H-function: at albedo 1, H(1) = 2.9078 (Chandrasekhar's table) and
+    the first moment ∫ mu H dmu = 2 / sqrt(3) (the conservative case's identity; the iteration
+    imposes only the zeroth moment); H = 1 without scattering and at mu = 0."""
+    x, w = np.polynomial.legendre.leggauss(40)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    h = O.h_function([1.0, 0.0, 0.6], np.concatenate([[1.0, 0.0], x]))
+    assert abs(h[0, 0] - 2.9078) < 5e-4
+    assert abs(np.sum(w * x * h[2:, 0]) - 2.0 / np.sqrt(3.0)) < 1e-3
+    assert np.allclose(h[:, 1], 1.0) and np.allclose(h[1], 1.0)
+    assert np.all(np.diff(h[2:, 2]) > 0)                     # increasing in mu
+
+
+def _multiple_scattering_exit(albedo, mu0, n=2_000_000, bins=20, seed=11):
+    """Monte Carlo of the exit of light scattered at least twice in a semi-infinite isotropic
+    medium at eta = 1, independent of profiles.oblique: a beam at cosine mu0, exponential steps,
+    isotropic directions, the weight times the albedo at each event; (bin centres in the exit
+    cosine, radiance over the Lambertian of the same exitance per bin)."""
+    rng = np.random.default_rng(seed)
+    depth = -np.log(rng.random(n)) * mu0
+    weight = np.full(n, float(albedo))
+    order = np.ones(n, np.int64)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    flux = np.zeros(bins)
+    while len(depth):
+        down = 1.0 - 2.0 * rng.random(len(depth))               # the new direction's cosine to the depth axis
+        depth = depth + down * -np.log(rng.random(len(depth)))
+        out = depth < 0.0
+        tally = out & (order >= 2)
+        flux += np.histogram(-down[tally], edges, weights=weight[tally])[0]
+        keep = ~out & (weight > 1e-6)
+        depth, weight, order = depth[keep], weight[keep] * albedo, order[keep] + 1
+    centres, width = 0.5 * (edges[1:] + edges[:-1]), edges[1] - edges[0]
+    return centres, flux / (centres * width) / (2.0 * flux.sum())
+
+
+@pytest.mark.parametrize("albedo", [0.9, 0.99])
+def test_multiple_scattering_exit_shape_against_a_monte_carlo(albedo):
+    """Chandrasekhar's (H(mu) H(mu0) - 1) / (mu + mu0) within 3 % of the Monte Carlo (2M photons,
+    20 bins: about 1 % noise per bin) where the exit carries light (mu >= 0.15), at the shape's
+    incidence; limb-darkened (head-on above grazing) near albedo 1."""
+    centres, mc = _multiple_scattering_exit(albedo, O.EXIT_MU0)
+    model = O.multiple_exit_shape(centres, [albedo], 1.0)[:, 0]
+    keep = centres >= 0.15
+    assert np.allclose(model[keep], mc[keep], rtol=0.03), np.stack([centres, model, mc])[:, keep]
+    assert albedo < 0.95 or model[-1] > 1.2 * model[2]
+
+
+@pytest.mark.parametrize("eta", [1.0, 1.4])
+def test_the_multiple_scattering_exit_polynomial_keeps_the_exitance(eta):
+    alpha = np.array([0.5, 0.99, 0.0])                   # no scattering: Lambertian (nothing to shape)
+    coefficients = O.exit_polynomial(0.0, eta, alpha_prime=alpha)
+    x, w = np.polynomial.legendre.leggauss(40)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    value = sum(c[None, :] * x[:, None] ** k for k, c in enumerate(coefficients))
+    assert np.allclose(2.0 * np.sum(w[:, None] * x[:, None] * value, axis=0), 1.0, atol=1e-12)
+    mu = np.linspace(0.1, 1.0, 46)
+    fit = sum(c[None, :] * mu[:, None] ** k for k, c in enumerate(coefficients))
+    assert np.allclose(fit, O.multiple_exit_shape(mu, alpha, eta), rtol=0.02)
+    assert np.allclose(coefficients[:, 2], [1.0, 0.0, 0.0, 0.0, 0.0], atol=1e-12)

@@ -1,10 +1,10 @@
 """The head-like hold-out scene (tools/gen_truth_scenes.py "head", docs/accuracy.md §4.1): S(wi)SS
-against the stored volumetric truth is within issue 15's targets — relative RMSE, the truth's own
-noise taken out, over the head / on the thin parts (the ears) / on the face: skin <= 16 / 17 / 10 %
-with the material's defaults (QD, Thin Parts and Oblique Light on); marble <= 15 % everywhere and
-the translucent medium <= 25 / 30 / 15 % with Slab Shapes on as well (the defaults miss their ears:
-15.4 and 31.1 %, docs/accuracy.md §6) — and every channel's mean over the head within 15 % of the
-truth's. The scene is rebuilt as tools/bench_accuracy.py does (the remeshed head as it is).
+against the stored volumetric truth is within issue 15's targets with the material's defaults (QD;
+Thin Parts, Slab Shapes and Oblique Light on, the last with its exit shapes) — relative RMSE, the
+truth's own noise taken out, over the head / on the thin parts (the ears) / on the face: skin
+<= 16 / 17 / 10 %, marble <= 15 % everywhere, the translucent medium <= 25 / 30 / 15 % — and every
+channel's mean over the head within 15 % of the truth's. The scene is rebuilt as
+tools/bench_accuracy.py does (the remeshed head as it is).
 """
 import os
 
@@ -23,8 +23,8 @@ TARGETS = {"skin": {"whole": 0.16, "ears": 0.17, "face": 0.10},
            "translucent": {"whole": 0.25, "ears": 0.30, "face": 0.15}}
 
 
-@pytest.mark.parametrize("medium, thin_parts", [("skin", True), ("marble", "slab"), ("translucent", "slab")])
-def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medium, thin_parts):
+@pytest.mark.parametrize("medium", ["skin", "marble", "translucent"])
+def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medium):
     sigma_s, sigma_a, g = truth.MEDIA[medium]
     meta, mean, diff, alpha, labels = bench.load_truth(os.path.join(ROOT, "tests", "data", "truth",
                                                                     "head_{}.npz".format(medium)))
@@ -32,7 +32,11 @@ def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medi
     scene.swiss_sss.plain_renders = 'OFF'
     head = scene.objects["Head"]
     head.data.materials.clear()
-    material = module("api").setup_material(head, settings=bench.swiss_settings(medium, "QD", thin_parts, True))
+    settings = bench.swiss_settings(medium, "QD")
+    for default in ("thin_parts", "slab_shapes", "oblique_light"):       # the material's own defaults
+        del settings[default]
+    material = module("api").setup_material(head, settings=settings)
+    assert all(module("api").read_settings(material)[k] for k in ("thin_parts", "slab_shapes", "oblique_light"))
     module("api").bake_profiles(material)
     module("api").bake_prepass(samples=16, write_cache_files=False)
     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)

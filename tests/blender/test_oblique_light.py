@@ -1,10 +1,13 @@
 """Oblique Light through the real Cycles bakes: the incidence bake gives the sun's cosine, and the
-single-scattering component grows as the Monte Carlo-checked factor says (tests/test_oblique.py)."""
+single-scattering component grows as the Monte Carlo-checked factor says (tests/test_oblique.py);
+through a real render: single scattering leaves with its exit shape."""
 import math
 
+import bpy
 import numpy as np
 
-from .helpers import add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions, swiss
+from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions, render_tiny,
+                      swiss, write_sss_attributes)
 
 
 def lit_slab(degrees, oblique):
@@ -45,3 +48,63 @@ def test_the_incidence_bake_measures_the_suns_cosine_and_raises_single_scatterin
     np.testing.assert_allclose(results[True]["sss1_single"] / results[False]["sss1_single"], single, rtol=0.02)
     np.testing.assert_allclose(results[True]["sss1_front"] / results[False]["sss1_front"], diffusion, rtol=0.02)
     assert np.all(single > 1.0)                          # oblique light: more single scattering
+
+
+def test_single_scattering_leaves_with_its_exit_shape(swiss_sss):
+    """The node group multiplies the single-scattering result by its exit shape at the view cosine
+    (profiles.oblique.exit_shape, a quartic, node_values.exit_coefficients): a plane of known
+    single-scattering attributes seen head-on (mu = 1) and from 60 degrees (mu = 0.5) renders
+    value x shape(mu) with Oblique Light on (grazing exits brighter), the value itself with it off."""
+    value = np.array([0.1, 0.3, 0.2])
+    seen = {}
+    for on in (False, True):
+        for degrees in (0.0, 60.0):
+            scene = empty_scene()
+            bpy.ops.mesh.primitive_plane_add(size=4.0)
+            plane = bpy.context.active_object
+            material = module("api").setup_material(plane, settings={
+                "sss1": {"weight": 0.0, "back_weight": 0.0, "single_weight": 1.0}, "diffuse_weight": 0.0,
+                "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0}, "oblique_light": on})
+            write_sss_attributes(plane, {"sss1_single": tuple(value)})
+            tilt = math.radians(degrees)
+            camera = add_camera((0.0, -3.0 * math.sin(tilt), 3.0 * math.cos(tilt)), (tilt, 0.0, 0.0), ortho=True)
+            camera.data.ortho_scale = 0.5
+            pixels = render_tiny(scene, samples=1, size=8)
+            seen[on, degrees] = pixels[..., :3].reshape(-1, 3).mean(axis=0)
+    coefficients = module("node_values").exit_coefficients(module("api").read_settings(material))
+    for degrees, mu in ((0.0, 1.0), (60.0, 0.5)):
+        shape = sum(c * mu ** k for k, c in enumerate(coefficients))
+        np.testing.assert_allclose(seen[True, degrees], value * shape, rtol=2e-3)
+        np.testing.assert_allclose(seen[False, degrees], value, rtol=2e-3)
+    assert np.all(seen[True, 60.0] > seen[True, 0.0])
+
+
+def test_multiple_scattering_leaves_with_its_layers_exit_shape(swiss_sss):
+    """The same for a diffusion component: sss1_front × the layer's multiple-scattering exit shape
+    (profiles.oblique.multiple_exit_shape at the layer's reduced albedo, node_values.
+    layer_exit_coefficients) at the view cosine with Oblique Light on, the value itself with it off;
+    a high-albedo layer is limb-darkened (head-on brighter than at 60 degrees)."""
+    value = np.array([0.3, 0.2, 0.1])
+    seen = {}
+    for on in (False, True):
+        for degrees in (0.0, 60.0):
+            scene = empty_scene()
+            bpy.ops.mesh.primitive_plane_add(size=4.0)
+            plane = bpy.context.active_object
+            material = module("api").setup_material(plane, settings={
+                "sss1": {"weight": 1.0, "back_weight": 0.0, "single_weight": 0.0, "scatter_color": (0.95, 0.9, 0.8)},
+                "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+                "oblique_light": on})
+            write_sss_attributes(plane, {"sss1_front": tuple(value)})
+            tilt = math.radians(degrees)
+            camera = add_camera((0.0, -3.0 * math.sin(tilt), 3.0 * math.cos(tilt)), (tilt, 0.0, 0.0), ortho=True)
+            camera.data.ortho_scale = 0.5
+            pixels = render_tiny(scene, samples=1, size=8)
+            seen[on, degrees] = pixels[..., :3].reshape(-1, 3).mean(axis=0)
+    coefficients = module("node_values").layer_exit_coefficients(module("api").read_settings(material), "sss1")
+    for degrees, mu in ((0.0, 1.0), (60.0, 0.5)):
+        shape = sum(c * mu ** k for k, c in enumerate(coefficients))
+        np.testing.assert_allclose(seen[True, degrees], value * shape, rtol=2e-3)
+        np.testing.assert_allclose(seen[False, degrees], value, rtol=2e-3)
+    assert not np.allclose(coefficients[1:], 0.0)
+    assert seen[True, 0.0][0] > seen[True, 60.0][0]
