@@ -495,3 +495,14 @@ def test_weighted_grey_fields_are_the_fields_combined_per_query(luts):
         G.Gatherer(pos, areas, irr, sides, luts, OUTPUTS)(q, weights=weights[:, :, :3])
     with pytest.raises(ValueError, match="grey fields"):
         G.Gatherer(pos, areas, coloured, sides, luts, OUTPUTS, weighted=True)
+
+
+def test_the_weights_benchmark_runs_as_written():
+    """tools/bench_gather.py --weights N (docs/gather.md §6) as written, on a small sphere: both
+    ways give the same sums (its own check, printed as the largest difference)."""
+    result = subprocess.run([os.path.join("tools", "bench_gather.py"), "--weights", "4000", "--repeat", "1"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    figures = json.loads(result.stdout.strip().splitlines()[-1])
+    assert figures["bench"] == "gather_weights" and figures["n"] == 4000
+    assert figures["max_rel_diff"] < 1e-10 and figures["weighted_s"] > 0 and figures["coloured_fields_s"] > 0

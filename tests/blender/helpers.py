@@ -114,9 +114,11 @@ KNOWN_SSS = {"sss1_front": (0.25, 0.5, 1.0), "sss1_back": (0.4, 0.2, 0.1), "sss1
              "sss2_front": (0.6, 0.1, 0.3), "sss3_back": (0.2, 0.2, 0.7)}
 
 
+# Oblique Light off: a Lambertian exit, so that each SSS pass is its known attribute x its weight
+# whatever the view (the exit shapes are tested on their own, tests/blender/test_oblique_light.py)
 THREE_LAYERS = {"sss1": {"weight": 0.5, "back_weight": 0.25, "single_weight": 0.3},
                 "sss2": {"enabled": True, "weight": 0.4}, "sss3": {"enabled": True, "weight": 0.3},
-                "diffuse_weight": 0.3}
+                "diffuse_weight": 0.3, "oblique_light": False}
 
 
 def write_sss_attributes(obj, values=KNOWN_SSS, scale=1.0):

@@ -162,8 +162,11 @@ def test_textures_feed_the_scatter_map_glossiness_and_normal(swiss_sss, tmp_path
 
 
 # Random Walk: the gap between a walk and diffusion on a curved surface, measured 5-9 % on 4.5 and
-# 5.3 and up to 13 % in blue on 4.2's walk (docs/prepass.md, Convert from Principled)
-@pytest.mark.parametrize("method, tolerance", [('BURLEY', 0.03), ('RANDOM_WALK', 0.15)])
+# 5.3 and up to 13 % in blue on 4.2's walk (docs/prepass.md, Convert from Principled). Burley: its
+# exit is Lambertian, S(wi)SS's has each component's own angular shape (Oblique Light's exit
+# shapes, docs/accuracy.md §8.2), which moves the sphere's mean by up to 3 % on top of the
+# mapping's 1.1 % (measured 1.008 / 1.025 / 1.033 on 5.3)
+@pytest.mark.parametrize("method, tolerance", [('BURLEY', 0.045), ('RANDOM_WALK', 0.15)])
 def test_the_converted_look_matches_on_a_thick_sphere(swiss_sss, tmp_path, method, tolerance):
     api = module("api")
     scene = _scene()

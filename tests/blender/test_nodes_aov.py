@@ -30,7 +30,10 @@ def test_aovs_inside_the_group_carry_the_weighted_components(swiss_sss, tmp_path
     scene.cycles.samples = 2
     scene.render.resolution_x = scene.render.resolution_y = 32
     cube = bpy.data.objects["Cube"]
-    material = api.setup_material(cube, preset="skin", settings={"sss1": {"weight": 0.5, "back_weight": 0.25}})
+    # Oblique Light off: a Lambertian exit, each AOV its attribute x its weight whatever the view
+    # (the exit shapes: tests/blender/test_oblique_light.py)
+    material = api.setup_material(cube, preset="skin", settings={"sss1": {"weight": 0.5, "back_weight": 0.25},
+                                                                 "oblique_light": False})
     scene.swiss_sss.plain_renders = 'OFF'        # the results below are written by hand: render them
     mesh = cube.data
     values = {"sss1_front": (0.25, 0.5, 1.0), "sss1_back": (0.4, 0.2, 0.1)}
