@@ -29,6 +29,12 @@ instead of Rd's, per class of thickness (profiles.slab.slab_tables): a_i with th
 x_i, b_i with the far table from the point opposite, x_i - d_i n_i; a_i and b_i from the kernel
 weights of those two tables (``_shape_weights``), read at one sample per cell of half the
 thickness and shared in it (``_representatives``).
+
+Exit shapes (``exit_shape``, Oblique Light): the node group multiplies each table's result by the
+table's exit shape at the view cosine, a reflection's (profiles.oblique.exit_shape,
+multiple_exit_shape); the light a thin part transmits is divided by it at each query (the render
+gives it back Lambertian): Thin Parts' thin gathers carry the reflected and the transmitted light
+apart (four more fields), Slab Shapes' far tables are transmitted light. docs/accuracy.md §8.2.
 """
 import hashlib
 import time
@@ -50,8 +56,8 @@ FAR_FLOOR = 0.5
 # traversal at the thin ones); the same for the gather of a table's thin and thick samples (four
 # fields at every sample against the thick samples' one and the thin samples' four).
 MERGE_THIN = 0.5
-# The exit shape a thin part's transmitted single scattering is divided by is taken as at least this
-# (the node group floors it at 0: a grazing view of a high-index medium).
+# The exit shape a thin part's transmitted light is divided by is taken as at least this (the node
+# group floors it at 0: a grazing view of a high-index medium).
 EXIT_FLOOR = 0.05
 # Slab shapes: a thin sample hands its light out with the slab's own radial shapes (profiles.slab.
 # slab_tables), one pair of tables per class of thickness, classes SHAPE_CLASSES per octave of d.

@@ -213,17 +213,23 @@ def test_single_scattering_exit_shape_against_a_monte_carlo(g, eta):
     assert np.allclose(model[keep], mc[keep], rtol=0.03), np.stack([centres, model, mc])[:, keep]
 
 
-@pytest.mark.parametrize("g, eta", [(0.0, 1.0), (0.5, 1.0), (0.8, 1.0), (0.0, 1.4), (0.8, 1.4)])
-def test_the_exit_polynomial_keeps_the_exitance_and_follows_the_shape(g, eta):
-    coefficients = O.exit_polynomial([g, 0.0, g], eta)
+def _assert_the_polynomial_keeps_the_exitance_and_follows(coefficients, shape, rtol):
+    """The quartic's cosine-weighted mean is 1 (the exitance kept) and it follows ``shape`` (mu)
+    within rtol for mu >= 0.1."""
+    assert coefficients.shape == (O.EXIT_DEGREE + 1, 3)
     x, w = np.polynomial.legendre.leggauss(40)
     x, w = 0.5 * (x + 1.0), 0.5 * w
     value = sum(c[None, :] * x[:, None] ** k for k, c in enumerate(coefficients))
     assert np.allclose(2.0 * np.sum(w[:, None] * x[:, None] * value, axis=0), 1.0, atol=1e-12)
     mu = np.linspace(0.1, 1.0, 46)
     fit = sum(c[None, :] * mu[:, None] ** k for k, c in enumerate(coefficients))
-    assert np.allclose(fit, O.exit_shape(mu, [g, 0.0, g], eta), rtol=0.032)
-    assert coefficients.shape == (O.EXIT_DEGREE + 1, 3)
+    assert np.allclose(fit, shape(mu), rtol=rtol)
+
+
+@pytest.mark.parametrize("g, eta", [(0.0, 1.0), (0.5, 1.0), (0.8, 1.0), (0.0, 1.4), (0.8, 1.4)])
+def test_the_exit_polynomial_keeps_the_exitance_and_follows_the_shape(g, eta):
+    _assert_the_polynomial_keeps_the_exitance_and_follows(
+        O.exit_polynomial([g, 0.0, g], eta), lambda mu: O.exit_shape(mu, [g, 0.0, g], eta), 0.032)
 
 
 def test_view_cosines_from_the_camera():
@@ -288,11 +294,6 @@ def test_multiple_scattering_exit_shape_against_a_monte_carlo(albedo):
 def test_the_multiple_scattering_exit_polynomial_keeps_the_exitance(eta):
     alpha = np.array([0.5, 0.99, 0.0])                   # no scattering: Lambertian (nothing to shape)
     coefficients = O.exit_polynomial(0.0, eta, alpha_prime=alpha)
-    x, w = np.polynomial.legendre.leggauss(40)
-    x, w = 0.5 * (x + 1.0), 0.5 * w
-    value = sum(c[None, :] * x[:, None] ** k for k, c in enumerate(coefficients))
-    assert np.allclose(2.0 * np.sum(w[:, None] * x[:, None] * value, axis=0), 1.0, atol=1e-12)
-    mu = np.linspace(0.1, 1.0, 46)
-    fit = sum(c[None, :] * mu[:, None] ** k for k, c in enumerate(coefficients))
-    assert np.allclose(fit, O.multiple_exit_shape(mu, alpha, eta), rtol=0.02)
+    _assert_the_polynomial_keeps_the_exitance_and_follows(
+        coefficients, lambda mu: O.multiple_exit_shape(mu, alpha, eta), 0.02)
     assert np.allclose(coefficients[:, 2], [1.0, 0.0, 0.0, 0.0, 0.0], atol=1e-12)

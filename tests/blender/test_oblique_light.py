@@ -50,12 +50,10 @@ def test_the_incidence_bake_measures_the_suns_cosine_and_raises_single_scatterin
     assert np.all(single > 1.0)                          # oblique light: more single scattering
 
 
-def test_single_scattering_leaves_with_its_exit_shape(swiss_sss):
-    """The node group multiplies the single-scattering result by its exit shape at the view cosine
-    (profiles.oblique.exit_shape, a quartic, node_values.exit_coefficients): a plane of known
-    single-scattering attributes seen head-on (mu = 1) and from 60 degrees (mu = 0.5) renders
-    value x shape(mu) with Oblique Light on (grazing exits brighter), the value itself with it off."""
-    value = np.array([0.1, 0.3, 0.2])
+def _seen_with_an_exit_shape(layer, component, value):
+    """{(Oblique Light on, view degrees): mean pixel} of a plane whose ``component`` attribute is
+    ``value`` (the other SSS weights 0, no diffuse or specular), seen by an orthographic camera
+    head-on (mu = 1) and from 60 degrees (mu = 0.5); and the last material's settings."""
     seen = {}
     for on in (False, True):
         for degrees in (0.0, 60.0):
@@ -63,19 +61,33 @@ def test_single_scattering_leaves_with_its_exit_shape(swiss_sss):
             bpy.ops.mesh.primitive_plane_add(size=4.0)
             plane = bpy.context.active_object
             material = module("api").setup_material(plane, settings={
-                "sss1": {"weight": 0.0, "back_weight": 0.0, "single_weight": 1.0}, "diffuse_weight": 0.0,
-                "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0}, "oblique_light": on})
-            write_sss_attributes(plane, {"sss1_single": tuple(value)})
+                "sss1": layer, "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
+                "oblique_light": on})
+            write_sss_attributes(plane, {component: tuple(value)})
             tilt = math.radians(degrees)
             camera = add_camera((0.0, -3.0 * math.sin(tilt), 3.0 * math.cos(tilt)), (tilt, 0.0, 0.0), ortho=True)
             camera.data.ortho_scale = 0.5
             pixels = render_tiny(scene, samples=1, size=8)
             seen[on, degrees] = pixels[..., :3].reshape(-1, 3).mean(axis=0)
-    coefficients = module("node_values").exit_coefficients(module("api").read_settings(material))
+    return seen, module("api").read_settings(material)
+
+
+def _assert_the_shape(seen, value, coefficients):
     for degrees, mu in ((0.0, 1.0), (60.0, 0.5)):
         shape = sum(c * mu ** k for k, c in enumerate(coefficients))
         np.testing.assert_allclose(seen[True, degrees], value * shape, rtol=2e-3)
         np.testing.assert_allclose(seen[False, degrees], value, rtol=2e-3)
+
+
+def test_single_scattering_leaves_with_its_exit_shape(swiss_sss):
+    """The node group multiplies the single-scattering result by its exit shape at the view cosine
+    (profiles.oblique.exit_shape, a quartic, node_values.exit_coefficients): a plane of known
+    single-scattering attributes seen head-on (mu = 1) and from 60 degrees (mu = 0.5) renders
+    value x shape(mu) with Oblique Light on (grazing exits brighter), the value itself with it off."""
+    value = np.array([0.1, 0.3, 0.2])
+    seen, settings = _seen_with_an_exit_shape({"weight": 0.0, "back_weight": 0.0, "single_weight": 1.0},
+                                              "sss1_single", value)
+    _assert_the_shape(seen, value, module("node_values").exit_coefficients(settings))
     assert np.all(seen[True, 60.0] > seen[True, 0.0])
 
 
@@ -85,26 +97,9 @@ def test_multiple_scattering_leaves_with_its_layers_exit_shape(swiss_sss):
     layer_exit_coefficients) at the view cosine with Oblique Light on, the value itself with it off;
     a high-albedo layer is limb-darkened (head-on brighter than at 60 degrees)."""
     value = np.array([0.3, 0.2, 0.1])
-    seen = {}
-    for on in (False, True):
-        for degrees in (0.0, 60.0):
-            scene = empty_scene()
-            bpy.ops.mesh.primitive_plane_add(size=4.0)
-            plane = bpy.context.active_object
-            material = module("api").setup_material(plane, settings={
-                "sss1": {"weight": 1.0, "back_weight": 0.0, "single_weight": 0.0, "scatter_color": (0.95, 0.9, 0.8)},
-                "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
-                "oblique_light": on})
-            write_sss_attributes(plane, {"sss1_front": tuple(value)})
-            tilt = math.radians(degrees)
-            camera = add_camera((0.0, -3.0 * math.sin(tilt), 3.0 * math.cos(tilt)), (tilt, 0.0, 0.0), ortho=True)
-            camera.data.ortho_scale = 0.5
-            pixels = render_tiny(scene, samples=1, size=8)
-            seen[on, degrees] = pixels[..., :3].reshape(-1, 3).mean(axis=0)
-    coefficients = module("node_values").layer_exit_coefficients(module("api").read_settings(material), "sss1")
-    for degrees, mu in ((0.0, 1.0), (60.0, 0.5)):
-        shape = sum(c * mu ** k for k, c in enumerate(coefficients))
-        np.testing.assert_allclose(seen[True, degrees], value * shape, rtol=2e-3)
-        np.testing.assert_allclose(seen[False, degrees], value, rtol=2e-3)
+    seen, settings = _seen_with_an_exit_shape({"weight": 1.0, "back_weight": 0.0, "single_weight": 0.0,
+                                               "scatter_color": (0.95, 0.9, 0.8)}, "sss1_front", value)
+    coefficients = module("node_values").layer_exit_coefficients(settings, "sss1")
+    _assert_the_shape(seen, value, coefficients)
     assert not np.allclose(coefficients[1:], 0.0)
     assert seen[True, 0.0][0] > seen[True, 60.0][0]
