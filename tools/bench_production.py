@@ -15,7 +15,8 @@ the process's peak resident memory. Prints a table and one JSON line; writes out
 to docs/figures/production/character.png.
 
 Usage: bench_production.py [--heads 6] [--teeth 20] [--samples 16] [--resolution 1920x1080]
-                           [--oblique-light on|off] [--render WIDTH] [--docs] [--out DIR]
+                           [--oblique-light on|off] [--slab-shapes on|off] [--render WIDTH] [--docs]
+                           [--out DIR]
 """
 import argparse
 import csv
@@ -47,25 +48,25 @@ import demo  # noqa: E402  (enable_extension, aim)
 # holds energy_s (the energy cap: its weights, the Thin Parts normal weights, the quadrature
 # factors) and thin_gather_s (the thin samples' gathers); thickness_s is the Thin Parts rays.
 PHASES = ("sample_s", "thickness_s", "bake_s", "gather_s", "energy_s", "energy_weights_s", "normal_weights_s",
-          "lattice_s", "thin_gather_s")
+          "shape_weights_s", "lattice_s", "thin_gather_s")
 
 
 def peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _material(bpy, api, name, preset, colour=None, oblique_light=None):
+def _material(bpy, api, name, preset, colour=None, options=None):
     material = bpy.data.materials.new(name)
     api.setup_material(material, preset=preset, allow_shared=True)
     if colour is not None:
         api.configure(material, {"sss1": {"scatter_color": colour}})
-    if oblique_light is not None:
-        api.configure(material, {"oblique_light": oblique_light})
+    if options:
+        api.configure(material, options)
     api.bake_profiles(material)
     return material
 
 
-def build(bpy, api, heads, teeth, width, height, oblique_light=None):
+def build(bpy, api, heads, teeth, width, height, options=None):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
@@ -73,10 +74,10 @@ def build(bpy, api, heads, teeth, width, height, oblique_light=None):
     scene.render.engine = 'CYCLES'
     scene.cycles.device = 'CPU'
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = width, height, 100
-    skin = _material(bpy, api, "Skin", "skin", oblique_light=oblique_light)
-    lips = _material(bpy, api, "Lips", "skin", (0.75, 0.35, 0.35), oblique_light)
-    ears = _material(bpy, api, "Ears", "skin", (0.85, 0.55, 0.45), oblique_light)
-    enamel = _material(bpy, api, "Enamel", "marble", oblique_light=oblique_light)
+    skin = _material(bpy, api, "Skin", "skin", options=options)
+    lips = _material(bpy, api, "Lips", "skin", (0.75, 0.35, 0.35), options)
+    ears = _material(bpy, api, "Ears", "skin", (0.85, 0.55, 0.45), options)
+    enamel = _material(bpy, api, "Enamel", "marble", options=options)
     tree = skin.node_tree
     noise = tree.nodes.new("ShaderNodeTexNoise")
     noise.inputs["Scale"].default_value = 40.0
@@ -156,6 +157,8 @@ def main(argv=None):
     parser.add_argument("--resolution", default="1920x1080")
     parser.add_argument("--oblique-light", choices=("on", "off"), default=None,
                         help="the materials' Oblique Light (default: as the presets, on)")
+    parser.add_argument("--slab-shapes", choices=("on", "off"), default=None,
+                        help="the materials' Slab Shapes (default: as the presets, on)")
     parser.add_argument("--render", type=int, default=0, metavar="WIDTH",
                         help="after the prepass, render the character this wide (16 samples) to production.png")
     parser.add_argument("--docs", action="store_true", help="also copy production.png to docs/figures/production/")
@@ -168,8 +171,9 @@ def main(argv=None):
     enabled = demo.enable_extension(bpy)
     try:
         api = importlib.import_module(enabled.package + ".swiss_sss_addon.api")
-        scene, faces, make_real = build(bpy, api, args.heads, args.teeth, width, height,
-                                        None if args.oblique_light is None else args.oblique_light == "on")
+        options = {key: getattr(args, key) == "on" for key in ("oblique_light", "slab_shapes")
+                   if getattr(args, key) is not None}
+        scene, faces, make_real = build(bpy, api, args.heads, args.teeth, width, height, options)
         before = peak_rss_mb()
         start = time.perf_counter()
         report = api.bake_prepass(samples=args.samples, write_cache_files=False)
