@@ -152,20 +152,23 @@ class Gatherer:
             if not np.all(np.isfinite(weights)):
                 raise ValueError("weights: must be finite")
             if self._grey_tree is not None:
-                chosen = None if select is None else np.asarray(select, np.int64).reshape(-1)
-                if chosen is not None and chosen.size and (chosen.min() < 0 or chosen.max() >= len(self.outputs)):
-                    raise ValueError("select: output indices out of range")
-                return self._grey_tree.query_weighted(queries, weights, stats, chosen)
+                chosen = self._chosen(select)
+                return self._grey_tree.query_weighted(queries, weights, stats, None if select is None else chosen)
             fields = self._call(queries, stats, select)          # (M, O, F, 3)
             return np.einsum("mpf,mofc->mopc", weights, fields)
         elif weights is not None:
             raise ValueError("weights: only a Gatherer made with weighted=True takes them")
         return self._call(queries, stats, select)
 
-    def _call(self, queries, stats, select):
+    def _chosen(self, select):
+        """(k,) int64 the output indices ``select`` names (None: all), checked."""
         chosen = np.arange(len(self.outputs)) if select is None else np.asarray(select, np.int64).reshape(-1)
         if chosen.size and (chosen.min() < 0 or chosen.max() >= len(self.outputs)):
             raise ValueError("select: output indices out of range")
+        return chosen
+
+    def _call(self, queries, stats, select):
+        chosen = self._chosen(select)
         if self._tree is None:
             positions, areas, irradiance, sides = self._samples
             width = irradiance.shape[1] if self._width is None else self._width
@@ -267,14 +270,8 @@ class _Tree:
         m = queries.shape[0]
         if self.empty:
             return np.zeros((m, self.n_out if select is None else len(select), self.channels))
-        out_lut, out_mask, col0, rfar = self.out_lut, self.out_mask, self.col0, self.rfar
-        if select is not None:
-            out_lut, out_mask, col0 = (np.ascontiguousarray(a[select]) for a in (out_lut, out_mask, col0))
-            rfar = np.full(2, -np.inf)
-            for o in select:
-                for sd in range(2):
-                    if (self.out_mask[o] >> sd) & 1:
-                        rfar[sd] = max(rfar[sd], self.keys_luts[self.out_lut[o]].r_max)
+        out_lut, out_mask, rfar = self._selected(select)
+        col0 = self.col0 if select is None else np.ascontiguousarray(self.col0[select])
         out = np.zeros((m, self.n_out if select is None else len(select), self.channels))
         if m == 0 or out.shape[1] == 0:
             return out

@@ -5,8 +5,6 @@
 Random Walk fitted per layer to the baked profile (``profiles.preview_fit``); before a table is
 baked it falls back to the artist colour (calibrated) and the layer's mean free path.
 """
-import functools
-
 import numpy as np
 
 from . import compat, lut_images, nodes
@@ -100,33 +98,27 @@ def exit_coefficients(settings):
 def layer_exit_coefficients(settings, layer_key):
     """(EXIT_DEGREE + 1, 3): the layer's multiple scattering's exit shape as sum_k c_k mu^k
     (profiles.oblique.exit_polynomial at the reduced albedo of its medium, core.medium.layer_medium,
-    and the IOR) with Oblique Light on; off, 1."""
+    and the IOR) with Oblique Light on; off, 1. Kept per layer setup (the inversion and the fit
+    once, not per redraw)."""
     coefficients = np.zeros((nodes.EXIT_DEGREE + 1, 3))
     coefficients[0] = 1.0
-    if settings["oblique_light"]:
-        key = state.layer_hash(settings, layer_key)     # the layer's table inputs (the IOR among them)
-        alpha = _ALBEDOS.get(key)
-        if alpha is None:
-            try:
-                _model, sigma_a, sigma_s_prime = medium.layer_medium(settings, layer_key)[:3]
-            except SwissSSSError:
-                return coefficients             # the bake reports the failed inversion
-            total = np.asarray(sigma_a, float) + np.asarray(sigma_s_prime, float)
-            alpha = tuple(float(a) for a in np.where(total > 0, np.asarray(sigma_s_prime, float) /
-                                                     np.where(total > 0, total, 1.0), 0.0))
-            if len(_ALBEDOS) > 256:
-                _ALBEDOS.clear()
-            _ALBEDOS[key] = alpha
-        return _multiple_exit(alpha, float(settings["ior"])).copy()
-    return coefficients
+    if not settings["oblique_light"]:
+        return coefficients
+    key = state.layer_hash(settings, layer_key)     # the layer's table inputs (the IOR among them)
+    if key not in _LAYER_EXITS:
+        try:
+            _model, sigma_a, sigma_s_prime = medium.layer_medium(settings, layer_key)[:3]
+        except SwissSSSError:
+            return coefficients             # the bake reports the failed inversion
+        total = np.asarray(sigma_a, float) + np.asarray(sigma_s_prime, float)
+        alpha = np.where(total > 0, np.asarray(sigma_s_prime, float) / np.where(total > 0, total, 1.0), 0.0)
+        if len(_LAYER_EXITS) > 256:
+            _LAYER_EXITS.clear()
+        _LAYER_EXITS[key] = oblique.exit_polynomial(0.0, float(settings["ior"]), alpha_prime=alpha)
+    return _LAYER_EXITS[key].copy()
 
 
-_ALBEDOS = {}       # {layer hash: reduced albedo (3,)}: the inversion once per layer setup, not per redraw
-
-
-@functools.lru_cache(maxsize=64)
-def _multiple_exit(alpha, eta):
-    return oblique.exit_polynomial(0.0, eta, alpha_prime=np.array(alpha))
+_LAYER_EXITS = {}   # {layer hash: the layer's exit coefficients}
 
 
 def exit_values(settings):

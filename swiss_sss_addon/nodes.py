@@ -51,7 +51,8 @@ from ..core._physics import oblique
 EXIT_DEGREE = oblique.EXIT_DEGREE
 
 GROUP_VERSION = 7  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
-#                   6: SSS AOVs and factors × (1 - the Random Walk preview's share); 7: single scattering's exit shape
+#                   6: SSS AOVs and factors × (1 - the Random Walk preview's share); 7: exit shapes (single
+#                   scattering's and each layer's multiple scattering's)
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -309,13 +310,17 @@ def _inputs(group, components):
         number(label + " IOR", 1.4, 1.0, 5.0, "Fresnel index of refraction", panel)
 
 
-def _exit_shape(b, geometry, source, name=EXIT_INPUT):
-    """sum_k c_k mu^k (Horner) of the inputs ``name``.format(k), floored at 0: mu = |N · I|, the
-    cosine between the surface normal and the direction it is seen from (Geometry: Normal, Incoming)."""
+def _view_cosine(b, geometry):
+    """mu = |N · I|, the cosine between the surface normal and the direction it is seen from
+    (Geometry: Normal, Incoming), at most 1."""
     dot = b.node("ShaderNodeVectorMath", 1, operation='DOT_PRODUCT')
     b.link(compat.socket(geometry.outputs, "Normal"), dot.inputs[0])
     b.link(compat.socket(geometry.outputs, "Incoming"), dot.inputs[1])
-    mu = b.math('MINIMUM', b.math('ABSOLUTE', compat.socket(dot.outputs, "Value"), 0.0, 2), 1.0, 2)
+    return b.math('MINIMUM', b.math('ABSOLUTE', compat.socket(dot.outputs, "Value"), 0.0, 2), 1.0, 2)
+
+
+def _exit_shape(b, mu, source, name=EXIT_INPUT):
+    """sum_k c_k mu^k (Horner) of the inputs ``name``.format(k) at the view cosine ``mu``, floored at 0."""
     value = source[name.format(EXIT_DEGREE)]
     for k in range(EXIT_DEGREE - 1, -1, -1):
         value = b.add_colors(b.scale_color(value, mu, 2), source[name.format(k)], 2)
@@ -365,7 +370,7 @@ def _build(group, components):
     # Exact SSS from the prepass attributes.
     sss_sum = aov_sum = None
     route = None
-    post_scatter, exit_shapes = {}, {}
+    post_scatter, exit_shapes, view = {}, {}, None
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
@@ -387,11 +392,12 @@ def _build(group, components):
         factor = post_scatter[label]
         # the exit radiance is not Lambertian: × the exit shape (single scattering's, or the layer's
         # multiple scattering's; one per layer, shared by its front and back components)
+        view = _view_cosine(b, geometry) if view is None else view       # one for every component
         if component == "sss1_single":
-            factor = b.multiply_colors(factor, _exit_shape(b, geometry, source), 3)
+            factor = b.multiply_colors(factor, _exit_shape(b, view, source), 3)
         else:
             if label not in exit_shapes:
-                exit_shapes[label] = _exit_shape(b, geometry, source, LAYER_EXIT_INPUT.format(label, "{}"))
+                exit_shapes[label] = _exit_shape(b, view, source, LAYER_EXIT_INPUT.format(label, "{}"))
             factor = b.multiply_colors(factor, exit_shapes[label], 3)
         tinted = b.multiply_colors(mix.outputs[2], factor, 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)

@@ -238,6 +238,18 @@ def prepass_use(n, luts, outputs):
           f"load average {os.getloadavg()[0]:.2f}")
 
 
+def interleaved(calls, repeat):
+    """({name: median seconds}, [each call's last result]): the calls one after the other in each
+    of ``repeat`` rounds (neighbouring runs of one machine)."""
+    times, results = {name: [] for name in calls}, {}
+    for _ in range(repeat):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            results[name] = call()
+            times[name].append(time.perf_counter() - t0)
+    return {k: float(np.median(v)) for k, v in times.items()}, [results[name] for name in calls]
+
+
 def tables_use(n, luts, outputs, repeat):
     """The prepass's final gather: each table (layer) its own energy-scaled irradiance. One Gatherer
     per table (a tree and a traversal each) against one Gatherer reading each output's own table's
@@ -258,18 +270,11 @@ def tables_use(n, luts, outputs, repeat):
 
     separate(pos[:3000], pos[:3000])              # compile
     together(pos[:3000], pos[:3000])
-    times = {"per table": [], "one traversal": []}
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        apart = separate(pos, pos)
-        times["per table"].append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        one = together(pos, pos)
-        times["one traversal"].append(time.perf_counter() - t0)
+    med, (apart, one) = interleaved({"per table": lambda: separate(pos, pos),
+                                     "one traversal": lambda: together(pos, pos)}, repeat)
     apart = np.concatenate(apart, axis=1)
     order = [o for k in keys for o in range(len(outputs)) if outputs[o][0] == k]
     diff = float(np.abs(one[:, order] - apart).max() / np.abs(apart).max())
-    med = {k: float(np.median(v)) for k, v in times.items()}
     print(f"N = {n}, {len(keys)} tables, {len(outputs)} outputs, queries at every sample, {repeat} rounds:")
     for k, v in med.items():
         print(f"  {k}: median {v:.2f} s (build + query)")
@@ -304,16 +309,8 @@ def weights_use(n, luts, repeat):
 
     coloured(3000)                 # compile
     weighted(3000)
-    times = {"coloured fields": [], "weighted": []}
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        a = coloured(n)
-        times["coloured fields"].append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        b = weighted(n)
-        times["weighted"].append(time.perf_counter() - t0)
+    med, (a, b) = interleaved({"coloured fields": lambda: coloured(n), "weighted": lambda: weighted(n)}, repeat)
     diff = float(np.abs(a - b).max() / np.abs(a).max())
-    med = {k: float(np.median(v)) for k, v in times.items()}
     print(f"N = {n}, {len(luts)} tables, the plain and the normal-weighted sums at every sample, {repeat} rounds:")
     for k, v in med.items():
         print(f"  {k}: median {v:.2f} s (build + query)")
