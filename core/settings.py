@@ -41,7 +41,7 @@ _LAYER_DEFAULTS = {
 DEFAULTS = {
     "enabled": True, "ior": 1.3, "illumination_source": "AUTO", "illumination_density": 4.0,
     "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10, "near_source": True,
-    "thin_parts": True, "slab_shapes": True, "oblique_light": True,
+    "thin_parts": True, "slab_shapes": True, "thin_auto": True, "oblique_light": True,
     "sss1": dict(_LAYER_DEFAULTS),
     "sss2": dict(_LAYER_DEFAULTS, enabled=False),
     "sss3": dict(_LAYER_DEFAULTS, enabled=False),
@@ -132,7 +132,7 @@ def validate(settings):
     _check_number(errors, "auto_tolerance", settings["auto_tolerance"], 1e-3, 1.0)
     if not isinstance(settings["near_source"], bool):
         errors.append("near_source must be True or False (got {!r})".format(settings["near_source"]))
-    for flag in ("thin_parts", "slab_shapes", "oblique_light"):
+    for flag in ("thin_parts", "slab_shapes", "thin_auto", "oblique_light"):
         if not isinstance(settings[flag], bool):
             errors.append("{} must be True or False (got {!r})".format(flag, settings[flag]))
     for key in LAYERS:

@@ -65,6 +65,9 @@ def prepass_hash(settings):
         # Slab Shapes (the thin samples' light handed out with the slab's own radial shapes)
         if settings.get("slab_shapes"):
             parts.append("slab_shapes")
+        # Auto (per object, the cheapest option within the tolerance: profiles.auto.choose_thin_option)
+        if settings.get("thin_auto"):
+            parts.append("thin_auto {:.6g}".format(settings["auto_tolerance"]))
     # Oblique Light (each sample's light raised for its incidence, profiles.oblique): another gather.
     if settings.get("oblique_light"):
         parts.append("oblique_light")

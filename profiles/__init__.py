@@ -18,7 +18,7 @@ from . import _validate
 from ._jit import HAVE_NUMBA, NUMBA_ERROR
 from .fresnel import (boundary_constants, diffuse_reflectance, exit_normalisation, fresnel_moments,
                       fresnel_reflectance)
-from .auto import choose_model, predicted_error
+from .auto import choose_model, choose_thin_option, predicted_error
 from .inversion import albedo_from_alpha, invert
 from .lut import LUT, bake_lut, lut_eval_into, lut_lookup
 from .models import PROFILE as _PROFILE
@@ -31,7 +31,7 @@ MODELS = _validate.MODELS
 
 __all__ = [
     "MODELS", "rd", "rd_total", "reduced_scattering", "rd_cumulative", "rd_single", "rd_single_total", "single_cumulative",
-    "invert", "albedo_from_alpha", "choose_model", "predicted_error", "bake_lut", "LUT", "lut_lookup", "lut_eval_into", "validity",
+    "invert", "albedo_from_alpha", "choose_model", "choose_thin_option", "predicted_error", "bake_lut", "LUT", "lut_lookup", "lut_eval_into", "validity",
     "ValidityWarning", "fresnel_reflectance", "fresnel_moments", "boundary_constants",
     "diffuse_reflectance", "exit_normalisation", "MEASURED", "presets", "HAVE_NUMBA", "NUMBA_ERROR",
 ]

@@ -73,3 +73,38 @@ def choose_model(sigma_a, sigma_s_prime, eta, tolerance=0.10):
         if best is None or err < best[2]:
             best = (model, near, err)
     return best
+
+
+# -- Thin Parts' per-object auto: the cheapest thickness option within the tolerance ------------------
+
+# (option, Thin Parts, Slab Shapes) from cheapest to dearest: the semi-infinite gather, Thin Parts
+# with the semi-infinite shapes, Thin Parts with the slab's own shapes (the reference)
+THIN_OPTIONS = (("off", False, False), ("thin_parts", True, False), ("slab_shapes", True, True))
+
+
+def choose_thin_option(media, thickness, areas, tolerance=0.10, slab_shapes=True):
+    """(option, {option: predicted error}, thin share): for the samples of one object's material
+    (their ``thickness``, np.inf where no far side is within reach, and ``areas``) and the
+    material's diffusion media (``media``: (sigma_a, sigma_s', eta) per table), the cheapest of
+    THIN_OPTIONS whose predicted error (profiles.slab.thin_option_errors: the RMS over the object's
+    thin region, the worst channel of the worst table) is within ``tolerance``; Slab Shapes where
+    neither is, or Thin Parts where ``slab_shapes`` is False (the most the material allows). Thin
+    share: the largest share of the object's area that a table's thin region covers."""
+    from . import slab          # loaded where used (profiles' __init__ leaves slab out)
+    try:
+        tolerance = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
+    if not np.isfinite(tolerance) or tolerance <= 0:
+        raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
+    errors, share = {"off": 0.0, "thin_parts": 0.0}, 0.0
+    for medium in media:
+        predicted, thin_share = slab.thin_option_errors(medium[0], medium[1], medium[2], thickness, areas)
+        share = max(share, float(np.max(thin_share)))
+        for name, e in predicted.items():
+            errors[name] = max(errors[name], float(np.max(e)))
+    allowed = [o for o in THIN_OPTIONS if slab_shapes or not o[2]]
+    for option, _, _ in allowed[:-1]:
+        if errors[option] <= tolerance:
+            return option, errors, share
+    return allowed[-1][0], errors, share

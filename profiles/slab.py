@@ -303,3 +303,101 @@ def slab_tables(lut, sigma_a, sigma_s_prime, eta, thickness):
             spread = np.sqrt(coarse * coarse + max(0.5 / stp[c], SPREAD * d) ** 2)
             far[:, c] = np.interp(at, k, slab_profiles(sigma_a, sigma_s_prime, eta, d, spread, channels=[c])[1][:, c])
     return lut.reshaped(lit), lut.reshaped(far)
+
+
+# -- what ignoring a part's thickness costs: the per-object auto of Thin Parts (profiles.auto) ----------
+
+OPTION_TAUS = np.geomspace(0.01, 1e3, 31)   # optical thicknesses the options' errors are tabulated at
+OPTION_RADII = 96                           # radial nodes of the shape errors (geometric, from 1e-3 mfp)
+
+
+def _option_errors_optical(alpha, s, zb):
+    """(e_off, e_thin), each len(OPTION_TAUS), one channel in optical units: at each thickness the
+    relative error (a share of the semi-infinite reflectance) of
+
+    * off: the semi-infinite medium instead of the slab: (1 - f_R) too much reflected + f_T missing
+      transmission (multiple scattering, _multiple_optical);
+    * thin: Thin Parts without Slab Shapes: the slab's totals with Rd's radial shape: half the L1
+      distance between the slab's lit-face R(r; d) and Rd(r) x (their ratio of totals), plus the
+      same between its far-face T(r; d) and Rd(sqrt(r^2 + d^2)) normalised to T's total (the light a
+      far-side sample hands the near side through the part), over the semi-infinite total."""
+    R_tot, T_tot = _multiple_optical(alpha, s, zb, np.append(OPTION_TAUS, np.inf))
+    semi = R_tot[-1]
+    if not semi > 0:
+        return np.zeros(OPTION_TAUS.size), np.zeros(OPTION_TAUS.size)
+    e_off = np.clip(1.0 - R_tot[:-1] / semi, 0.0, None) + T_tot[:-1] / semi
+    # radii to where the semi-infinite profile has fallen by e^-30 (or 50 mfp), thickness included
+    r_far = max(50.0, 30.0 / max(s, 1e-6))
+    e_thin = np.zeros(OPTION_TAUS.size)
+    for k, tau in enumerate(OPTION_TAUS):
+        r = np.concatenate(([0.0], np.geomspace(1e-3, r_far + 2.0 * tau, OPTION_RADII)))
+        dA = np.zeros_like(r)                     # trapezoid weights of the area integral 2 pi r dr
+        seg = np.diff(r)
+        dA[:-1] += np.pi * seg * r[:-1]
+        dA[1:] += np.pi * seg * r[1:]
+        R_inf = _radial_optical(alpha, s, zb, np.inf, r)[0]
+        R_d, T_d = _radial_optical(alpha, s, zb, float(tau), r)
+        inf_total = R_inf @ dA
+        if not inf_total > 0:
+            continue
+        lit = 0.5 * np.abs(R_d - R_inf * ((R_d @ dA) / inf_total)) @ dA
+        across = _radial_optical(alpha, s, zb, np.inf, np.sqrt(r * r + tau * tau))[0]
+        across_total = across @ dA
+        far = 0.5 * np.abs(T_d - across * ((T_d @ dA) / across_total)) @ dA if across_total > 0 else T_d @ dA
+        e_thin[k] = (lit + far) / inf_total
+    return e_off, e_thin
+
+
+_OPTION_CACHE = {}
+
+
+def thin_option_errors(sigma_a, sigma_s_prime, eta, thickness, areas, fraction=1e-3):
+    """({"off": e, "thin_parts": e}, thin share): the predicted relative error (per channel, C) of
+    treating a part's samples as thick ("off") or of Thin Parts without Slab Shapes, for a medium and
+    the samples' thickness (length unit of 1/sigma; np.inf: no far side within reach) and areas.
+
+    The error is the area-weighted RMS of each sample's error at its thickness
+    (_option_errors_optical, interpolated in log optical thickness) over the part's **thin region**:
+    the samples where the slab transmits more than ``fraction`` of the semi-infinite reflectance
+    (those Thin Parts treats as thin; elsewhere every option gathers the same). It is the error of
+    that region, as one sees an ear, not diluted by the rest of the head; 0 where there is none.
+    Thin share (C): that region's share of the area. Slab Shapes is the reference the two are
+    measured against (the slab's own shapes): its own residual is not predicted here.
+    docs/accuracy.md §7."""
+    stp, alpha, s, zb = _optical(sigma_a, sigma_s_prime, eta)
+    d = _thickness(thickness).reshape(-1)
+    w = np.asarray(areas, np.float64).reshape(-1)
+    if w.shape != d.shape or np.any(~np.isfinite(w)) or np.any(w < 0):
+        raise ValueError("areas: one finite area >= 0 per thickness (got {} for {})".format(w.shape, d.shape))
+    out = {"off": np.zeros(stp.size), "thin_parts": np.zeros(stp.size)}
+    share = np.zeros(stp.size)
+    total = w.sum()
+    if not total > 0:
+        return out, share
+    log_taus = np.log(OPTION_TAUS)
+    for c in range(stp.size):
+        if not (stp[c] > 0 and alpha[c] > 0):
+            continue
+        key = (float(alpha[c]), float(s[c]), float(zb[c]))
+        if key not in _OPTION_CACHE:
+            _OPTION_CACHE[key] = _option_errors_optical(*key)
+        e_off, e_thin = _OPTION_CACHE[key]
+        tau = d * stp[c]
+        inside = np.flatnonzero(np.isfinite(tau) & (tau <= OPTION_TAUS[-1]))
+        x = np.log(np.maximum(tau[inside], OPTION_TAUS[0]))
+        transmits = np.interp(x, log_taus, _transmitted_share(alpha[c], s[c], zb[c])) > fraction
+        rows, x = inside[transmits], x[transmits]
+        region = float(w[rows].sum())
+        if not region > 0:
+            continue
+        share[c] = region / total
+        for name, errors in (("off", e_off), ("thin_parts", e_thin)):
+            e = np.interp(x, log_taus, errors)
+            out[name][c] = math.sqrt(float(w[rows] @ (e * e)) / region)
+    return out, share
+
+
+def _transmitted_share(alpha, s, zb):
+    """T(d) / R(inf) of multiple scattering at OPTION_TAUS, one channel (optical units)."""
+    R, T = _multiple_optical(alpha, s, zb, np.append(OPTION_TAUS, np.inf))
+    return T[:-1] / R[-1] if R[-1] > 0 else np.zeros(OPTION_TAUS.size)

@@ -361,6 +361,24 @@ class PrepassJob:
         self._done += 1
         yield self._progress("baked irradiance ({} object{})".format(len(pending), "" if len(pending) == 1 else "s"))
 
+    def _thin_option(self, item, part):
+        """(thin, slab shapes) of one object's material: as the material says, or with Auto Thin
+        Parts the cheapest option predicted within its tolerance on this object's samples
+        (profiles.auto.choose_thin_option; the choice and the predicted errors go in the report)."""
+        settings = part.settings
+        if not (settings["thin_parts"] and prepass_samples.measure_thickness(item) is not None):
+            return False, False
+        slab_shapes = bool(settings.get("slab_shapes", False))
+        if not settings.get("thin_auto"):
+            return True, slab_shapes
+        media = [medium for key, medium in (part.media or {}).items() if key != SINGLE_TABLE]
+        own = part.areas > 0
+        option, errors, share = profiles.choose_thin_option(media, item.thickness[own], part.areas[own],
+                                                            settings["auto_tolerance"], slab_shapes=slab_shapes)
+        item.info.setdefault("thin_option", {})[part.material.name] = dict(
+            option=option, predicted={k: round(v, 4) for k, v in errors.items()}, thin_share=round(share, 4))
+        return option != "off", option == "slab_shapes"
+
     def _step_gather(self):
         for item in self.items:
             if item.cached is None:
@@ -381,8 +399,8 @@ class PrepassJob:
                     # carries none and is left out (light does not cross a material boundary).
                     rows = slice(part.first, part.first + part.count)
                     components = [c for c in part.components if c in SSS_COMPONENTS]
+                    thin, slab_shapes = self._thin_option(item, part)
                     for group, irradiance in sources:
-                        thin = part.settings["thin_parts"] and prepass_samples.measure_thickness(item) is not None
                         gather = ComponentGather(item.positions, part.areas, irradiance, item.sides,
                                                  item.query_positions[rows],
                                                  part.luts, part.components if group is None else components,
@@ -392,7 +410,7 @@ class PrepassJob:
                                                  normals=item.normals if thin else None,
                                                  query_normals=item.query_normals[rows] if thin else None,
                                                  thickness=item.thickness if thin else None,
-                                                 slab_shapes=bool(part.settings.get("slab_shapes", False)),
+                                                 slab_shapes=slab_shapes,
                                                  media=part.media,
                                                  incidence=cosines.get(group) if part.settings["oblique_light"] else None,
                                                  incidence_diffuse=artist_tables(part.settings, part.luts),

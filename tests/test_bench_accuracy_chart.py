@@ -51,3 +51,23 @@ def test_radial_shapes_as_written():
         lit_now, lit, far_now, far = (float(v.strip().rstrip("%")) for v in row[2:6])
         assert lit_now <= 3.0 or lit < lit_now, row
         assert far_now <= 3.0 or far < far_now, row
+
+
+def test_chart_from_several_csvs(tmp_path):
+    """Runs of other models or options (two bench_accuracy.py runs) drawn on one chart: each CSV's
+    points, as if from one run."""
+    paths = []
+    for model, err in (("QD", 0.05), ("DIPOLE", 0.2)):
+        path = tmp_path / "{}.csv".format(model)
+        with open(path, "w", newline="") as f:
+            writer = csv.DictWriter(f, COLUMNS)
+            writer.writeheader()
+            writer.writerow(dict(scene="plate", medium="marble", model=model, thin_parts="auto", region="whole",
+                                 pixels=10, rel_rmse=err, rel_rmse_noise_free=err, ratio_r=1, ratio_g=1, ratio_b=1,
+                                 prepass_s=2.0, render_s=1.0))
+        paths.append(str(path))
+    result = subprocess.run([os.path.join("tools", "bench_accuracy.py"), "--chart", *paths, "--out", str(tmp_path)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "marble QD thin_parts=auto: 3.00 s per frame, thin regions 5.0 %" in result.stdout
+    assert "marble DIPOLE thin_parts=auto: 3.00 s per frame, thin regions 20.0 %" in result.stdout

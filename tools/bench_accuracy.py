@@ -28,7 +28,7 @@ the multipole's own shapes (profiles.slab.shape_ratios, slab_profiles), in a qua
 
 Every run also draws the speed-against-accuracy chart (accuracy_chart.png: per medium, the error of
 the thin and of the thick regions against the time per frame, one point per model and Thin Parts
-option); --chart CSV draws it again from a stored CSV without Blender (--docs: into docs/figures).
+option); --chart CSV [CSV ...] draws it again from stored CSVs without Blender (--docs: into docs/figures).
 
 --oblique prints the semi-infinite media's reflectance under an oblique beam against the normal
 beam the profiles assume (the finite-slab Monte Carlo), and its average over a lit sphere: the
@@ -37,9 +37,9 @@ curved-surface deficit of docs/accuracy.md §7, in a few minutes.
 Usage: bench_accuracy.py --slab-ratios
        bench_accuracy.py --radial-shapes
        bench_accuracy.py --oblique
-       bench_accuracy.py --chart out/bench/accuracy.csv [--docs]
+       bench_accuracy.py --chart out/bench/accuracy.csv [more.csv ...] [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
-                         [--thin-parts off,on] [--oblique-light on] [--prepass-samples 16] [--edge 1]
+                         [--thin-parts off,on,slab,auto] [--oblique-light on] [--prepass-samples 16] [--edge 1]
                          [--truth tests/data/truth] [--out out/bench]
 """
 import argparse
@@ -102,9 +102,11 @@ def load_truth(path):
 
 
 def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
-    """The material of a truth medium; thin_parts False / True, or "slab" (Thin Parts with Slab Shapes)."""
+    """The material of a truth medium; thin_parts False / True, "slab" (Thin Parts with Slab Shapes)
+    or "auto" (Auto Thin Parts: per object the cheapest of the three within the tolerance)."""
     sigma_s, sigma_a, g = truth.MEDIA[medium]
-    return {"ior": 1.0, "thin_parts": bool(thin_parts), "slab_shapes": thin_parts == "slab",
+    return {"ior": 1.0, "thin_parts": bool(thin_parts), "slab_shapes": thin_parts in ("slab", "auto"),
+            "thin_auto": thin_parts == "auto",
             "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
             "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
                      "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
@@ -233,10 +235,15 @@ def oblique_factors(photons=100_000):
     return rows
 
 
-def _read_csv(path):
+def _read_csv(paths):
+    """The rows of one CSV this tool wrote, or of several one after the other (runs of other models
+    or options drawn on one chart)."""
     import csv
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    rows = []
+    for path in [paths] if isinstance(paths, str) else paths:
+        with open(path, newline="") as f:
+            rows.extend(csv.DictReader(f))
+    return rows
 
 
 def main(argv=None):
@@ -247,8 +254,8 @@ def main(argv=None):
     parser.add_argument("--oblique-light", default="on",
                         help="the Oblique Light setting to measure with: off, on or both (off,on)")
     parser.add_argument("--thin-parts", default="off,on",
-                        help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes) "
-                             "or several (off,on,slab)")
+                        help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes), auto "
+                             "(Auto Thin Parts) or several (off,on,slab,auto)")
     parser.add_argument("--prepass-samples", type=int, default=16)
     parser.add_argument("--edge", type=float, default=1.0,
                         help="split the scenes' meshes until no edge is longer than this, in mm (0: as stored)")
@@ -261,8 +268,9 @@ def main(argv=None):
                              "slab Monte Carlo (no Blender)")
     parser.add_argument("--oblique", action="store_true",
                         help="only print the oblique-incidence factors R(mu0)/R(1) of the truth media (no Blender)")
-    parser.add_argument("--chart", metavar="CSV",
-                        help="only draw the speed-against-accuracy chart from a CSV this tool wrote (no Blender)")
+    parser.add_argument("--chart", metavar="CSV", nargs="+",
+                        help="only draw the speed-against-accuracy chart from one or more CSVs this tool wrote "
+                             "(no Blender)")
     parser.add_argument("--docs", action="store_true", help="with --chart: also copy it to docs/figures/accuracy_speed.png")
     args = parser.parse_args(argv)
     if args.oblique:
@@ -302,7 +310,7 @@ def main(argv=None):
     thin_options = [v for v in args.thin_parts.split(",") if v]
     oblique_options = [v for v in args.oblique_light.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
-        [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on", "slab")] + \
+        [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on", "slab", "auto")] + \
         [v for v in oblique_options if v not in ("off", "on")]
     if bad or not (scenes and media and models and thin_options and oblique_options):
         parser.error("unknown scene, medium, model, thin-parts or oblique-light option: " + (", ".join(bad) or "(none)"))
@@ -329,15 +337,21 @@ def main(argv=None):
                         for obj in [o for o in scene.objects if o.type == 'MESH']:
                             densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
-                    material = api.setup_material(first, settings=swiss_settings(medium, model, "slab" if thin == "slab" else thin == "on",
-                                                                                  oblique == "on"))
+                    material = api.setup_material(first, settings=swiss_settings(
+                        medium, model, thin if thin in ("slab", "auto") else thin == "on", oblique == "on"))
                     for obj in scene.objects:
                         if obj.type == 'MESH' and obj is not first:
                             obj.data.materials.append(material)
                     start = time.perf_counter()
                     api.bake_profiles(material)
-                    api.bake_prepass(samples=args.prepass_samples, write_cache_files=False)
+                    report = api.bake_prepass(samples=args.prepass_samples, write_cache_files=False)
                     prepass_s = time.perf_counter() - start
+                    # Auto Thin Parts: what each object got, and the errors predicted for the cheaper options
+                    chosen = {name: info["thin_option"][material.name] for name, info in report["objects"].items()
+                              if "thin_option" in info}
+                    if chosen:
+                        print("auto thin parts: " + "; ".join("{} {} (thin region {:.1%} of the area; predicted there: off {off:.3f}, thin parts {thin_parts:.3f})".format(
+                            name, c["option"], c["thin_share"], **c["predicted"]) for name, c in sorted(chosen.items())), flush=True)
                     start = time.perf_counter()
                     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)
                     render_s = time.perf_counter() - start
@@ -409,19 +423,21 @@ def chart_points(rows):
 
 def chart(csv_path, out_dir, docs=False):
     """Scene error against time per frame, per medium: one point per model and Thin Parts option,
-    filled for the thin regions, open for the thick ones (THIN_REGIONS, THICK_REGIONS)."""
+    filled for the thin regions, open for the thick ones (THIN_REGIONS, THICK_REGIONS). ``csv_path``:
+    one CSV or a list of them."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     rows = _read_csv(csv_path)
     if not rows or "render_s" not in rows[0]:
-        raise SystemExit("{}: no rows with render times (rerun bench_accuracy.py)".format(csv_path))
+        raise SystemExit("{}: no rows with render times (rerun bench_accuracy.py)".format(
+            csv_path if isinstance(csv_path, str) else ", ".join(csv_path)))
     points = chart_points(rows)
     fig, axes = plt.subplots(1, len(points), figsize=(4.2 * len(points), 3.6), squeeze=False)
     colours = {"QD": "C0", "BETTER_DIPOLE": "C1", "DIPOLE": "C2"}
     for ax, (medium, by_key) in zip(axes[0], points.items()):
         for (model, thin), (frame, thin_err, thick_err) in by_key.items():
-            marker = {"on": "o", "slab": "D"}.get(thin, "s")
+            marker = {"on": "o", "slab": "D", "auto": "*"}.get(thin, "s")
             ax.plot(frame, 100 * thin_err, marker, color=colours.get(model, "k"), ms=8,
                     label="{} Thin Parts {}".format(model.lower().replace("_", " "), thin))
             ax.plot(frame, 100 * thick_err, marker, color=colours.get(model, "k"), ms=8, mfc="none")

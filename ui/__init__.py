@@ -126,6 +126,9 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         row = layout.row()
         row.active = settings.thin_parts
         row.prop(settings, "slab_shapes")
+        row = layout.row()
+        row.active = settings.thin_parts
+        row.prop(settings, "thin_auto")
         layout.prop(settings, "oblique_light")
 
 

@@ -98,3 +98,42 @@ def test_a_thin_skin_plate_against_the_volumetric_truth(swiss_sss, thin_parts):
         assert np.all(np.abs(ratio - 1.0) <= 0.15), ratio
     else:
         assert clean > 0.17 and np.all(ratio[:2] < 0.85), (clean, ratio)
+
+
+def test_auto_thin_parts_chooses_per_object(swiss_sss):
+    """Auto Thin Parts on one material shared by the 3 mm plate and a 24 mm skin ball (thin for
+    skin's red by reach, 27 mm, but transmitting ~1e-3 of it: predicted within the tolerance as
+    thick): the plate gets Slab Shapes, the ball the semi-infinite gather, each recorded in the
+    report; each object's results are those of its option set by hand (the same gather); the
+    setting is part of the results' key."""
+    state = module("scene_state")
+    scene, plate, material, _truth = plate_scene(swiss_sss, "skin", "auto")
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.012, location=(0.0, 0.0, 0.3), segments=32, ring_count=16)
+    ball = bpy.context.active_object
+    ball.data.materials.append(material)
+    module("api").bake_profiles(material)
+
+    def results():
+        job = module("prepass").PrepassJob(bpy.context, samples=4, write_cache_files=False)
+        job.run()
+        return {item.obj.name: item for item in job.items}
+
+    auto = results()
+    chosen = {name: item.info["thin_option"][material.name] for name, item in auto.items()}
+    assert chosen[plate.name]["option"] == "slab_shapes" and chosen[plate.name]["thin_share"] > 0.9
+    assert chosen[ball.name]["option"] == "off" and chosen[ball.name]["thin_share"] > 0.5, chosen
+    assert np.isfinite(auto[ball.name].thickness).mean() > 0.9          # measured, thin by reach
+    module("api").configure(material, {"thin_auto": False})
+    slab_shapes = results()
+    module("api").configure(material, {"thin_parts": False})
+    thick = results()
+    for name, by_hand in ((plate.name, slab_shapes), (ball.name, thick)):
+        for component, values in auto[name].results.items():
+            assert np.array_equal(values, by_hand[name].results[component]), (name, component)
+    # the ball's option differs from the material's by hand (Thin Parts with Slab Shapes)
+    assert any(not np.array_equal(v, slab_shapes[ball.name].results[c]) for c, v in auto[ball.name].results.items())
+    module("api").configure(material, {"thin_parts": True, "thin_auto": True})
+    module("api").bake_prepass(samples=4, write_cache_files=False)
+    assert not state.results_not_current(bpy.context.scene)
+    module("api").configure(material, {"thin_auto": False})
+    assert plate.name in [name for name, _why in state.results_not_current(bpy.context.scene)]
