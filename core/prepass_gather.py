@@ -28,7 +28,8 @@ Slab Shapes (``slab_shapes``): the thin samples' light goes out with the slab's 
 instead of Rd's, per class of thickness (profiles.slab.slab_tables): a_i with the lit table from
 x_i, b_i with the far table from the point opposite, x_i - d_i n_i; a_i and b_i from the kernel
 weights of those two tables (``_shape_weights``), read at one sample per cell of half the
-thickness and shared in it (``_representatives``).
+thickness and shared in it (``_representatives``); classes with few samples take a neighbour's
+tables (``_grouped_classes``: each class costs two traversals per query).
 
 Exit shapes (``exit_shape``, Oblique Light): the node group multiplies each table's result by the
 table's exit shape at the view cosine, a reflection's (profiles.oblique.exit_shape,
@@ -79,6 +80,16 @@ SHAPE_ERROR_BOUND = 0.2
 # weight cannot be shared so: it collects the semi-infinite kernel's energy beyond the thickness,
 # which changes by e^(-sigma_tr dd) between two samples of one class.)
 SHAPE_CELL = 0.5
+# Each class costs two traversals per query in its reach, however few samples it holds (a long
+# table's reach is the whole object: the translucent head's 17 classes, most of them rims and
+# creases of a few hundred samples or fewer, cost 4x the Thin Parts gather). So a class with under
+# SHAPE_MIN_SHARE of the thin samples joins the nearest class that has that many, if it is at most
+# SHAPE_JOIN classes away (its samples then take that class's tables, a thickness off by at most
+# SHAPE_JOIN / SHAPE_CLASSES octaves); the others join their neighbours, SHAPE_SPAN classes at
+# most together, taking the most populous one's tables (_grouped_classes).
+SHAPE_MIN_SHARE = 0.05
+SHAPE_JOIN = 2
+SHAPE_SPAN = 4
 SHAPE_POOL = 2.0
 SHAPE_NORMAL_BIN = 0.1
 SHAPE_THICKNESS_BINS = 8
@@ -99,6 +110,30 @@ def _side_factors(f_R, f_T, total, own, far, expected, lattice):
     # leaves on the sample's own side: the light the slab does not absorb still comes out.
     kept = np.where(lit, np.maximum(f_T * total - b * far, 0.0) / np.where(lit, total, 1.0), 0.0)
     return (f_R + kept) * pm.energy_scale(own, total, lattice), b
+
+
+def _grouped_classes(number):
+    """Each sample's class ``number`` replaced by its group's: the class whose tables its samples
+    take (SHAPE_MIN_SHARE ff.)."""
+    classes, counts = np.unique(number, return_counts=True)
+    big = classes[counts >= SHAPE_MIN_SHARE * len(number)]
+    to = {}
+    for k in classes:
+        if len(big):
+            nearest = big[np.argmin(np.abs(big - k))]
+            if abs(nearest - k) <= SHAPE_JOIN:
+                to[k] = nearest
+    rest = [(k, c) for k, c in zip(classes, counts) if k not in to]
+    while rest:                      # the others in runs of neighbours, SHAPE_SPAN classes at most
+        run = [rest.pop(0)]
+        while rest and rest[0][0] - run[0][0] < SHAPE_SPAN and all(
+                not run[0][0] < b < rest[0][0] for b in big):
+            run.append(rest.pop(0))
+        head = max(run, key=lambda kc: kc[1])[0]
+        for k, _count in run:
+            to[k] = head
+    lookup = np.array([to[k] for k in classes], np.int64)
+    return lookup[np.searchsorted(classes, number)]
 
 
 class ComponentGather:
@@ -454,6 +489,7 @@ class ComponentGather:
         sigma_t = max(float(np.max(np.add(self.medium(k)[0], self.medium(k)[1]))) for k in keys)
         floor = 0.25 / max(sigma_t, 1e-300)
         number = np.floor(np.log2(np.maximum(self.thickness[rows], floor)) * SHAPE_CLASSES).astype(np.int64)
+        own_class, number = number, _grouped_classes(number)
         tables, outputs = {}, []
         for key in keys:
             content = self._shape_content(key)          # once per table, not per class
@@ -468,7 +504,8 @@ class ComponentGather:
         queried = 0
         for k in np.unique(number):
             here = rows[number == k]
-            first, share = self._representatives(here, 2.0 ** (k / SHAPE_CLASSES))
+            # cells sized by each sample's own class (a joined class keeps its cells)
+            first, share = self._representatives(here, 2.0 ** (own_class[number == k] / SHAPE_CLASSES))
             ask = here[first]
             queried += len(ask)
             lit = [o for o, (_key, kk, name) in enumerate(outputs) if kk == k and name == "lit"]
@@ -495,15 +532,15 @@ class ComponentGather:
     def _representatives(self, rows, thickness):
         """(first, share): ``rows[first]`` are the samples whose shape weights are gathered and
         ``rows[first[share[j]]]`` the one whose weights sample ``rows[j]`` takes: one per cell of
-        SHAPE_CELL x ``thickness`` (the class's lower edge), facing (the normal's dominant axis and
+        SHAPE_CELL x ``thickness`` (the class's lower edge; one per sample, or one for all), facing (the normal's dominant axis and
         its sign), normal bin and thickness bin, the cell's sample nearest its centroid; samples coarser than the cell / SHAPE_POOL
         are their own."""
-        cell = SHAPE_CELL * thickness
+        cell = SHAPE_CELL * np.broadcast_to(np.asarray(thickness, np.float64), (len(rows),))
         positions, normals = self.positions[rows], self.normals[rows]
         axis = np.argmax(np.abs(normals), axis=1)
         facing = 2 * axis + (normals[np.arange(len(rows)), axis] < 0)
         coarse = np.sqrt(self.areas[rows]) * SHAPE_POOL > cell
-        keys = np.column_stack([np.floor(positions / cell).astype(np.int64), facing,
+        keys = np.column_stack([np.floor(positions / cell[:, None]).astype(np.int64), facing,
                                 np.floor(normals / SHAPE_NORMAL_BIN).astype(np.int64),
                                 np.floor(np.log2(np.maximum(self.thickness[rows], 1e-30)) *
                                          SHAPE_THICKNESS_BINS).astype(np.int64),

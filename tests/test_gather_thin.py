@@ -359,3 +359,31 @@ def test_a_thin_parts_transmitted_light_leaves_without_the_reflections_exit_shap
     assert np.all(results[0] > 0)
     expected = results[0] if lit == "front" else results[0] / (coefficients[0] + 0.5 * coefficients[1])
     assert np.allclose(results[1], expected, rtol=1e-6, atol=1e-12), (results, expected)
+
+
+def test_small_thickness_classes_join_their_neighbours():
+    """Slab Shapes' classes: one with at least SHAPE_MIN_SHARE of the thin samples keeps its own
+    tables; a smaller one takes those of the nearest such class within SHAPE_JOIN classes, the
+    rest go in runs of neighbours of at most SHAPE_SPAN classes (the most populous one's tables);
+    every group's class is one of its own, and the grouping never mixes two big classes."""
+    from core.prepass_gather import SHAPE_JOIN, SHAPE_MIN_SHARE, SHAPE_SPAN, _grouped_classes
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        classes = np.sort(rng.choice(np.arange(-10, 30), size=rng.integers(1, 20), replace=False))
+        counts = rng.integers(1, 300, size=classes.size) ** rng.integers(1, 3)      # some classes far above the rest
+        number = rng.permutation(np.repeat(classes, counts))
+        group = _grouped_classes(number)
+        big = set(classes[counts >= SHAPE_MIN_SHARE * counts.sum()])
+        for k in classes:
+            g = set(group[number == k])
+            assert len(g) == 1, g            # a class is never split
+            g = g.pop()
+            if k in big:
+                assert g == k
+            elif any(abs(b - k) <= SHAPE_JOIN for b in big):       # joins the nearest big class
+                assert g in big and abs(g - k) == min(abs(b - k) for b in big)
+            else:                                                   # a run of small neighbours
+                members = classes[[group[number == c][0] == g for c in classes]]
+                assert g not in big and g in members
+                assert members.max() - members.min() < SHAPE_SPAN
+                assert not any(members.min() < b < members.max() for b in big)
