@@ -25,6 +25,7 @@ scale the material's own semi-infinite table, so the model a layer chose still s
 thick-part answer. For speed the ratios are tabulated per channel on a grid of optical
 thickness and interpolated (log-linear), since one prepass asks for them at every sample.
 """
+import functools
 import math
 
 import numpy as np
@@ -44,7 +45,7 @@ SPREAD = 0.5            # the far face's peak opposite the entry averaged over m
 def _totals_optical(alpha, s, zb, tau, pairs=PAIRS, nodes=DEPTH_NODES):
     """(R, T) per unit power entering, optical units (sigma_t' = 1), for arrays alpha/s/zb (C,)
     against tau (K,): (K, C) each. tau = inf: the semi-infinite extended-source dipole."""
-    x, w = np.polynomial.legendre.leggauss(nodes)
+    x, w = _legendre(nodes)
     tau = np.asarray(tau, np.float64).reshape(-1, 1, 1)               # (K, 1, 1)
     finite = np.isfinite(tau)
     d = np.where(finite, tau, 0.0)
@@ -91,6 +92,16 @@ def slab_totals(sigma_a, sigma_s_prime, eta, thickness):
     for c in range(stp.shape[0]):
         R[:, c], T[:, c] = (v[:, 0] for v in _totals_optical(alpha[c:c + 1], s[c:c + 1], zb[c:c + 1], tau[:, c]))
     return R.reshape(d.shape + stp.shape), T.reshape(d.shape + stp.shape)
+
+
+@functools.lru_cache(maxsize=8)
+def _legendre(nodes):
+    """Gauss-Legendre nodes and weights on [-1, 1] (read-only): computed once per count (an
+    eigenvalue problem: half the time of a radial shape when made at every call)."""
+    x, w = np.polynomial.legendre.leggauss(int(nodes))
+    x.flags.writeable = False
+    w.flags.writeable = False
+    return x, w
 
 
 def _thickness(thickness):
@@ -149,7 +160,7 @@ def _single_optical(albedo, g, tau, nodes=64):
     """(R_s, T_s) of single scattering in a slab of optical thickness tau (K,), normal incidence,
     index-matched, Henyey-Greenstein g: 2 pi albedo ∫0^1 p(-+mu) I(mu) dmu with
     I_R = mu/(1+mu) (1 - e^{-tau (1+mu)/mu}) and I_T = mu (e^{-tau} - e^{-tau/mu}) / (1 - mu)."""
-    x, w = np.polynomial.legendre.leggauss(nodes)
+    x, w = _legendre(nodes)
     mu = 0.5 * (x + 1.0)
     w = 0.5 * w
     tau = np.asarray(tau, np.float64).reshape(-1, 1)
@@ -206,7 +217,7 @@ def _radial_optical(alpha, s, zb, tau, r, pairs=PAIRS, nodes=DEPTH_NODES):
     A point source at signed height z above a face hands it z (1 + s rho) e^{-s rho} / (4 pi rho^3)
     (rho = sqrt(r^2 + z^2)) per unit power: the dipole's flux of Jensen et al. 2001, which
     integrates to the totals of _totals_optical. tau = inf: the semi-infinite pair (T = 0)."""
-    x, w = np.polynomial.legendre.leggauss(nodes)
+    x, w = _legendre(nodes)
     finite = math.isfinite(tau)
     d = tau if finite else 0.0
     umax = -math.expm1(-d) if finite else 1.0

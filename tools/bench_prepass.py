@@ -6,7 +6,7 @@ Phases per run: sampling (temporary mesh from the evaluated object, refinement, 
 the Cycles bake of the irradiance, the gather (energy cap + outputs) and writing the results (with
 the OpenEXR cache). Prints a table and one JSON line (the last line of the output).
 
---thin-parts off,on,slab runs the prepass with each Thin Parts option in turn within every repeat
+--thin-parts off,on,slab,auto runs the prepass with each Thin Parts option in turn within every repeat
 (the ratios between options come from neighbouring runs of one machine) and prints the median per
 option and its ratio to the first; --render-samples SPP renders the frame after each prepass (Cycles
 F12 at that many samples per pixel, nothing written) so that the figure is the time per frame,
@@ -29,7 +29,7 @@ Writes out/bench/prepass.csv and out/bench/prepass.png (--docs also copies the P
 docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
-                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts off,on,slab]
+                                     [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts off,on,slab,auto]
                                      [--render-samples SPP]
                                      [--oblique-light on|off]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
@@ -144,7 +144,9 @@ def single(args):
         for run in range(args.repeat):
             for option in options_list:
                 if option is not None:      # a prepass setting: the profile tables stay as baked
-                    api.configure(material, {"thin_parts": option != "off", "slab_shapes": option == "slab"})
+                    # auto: Auto Thin Parts (per object, at most Slab Shapes); the others set by hand
+                    api.configure(material, {"thin_parts": option != "off", "slab_shapes": option in ("slab", "auto"),
+                                             "thin_auto": option == "auto"})
                 start = time.perf_counter()
                 report = prepass.bake_prepass(objects=[head], **options)
                 wall = time.perf_counter() - start
@@ -372,7 +374,8 @@ def main(argv=None):
                     help="the material's Oblique Light setting (default: the preset's)")
     ap.add_argument("--thin-parts", default=None,
                     help="the material's Thin Parts setting, or several comma-separated, run one after the "
-                         "other in each repeat: off, on, slab (on, with Slab Shapes); default: the preset's")
+                         "other in each repeat: off, on, slab (on, with Slab Shapes), auto (Auto Thin Parts); "
+                         "default: the preset's")
     ap.add_argument("--render-samples", type=int, default=None,
                     help="after each prepass, render the frame (F12, nothing written) at this many samples "
                          "per pixel and report the time per frame (prepass + render)")
@@ -386,8 +389,8 @@ def main(argv=None):
     ap.add_argument("--ref-samples", type=int, default=16, help="sweep: the reference's bake samples")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "bench"))
     args = ap.parse_args(argv)
-    if args.thin_parts and not set(args.thin_parts.split(",")) <= {"off", "on", "slab"}:
-        ap.error("--thin-parts: a comma-separated list of off, on, slab (got {!r})".format(args.thin_parts))
+    if args.thin_parts and not set(args.thin_parts.split(",")) <= {"off", "on", "slab", "auto"}:
+        ap.error("--thin-parts: a comma-separated list of off, on, slab, auto (got {!r})".format(args.thin_parts))
     if args.render_samples is not None and args.render_samples < 1:
         ap.error("--render-samples must be >= 1")
     if args.chart or args.docs:

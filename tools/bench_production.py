@@ -15,7 +15,7 @@ the process's peak resident memory. Prints a table and one JSON line; writes out
 to docs/figures/production/character.png.
 
 Usage: bench_production.py [--heads 6] [--teeth 20] [--samples 16] [--resolution 1920x1080]
-                           [--oblique-light on|off] [--slab-shapes on|off] [--render WIDTH] [--docs]
+                           [--oblique-light on|off] [--slab-shapes on|off] [--thin-auto on|off] [--render WIDTH] [--docs]
                            [--out DIR]
 """
 import argparse
@@ -159,6 +159,8 @@ def main(argv=None):
                         help="the materials' Oblique Light (default: as the presets, on)")
     parser.add_argument("--slab-shapes", choices=("on", "off"), default=None,
                         help="the materials' Slab Shapes (default: as the presets, on)")
+    parser.add_argument("--thin-auto", choices=("on", "off"), default=None,
+                        help="the materials' Auto Thin Parts (default: as the presets, on)")
     parser.add_argument("--render", type=int, default=0, metavar="WIDTH",
                         help="after the prepass, render the character this wide (16 samples) to production.png")
     parser.add_argument("--docs", action="store_true", help="also copy production.png to docs/figures/production/")
@@ -171,7 +173,7 @@ def main(argv=None):
     enabled = demo.enable_extension(bpy)
     try:
         api = importlib.import_module(enabled.package + ".swiss_sss_addon.api")
-        options = {key: getattr(args, key) == "on" for key in ("oblique_light", "slab_shapes")
+        options = {key: getattr(args, key) == "on" for key in ("oblique_light", "slab_shapes", "thin_auto")
                    if getattr(args, key) is not None}
         scene, faces, make_real = build(bpy, api, args.heads, args.teeth, width, height, options)
         before = peak_rss_mb()
@@ -187,6 +189,10 @@ def main(argv=None):
                "commit_s": round(report.get("commit_s", 0.0), 2),
                **{"step_{}_s".format(step): round(spent, 2) for step, spent in report.get("steps_s", {}).items()},
                "peak_rss_mb_before": round(before), "peak_rss_mb": round(peak_rss_mb())}
+        # Auto Thin Parts: how many object-material pairs got each option
+        chosen = [c["option"] for info in objects.values() for c in info.get("thin_option", {}).values()]
+        if chosen:
+            row["thin_options"] = " ".join("{}:{}".format(o, chosen.count(o)) for o in sorted(set(chosen)))
         if args.render:
             picture = os.path.join(args.out, "production.png")
             os.makedirs(args.out, exist_ok=True)
