@@ -56,6 +56,17 @@ def eta_value(eta):
     return e
 
 
+def auto_tolerance_value(tolerance):
+    """An auto choice's tolerance (profiles.auto): a finite number > 0."""
+    try:
+        t = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
+    if not math.isfinite(t) or t <= 0:
+        raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
+    return t
+
+
 def g_array(g):
     try:
         arr = np.asarray(g, dtype=np.float64)

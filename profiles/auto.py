@@ -59,12 +59,7 @@ def choose_model(sigma_a, sigma_s_prime, eta, tolerance=0.10):
     """(model, near_source, predicted worst-channel error): the cheapest choice predicted within
     ``tolerance``; when none is (low albedo, eta far from the measured range), the most accurate.
     """
-    try:
-        tolerance = float(tolerance)
-    except (TypeError, ValueError):
-        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
-    if not np.isfinite(tolerance) or tolerance <= 0:
-        raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
+    tolerance = V.auto_tolerance_value(tolerance)
     best = None
     for _, model, near in CHOICES:
         err = float(np.max(predicted_error(model, sigma_a, sigma_s_prime, eta, near_source=near)))
@@ -91,12 +86,7 @@ def choose_thin_option(media, thickness, areas, tolerance=0.10, slab_shapes=True
     neither is, or Thin Parts where ``slab_shapes`` is False (the most the material allows). Thin
     share: the largest share of the object's area that a table's thin region covers."""
     from . import slab          # loaded where used (profiles' __init__ leaves slab out)
-    try:
-        tolerance = float(tolerance)
-    except (TypeError, ValueError):
-        raise ValueError(f"tolerance: expected a number, got {tolerance!r}") from None
-    if not np.isfinite(tolerance) or tolerance <= 0:
-        raise ValueError(f"tolerance: must be a positive number (got {tolerance!r})")
+    tolerance = V.auto_tolerance_value(tolerance)
     errors, share = {"off": 0.0, "thin_parts": 0.0}, 0.0
     for medium in media:
         predicted, thin_share = slab.thin_option_errors(medium[0], medium[1], medium[2], thickness, areas)
