@@ -80,11 +80,17 @@ THIN_OPTIONS = (("off", False, False), ("thin_parts", True, False), ("slab_shape
 def choose_thin_option(media, thickness, areas, tolerance=0.10, slab_shapes=True):
     """(option, {option: predicted error}, thin share): for the samples of one object's material
     (their ``thickness``, np.inf where no far side is within reach, and ``areas``) and the
-    material's diffusion media (``media``: (sigma_a, sigma_s', eta) per table), the cheapest of
-    THIN_OPTIONS whose predicted error (profiles.slab.thin_option_errors: the RMS over the object's
-    thin region, the worst channel of the worst table) is within ``tolerance``; Slab Shapes where
-    neither is, or Thin Parts where ``slab_shapes`` is False (the most the material allows). Thin
-    share: the largest share of the object's area that a table's thin region covers."""
+    material's diffusion media (``media``: (sigma_a, sigma_s', eta) per table): "off" where its
+    predicted error (profiles.slab.thin_option_errors: the RMS over the object's thin region, the
+    worst channel of the worst table) is within ``tolerance``, else the most the material allows:
+    Slab Shapes, or Thin Parts where ``slab_shapes`` is False. Thin share: the largest share of the
+    object's area that a table's thin region covers.
+
+    Thin Parts without Slab Shapes is not chosen in between, though its error is predicted (and
+    returned): the prediction is a flat slab's, and on the curved thin parts where it was under the
+    tolerance (a cylinder, a bowl, a sphere: 0.02-0.04) the truth scenes measured 1-3 points of
+    relative RMSE more than with Slab Shapes (docs/accuracy.md §7); "off" where predicted within
+    the tolerance measured the same or better."""
     from . import slab          # loaded where used (profiles' __init__ leaves slab out)
     tolerance = V.auto_tolerance_value(tolerance)
     errors, share = {"off": 0.0, "thin_parts": 0.0}, 0.0
@@ -93,8 +99,6 @@ def choose_thin_option(media, thickness, areas, tolerance=0.10, slab_shapes=True
         share = max(share, float(np.max(thin_share)))
         for name, e in predicted.items():
             errors[name] = max(errors[name], float(np.max(e)))
-    allowed = [o for o in THIN_OPTIONS if slab_shapes or not o[2]]
-    for option, _, _ in allowed[:-1]:
-        if errors[option] <= tolerance:
-            return option, errors, share
-    return allowed[-1][0], errors, share
+    if errors["off"] <= tolerance:
+        return "off", errors, share
+    return ("slab_shapes" if slab_shapes else "thin_parts"), errors, share

@@ -119,7 +119,7 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         name="Auto Tolerance", min=1e-3, max=1.0, default=plain_settings.DEFAULTS["auto_tolerance"], subtype='FACTOR',
         update=_changed, description="Largest predicted profile shape error (against Monte Carlo) "
                                      "that the Auto model accepts for its cheapest model, and the largest "
-                                     "predicted thickness error Auto Thin Parts accepts for its cheapest option")
+                                     "predicted thin-region error at which Auto Thin Parts gathers an object as thick")
     near_source: BoolProperty(
         name="Near-Source Correction", default=plain_settings.DEFAULTS["near_source"], update=_changed,
         description="For quantized diffusion on the basic layer with single scattering: apply photon beam "
@@ -139,9 +139,9 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
                     "a slower prepass where much of an object is thin (docs/accuracy.md)")
     thin_auto: BoolProperty(
         name="Auto Thin Parts", default=plain_settings.DEFAULTS["thin_auto"], update=_changed,
-        description="With Thin Parts: per object, the cheapest of no Thin Parts, Thin Parts and Slab Shapes "
-                    "(never more than these two boxes allow) whose predicted error on the object's geometry "
-                    "is within Auto Tolerance; the choice is in the prepass's report (docs/accuracy.md)")
+        description="With Thin Parts: per object, no Thin Parts where its predicted error on the object's thin "
+                    "region is within Auto Tolerance (a thick object skips the thin gathers), else what these "
+                    "two boxes set; the choice is in the prepass's report (docs/accuracy.md)")
     oblique_light: BoolProperty(
         name="Oblique Light", default=plain_settings.DEFAULTS["oblique_light"], update=_changed,
         description="Bake the incident light's mean angle too (a second, quarter-sample bake) and raise each "

@@ -7,8 +7,9 @@ profiles.slab.thin_option_errors).
   Parts without Slab Shapes (the slab's totals with the semi-infinite radial shape) from its radial
   tallies, both relative to the semi-infinite reflectance.
 * The choice on an object: thick everywhere -> off; a thin plate -> Slab Shapes (Thin Parts where
-  the material has Slab Shapes off); the error is the thin region's, however small that region is
-  against the rest (an ear on a head); a larger tolerance never picks a dearer option.
+  the material has Slab Shapes off), also where Thin Parts alone is predicted within the
+  tolerance; the error is the thin region's, however small that region is against the rest (an
+  ear on a head); a larger tolerance never picks a dearer option.
 * Bad input names the field.
 """
 import numpy as np
@@ -95,6 +96,17 @@ def test_a_larger_tolerance_never_picks_a_dearer_option():
     picks = [order.index(auto.choose_thin_option([medium(0.99)], thickness, np.ones(200), tolerance)[0])
              for tolerance in (0.01, 0.05, 0.1, 0.2, 0.4, 0.8, 1.0)]
     assert picks == sorted(picks, reverse=True) and picks[-1] < picks[0]
+
+
+def test_thin_parts_alone_is_not_chosen_in_between():
+    """Where the semi-infinite gather is predicted outside the tolerance and Thin Parts alone
+    within it (a part 8 mean free paths thick: 0.25 and 0.06), Auto still takes the most the
+    material allows (the flat-slab prediction of Thin Parts alone measured optimistic on curved
+    parts, docs/accuracy.md §7)."""
+    thickness = np.full(10, 8.0)
+    option, errors, _share = auto.choose_thin_option([medium(0.99)], thickness, np.ones(10), 0.1)
+    assert errors["off"] > 0.1 >= errors["thin_parts"] and option == "slab_shapes"
+    assert auto.choose_thin_option([medium(0.99)], thickness, np.ones(10), 0.1, slab_shapes=False)[0] == "thin_parts"
 
 
 @pytest.mark.parametrize("call, field", [
