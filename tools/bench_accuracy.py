@@ -114,6 +114,31 @@ def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
             "sss2": {"enabled": False}, "sss3": {"enabled": False}}
 
 
+#: The light paths of the S(wi)SS renders. The truth's scene settings (gen_truth_scenes.settings) have
+#: no diffuse bounces, right for a medium without surfaces, whose light goes from one part to another
+#: as volume bounces; an S(wi)SS object's light gets there as the diffuse bounces of the prepass's
+#: bake (its stand-ins) instead, so the S(wi)SS side needs them: with none, the light one part sends
+#: onto another (a concave bowl's walls, an ear and the head's side) was missing from every
+#: comparison. 16 (Blender's default is 4) so that a high-albedo cavity's series is summed
+#: (0.45⁵ ≈ 2 % of it is left after Blender's four).
+SWISS_BOUNCES = 16
+
+
+def swiss_scene(bpy, kind, medium, meta, bounces=SWISS_BOUNCES):
+    """The truth scene ``kind`` built again for an S(wi)SS render of ``medium``: the same geometry,
+    lights, camera, size and samples (gen_truth_scenes.geometry_scene), with ``bounces`` diffuse
+    (and total) bounces for the prepass's bake and the render, and plain renders off (the results
+    are made just before the render)."""
+    sigma_s, sigma_a, g = truth.MEDIA[medium]
+    scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
+    cycles = scene.cycles
+    cycles.max_bounces = max(bounces, 1)
+    cycles.diffuse_bounces = bounces
+    cycles.glossy_bounces = cycles.transmission_bounces = min(bounces, 4)
+    scene.swiss_sss.plain_renders = 'OFF'
+    return scene
+
+
 def densify(bpy, obj, edge):
     """Apply the object's modifiers and split every edge longer than ``edge`` (world units) until
     none is: the same surface (flat pieces stay flat), with vertices close enough that the results
@@ -257,6 +282,9 @@ def main(argv=None):
                         help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes), auto "
                              "(Auto Thin Parts) or several (off,on,slab,auto)")
     parser.add_argument("--prepass-samples", type=int, default=16)
+    parser.add_argument("--bounces", type=int, default=SWISS_BOUNCES,
+                        help="diffuse bounces of the S(wi)SS side's bake and render (the light between parts; "
+                             "0: none, as every figure before this option)")
     parser.add_argument("--edge", type=float, default=1.0,
                         help="split the scenes' meshes until no edge is longer than this, in mm (0: as stored)")
     parser.add_argument("--truth", default=os.path.join(ROOT, "tests", "data", "truth"))
@@ -327,9 +355,7 @@ def main(argv=None):
                     parser.error("no stored truth {} (tools/gen_truth_scenes.py writes it)".format(path))
                 meta, mean, diff, alpha, labels = load_truth(path)
                 for model, thin, oblique in ((m, t, o) for m in models for t in thin_options for o in oblique_options):
-                    sigma_s, sigma_a, g = truth.MEDIA[medium]
-                    scene = truth.geometry_scene(bpy, kind, sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
-                    scene.swiss_sss.plain_renders = 'OFF'      # the results made just before the render
+                    scene = swiss_scene(bpy, kind, medium, meta, args.bounces)
                     for obj in [o for o in scene.objects if o.type == 'MESH']:
                         obj.data.materials.clear()
                     # the head is remeshed at HEAD_VOXEL already: its edges are not split again

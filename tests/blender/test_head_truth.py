@@ -4,7 +4,7 @@ Thin Parts, Slab Shapes and Oblique Light on, the last with its exit shapes) —
 truth's own noise taken out, over the head / on the thin parts (the ears) / on the face: skin
 <= 16 / 17 / 10 %, marble <= 15 % everywhere, the translucent medium <= 25 / 30 / 15 % — and every
 channel's mean over the head within 15 % of the truth's. The scene is rebuilt as
-tools/bench_accuracy.py does (the remeshed head as it is).
+tools/bench_accuracy.py does (the remeshed head as it is, diffuse bounces for the prepass's bake).
 """
 import os
 
@@ -25,11 +25,9 @@ TARGETS = {"skin": {"whole": 0.16, "ears": 0.17, "face": 0.10},
 
 @pytest.mark.parametrize("medium", ["skin", "marble", "translucent"])
 def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medium):
-    sigma_s, sigma_a, g = truth.MEDIA[medium]
     meta, mean, diff, alpha, labels = bench.load_truth(os.path.join(ROOT, "tests", "data", "truth",
                                                                     "head_{}.npz".format(medium)))
-    scene = truth.geometry_scene(bpy, "head", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
-    scene.swiss_sss.plain_renders = 'OFF'
+    scene = bench.swiss_scene(bpy, "head", medium, meta)
     head = scene.objects["Head"]
     head.data.materials.clear()
     settings = bench.swiss_settings(medium, "QD")

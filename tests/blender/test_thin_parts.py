@@ -8,7 +8,8 @@ through the light entering its far side, measured against the stored volumetric 
   the issue's target for skin on thin parts (relative RMSE <= 17 %, the truth's own noise taken
   out) and in every channel within 15 % of the truth's mean; with the setting off it is not
   (the light that crosses the plate is missing: too dark).
-The scene is rebuilt as tools/bench_accuracy.py does (its meshes split to 1 mm edges).
+The scene is rebuilt as tools/bench_accuracy.py does (its meshes split to 1 mm edges, its light
+paths with diffuse bounces for the prepass's bake).
 """
 import os
 
@@ -26,10 +27,8 @@ DATA = os.path.join(ROOT, "tests", "data", "truth")
 
 
 def plate_scene(swiss_sss, medium, thin_parts):
-    sigma_s, sigma_a, g = truth.MEDIA[medium]
     meta, mean, diff, alpha, _labels = bench.load_truth(os.path.join(DATA, "plate_{}.npz".format(medium)))
-    scene = truth.geometry_scene(bpy, "plate", sigma_s[0], sigma_a[0], g, meta["size"], meta["samples"])
-    scene.swiss_sss.plain_renders = 'OFF'
+    scene = bench.swiss_scene(bpy, "plate", medium, meta)
     plate = next(o for o in scene.objects if o.type == 'MESH')
     bench.densify(bpy, plate, 1e-3)
     plate.data.materials.clear()
