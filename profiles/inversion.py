@@ -28,10 +28,14 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
         total = Q.qd_continuous_total(alpha, eta)   # the QD bins keep this energy exactly (models._qd_terms)
         if near_source:
             # artist input has g = 0: the correction measured for isotropic media
-            at = NSF.ISOTROPIC[V.near_source_flag("qd", near_source)]
+            fit = V.near_source_flag("qd", near_source)
+            at = NSF.ISOTROPIC[fit]
             total = total - (np.array([NS.removed_total(float(a), eta, 1e-3, *at(a, eta))
                                        for a in np.ravel(alpha)]).reshape(np.shape(alpha)) if exact
                              else NS.removed_total_interpolated(alpha, eta, params=at))
+            if fit == "total":      # the fit's factor on the corrected multiple scattering
+                total = total * np.array([NSF.energy(float(a), eta, 0.0, fit)
+                                          for a in np.ravel(alpha)]).reshape(np.shape(alpha))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:

@@ -13,6 +13,7 @@ Shapes: ``r`` of shape S against coefficients of shape C gives S + C (e.g. (N,) 
 Every model obeys similarity scaling Rd(r; k sigma) = k^2 Rd(k r; sigma); the QD bins are built in
 optical units (sigma_t' = 1) and scaled, so they depend only on (alpha', eta, tolerance).
 """
+import functools
 import math
 
 import numpy as np
@@ -21,7 +22,8 @@ from . import _validate as V
 from . import near_source as NS
 from . import near_source_fit as NSF
 from .fresnel import boundary_constants, jensen_A
-from .qd import _qd_setup, qd_cumulative_table, qd_rd_table
+from .qd import _qd_setup, qd_continuous_total, qd_cumulative_table, qd_rd_table
+from .single import single_total
 
 FOUR_PI = 4.0 * math.pi
 
@@ -182,10 +184,37 @@ def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="sh
     return out
 
 
+def near_source_energy(alpha, eta, g=0.0, fit="shape", tolerance=1e-3):
+    """(C,) the factor on each channel's corrected multiple scattering (near_source_fit.energy: 1 for
+    the "shape" fit; for "total", diffusion's total brought to the Monte Carlo's where it is short),
+    never more than energy conservation allows (_energy_cap)."""
+    alpha = np.ravel(alpha)
+    if fit != "total":
+        return np.ones(alpha.size)
+    g = np.broadcast_to(V.g_array(g), alpha.shape)
+    out = np.ones(alpha.size)
+    for c, (a, gc) in enumerate(zip(alpha, g)):
+        f = NSF.energy(a, eta, gc, fit)
+        out[c] = min(f, _energy_cap(float(a), float(eta), float(gc), float(tolerance))) if f > 1.0 else f
+    return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _energy_cap(alpha, eta, g, tolerance):
+    """The largest factor on the corrected multiple scattering that keeps the medium's whole
+    reflectance (with single scattering) at most 1: a medium without absorption sends back all the
+    light entering it, and the factor, measured at alpha' <= 0.999, must not make more of it."""
+    multiple = float(qd_continuous_total(alpha, eta)) - NS.removed_total(alpha, eta, tolerance,
+                                                                        *NSF.params(alpha, eta, g, "total"))
+    single = float(np.ravel(single_total(1.0 - alpha, alpha / (1.0 - g) if g < 1.0 else alpha, g, eta))[0])
+    return (1.0 - single) / multiple if multiple > 0 else 1.0
+
+
 def _qd_corrected(values, stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="shape"):
+    energy = near_source_energy(alpha, eta, g, fit, tolerance)
     if cumulative:
-        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance, g, fit), 0.0)
-    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance, g, fit))
+        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance, g, fit), 0.0) * energy
+    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance, g, fit)) * energy
 
 
 def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0.0):
@@ -226,6 +255,7 @@ def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0
         fit = V.near_source_flag("qd", near_source)
         total = total - np.array([NS.removed_total(float(a), eta, tolerance, *sw)
                                   for a, sw in zip(alpha, near_source_params(alpha, eta, g, fit))])
+        total = np.maximum(total, 0.0) * near_source_energy(alpha, eta, g, fit, tolerance)
     return np.maximum(total, 0.0).reshape(stp.shape)
 
 

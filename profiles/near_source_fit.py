@@ -35,7 +35,7 @@ GS = (0.0, 0.5, 0.8, 0.9)
 # LOG2_SCALE[fit][g], WEIGHT[fit][g][eta][alpha'] (printed by tools/gen_near_source_fit.py)
 LOG2_SCALE = {
     'shape': (-0.3333, 0.0, -0.6667, -1.3333),
-    'total': (-2.3333, 0.3333, 0.0, -0.3333),
+    'total': (-2.3333, 0.0, -0.6667, -1.3333),
 }
 WEIGHT = {
     'shape': (
@@ -54,19 +54,34 @@ WEIGHT = {
     ),
     'total': (
         ((0.63, 0.58, 0.52, 0.5, 0.51, 0.49),
-         (0.64, 0.52, 0.41, 0.32, 0.3, 0.29),
-         (0.61, 0.49, 0.37, 0.23, 0.16, 0.16)),
-        ((1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-         (0.87, 0.91, 0.98, 1.0, 1.0, 1.0),
-         (0.69, 0.78, 0.94, 1.0, 1.0, 0.89)),
-        ((0.67, 0.83, 0.8, 0.87, 0.87, 0.88),
-         (0.11, 0.49, 0.73, 0.85, 0.92, 0.92),
-         (0.0, 0.46, 0.72, 0.89, 0.92, 0.87)),
-        ((0.0, 0.31, 0.54, 0.66, 0.7, 0.71),
-         (0.0, 0.29, 0.56, 0.71, 0.79, 0.78),
-         (0.0, 0.25, 0.61, 0.75, 0.81, 0.86)),
+         (0.64, 0.52, 0.41, 0.32, 0.34, 0.29),
+         (0.61, 0.49, 0.37, 0.4, 0.16, 0.16)),
+        ((1.0, 0.99, 0.92, 0.92, 0.97, 0.97),
+         (0.71, 0.77, 0.92, 0.95, 0.9, 0.85),
+         (0.56, 0.61, 0.88, 0.96, 0.91, 0.73)),
+        ((0.56, 0.6, 0.65, 0.69, 0.74, 0.72),
+         (0.14, 0.54, 0.75, 0.82, 0.73, 0.73),
+         (0.0, 0.42, 0.72, 0.91, 0.76, 0.69)),
+        ((0.24, 0.43, 0.54, 0.62, 0.61, 0.61),
+         (0.0, 0.4, 0.71, 0.74, 0.69, 0.65),
+         (0.0, 0.31, 0.71, 0.82, 0.74, 0.72)),
     ),
 }
+# ENERGY[g][eta][alpha']: the "total" fit's factor on the corrected multiple scattering (energy())
+ENERGY = (
+    ((1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+     (1.0, 1.0, 1.0, 1.0, 1.0088, 1.0),
+     (1.0, 1.0, 1.0, 1.0766, 1.0, 1.0)),
+    ((1.2631, 1.1739, 1.0898, 1.0333, 1.0155, 1.0136),
+     (1.0466, 1.0615, 1.0964, 1.0818, 1.0351, 1.0234),
+     (1.0, 1.0, 1.086, 1.1138, 1.0469, 1.0218)),
+    ((1.5261, 1.32, 1.2116, 1.1283, 1.0893, 1.0794),
+     (1.0692, 1.1541, 1.2057, 1.178, 1.09, 1.0779),
+     (1.0, 1.0614, 1.1822, 1.2229, 1.1115, 1.0868)),
+    ((1.5283, 1.3684, 1.2827, 1.212, 1.1509, 1.1458),
+     (1.0796, 1.1866, 1.3333, 1.284, 1.1907, 1.1717),
+     (1.0, 1.0813, 1.311, 1.3517, 1.2396, 1.2093)),
+)
 
 _X = -np.log10(1.0 - np.array(ALBEDOS))            # increasing
 
@@ -85,22 +100,51 @@ def params(alpha_prime, eta, g=0.0, fit="shape"):
     return _params(float(alpha_prime), float(eta), float(g), fit)
 
 
-@functools.lru_cache(maxsize=4096)          # a LUT bake asks for the same channel at every refinement
-def _params(alpha_prime, eta, g, fit):
+def _node_interpolation(alpha_prime, eta, g):
+    """[(weight, (ig, ie, ia))]: the grid nodes around (alpha', eta, g) and their multilinear weights
+    (log10(1 - alpha'), eta, g; clamped to the grid's edges); with the g bracket (ig, fg)."""
     x = -math.log10(max(1.0 - min(alpha_prime, 1.0), 1.0 - ALBEDOS[-1]))
     ia, fa = _bracket(_X, x)
     ie, fe = _bracket(ETAS, eta)
     ig, fg = _bracket(GS, max(g, 0.0))
-    scales, weights = LOG2_SCALE[fit], WEIGHT[fit]
-    ls = (1.0 - fg) * scales[ig] + fg * scales[ig + 1]
-    wt = 0.0
+    nodes = []
     for dg, cg in ((0, 1.0 - fg), (1, fg)):
         for de, ce in ((0, 1.0 - fe), (1, fe)):
             for da, ca in ((0, 1.0 - fa), (1, fa)):
                 c = cg * ce * ca
                 if c:
-                    wt += c * weights[ig + dg][ie + de][ia + da]
+                    nodes.append((c, (ig + dg, ie + de, ia + da)))
+    return nodes, (ig, fg)
+
+
+@functools.lru_cache(maxsize=4096)          # a LUT bake asks for the same channel at every refinement
+def _params(alpha_prime, eta, g, fit):
+    nodes, (ig, fg) = _node_interpolation(alpha_prime, eta, g)
+    scales, weights = LOG2_SCALE[fit], WEIGHT[fit]
+    ls = (1.0 - fg) * scales[ig] + fg * scales[ig + 1]
+    wt = sum(c * weights[i][j][k] for c, (i, j, k) in nodes)
     return 2.0 ** ls, min(max(wt, 0.0), 1.0)
+
+
+def energy(alpha_prime, eta, g=0.0, fit="shape"):
+    """The factor on the multiple scattering of QD with the correction, for one channel: 1 for the
+    "shape" fit (the albedo inversion sets the total); for "total" (physical input) the ratio of the
+    Monte Carlo's multiple scattering to the corrected diffusion's, measured per grid node with that
+    node's (scale, weight) (ENERGY) and interpolated as the weights are. It carries what no
+    near-source correction can (one that only removes light): diffusion's total at g > 0, where the
+    similarity relation sigma_s' = (1 - g) sigma_s leaves forward-scattering media 8-40 % too dark,
+    and its overestimate at low albedo."""
+    if fit not in FITS:
+        raise ValueError(f"near_source: expected one of {FITS}, got {fit!r}")
+    if fit != "total":
+        return 1.0
+    return _energy(float(alpha_prime), float(eta), float(g))
+
+
+@functools.lru_cache(maxsize=4096)
+def _energy(alpha_prime, eta, g):
+    nodes, _ = _node_interpolation(alpha_prime, eta, g)
+    return float(sum(c * ENERGY[i][j][k] for c, (i, j, k) in nodes))
 
 
 def _isotropic(fit):

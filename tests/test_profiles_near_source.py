@@ -41,10 +41,11 @@ def _kappa_profile(x, alpha, eta, scale=1.0, weight=1.0):
 @pytest.mark.parametrize("eta", [1.0, 1.3, 1.5])
 @pytest.mark.parametrize("g,fit", [(0.0, "shape"), (0.8, "shape"), (0.0, "total"), (0.8, "total")])
 def test_corrected_profile_is_the_kappa_integral(alpha, eta, g, fit):
-    """The profile is the extended source times kappa with the (scale, weight) measured for the medium."""
+    """The profile is the extended source times kappa with the (scale, weight) measured for the medium,
+    times the fit's energy factor (1 for "shape")."""
     x = np.geomspace(0.05, 20, 25)
     scale, weight = NSF.params(alpha, eta, g, fit)
-    ref = np.array([_kappa_profile(v, alpha, eta, scale, weight) for v in x])
+    ref = NSF.energy(alpha, eta, g, fit) * np.array([_kappa_profile(v, alpha, eta, scale, weight) for v in x])
     got = profiles.rd("qd", x, 1 - alpha, alpha, eta, near_source=fit, g=g)
     weight = ref * x * x
     # QD itself is within its bin tolerance of the continuous source; the correction adds no error
@@ -138,6 +139,8 @@ def test_fit_table_is_what_the_monte_carlo_says():
     for fit in NSF.FITS:
         assert tables[fit][0] == NSF.LOG2_SCALE[fit]
         assert tables[fit][1] == NSF.WEIGHT[fit]
+    assert tables["total"][2] == NSF.ENERGY
+    assert all(e == 1.0 for g in tables["shape"][2] for row in g for e in row)
 
 
 def _fit_errors(kinds):
@@ -153,7 +156,8 @@ def _fit_errors(kinds):
             qd, single, mc = gen.parts(c)
             ap = gen.reduced(c)[4]
             e = [gen.errors(c, qd, single, mc, 0.0), gen.errors(c, qd, single, mc, gen.removed(c, 1.0, 1.0))]
-            e += [gen.errors(c, qd, single, mc, gen.removed(c, *NSF.params(ap, c["eta"], c["g"], fit)))
+            e += [gen.errors(c, qd, single, mc, gen.removed(c, *NSF.params(ap, c["eta"], c["g"], fit)),
+                             float(profiles.models.near_source_energy([ap], c["eta"], c["g"], fit)[0]))
                   for fit in NSF.FITS]
             rows.append((c, ap, np.array(e)))
     return rows
@@ -184,12 +188,35 @@ def test_shape_fit_beats_pbrt_kappa_on_cases_it_was_not_chosen_on():
 
 def test_total_fit_gets_the_total_right_without_losing_the_shape():
     """Physical input: the total fit's absolute error (the total included) is well below pbrt's kappa,
-    in the median and the worst case, and its shape error no worse in the worst case."""
+    in the median and the worst case, and its shape error no worse in the worst case; on the held-out
+    cases within the issue's 5 % worst channel where diffusion and the similarity relation hold
+    (alpha' >= 0.5, g <= 0.8: 4.3 %), 6.5 % everywhere (g = 0.85, alpha' = 0.4: 6.3 %)."""
     rows = _fit_errors(HELD_OUT)
     pbrt, fit = np.array([r[2][1] for r in rows]), np.array([r[2][3] for r in rows])
     assert np.median(fit[:, 1]) <= np.median(pbrt[:, 1]) - 2 * NOISE
     assert fit[:, 1].max() < pbrt[:, 1].max()
     assert fit[:, 0].max() <= pbrt[:, 0].max() + NOISE
+    valid = np.array([r[1] >= 0.5 and r[0]["g"] <= 0.8 for r in rows])
+    assert fit[valid, 1].max() <= 0.05
+    assert fit[:, 1].max() <= 0.065
+
+
+def test_energy_factor_gives_forward_scattering_media_their_total():
+    """g > 0, physical input: the similarity relation leaves diffusion's multiple scattering short of
+    the MC's (pbrt's kappa: absolute error 10.9 % in the median of the held-out cases); the total
+    fit's energy factor (near_source_fit.ENERGY) takes it to under 4 %, and never makes a medium
+    send back more light than enters it (a medium without absorption: all of it)."""
+    rows = [r for r in _fit_errors(("holdout", "aniso")) if r[0]["g"] > 0]
+    assert len(rows) >= 20
+    assert np.median([r[2][3, 1] for r in rows]) <= 0.04
+    assert np.median([r[2][1, 1] for r in rows]) >= 0.08
+    for g in (0.5, 0.8, 0.9, 0.95):
+        for eta in (1.0, 1.3, 1.5, 2.0):
+            for a in (0.9, 0.999, 0.99999, 1.0):
+                total = float(profiles.rd_total("qd", 1 - a, a, eta, near_source="total", g=g)) + \
+                    float(profiles.rd_single_total(1 - a, a / (1 - g), g, eta))
+                assert total <= 1.0 + 1e-9, (g, eta, a, total)
+    assert NSF.energy(0.9, 1.3, 0.8, "shape") == 1.0 and NSF.energy(0.9, 1.3, 0.8, "total") > 1.1
 
 
 def test_fit_helps_forward_scattering_media():

@@ -9,14 +9,18 @@ against the MC with the metrics of tests/reference/metrics.py, for two fits:
 
   shape  the energy-weighted shape error (unit-energy profiles): for input whose total is set by
          the albedo inversion (artist input), where only the shape is left to get right;
-  total  the shape error plus the absolute error (the total included): for physical input, where
-         the coefficients fix the total and diffusion overestimates it (PHYSICS.md §8d).
+  total  the smallest shape + absolute error (the total included), for physical input, where the
+         coefficients fix the total: diffusion overestimates it at g = 0 (PHYSICS.md §8d), which
+         the correction lowers, and underestimates it at g > 0 (the similarity relation), which a
+         correction that only removes light cannot mend: where the corrected multiple scattering
+         is short of the MC's the node's energy factor (ENERGY, at the node's (scale, weight),
+         never below 1) brings it to the MC's energy.
 
 One scale per g (the one whose best weights give the smallest summed objective over that g's
 nodes), one weight per node: s and w trade against each other (a weaker correction reaching
 further looks like a stronger one closer), and a free (s, w) per node let noise pick points along
 that valley that interpolate badly (hold-out worst shape error 7.3 % against 5.8 % with a scale per
-g, a development comparison on the same data). Prints the tables as the literals of profiles/near_source_fit.py;
+g, a development comparison on the same data). Prints the tables (LOG2_SCALE, WEIGHT, ENERGY) as the literals of profiles/near_source_fit.py;
 tests/test_profiles_near_source.py checks that the committed tables are what this prints.
 
 --report then lists every case's errors with QD alone, pbrt's kappa and both fits (interpolated
@@ -75,22 +79,36 @@ def removed(case, scale, weight):
     return np.diff(NS.removed_cumulative(case["edges"] * stp, ap, case["eta"], 1e-3, scale, weight))
 
 
-def errors(case, qd, single, mc, k):
-    """(shape error, absolute error) of QD - k + single scattering against the MC."""
-    energy = np.maximum(qd - k, 0.0) + single
-    return MT.shape_error(energy, mc, case["edges"]), MT.absolute_error(energy, mc, case["edges"])
+def errors(case, qd, single, mc, k, energy=1.0):
+    """(shape error, absolute error) of (QD - k) * energy + single scattering against the MC."""
+    total = np.maximum(qd - k, 0.0) * energy + single
+    return MT.shape_error(total, mc, case["edges"]), MT.absolute_error(total, mc, case["edges"])
+
+
+def energy_factor(case, qd, single, mc, k):
+    """The factor on the corrected multiple scattering that gives the MC's energy over the compared
+    range (metrics.R_RANGE), at least 1 (where diffusion has too much, the correction removes it):
+    the "total" fit's ENERGY at a node."""
+    e = case["edges"]
+    inside = (e[:-1] >= MT.R_RANGE[0] * 0.999) & (e[1:] <= MT.R_RANGE[1] * 1.001)
+    multiple = np.maximum(qd - k, 0.0)[inside].sum()
+    return max(float((mc[inside].sum() - single[inside].sum()) / multiple), 1.0) if multiple > 0 else 1.0
 
 
 def objective_grid(case, fit):
-    """The fit's objective over SCALES x WEIGHTS."""
+    """(the fit's objective over SCALES x WEIGHTS, the energy factor there: 1 for "shape")."""
     qd, single, mc = parts(case)
     grid = np.empty((SCALES.size, WEIGHTS.size))
+    energy = np.ones_like(grid)
     for i, s in enumerate(SCALES):
         k = removed(case, float(s), 1.0)
         for j, w in enumerate(WEIGHTS):
-            shape, absolute = errors(case, qd, single, mc, w * k)
-            grid[i, j] = shape if fit == "shape" else shape + absolute
-    return grid
+            if fit == "shape":
+                grid[i, j] = errors(case, qd, single, mc, w * k)[0]
+            else:   # with the energy factor where diffusion is short of the MC
+                energy[i, j] = round(energy_factor(case, qd, single, mc, w * k), 4)
+                grid[i, j] = sum(errors(case, qd, single, mc, w * k, energy[i, j]))
+    return grid, energy
 
 
 def key(case):
@@ -98,20 +116,23 @@ def key(case):
 
 
 def table(cases=None):
-    """{fit: (LOG2_SCALE per g, WEIGHT per g, eta, alpha')}: per fit one scale per g, the one whose
-    best weights give the smallest summed objective over that g's nodes; then each node's best
-    weight at that scale."""
+    """{fit: (LOG2_SCALE per g, WEIGHT per g, eta, alpha', ENERGY likewise)}: per fit one scale per
+    g, the one whose best weights give the smallest summed objective over that g's nodes; then each
+    node's best weight at that scale, and its energy factor there (1 for "shape")."""
     cases = [c for c in (cases or load_dataset()) if c["kind"] in FIT_KINDS]
     by_key = {key(c): c for c in cases}
     out = {}
     for fit in FIT.FITS:
-        log2_scale, weight = [], []
+        log2_scale, weight, energy = [], [], []
         for g in FIT.GS:
             grids = [[objective_grid(by_key[(a, eta, g)], fit) for a in FIT.ALBEDOS] for eta in FIT.ETAS]
-            i = int(np.argmin(sum(gr.min(axis=1) for row in grids for gr in row)))
+            i = int(np.argmin(sum(gr.min(axis=1) for row in grids for gr, _ in row)))
             log2_scale.append(round(float(np.log2(SCALES[i])), 4))
-            weight.append(tuple(tuple(float(WEIGHTS[int(np.argmin(gr[i]))]) for gr in row) for row in grids))
-        out[fit] = (tuple(log2_scale), tuple(weight))
+            best = [[int(np.argmin(gr[i])) for gr, _ in row] for row in grids]
+            weight.append(tuple(tuple(float(WEIGHTS[j]) for j in js) for js in best))
+            energy.append(tuple(tuple(float(en[i, j]) for (_, en), j in zip(row, js))
+                                for row, js in zip(grids, best)))
+        out[fit] = (tuple(log2_scale), tuple(weight), tuple(energy))
     return out
 
 
@@ -125,7 +146,8 @@ def report(cases):
         qd, single, mc = parts(c)
         ap = reduced(c)[4]
         e = [errors(c, qd, single, mc, 0.0), errors(c, qd, single, mc, removed(c, 1.0, 1.0))]
-        e += [errors(c, qd, single, mc, removed(c, *FIT.params(ap, c["eta"], c["g"], fit))) for fit in FIT.FITS]
+        e += [errors(c, qd, single, mc, removed(c, *FIT.params(ap, c["eta"], c["g"], fit)),
+                     float(M.near_source_energy([ap], c["eta"], c["g"], fit)[0])) for fit in FIT.FITS]
         rows.append((c["kind"], c["g"] > 0, np.array(e)))
         print(f"{c['name']:34s} {ap:7.4f} {c['eta']:4.2f} {c['g']:4.2f}   "
               + "  ".join(f"{100 * a:4.1f}/{100 * b:4.1f}" for a, b in e))
@@ -159,6 +181,10 @@ def main(argv=None):
             print("        (" + ",\n         ".join(repr(r) for r in rows) + "),")
         print("    ),")
     print("}")
+    print("ENERGY = (")
+    for rows in tables["total"][2]:
+        print("    (" + ",\n     ".join(repr(r) for r in rows) + "),")
+    print(")")
     if args.report:
         report(cases)
 
