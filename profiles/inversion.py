@@ -33,9 +33,8 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
             total = total - (np.array([NS.removed_total(float(a), eta, 1e-3, *at(a, eta))
                                        for a in np.ravel(alpha)]).reshape(np.shape(alpha)) if exact
                              else NS.removed_total_interpolated(alpha, eta, params=at))
-            if fit == "total":      # the fit's factor on the corrected multiple scattering
-                total = total * np.array([NSF.energy(float(a), eta, 0.0, fit)
-                                          for a in np.ravel(alpha)]).reshape(np.shape(alpha))
+            if fit == "total":      # the fit's factor on the corrected multiple scattering, as baked
+                total = total * M.near_source_energy(np.ravel(alpha), eta, 0.0, fit).reshape(np.shape(alpha))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:
