@@ -11,6 +11,9 @@ scattering at weight 1, the other layers, the diffuse and both speculars off. Th
 material's Oblique Light, off, on; default on, as the material). The meshes are first split until no
 edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
 and S(wi)SS's results live at the vertices (the head is remeshed at 1 mm already and kept as it is).
+The S(wi)SS side renders with --bounces diffuse bounces (default 16; the truth's settings have none,
+its light going from part to part as volume bounces): the light one part sends onto another reaches
+the prepass's bake (swiss_scene).
 
 Per scene, medium, model and region (whole object; the wedge's thin and thick halves; the
 spheres one by one; the head's ears and face): the relative RMSE sqrt(Σ (S - T)² / Σ T²) over the region's pixels and the
@@ -40,6 +43,7 @@ Usage: bench_accuracy.py --slab-ratios
        bench_accuracy.py --chart out/bench/accuracy.csv [more.csv ...] [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
                          [--thin-parts off,on,slab,auto] [--oblique-light on] [--prepass-samples 16] [--edge 1]
+                         [--bounces 16]
                          [--truth tests/data/truth] [--out out/bench]
 """
 import argparse
