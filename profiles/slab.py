@@ -98,10 +98,7 @@ def slab_totals(sigma_a, sigma_s_prime, eta, thickness):
 def _legendre(nodes):
     """Gauss-Legendre nodes and weights on [-1, 1] (read-only): computed once per count (an
     eigenvalue problem: half the time of a radial shape when made at every call)."""
-    x, w = np.polynomial.legendre.leggauss(int(nodes))
-    x.flags.writeable = False
-    w.flags.writeable = False
-    return x, w
+    return _read_only(*np.polynomial.legendre.leggauss(int(nodes)))
 
 
 def _thickness(thickness):
@@ -322,8 +319,10 @@ OPTION_TAUS = np.geomspace(0.01, 1e3, 31)   # optical thicknesses the options' e
 OPTION_RADII = 96                           # radial nodes of the shape errors (geometric, from 1e-3 mfp)
 
 
+@functools.lru_cache(maxsize=256)          # per medium channel, kept for the session
 def _option_errors_optical(alpha, s, zb):
-    """(e_off, e_thin), each len(OPTION_TAUS), one channel in optical units: at each thickness the
+    """(e_off, e_thin, transmitted), each len(OPTION_TAUS) and read-only, one channel in optical
+    units: at each thickness T(d) / R(inf) of multiple scattering (the thin region's test) and the
     relative error (a share of the semi-infinite reflectance) of
 
     * off: the semi-infinite medium instead of the slab: (1 - f_R) too much reflected + f_T missing
@@ -335,8 +334,9 @@ def _option_errors_optical(alpha, s, zb):
     R_tot, T_tot = _multiple_optical(alpha, s, zb, np.append(OPTION_TAUS, np.inf))
     semi = R_tot[-1]
     if not semi > 0:
-        return np.zeros(OPTION_TAUS.size), np.zeros(OPTION_TAUS.size)
-    e_off = np.clip(1.0 - R_tot[:-1] / semi, 0.0, None) + T_tot[:-1] / semi
+        return _read_only(np.zeros(OPTION_TAUS.size), np.zeros(OPTION_TAUS.size), np.zeros(OPTION_TAUS.size))
+    transmitted = T_tot[:-1] / semi
+    e_off = np.clip(1.0 - R_tot[:-1] / semi, 0.0, None) + transmitted
     # radii to where the semi-infinite profile has fallen by e^-30 (or 50 mfp), thickness included
     r_far = max(50.0, 30.0 / max(s, 1e-6))
     e_thin = np.zeros(OPTION_TAUS.size)
@@ -356,10 +356,14 @@ def _option_errors_optical(alpha, s, zb):
         across_total = across @ dA
         far = 0.5 * np.abs(T_d - across * ((T_d @ dA) / across_total)) @ dA if across_total > 0 else T_d @ dA
         e_thin[k] = (lit + far) / inf_total
-    return e_off, e_thin
+    return _read_only(e_off, e_thin, transmitted)
 
 
-_OPTION_CACHE = {}
+def _read_only(*arrays):
+    """The arrays, made read-only (cached values that every caller shares)."""
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 def thin_option_errors(sigma_a, sigma_s_prime, eta, thickness, areas, fraction=1e-3):
@@ -389,14 +393,11 @@ def thin_option_errors(sigma_a, sigma_s_prime, eta, thickness, areas, fraction=1
     for c in range(stp.size):
         if not (stp[c] > 0 and alpha[c] > 0):
             continue
-        key = (float(alpha[c]), float(s[c]), float(zb[c]))
-        if key not in _OPTION_CACHE:
-            _OPTION_CACHE[key] = _option_errors_optical(*key)
-        e_off, e_thin = _OPTION_CACHE[key]
+        e_off, e_thin, transmitted = _option_errors_optical(float(alpha[c]), float(s[c]), float(zb[c]))
         tau = d * stp[c]
         inside = np.flatnonzero(np.isfinite(tau) & (tau <= OPTION_TAUS[-1]))
         x = np.log(np.maximum(tau[inside], OPTION_TAUS[0]))
-        transmits = np.interp(x, log_taus, _transmitted_share(alpha[c], s[c], zb[c])) > fraction
+        transmits = np.interp(x, log_taus, transmitted) > fraction
         rows, x = inside[transmits], x[transmits]
         region = float(w[rows].sum())
         if not region > 0:
@@ -407,8 +408,3 @@ def thin_option_errors(sigma_a, sigma_s_prime, eta, thickness, areas, fraction=1
             out[name][c] = math.sqrt(float(w[rows] @ (e * e)) / region)
     return out, share
 
-
-def _transmitted_share(alpha, s, zb):
-    """T(d) / R(inf) of multiple scattering at OPTION_TAUS, one channel (optical units)."""
-    R, T = _multiple_optical(alpha, s, zb, np.append(OPTION_TAUS, np.inf))
-    return T[:-1] / R[-1] if R[-1] > 0 else np.zeros(OPTION_TAUS.size)

@@ -9,7 +9,8 @@ Pre-Scatter 0.5, and --teeth small S(wi)SS objects (enamel) as collection instan
 The prepass runs with the defaults (Auto density, 16 bake samples); per phase its wall time (the
 objects' sample/thickness/bake/gather seconds summed, the gather's parts in it: energy cap, normal
 weights, quadrature factors, thin gathers; and the job's own step times, step_*_s), the samples, and
-the process's peak resident memory. Prints a table and one JSON line; writes out/bench/production.csv.
+the process's peak resident memory. Prints a table, one line per object (samples, bake and gather
+seconds, Auto Thin Parts' choice per material) and one JSON line; writes out/bench/production.csv.
 
 --render WIDTH also renders the character (16 samples, that wide) to production.png; --docs copies it
 to docs/figures/production/character.png.
@@ -217,6 +218,11 @@ def main(argv=None):
         writer.writerow(row)
     for key, value in row.items():
         print("{:>20} {}".format(key, value))
+    for name, info in objects.items():          # per object: where the gather's time goes, what Auto chose
+        print("object {}: {} samples, bake {:.2f} s, gather {:.2f} s (thin {:.2f} s){}".format(
+            name, info.get("samples", 0), info.get("bake_s", 0.0), info.get("gather_s", 0.0),
+            info.get("thin_gather_s", 0.0), "".join("; {} {}".format(m, c["option"])
+                                                   for m, c in sorted(info.get("thin_option", {}).items()))))
     print("wrote " + path)
     print(json.dumps({"bpy": bpy.app.version_string, "cores": os.cpu_count(), "resolution": args.resolution,
                       "row": row, "warnings": len(report["warnings"])}))
