@@ -8,6 +8,11 @@ SPECULARS = ("specular1", "specular2")
 
 # SSS components in contract order: layer 1 front / back / single, layer 2 front, layer 3 back.
 SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
+# The node group's structure beyond its components: See-Through is built in where a material with
+# an SSS layer has it on (the settings key). The prepass writes SEE_THROUGH_ATTRIBUTE (a colour per
+# vertex): the part's transmittance at normal incidence exp(-sigma_t d), 0 where no far side is near.
+SEE_THROUGH = "see_through"
+SEE_THROUGH_ATTRIBUTE = "sss_see_through"
 # Every component a material can have (what its node group is built with), in contract order.
 MATERIAL_COMPONENTS = SSS_COMPONENTS + ("diffuse",) + SPECULARS
 # AOV names: the components plus sss_combined, the sum of the SSS components.

@@ -7,7 +7,7 @@ import numpy as np
 
 from ._physics import profiles
 from .errors import SwissSSSError
-from .settings import includes_single, layer_mfp, model_key, near_source_allowed
+from .settings import includes_single, layer_mfp, model_key, near_source_allowed, needed_layers
 
 
 def layer_medium(settings, layer_key):
@@ -47,3 +47,20 @@ def layer_medium(settings, layer_key):
         if layer["input_mode"] == "ARTIST" and (model != "qd" or near):
             sigma_a, sigma_s_prime = inverted(model, near)
     return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta, near
+
+
+def see_through_extinction(settings):
+    """(3,) the extinction coefficient sigma_t = sigma_a + sigma_s per RGB channel, 1/scene unit, that
+    See-Through attenuates the light crossing a part with (Beer-Lambert along the ray, no scattering:
+    the light that passes a thin part without interacting, which the diffusion tables leave out).
+
+    The densest of the needed layers per channel: a part is see-through only where every medium the
+    material is modelled with lets the light through. sigma_s = sigma_s' / (1 - g) (physical input's
+    anisotropy; artist input is inverted at g = 0, where sigma_s = sigma_s')."""
+    sigma_t = np.zeros(3)
+    for layer_key in needed_layers(settings):
+        _model, sigma_a, sigma_s_prime = layer_medium(settings, layer_key)[:3]
+        layer = settings[layer_key]
+        g = np.array(layer["g"], float) if layer["input_mode"] == "PHYSICAL" else np.zeros(3)
+        sigma_t = np.maximum(sigma_t, sigma_a + sigma_s_prime / (1.0 - g))
+    return sigma_t

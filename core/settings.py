@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .contract import COMPONENT_WEIGHT_SETTING, LAYERS, SPECULARS, SSS_COMPONENTS
+from .contract import COMPONENT_WEIGHT_SETTING, LAYERS, SEE_THROUGH, SPECULARS, SSS_COMPONENTS
 
 MODELS = ("AUTO", "DIPOLE", "BETTER_DIPOLE", "QD")
 INPUT_MODES = ("ARTIST", "PHYSICAL")
@@ -41,7 +41,7 @@ _LAYER_DEFAULTS = {
 DEFAULTS = {
     "enabled": True, "ior": 1.3, "illumination_source": "AUTO", "illumination_density": 4.0,
     "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10, "near_source": True,
-    "thin_parts": True, "slab_shapes": True, "thin_auto": True, "oblique_light": True,
+    "thin_parts": True, "slab_shapes": True, "thin_auto": True, "oblique_light": True, "see_through": False,
     "sss1": dict(_LAYER_DEFAULTS),
     "sss2": dict(_LAYER_DEFAULTS, enabled=False),
     "sss3": dict(_LAYER_DEFAULTS, enabled=False),
@@ -132,7 +132,7 @@ def validate(settings):
     _check_number(errors, "auto_tolerance", settings["auto_tolerance"], 1e-3, 1.0)
     if not isinstance(settings["near_source"], bool):
         errors.append("near_source must be True or False (got {!r})".format(settings["near_source"]))
-    for flag in ("thin_parts", "slab_shapes", "thin_auto", "oblique_light"):
+    for flag in ("thin_parts", "slab_shapes", "thin_auto", "oblique_light", "see_through"):
         if not isinstance(settings[flag], bool):
             errors.append("{} must be True or False (got {!r})".format(flag, settings[flag]))
     for key in LAYERS:
@@ -221,6 +221,15 @@ def components(settings):
         present.append("diffuse")
     present.extend(key for key in SPECULARS if settings[key]["weight"] > 0)
     return tuple(present)
+
+
+def group_structure(settings):
+    """What the material's node group is built with: its components, then SEE_THROUGH where
+    See-Through is on and an SSS layer is present (it attenuates the layers' medium)."""
+    present = components(settings)
+    if settings["see_through"] and any(c in SSS_COMPONENTS for c in present):
+        present += (SEE_THROUGH,)
+    return present
 
 
 def layer_needed(settings, layer_key):

@@ -71,6 +71,9 @@ def prepass_hash(settings):
     # Oblique Light (each sample's light raised for its incidence, profiles.oblique): another gather.
     if settings.get("oblique_light"):
         parts.append("oblique_light")
+    # See-Through: the prepass writes each vertex's transmittance (results without it are stale)
+    if settings.get("see_through"):
+        parts.append("see_through")
     return hashlib.sha1("|".join(parts).encode("utf-8")).hexdigest()
 
 

@@ -227,7 +227,7 @@ def setup_material(target=None, preset=None, settings=None, allow_shared=False, 
     compat.ensure_node_tree(material)
     with updates_suspended():
         _write_group(material.swiss_sss, wanted)
-    _ensure_group_node(material, plain_settings.components(wanted))
+    _ensure_group_node(material, plain_settings.group_structure(wanted))
     compat.set_emission_sampling_none(material)
     sync(material)
     return material
@@ -317,7 +317,7 @@ def sync(material):
         # keeps its last valid values, so no NaN reaches a render; the panel lists the error
         # (scene_state.warnings_for) and baking, the prepass and batch renders refuse it.
         return
-    components = plain_settings.components(settings)
+    components = plain_settings.group_structure(settings)
     if found[0].node_tree is None or found[0].node_tree.get(nodes.SIGNATURE_KEY) != " ".join(components) \
             or found[0].node_tree.get(nodes.VERSION_KEY) != nodes.GROUP_VERSION:
         _ensure_group_node(material, components)

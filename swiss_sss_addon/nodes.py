@@ -32,6 +32,13 @@ Inside, per present component (DESIGN.md §2, §4):
   objects sharing the material keep reading their attributes.
 * One AOV Output node per component with the contract names, inside the group (measured to work
   on 4.5 and 5.3, see docs/material.md).
+* See-Through (structure token ``see_through``, docs/material.md): a Transparent BSDF added under
+  the specular layers, of colour (1 − F)² T0^(1/cos θt): T0 the prepass's ``sss_see_through``
+  attribute (the part's transmittance exp(−σt d) at normal incidence, 0 where no far side is near,
+  or where no prepass ran), θt the refracted view angle, F Fresnel(IOR) at the view. A back face met
+  having crossed a transparent surface (Light Path: Transparent Depth > 0) is the part's far side
+  seen from inside: there the surface is only a white Transparent BSDF (no SSS; AOVs and factors 0).
+  Shadow rays see the part opaque, as without See-Through.
 
 Glossiness → roughness (V-Ray Phong glossiness, documented in docs/material.md): V-Ray turns
 glossiness g into a Phong exponent n = (1 − g)^−3.5 − 1; the Beckmann/GGX width matching a Phong
@@ -44,7 +51,8 @@ import bpy
 
 from . import compat
 from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as ALL_COMPONENTS, PREPASS_FLAG,
-                             SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, UV_ROUTE_FLAG, datablock_name)
+                             SEE_THROUGH, SEE_THROUGH_ATTRIBUTE, SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS,
+                             UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 from ..core._physics import oblique
 
@@ -66,7 +74,8 @@ LAYER_EXIT_INPUT = "{} Exit {}"     # layer label, k: its multiple scattering's 
 COMPONENT_WEIGHT = {"sss1_front": "SSS1 Weight", "sss1_back": "SSS1 Back Weight",
                     "sss1_single": "SSS1 Single Weight", "sss2_front": "SSS2 Weight", "sss3_back": "SSS3 Weight"}
 SHORT_CODE = {"sss1_front": "1F", "sss1_back": "1B", "sss1_single": "1S", "sss2_front": "2F",
-              "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2"}  # group names stay short
+              "sss3_back": "3B", "diffuse": "D", "specular1": "S1", "specular2": "S2",
+              SEE_THROUGH: "T"}  # group names stay short
 LAYER_LABEL = {"sss1": "SSS1", "sss2": "SSS2", "sss3": "SSS3"}
 
 MAP_FLOOR = 1e-4         # a layer colour darker than this in a channel counts as this (Scatter Map ratio)
@@ -330,7 +339,37 @@ def _exit_shape(b, mu, source, name=EXIT_INPUT):
     return compat.socket(floor.outputs, "Vector")
 
 
+def _see_through(b, geometry, light_path, source, inside):
+    """The Transparent BSDF of the light crossing the part: (1 − F)² T0^(1/cos θt) per channel, T0 the
+    prepass's SEE_THROUGH_ATTRIBUTE, cos θt = √(1 − (1 − μ²)/η²), μ the view cosine; 0 for shadow
+    rays and on the far side seen from inside (there the ray only leaves)."""
+    attribute = b.node("ShaderNodeAttribute", 5, label=SEE_THROUGH_ATTRIBUTE, attribute_type='GEOMETRY',
+                       attribute_name=SEE_THROUGH_ATTRIBUTE)
+    view = _view_cosine(b, geometry)
+    ior = source["IOR"]
+    sine2 = b.math('DIVIDE', b.math('SUBTRACT', 1.0, b.math('MULTIPLY', view, view, 5), 5),
+                   b.math('MULTIPLY', ior, ior, 5), 5)          # sin² θt (IOR >= 1: at most 1)
+    cosine = b.math('MAXIMUM', b.math('SQRT', b.math('SUBTRACT', 1.0, sine2, 5, clamp=True), 0.0, 5), 1e-3, 6)
+    exponent = b.math('DIVIDE', 1.0, cosine, 6)
+    fresnel = b.node("ShaderNodeFresnel", 5, label="See-Through Fresnel")
+    b.link(ior, compat.socket(fresnel.inputs, "IOR"))
+    crosses = b.math('SUBTRACT', 1.0, compat.socket(fresnel.outputs, "Fac"), 6, clamp=True)
+    weight = b.math('MULTIPLY', crosses, crosses, 6)                # the two faces' (1 − F)
+    for off in (compat.socket(light_path.outputs, "Is Shadow Ray"), inside):
+        weight = b.math('MULTIPLY', weight, b.math('SUBTRACT', 1.0, off, 6, clamp=True), 7)
+    split = b.node("ShaderNodeSeparateXYZ", 6)
+    b.link(compat.socket(attribute.outputs, "Color"), split.inputs[0])
+    colour = b.node("ShaderNodeCombineXYZ", 7)
+    for k in range(3):
+        power = b.math('POWER', b.math('MAXIMUM', split.outputs[k], 0.0, 6), exponent, 7, clamp=True)
+        b.link(b.math('MULTIPLY', power, weight, 7), colour.inputs[k])
+    transparent = b.node("ShaderNodeBsdfTransparent", 8, label="See-Through")
+    b.link(colour.outputs[0], compat.socket(transparent.inputs, "Color"))
+    return transparent.outputs[0]
+
+
 def _build(group, components):
+    see_through = SEE_THROUGH in components
     group.nodes.clear()
     compat.clear_interface(group)
     _inputs(group, components)
@@ -363,6 +402,16 @@ def _build(group, components):
         missing = b.math('SUBTRACT', 1.0, compat.socket(flag.outputs, "Fac"), 1, clamp=True)
         use_preview = b.math('MAXIMUM', source["Live Preview"], missing, 2, clamp=True)
         keep = b.math('SUBTRACT', 1.0, use_preview, 3, clamp=True)
+
+    # See-Through: a back face reached through a transparent surface is the part's far side seen
+    # from inside (the ray crossed its front): there the surface only lets the light out.
+    inside = light_path = None
+    if see_through:
+        light_path = b.node("ShaderNodeLightPath", 0)
+        crossed = b.math('GREATER_THAN', compat.socket(light_path.outputs, "Transparent Depth"), 0.5, 1)
+        inside = b.math('MULTIPLY', compat.socket(geometry.outputs, "Backfacing"), crossed, 1)
+        outside = b.math('SUBTRACT', 1.0, inside, 2, clamp=True)
+        keep = outside if keep is None else b.math('MULTIPLY', keep, outside, 3)
 
     def shown(color, column):
         return color if keep is None else b.scale_color(color, keep, column)
@@ -453,6 +502,10 @@ def _build(group, components):
     else:
         sss = exact if exact is not None else preview
     base = b.add_shaders(sss, diffuse, 8)
+    transparent = None
+    if see_through:
+        base = b.add_shaders(base, _see_through(b, geometry, light_path, source, inside), 8)
+        transparent = b.node("ShaderNodeBsdfTransparent", 8, label="far side from inside")
 
     for key, label in (("specular2", "Specular 2"), ("specular1", "Specular 1")):
         if key not in components:
@@ -482,6 +535,9 @@ def _build(group, components):
         b.link(specular_value, out(key))
         base = b.mix_shaders(factor, base, glossy.outputs[0], 9)
 
+    if transparent is not None:
+        # the far side seen from inside: the light goes on (the front applied the part's transmittance)
+        base = b.mix_shaders(inside, base, transparent.outputs[0], 9)
     if base is not None:
         b.link(base, out("Shader"))
     return group

@@ -15,7 +15,7 @@ import numpy as np
 from mathutils import kdtree
 
 from . import prepass_transfer as transfer
-from ..core import prepass_math as pm, settings as plain_settings, uv_route
+from ..core import medium, prepass_math as pm, settings as plain_settings, uv_route
 from ..core._physics import raycast, slab
 from ..core.contract import SINGLE_TABLE, datablock_name
 from ..core.prepass_gather import THIN_FRACTION
@@ -228,6 +228,35 @@ def measure_thickness(item):
     item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
                       "finite_thickness": float(np.mean(finite)) if len(finite) else 0.0})
     return item.thickness
+
+
+SEE_THROUGH_FLOOR = 1e-3   # transmittance below which a part is opaque (its rays reach ln(1/floor) / sigma_t)
+
+
+def see_through(item):
+    """(queries, 3) each query's SEE_THROUGH_ATTRIBUTE: the transmittance exp(-sigma_t d) at normal
+    incidence through its part (d its thickness along -N, a ray through the refined mesh; sigma_t
+    core.medium.see_through_extinction of its material), 0 below SEE_THROUGH_FLOOR, where no far
+    side is within ln(1/floor) / sigma_t (an open mesh, a thick part) and for a material without
+    See-Through: such queries cost the render nothing (the transparency's weight is exactly 0)."""
+    out = np.zeros((len(item.query_positions), 3))
+    parts = [part for part in item.parts if part.see_through]
+    if not parts or item.thickness_rays is None or not len(out):
+        return out
+    start = time.perf_counter()
+    extinction = [medium.see_through_extinction(part.settings) for part in parts]
+    reach = max(math.log(1.0 / SEE_THROUGH_FLOOR) / max(float(np.min(sigma_t)), 1e-12) for sigma_t in extinction)
+    tris, offset = item.thickness_rays
+    thickness = raycast.inward_thickness(item.query_positions, item.query_normals, item.positions, tris, reach, offset)
+    for part, sigma_t in zip(parts, extinction):
+        rows = slice(part.first, part.first + part.count)
+        d = thickness[rows, None]
+        with np.errstate(over="ignore", invalid="ignore"):
+            value = np.where(np.isfinite(d), np.exp(-sigma_t[None, :] * np.where(np.isfinite(d), d, 0.0)), 0.0)
+        out[rows] = np.where(value >= SEE_THROUGH_FLOOR, value, 0.0)
+    item.info.update({"see_through_s": time.perf_counter() - start,
+                      "see_through_share": float(np.mean(out.max(axis=1) > 0.0))})
+    return out
 
 
 def thin_reach(parts):

@@ -2,9 +2,10 @@
 
 Plain Python, no Blender (tests/test_core_isolation.py imports core/ with bpy blocked).
 """
+import numpy as np
 import pytest
 
-from core import presets, state
+from core import medium, presets, state
 from core import settings as validation
 
 
@@ -81,3 +82,32 @@ def test_an_objects_prepass_hash_follows_its_materials_and_their_slots():
     assert state.object_prepass_hash([([0], skin), ([1, 2], lips)]) != both
     # a material with its SSS switched off is not computed: it does not count
     assert state.object_prepass_hash([([0], skin), ([1], off)]) == state.prepass_hash(skin)
+
+
+def test_see_through_is_a_flag_of_the_group_and_the_prepass():
+    """See-Through adds to the node group's structure (only with an SSS layer) and to the prepass's
+    key (its results hold the transmittance), and refuses what is not a bool, naming the field."""
+    on = validation.merged(validation.DEFAULTS, {"see_through": True})
+    assert validation.validate(on) == []
+    assert validation.group_structure(on) == validation.components(on) + ("see_through",)
+    assert validation.group_structure(validation.DEFAULTS) == validation.components(validation.DEFAULTS)
+    no_sss = validation.merged(on, {"sss1": {"enabled": False}, "diffuse_weight": 0.5})
+    assert "see_through" not in validation.group_structure(no_sss)
+    assert state.prepass_hash(on) != state.prepass_hash(validation.DEFAULTS)
+    errors = validation.validate(validation.merged(validation.DEFAULTS, {"see_through": 1}))
+    assert any("see_through must be True or False" in e for e in errors)
+
+
+def test_see_through_extinction_is_the_densest_layer_s_sigma_t():
+    """sigma_t = sigma_a + sigma_s' / (1 - g) of physical input; per channel the densest of the needed
+    layers; artist input through its own inversion (g = 0)."""
+    physical = validation.merged(validation.DEFAULTS, {"sss1": {
+        "input_mode": "PHYSICAL", "sigma_a": (20.0, 40.0, 80.0), "sigma_s_prime": (180.0, 360.0, 72.0),
+        "g": (0.0, 0.5, 0.8)}})
+    np.testing.assert_allclose(medium.see_through_extinction(physical), (200.0, 760.0, 440.0))
+    denser = validation.merged(physical, {"sss2": {
+        "enabled": True, "input_mode": "PHYSICAL", "sigma_a": (1.0, 1.0, 1.0), "sigma_s_prime": (999.0, 99.0, 9.0)}})
+    np.testing.assert_allclose(medium.see_through_extinction(denser), (1000.0, 760.0, 440.0))
+    artist = validation.DEFAULTS
+    _model, sigma_a, sigma_s_prime = medium.layer_medium(artist, "sss1")[:3]
+    np.testing.assert_allclose(medium.see_through_extinction(artist), sigma_a + sigma_s_prime)

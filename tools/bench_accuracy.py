@@ -8,7 +8,8 @@ g of gen_truth_scenes.MEDIA, in 1/m), IOR 1 (the truth is index-matched), front,
 scattering at weight 1, the other layers, the diffuse and both speculars off. Then Bake Prepass
 (--prepass-samples) and a render at the truth's size and samples, for each --models and each
 --thin-parts setting (the material's Thin Parts: off, on) and each --oblique-light setting (the
-material's Oblique Light, off, on; default on, as the material). The meshes are first split until no
+material's Oblique Light, off, on; default on, as the material) and --see-through setting (the
+material's See-Through, off, on; default off, as the material). The meshes are first split until no
 edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
 and S(wi)SS's results live at the vertices (the head is remeshed at 1 mm already and kept as it is).
 The S(wi)SS side renders with --bounces diffuse bounces (default 16; the truth's settings have none,
@@ -42,7 +43,8 @@ Usage: bench_accuracy.py --slab-ratios
        bench_accuracy.py --oblique
        bench_accuracy.py --chart out/bench/accuracy.csv [more.csv ...] [--docs]
        bench_accuracy.py [--scenes plate,wedge,...] [--media skin,...] [--models QD,BETTER_DIPOLE,DIPOLE]
-                         [--thin-parts off,on,slab,auto] [--oblique-light on] [--prepass-samples 16] [--edge 1]
+                         [--thin-parts off,on,slab,auto] [--oblique-light on] [--see-through off,on]
+                         [--prepass-samples 16] [--edge 1]
                          [--bounces 16]
                          [--truth tests/data/truth] [--out out/bench]
 """
@@ -105,12 +107,12 @@ def load_truth(path):
         return meta, mean, diff, data["alpha"], labels
 
 
-def swiss_settings(medium, model, thin_parts=False, oblique_light=True):
+def swiss_settings(medium, model, thin_parts=False, oblique_light=True, see_through=False):
     """The material of a truth medium; thin_parts False / True, "slab" (Thin Parts with Slab Shapes)
     or "auto" (Auto Thin Parts: per object the cheapest of the three within the tolerance)."""
     sigma_s, sigma_a, g = truth.MEDIA[medium]
     return {"ior": 1.0, "thin_parts": bool(thin_parts), "slab_shapes": thin_parts in ("slab", "auto"),
-            "thin_auto": thin_parts == "auto",
+            "thin_auto": thin_parts == "auto", "see_through": bool(see_through),
             "oblique_light": bool(oblique_light), "diffuse_weight": 0.0, "specular1": {"weight": 0.0}, "specular2": {"weight": 0.0},
             "sss1": {"enabled": True, "model": model, "input_mode": "PHYSICAL", "sigma_a": tuple(sigma_a),
                      "sigma_s_prime": tuple(s * (1.0 - g) for s in sigma_s), "g": (g, g, g), "weight": 1.0,
@@ -285,6 +287,8 @@ def main(argv=None):
     parser.add_argument("--thin-parts", default="off,on",
                         help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes), auto "
                              "(Auto Thin Parts) or several (off,on,slab,auto)")
+    parser.add_argument("--see-through", default="off",
+                        help="the See-Through setting to measure with: off, on or both (off,on)")
     parser.add_argument("--prepass-samples", type=int, default=16)
     parser.add_argument("--bounces", type=int, default=SWISS_BOUNCES,
                         help="diffuse bounces of the S(wi)SS side's bake and render (the light between parts; "
@@ -341,11 +345,13 @@ def main(argv=None):
     scenes, media, models = ([v for v in text.split(",") if v] for text in (args.scenes, args.media, args.models))
     thin_options = [v for v in args.thin_parts.split(",") if v]
     oblique_options = [v for v in args.oblique_light.split(",") if v]
+    see_options = [v for v in args.see_through.split(",") if v]
     bad = [s for s in scenes if s not in truth.SCENES] + [m for m in media if m not in truth.MEDIA] + \
         [m for m in models if m not in MODELS] + [v for v in thin_options if v not in ("off", "on", "slab", "auto")] + \
-        [v for v in oblique_options if v not in ("off", "on")]
-    if bad or not (scenes and media and models and thin_options and oblique_options):
-        parser.error("unknown scene, medium, model, thin-parts or oblique-light option: " + (", ".join(bad) or "(none)"))
+        [v for v in oblique_options + see_options if v not in ("off", "on")]
+    if bad or not (scenes and media and models and thin_options and oblique_options and see_options):
+        parser.error("unknown scene, medium, model, thin-parts, oblique-light or see-through option: "
+                     + (", ".join(bad) or "(none)"))
     import bpy
     enabled = demo.enable_extension(bpy)
     os.makedirs(args.out, exist_ok=True)
@@ -358,7 +364,8 @@ def main(argv=None):
                 if not os.path.isfile(path):
                     parser.error("no stored truth {} (tools/gen_truth_scenes.py writes it)".format(path))
                 meta, mean, diff, alpha, labels = load_truth(path)
-                for model, thin, oblique in ((m, t, o) for m in models for t in thin_options for o in oblique_options):
+                for model, thin, oblique, see in ((m, t, o, v) for m in models for t in thin_options
+                                                  for o in oblique_options for v in see_options):
                     scene = swiss_scene(bpy, kind, medium, meta, args.bounces)
                     for obj in [o for o in scene.objects if o.type == 'MESH']:
                         obj.data.materials.clear()
@@ -368,7 +375,8 @@ def main(argv=None):
                             densify(bpy, obj, args.edge * 1e-3)
                     first = next(o for o in scene.objects if o.type == 'MESH')
                     material = api.setup_material(first, settings=swiss_settings(
-                        medium, model, thin if thin in ("slab", "auto") else thin == "on", oblique == "on"))
+                        medium, model, thin if thin in ("slab", "auto") else thin == "on", oblique == "on",
+                        see == "on"))
                     for obj in scene.objects:
                         if obj.type == 'MESH' and obj is not first:
                             obj.data.materials.append(material)
@@ -387,13 +395,14 @@ def main(argv=None):
                     render_s = time.perf_counter() - start
                     if kind == "head":
                         heads.setdefault(medium, [("truth", mean)]).append(
-                            ("{} Thin Parts {} Oblique {}".format(model.lower().replace("_", " "), thin, oblique), image))
+                            ("{} Thin Parts {} Oblique {}{}".format(model.lower().replace("_", " "), thin, oblique,
+                                                                    " See-Through" if see == "on" else ""), image))
                     for region, mask in regions(kind, alpha, labels).items():
                         if mask.sum() < 4:
                             continue
                         rmse, clean, ratio = errors(image, mean, diff, mask)
                         rows.append({"scene": kind, "medium": medium, "model": model, "thin_parts": thin,
-                                     "oblique_light": oblique, "region": region,
+                                     "oblique_light": oblique, "see_through": see, "region": region,
                                      "pixels": int(mask.sum()), "rel_rmse": round(rmse, 4),
                                      "rel_rmse_noise_free": round(clean, 4), "ratio_r": round(float(ratio[0]), 3),
                                      "ratio_g": round(float(ratio[1]), 3), "ratio_b": round(float(ratio[2]), 3),
@@ -402,7 +411,7 @@ def main(argv=None):
     finally:
         demo.disable_extension(bpy, enabled)
     columns = [("scene", "scene"), ("medium", "medium"), ("model", "model"), ("thin_parts", "thin parts"),
-               ("oblique_light", "oblique light"), ("region", "region"),
+               ("oblique_light", "oblique light"), ("see_through", "see-through"), ("region", "region"),
                ("pixels", "pixels"), ("rel_rmse", "rel. RMSE"), ("rel_rmse_noise_free", "without truth noise"),
                ("ratio_r", "S/T R"), ("ratio_g", "S/T G"), ("ratio_b", "S/T B"), ("prepass_s", "prepass s"),
                ("render_s", "render s")]
@@ -436,7 +445,8 @@ def chart_points(rows):
     # one point per model and Thin Parts option, at the material's Oblique Light (on; rows made
     # before the setting existed have none: they were without it)
     oblique = {r.get("oblique_light", "off") for r in rows}
-    rows = [r for r in rows if r.get("oblique_light", "off") == ("on" if "on" in oblique else "off")]
+    rows = [r for r in rows if r.get("oblique_light", "off") == ("on" if "on" in oblique else "off")
+            and r.get("see_through", "off") == "off"]          # See-Through: the material's default, off
     for medium in sorted({r["medium"] for r in rows}):
         mine = [r for r in rows if r["medium"] == medium]
         for key in sorted({(r["model"], r["thin_parts"]) for r in mine}):

@@ -130,6 +130,7 @@ class SWISS_SSS_PT_general(_SubPanel, bpy.types.Panel):
         row.active = settings.thin_parts
         row.prop(settings, "thin_auto")
         layout.prop(settings, "oblique_light")
+        layout.prop(settings, "see_through")
 
 
 def _draw_layer(layout, layer, basic):
