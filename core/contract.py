@@ -9,10 +9,15 @@ SPECULARS = ("specular1", "specular2")
 # SSS components in contract order: layer 1 front / back / single, layer 2 front, layer 3 back.
 SSS_COMPONENTS = ("sss1_front", "sss1_back", "sss1_single", "sss2_front", "sss3_back")
 # The node group's structure beyond its components: See-Through is built in where a material with
-# an SSS layer has it on (the settings key). The prepass writes SEE_THROUGH_ATTRIBUTE (a colour per
-# vertex): the part's transmittance at normal incidence exp(-sigma_t d), 0 where no far side is near.
+# an SSS layer has it on (the settings key).
 SEE_THROUGH = "see_through"
-SEE_THROUGH_ATTRIBUTE = "sss_see_through"
+# What the prepass writes per vertex of a part beside the components (colours, with Thin Parts or
+# See-Through; core.prepass_math.thin_exit): the part's transmittance at normal incidence
+# T0 = exp(-sigma_t d), 0 where no far side is near, and 1/N(tau) - 1, N the normalisation of a thin
+# part's exit shape (1 - T0^(1/mu)) / N. Both read 0 where missing: an opaque part, a Lambertian exit.
+TRANSMITTANCE_ATTRIBUTE = "sss_transmittance"
+THIN_EXIT_ATTRIBUTE = "sss_thin_exit"
+PART_ATTRIBUTES = (TRANSMITTANCE_ATTRIBUTE, THIN_EXIT_ATTRIBUTE)
 # Every component a material can have (what its node group is built with), in contract order.
 MATERIAL_COMPONENTS = SSS_COMPONENTS + ("diffuse",) + SPECULARS
 # AOV names: the components plus sss_combined, the sum of the SSS components.

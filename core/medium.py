@@ -49,13 +49,14 @@ def layer_medium(settings, layer_key):
     return model, np.asarray(sigma_a, float), np.asarray(sigma_s_prime, float), eta, near
 
 
-def see_through_extinction(settings):
-    """(3,) the extinction coefficient sigma_t = sigma_a + sigma_s per RGB channel, 1/scene unit, that
-    See-Through attenuates the light crossing a part with (Beer-Lambert along the ray, no scattering:
-    the light that passes a thin part without interacting, which the diffusion tables leave out).
+def densest_extinction(settings):
+    """(3,) the extinction coefficient sigma_t = sigma_a + sigma_s per RGB channel, 1/scene unit, of
+    a part's light along a straight path: what See-Through attenuates the light crossing a thin part
+    with (Beer-Lambert, no scattering: the light the diffusion tables leave out) and what a thin
+    part's light leaving it is attenuated with on its way out (its exit shape, core.prepass_math.thin_exit).
 
-    The densest of the needed layers per channel: a part is see-through only where every medium the
-    material is modelled with lets the light through. sigma_s = sigma_s' / (1 - g) (physical input's
+    The densest of the needed layers per channel: a part is see-through (or thin) only where every
+    medium the material is modelled with lets the light through. sigma_s = sigma_s' / (1 - g) (physical input's
     anisotropy; artist input is inverted at g = 0, where sigma_s = sigma_s')."""
     sigma_t = np.zeros(3)
     for layer_key in needed_layers(settings):

@@ -357,3 +357,38 @@ def incidence_cosine(irradiance, incidence):
     b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
     lit = (b > 1e-12) & (t > 1e-12)
     return np.clip(np.where(lit, b / np.where(lit, 2.0 * t, 1.0), 1.0), 0.0, 1.0)
+
+
+TRANSMITTANCE_FLOOR = 1e-3     # below it a part counts as opaque (T0 = 0: a Lambertian exit, nothing through)
+_MU, _MU_W = np.polynomial.legendre.leggauss(48)
+_MU, _MU_W = 0.5 * (_MU + 1.0), 0.5 * _MU_W        # on (0, 1)
+
+
+def thin_exit_norm(tau):
+    """N(tau) = 2 int_0^1 (1 - exp(-tau/mu)) mu dmu = 1 - 2 E3(tau): the exitance of a slab of optical
+    thickness tau whose light is emitted uniformly in depth, per unit radiance at normal incidence
+    over its Lambertian equivalent; 2 tau for tau -> 0, 1 for tau -> inf (48-point Gauss-Legendre in
+    mu: the integrand is smooth, exp(-tau/mu) -> 0 as mu -> 0)."""
+    tau = np.asarray(tau, np.float64)
+    out = np.zeros(tau.shape)
+    flat = tau.reshape(-1)
+    body = out.reshape(-1)
+    for mu, w in zip(_MU, _MU_W):
+        body += 2.0 * w * mu * -np.expm1(-flat / mu)
+    return out
+
+
+def thin_exit(sigma_t, thickness):
+    """(T0, 1/N - 1), each (n, 3), of a part of extinction ``sigma_t`` (3,) at surface points of
+    ``thickness`` (n,) (np.inf: no far side): T0 = exp(-sigma_t d), its transmittance at normal
+    incidence, and the exit shape's normalisation, so that a thin part's light leaves with radiance
+    (1 - T0^(1/mu)) (1 + value) x its Lambertian equivalent: the light a slab of optical thickness
+    tau = sigma_t d emits uniformly in depth (its cosine-weighted mean is 1; tau -> inf: 1, Lambertian).
+    Both 0 where T0 < TRANSMITTANCE_FLOOR (a thick part, an open mesh)."""
+    d = np.asarray(thickness, np.float64).reshape(-1, 1)
+    finite = np.isfinite(d)
+    tau = np.where(finite, np.asarray(sigma_t, np.float64).reshape(1, 3) * np.where(finite, d, 0.0), np.inf)
+    t0 = np.exp(-tau)
+    thin = t0 >= TRANSMITTANCE_FLOOR
+    norm = thin_exit_norm(np.where(thin, np.maximum(tau, 1e-6), 1.0))
+    return np.where(thin, t0, 0.0), np.where(thin, 1.0 / norm - 1.0, 0.0)

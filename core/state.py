@@ -62,6 +62,7 @@ def prepass_hash(settings):
     # without it (off, or before the setting existed) are stale where it is on.
     if settings.get("thin_parts"):
         parts.append("thin_parts")
+        parts.append("part_attributes")       # the thin exit's values (core.contract.PART_ATTRIBUTES)
         # Slab Shapes (the thin samples' light handed out with the slab's own radial shapes)
         if settings.get("slab_shapes"):
             parts.append("slab_shapes")

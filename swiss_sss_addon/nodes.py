@@ -32,12 +32,16 @@ Inside, per present component (DESIGN.md §2, §4):
   objects sharing the material keep reading their attributes.
 * One AOV Output node per component with the contract names, inside the group (measured to work
   on 4.5 and 5.3, see docs/material.md).
-* See-Through (structure token ``see_through``, docs/material.md): a Transparent BSDF added under
-  the specular layers, of colour (1 − F)² T0^(1/cos θt): T0 the prepass's ``sss_see_through``
-  attribute (the part's transmittance exp(−σt d) at normal incidence, 0 where no far side is near,
-  or where no prepass ran), θt the refracted view angle, F Fresnel(IOR) at the view. A back face met
-  having crossed a transparent surface (Light Path: Transparent Depth > 0) is the part's far side
-  seen from inside: there the surface is only a white Transparent BSDF (no SSS; AOVs and factors 0).
+* Thin parts (core.contract.PART_ATTRIBUTES, written by the prepass with Thin Parts or See-Through):
+  ``sss_transmittance`` T0 (the part's transmittance e^(−σt d) at normal incidence, 0 where no far
+  side is near) and ``sss_thin_exit`` E: each layer's front and back components × (1 − T)(1 + E),
+  T = T0^(1/cos θt) (θt the refracted view angle), the exit of light emitted uniformly through the
+  part's depth (limb-brightened where it is optically thin, 1 where thick or the attributes are
+  missing; single scattering keeps its own law).
+* See-Through (structure token ``see_through``, docs/material.md): a Transparent BSDF of colour
+  (1 − F)² T added under the specular layers (F Fresnel(IOR) at the view). A back face met having
+  crossed a transparent surface (Light Path: Transparent Depth > 0) is the part's far side seen
+  from inside: there the surface is only a white Transparent BSDF (no SSS; AOVs and factors 0).
   Shadow rays see the part opaque, as without See-Through.
 
 Glossiness → roughness (V-Ray Phong glossiness, documented in docs/material.md): V-Ray turns
@@ -51,16 +55,17 @@ import bpy
 
 from . import compat
 from ..core.contract import (AOV_NAMES, COMPONENT_LAYER, MATERIAL_COMPONENTS as ALL_COMPONENTS, PREPASS_FLAG,
-                             SEE_THROUGH, SEE_THROUGH_ATTRIBUTE, SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS,
-                             UV_ROUTE_FLAG, datablock_name)
+                             SEE_THROUGH, SPECULAR_MUTE_ATTRIBUTE, SSS_COMPONENTS, THIN_EXIT_ATTRIBUTE,
+                             TRANSMITTANCE_ATTRIBUTE, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import SwissSSSError
 from ..core._physics import oblique
 
 EXIT_DEGREE = oblique.EXIT_DEGREE
 
-GROUP_VERSION = 7  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
+GROUP_VERSION = 8  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
 #                   6: SSS AOVs and factors × (1 - the Random Walk preview's share); 7: exit shapes (single
-#                   scattering's and each layer's multiple scattering's)
+#                   scattering's and each layer's multiple scattering's); 8: a thin part's exit shape
+#                   (the part attributes) and See-Through
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -339,32 +344,46 @@ def _exit_shape(b, mu, source, name=EXIT_INPUT):
     return compat.socket(floor.outputs, "Vector")
 
 
-def _see_through(b, geometry, light_path, source, inside):
-    """The Transparent BSDF of the light crossing the part: (1 − F)² T0^(1/cos θt) per channel, T0 the
-    prepass's SEE_THROUGH_ATTRIBUTE, cos θt = √(1 − (1 − μ²)/η²), μ the view cosine; 0 for shadow
-    rays and on the far side seen from inside (there the ray only leaves)."""
-    attribute = b.node("ShaderNodeAttribute", 5, label=SEE_THROUGH_ATTRIBUTE, attribute_type='GEOMETRY',
-                       attribute_name=SEE_THROUGH_ATTRIBUTE)
+def _thin_part(b, geometry, source):
+    """(T, thin exit) of the prepass's part attributes (core.contract.PART_ATTRIBUTES), per channel:
+    T = T0^(1/cos θt), the light crossing the part along the view (T0 its transmittance at normal
+    incidence, cos θt = √(1 − (1 − μ²)/η²) the refracted view cosine), and the exit shape of a thin
+    part's light, (1 − T)(1 + E) (E = 1/N − 1: core.prepass_math.thin_exit), exactly 1 where the
+    attributes are missing or 0 (a thick part, no Thin Parts, no prepass)."""
+    t0 = b.node("ShaderNodeAttribute", 1, label=TRANSMITTANCE_ATTRIBUTE, attribute_type='GEOMETRY',
+                attribute_name=TRANSMITTANCE_ATTRIBUTE)
+    norm = b.node("ShaderNodeAttribute", 1, label=THIN_EXIT_ATTRIBUTE, attribute_type='GEOMETRY',
+                  attribute_name=THIN_EXIT_ATTRIBUTE)
     view = _view_cosine(b, geometry)
     ior = source["IOR"]
-    sine2 = b.math('DIVIDE', b.math('SUBTRACT', 1.0, b.math('MULTIPLY', view, view, 5), 5),
-                   b.math('MULTIPLY', ior, ior, 5), 5)          # sin² θt (IOR >= 1: at most 1)
-    cosine = b.math('MAXIMUM', b.math('SQRT', b.math('SUBTRACT', 1.0, sine2, 5, clamp=True), 0.0, 5), 1e-3, 6)
-    exponent = b.math('DIVIDE', 1.0, cosine, 6)
+    sine2 = b.math('DIVIDE', b.math('SUBTRACT', 1.0, b.math('MULTIPLY', view, view, 1), 1),
+                   b.math('MULTIPLY', ior, ior, 1), 1)          # sin² θt (IOR >= 1: at most 1)
+    cosine = b.math('MAXIMUM', b.math('SQRT', b.math('SUBTRACT', 1.0, sine2, 2, clamp=True), 0.0, 2), 1e-3, 2)
+    exponent = b.math('DIVIDE', 1.0, cosine, 2)
+    t_split, e_split = b.node("ShaderNodeSeparateXYZ", 2), b.node("ShaderNodeSeparateXYZ", 2)
+    b.link(compat.socket(t0.outputs, "Color"), t_split.inputs[0])
+    b.link(compat.socket(norm.outputs, "Color"), e_split.inputs[0])
+    through, shape = b.node("ShaderNodeCombineXYZ", 3), b.node("ShaderNodeCombineXYZ", 3)
+    for k in range(3):
+        power = b.math('POWER', b.math('MAXIMUM', t_split.outputs[k], 0.0, 2), exponent, 3, clamp=True)
+        b.link(power, through.inputs[k])
+        b.link(b.math('MULTIPLY', b.math('SUBTRACT', 1.0, power, 3),
+                      b.math('ADD', b.math('MAXIMUM', e_split.outputs[k], 0.0, 2), 1.0, 3), 3), shape.inputs[k])
+    return through.outputs[0], shape.outputs[0]
+
+
+def _see_through(b, through, light_path, source, inside):
+    """The Transparent BSDF of the light crossing the part: (1 − F)² T per channel (``through``:
+    _thin_part's T), F Fresnel at the IOR; 0 for shadow rays and on the far side seen from inside
+    (there the ray only leaves)."""
     fresnel = b.node("ShaderNodeFresnel", 5, label="See-Through Fresnel")
-    b.link(ior, compat.socket(fresnel.inputs, "IOR"))
+    b.link(source["IOR"], compat.socket(fresnel.inputs, "IOR"))
     crosses = b.math('SUBTRACT', 1.0, compat.socket(fresnel.outputs, "Fac"), 6, clamp=True)
     weight = b.math('MULTIPLY', crosses, crosses, 6)                # the two faces' (1 − F)
     for off in (compat.socket(light_path.outputs, "Is Shadow Ray"), inside):
         weight = b.math('MULTIPLY', weight, b.math('SUBTRACT', 1.0, off, 6, clamp=True), 7)
-    split = b.node("ShaderNodeSeparateXYZ", 6)
-    b.link(compat.socket(attribute.outputs, "Color"), split.inputs[0])
-    colour = b.node("ShaderNodeCombineXYZ", 7)
-    for k in range(3):
-        power = b.math('POWER', b.math('MAXIMUM', split.outputs[k], 0.0, 6), exponent, 7, clamp=True)
-        b.link(b.math('MULTIPLY', power, weight, 7), colour.inputs[k])
     transparent = b.node("ShaderNodeBsdfTransparent", 8, label="See-Through")
-    b.link(colour.outputs[0], compat.socket(transparent.inputs, "Color"))
+    b.link(b.scale_color(through, weight, 7), compat.socket(transparent.inputs, "Color"))
     return transparent.outputs[0]
 
 
@@ -420,6 +439,9 @@ def _build(group, components):
     sss_sum = aov_sum = None
     route = None
     post_scatter, exit_shapes, view = {}, {}, None
+    through = thin_shape = None
+    if any(c in SSS_COMPONENTS for c in components):
+        through, thin_shape = _thin_part(b, geometry, source)
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
@@ -445,8 +467,9 @@ def _build(group, components):
         if component == "sss1_single":
             factor = b.multiply_colors(factor, _exit_shape(b, view, source), 3)
         else:
-            if label not in exit_shapes:
-                exit_shapes[label] = _exit_shape(b, view, source, LAYER_EXIT_INPUT.format(label, "{}"))
+            if label not in exit_shapes:        # the layer's exit shape, and a thin part's (1 where thick)
+                exit_shapes[label] = b.multiply_colors(
+                    _exit_shape(b, view, source, LAYER_EXIT_INPUT.format(label, "{}")), thin_shape, 3)
             factor = b.multiply_colors(factor, exit_shapes[label], 3)
         tinted = b.multiply_colors(mix.outputs[2], factor, 4)
         weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
@@ -504,7 +527,7 @@ def _build(group, components):
     base = b.add_shaders(sss, diffuse, 8)
     transparent = None
     if see_through:
-        base = b.add_shaders(base, _see_through(b, geometry, light_path, source, inside), 8)
+        base = b.add_shaders(base, _see_through(b, through, light_path, source, inside), 8)
         transparent = b.node("ShaderNodeBsdfTransparent", 8, label="far side from inside")
 
     for key, label in (("specular2", "Specular 2"), ("specular1", "Specular 1")):

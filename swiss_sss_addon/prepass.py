@@ -38,7 +38,7 @@ from . import (instances, light_groups, node_values, nodes, prepass_bake, prepas
 from ..core import exr, prepass_math as pm, settings as plain_settings, state
 from ..core._physics import profiles
 from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, FINAL_QUALITY, MAX_BAKE_SAMPLES, PREVIEW_QUALITY,
-                             RENDER_ENGINE, SEE_THROUGH_ATTRIBUTE, SINGLE_TABLE, SSS_COMPONENTS, light_group_name)
+                             PART_ATTRIBUTES, RENDER_ENGINE, SINGLE_TABLE, SSS_COMPONENTS, light_group_name)
 from ..core.errors import ExrError, SwissSSSError
 from ..core.medium import layer_medium
 from ..core.prepass_gather import ComponentGather
@@ -73,8 +73,9 @@ class _Part:
         self.first = self.count = 0  # its rows in the object's queries
         self.areas = None
         self.media = None           # {table key: (sigma_a, sigma_s', eta[, g])} with Thin Parts or Oblique Light on
-        # See-Through: its queries get SEE_THROUGH_ATTRIBUTE (prepass_samples.see_through)
-        self.see_through = bool(self.settings["see_through"]) and any(c in SSS_COMPONENTS for c in self.components)
+        # Thin Parts or See-Through: its queries get the part attributes (prepass_samples.part_values)
+        self.thin_values = bool(self.settings["see_through"] or self.settings["thin_parts"]) and \
+            any(c in SSS_COMPONENTS for c in self.components)
 
 
 class _Item:
@@ -96,7 +97,7 @@ class _Item:
         self.shared = self.fingerprint = self.queried = None
         self.cached = None
         self.info = {}
-        self.see_through = any(part.see_through for part in self.parts)
+        self.thin_values = any(part.thin_values for part in self.parts)
         self.names = list(self.components)   # what it writes: the components, then each light group's share
         self.group_irradiance = {}           # {light group: (samples, 3)} its bake
         self.incidence = None                # Oblique Light: (samples, 3) the incidence bake (T)
@@ -216,8 +217,8 @@ class PrepassJob:
         for item in self.items:
             item.names = list(item.components) + [light_group_name(c, g) for g in self.light_groups
                                                   for c in item.components if c in SSS_COMPONENTS]
-            if item.see_through:
-                item.names.append(SEE_THROUGH_ATTRIBUTE)
+            if item.thin_values:
+                item.names.extend(PART_ATTRIBUTES)
         if set(self.scene_light_groups) - set(self.light_groups):
             others = [v.name for v in rendered_view_layers(self.scene) if v != self.view_layer
                       and any(renders(v, item.obj) for item in self.items)]
@@ -320,8 +321,7 @@ class PrepassJob:
         for item in self.items:
             start = time.perf_counter()
             prepass_samples.sample(item, depsgraph, self._camera, self.max_samples, self._temps, self.warn,
-                                   self._uv_materials, thin_parts=item.see_through or self.conserve_energy and any(
-                                       part.settings["thin_parts"] for part in item.parts))
+                                   self._uv_materials, thin_parts=item.thin_values)
             if self.use_cache:
                 self._load_cache(item)
             item.info["sample_s"] = time.perf_counter() - start
@@ -371,7 +371,7 @@ class PrepassJob:
         Parts the cheapest option predicted within its tolerance on this object's samples
         (profiles.auto.choose_thin_option; the choice and the predicted errors go in the report)."""
         settings = part.settings
-        if not (settings["thin_parts"] and prepass_samples.measure_thickness(item) is not None):
+        if not (self.conserve_energy and settings["thin_parts"] and prepass_samples.measure_thickness(item) is not None):
             return False, False
         slab_shapes = bool(settings.get("slab_shapes", False))
         if not settings.get("thin_auto"):
@@ -439,8 +439,9 @@ class PrepassJob:
                                 gather.info.get("gather_s", 0.0)
                 if self.light_groups:
                     item.info["light_groups"] = list(self.light_groups)
-                if item.see_through:
-                    item.results[SEE_THROUGH_ATTRIBUTE] = prepass_samples.see_through(item)
+                if item.thin_values:
+                    values = prepass_samples.part_values(item)
+                    item.results.update(zip(PART_ATTRIBUTES, values))
             self._done += 1
 
     def _step_commit(self):

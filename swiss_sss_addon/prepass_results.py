@@ -11,7 +11,7 @@ import numpy as np
 from . import compat, nodes, prepass_transfer as transfer
 from ..core import exr, prepass_math as pm, uv_route
 from ..core.contract import (FINAL_QUALITY, PREPASS_FLAG, PREPASS_HASH_PROPERTY, PREPASS_QUALITY_PROPERTY,
-                             PREPASS_SCENE_PROPERTY, SEE_THROUGH_ATTRIBUTE, UV_ROUTE_FLAG, datablock_name)
+                             PART_ATTRIBUTES, PREPASS_SCENE_PROPERTY, UV_ROUTE_FLAG, datablock_name)
 from ..core.errors import ExrError
 from .light_groups import HELPER_MARK
 from .material import group_nodes
@@ -160,7 +160,7 @@ def commit_uv(item, results):
     uv_node.uv_map = uv["map"]
     images = {}
     helpers = [n for n in tree.nodes if n.get(HELPER_MARK)]
-    for number, component in enumerate(n for n in item.names if n != SEE_THROUGH_ATTRIBUTE):   # (smooth: the vertices')
+    for number, component in enumerate(n for n in item.names if n not in PART_ATTRIBUTES):  # (smooth: at the vertices)
         pixels = uv_route.uv_image(size, texels, pm.sanitize(results[component][first:first + len(texels)]))
         name = datablock_name("SwissSSS {} {}".format(obj.name, component))
         image = bpy.data.images.get(name)

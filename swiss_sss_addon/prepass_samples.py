@@ -230,46 +230,66 @@ def measure_thickness(item):
     return item.thickness
 
 
-SEE_THROUGH_FLOOR = 1e-3   # transmittance below which a part is opaque (its rays reach ln(1/floor) / sigma_t)
-
-
-def see_through(item):
-    """(queries, 3) each query's SEE_THROUGH_ATTRIBUTE: the transmittance exp(-sigma_t d) at normal
-    incidence through its part (d its thickness along -N, a ray through the refined mesh; sigma_t
-    core.medium.see_through_extinction of its material), 0 below SEE_THROUGH_FLOOR, where no far
-    side is within ln(1/floor) / sigma_t (an open mesh, a thick part) and for a material without
-    See-Through: such queries cost the render nothing (the transparency's weight is exactly 0)."""
-    out = np.zeros((len(item.query_positions), 3))
-    parts = [part for part in item.parts if part.see_through]
-    if not parts or item.thickness_rays is None or not len(out):
-        return out
-    start = time.perf_counter()
-    extinction = [medium.see_through_extinction(part.settings) for part in parts]
-    reach = max(math.log(1.0 / SEE_THROUGH_FLOOR) / max(float(np.min(sigma_t)), 1e-12) for sigma_t in extinction)
-    tris, offset = item.thickness_rays
-    thickness = raycast.inward_thickness(item.query_positions, item.query_normals, item.positions, tris, reach, offset)
-    for part, sigma_t in zip(parts, extinction):
+def part_values(item):
+    """(T0, E), each (queries, 3): the part attributes (core.contract.PART_ATTRIBUTES) of every
+    query of a part with Thin Parts or See-Through (``part.thin_values``; 0 elsewhere): its
+    transmittance at normal incidence and its thin exit's normalisation (core.prepass_math.thin_exit)
+    from the part's thickness at the query (``query_thickness``) and the extinction of the
+    material's densest layer (core.medium.densest_extinction)."""
+    t0, exit_norm = (np.zeros((len(item.query_positions), 3)) for _ in range(2))
+    parts = [part for part in item.parts if part.thin_values]
+    if not parts or measure_thickness(item) is None:
+        return t0, exit_norm
+    thickness = query_thickness(item)
+    for part in parts:
         rows = slice(part.first, part.first + part.count)
-        d = thickness[rows, None]
-        with np.errstate(over="ignore", invalid="ignore"):
-            value = np.where(np.isfinite(d), np.exp(-sigma_t[None, :] * np.where(np.isfinite(d), d, 0.0)), 0.0)
-        out[rows] = np.where(value >= SEE_THROUGH_FLOOR, value, 0.0)
-    item.info.update({"see_through_s": time.perf_counter() - start,
-                      "see_through_share": float(np.mean(out.max(axis=1) > 0.0))})
+        t0[rows], exit_norm[rows] = pm.thin_exit(medium.densest_extinction(part.settings), thickness[rows])
+    item.info["transmitting_share"] = float(np.mean(t0.max(axis=1) > 0.0)) if len(t0) else 0.0
+    return t0, exit_norm
+
+
+def query_thickness(item):
+    """(queries,) the thickness at the queries (``measure_thickness`` first): an evaluated vertex's is
+    its sample's (the refined sample mesh keeps the evaluated vertices first and in order: bmesh's
+    subdivision appends the new ones; checked on the positions, else every query casts its own
+    ray), a UV route texel's its own ray's."""
+    queries = item.query_positions
+    sample_of = np.full(len(queries), -1, np.int64)
+    for part in item.parts:
+        rows = np.arange(part.first, part.first + part.count)
+        if part.vertices is not None:                 # several materials: each its own vertices
+            sample_of[rows] = part.vertices
+        else:                                         # every evaluated vertex, then the UV texels
+            vertices = part.uv["first"] if part.uv else part.count
+            sample_of[rows[:vertices]] = np.arange(vertices)
+    known = np.flatnonzero(sample_of >= 0)
+    if len(known) and not np.allclose(item.positions[sample_of[known]], queries[known], rtol=0.0, atol=1e-9):
+        sample_of[:], known = -1, known[:0]
+    out = np.full(len(queries), np.inf)
+    out[known] = item.thickness[sample_of[known]]
+    rays = np.flatnonzero(sample_of < 0)
+    if len(rays):
+        tris, offset = item.thickness_rays
+        out[rays] = raycast.inward_thickness(queries[rays], item.query_normals[rays], item.positions, tris,
+                                             thin_reach(item.parts), offset)
     return out
 
 
 def thin_reach(parts):
     """The largest thickness at which any of the parts' diffusion tables (their media,
-    ``part.media``) still lets through THIN_FRACTION of its reflectance: rays are cast that far
-    (beyond, every part is thick)."""
+    ``part.media``) still lets through THIN_FRACTION of its reflectance, or its densest medium
+    TRANSMITTANCE_FLOOR of the light along a straight path (the part attributes): rays are cast that
+    far (beyond, every part is thick)."""
     reach = 0.0
     for part in parts:
+        if part.thin_values:             # the light crossing it: where its transmittance still counts
+            reach = max(reach, math.log(1.0 / pm.TRANSMITTANCE_FLOOR) /
+                        max(float(np.min(medium.densest_extinction(part.settings))), 1e-12))
         if not part.settings["thin_parts"]:
             continue
-        for key, medium in (part.media or {}).items():
+        for key, values in (part.media or {}).items():
             if key != SINGLE_TABLE:      # single scattering reaches less far than diffusion
-                reach = max(reach, float(np.max(slab.thin_limit(medium[0], medium[1], medium[2], THIN_FRACTION))))
+                reach = max(reach, float(np.max(slab.thin_limit(values[0], values[1], values[2], THIN_FRACTION))))
     return reach
 
 

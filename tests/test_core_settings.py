@@ -98,16 +98,16 @@ def test_see_through_is_a_flag_of_the_group_and_the_prepass():
     assert any("see_through must be True or False" in e for e in errors)
 
 
-def test_see_through_extinction_is_the_densest_layer_s_sigma_t():
+def test_densest_extinction_is_the_densest_layer_s_sigma_t():
     """sigma_t = sigma_a + sigma_s' / (1 - g) of physical input; per channel the densest of the needed
     layers; artist input through its own inversion (g = 0)."""
     physical = validation.merged(validation.DEFAULTS, {"sss1": {
         "input_mode": "PHYSICAL", "sigma_a": (20.0, 40.0, 80.0), "sigma_s_prime": (180.0, 360.0, 72.0),
         "g": (0.0, 0.5, 0.8)}})
-    np.testing.assert_allclose(medium.see_through_extinction(physical), (200.0, 760.0, 440.0))
+    np.testing.assert_allclose(medium.densest_extinction(physical), (200.0, 760.0, 440.0))
     denser = validation.merged(physical, {"sss2": {
         "enabled": True, "input_mode": "PHYSICAL", "sigma_a": (1.0, 1.0, 1.0), "sigma_s_prime": (999.0, 99.0, 9.0)}})
-    np.testing.assert_allclose(medium.see_through_extinction(denser), (1000.0, 760.0, 440.0))
+    np.testing.assert_allclose(medium.densest_extinction(denser), (1000.0, 760.0, 440.0))
     artist = validation.DEFAULTS
     _model, sigma_a, sigma_s_prime = medium.layer_medium(artist, "sss1")[:3]
-    np.testing.assert_allclose(medium.see_through_extinction(artist), sigma_a + sigma_s_prime)
+    np.testing.assert_allclose(medium.densest_extinction(artist), sigma_a + sigma_s_prime)

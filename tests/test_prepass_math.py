@@ -164,3 +164,26 @@ def test_signed_volume_tells_inward_normals_of_a_closed_mesh():
     assert pm.normals_point_inward(corners, inward) and not pm.normals_point_inward(corners, outward)
     sheet = outward[:2]                                   # one open face: never "inward"
     assert not pm.normals_point_inward(corners, sheet[:, ::-1])
+
+
+def test_thin_exit_shape_keeps_the_exitance_and_is_lambertian_where_thick():
+    """A thin part's exit (1 - T0^(1/mu)) / N(tau): N = 1 - 2 E3(tau) (E3 by its series,
+    E3(x) = (e^-x (1 - x) + x^2 E1(x)) / 2, E1 = -gamma - ln x - sum (-x)^k / (k k!)); its
+    cosine-weighted mean is 1 at every thickness (the gathered exitance is kept); 1/(2 mu) in the thin
+    limit, 1 (Lambertian) where thick; 0 and 0 (a Lambertian exit) below the floor or with no far side."""
+    def e1(x):
+        return -np.euler_gamma - np.log(x) - sum((-x) ** k / (k * math.factorial(k)) for k in range(1, 60))
+
+    for tau in (0.01, 0.3, 0.6, 1.0, 2.5):
+        e3 = 0.5 * (np.exp(-tau) * (1.0 - tau) + tau * tau * e1(tau))
+        assert pm.thin_exit_norm(tau) == pytest.approx(1.0 - 2.0 * e3, rel=1e-5)
+        mu = np.linspace(0.0, 1.0, 400001)[1:]
+        shape = -np.expm1(-tau / mu) / pm.thin_exit_norm(tau)
+        assert 2.0 * np.trapezoid(shape * mu, mu) == pytest.approx(1.0, abs=1e-5)
+    assert pm.thin_exit_norm(1e-5) == pytest.approx(2e-5, rel=1e-4)
+    t0, norm = pm.thin_exit((200.0, 400.0, 5000.0), np.array([2e-3, 0.1, np.inf]))
+    np.testing.assert_allclose(t0[0, :2], np.exp(-np.array([0.4, 0.8])))
+    assert t0[0, 2] == 0.0 and norm[0, 2] == 0.0          # exp(-10): below the floor, opaque
+    np.testing.assert_allclose((1.0 - t0[0, :2]) * (1.0 + norm[0, :2]),
+                               -np.expm1(-np.array([0.4, 0.8])) / pm.thin_exit_norm(np.array([0.4, 0.8])))
+    assert np.all(t0[1:] == 0.0) and np.all(norm[1:] == 0.0)   # 20 mean free paths and more, no far side

@@ -49,7 +49,9 @@ def test_components_that_are_off_produce_no_nodes(api, nodes):
                              "specular2": {"weight": 0.0}, "sss1": {"single_weight": 0.0}})
     group = group_node(material).node_tree
     attributes = {n.attribute_name for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"}
-    assert attributes == {"sss1_front", nodes.PREPASS_FLAG, nodes.UV_ROUTE_FLAG}   # the UV route flag (prepass.md §6)
+    # the UV route flag (prepass.md §6), the part attributes of a thin part's exit (material.md §3)
+    assert attributes == {"sss1_front", nodes.PREPASS_FLAG, nodes.UV_ROUTE_FLAG, nodes.TRANSMITTANCE_ATTRIBUTE,
+                          nodes.THIN_EXIT_ATTRIBUTE}
     aovs = sorted(n.aov_name for n in group.nodes if n.bl_idname == "ShaderNodeOutputAOV")
     assert aovs == sorted(["sss1_front", "sss_combined", "specular1"])
     assert sum(n.type == "BSDF_GLOSSY" for n in group.nodes) == 1

@@ -1,5 +1,6 @@
 """See-Through (issue 15): what is behind an optically thin part shows through it, dimmed as the
-light that crosses the medium without scattering is: (1 - F)^2 exp(-sigma_t d / cos theta_t).
+light that crosses the medium without scattering is: (1 - F)^2 exp(-sigma_t d / cos theta_t); and a
+thin part's own light leaves it as light emitted through its depth does (its exit shape).
 
 A closed 2 mm slab of a physical medium (sigma_t d = 0.4 / 0.8 / 1.6 in R / G / B) in front of an
 emitting backdrop, an orthographic camera; the prepass runs for real (it measures the thickness at
@@ -99,7 +100,7 @@ def _through(scene, backdrop):
 def test_a_thin_part_lets_the_unscattered_light_through(swiss_sss, angle):
     scene, backdrop, part, _material = _scene(angle=angle)
     # the vertices of the flat faces have their far side 2 mm away: exp(-sigma_t d) at normal incidence
-    values = _values(part, "sss_see_through")[_middle(part)]
+    values = _values(part, "sss_transmittance")[_middle(part)]
     np.testing.assert_allclose(values, np.tile(np.exp(-SIGMA_T * THICKNESS), (len(values), 1)), rtol=2e-3)
     through, lit, dark = _through(scene, backdrop)
     expected = np.exp(-SIGMA_T * THICKNESS / math.cos(math.radians(angle)))     # eta = 1: no refraction, no Fresnel
@@ -122,9 +123,14 @@ def test_nothing_comes_through_without_it_a_thick_part_or_an_open_mesh(swiss_sss
         np.testing.assert_allclose(through, 0.0, atol=1e-6, err_msg=str(case))
         if case.get("see_through", True):
             # written, and 0 everywhere: the transparency's weight is exactly 0 (no cost in the render)
-            assert np.all(_values(part, "sss_see_through") == 0.0), case
-        else:
-            assert "sss_see_through" not in part.data.color_attributes
+            assert np.all(_values(part, "sss_transmittance") == 0.0), case
+
+
+def _e3(x):
+    """The exponential integral E3 by its defining integral, E3(x) = int_0^1 exp(-x/mu) mu dmu
+    (trapezoid on 200,001 points: an independent check of the Gauss-Legendre in prepass_math)."""
+    mu = np.linspace(1e-9, 1.0, 200001)[:, None]
+    return np.trapezoid(np.exp(-np.asarray(x)[None, :] / mu) * mu, mu[:, 0], axis=0)
 
 
 def _passes(scene, path):
@@ -149,8 +155,15 @@ def test_the_part_s_passes_are_its_own_and_the_beauty_adds_up(swiss_sss, tmp_pat
     def centre(name):
         return np.array([channels["ViewLayer.{}.{}".format(name, c)][8, 8] for c in "RGB"])
 
-    # the lit face's values, all alike in its middle (a uniform sun)
-    np.testing.assert_allclose(centre("sss1_front"), np.median(_values(part, "sss1_front")[_middle(part, True)], axis=0),
+    # the lit face's values (all alike in its middle: a uniform sun) x the thin part's exit shape
+    # at the normal view, (1 - T0)(1 + E): its light emitted through the depth of a slab of optical
+    # thickness 0.4 / 0.8 / 1.6 leaves limb-brightened, 0.66 / 0.78 / 0.88 of the Lambertian face-on
+    middle = _middle(part, True)
+    t0, norm = (np.median(_values(part, name)[middle], axis=0) for name in ("sss_transmittance", "sss_thin_exit"))
+    tau = SIGMA_T * THICKNESS
+    np.testing.assert_allclose((1.0 - t0) * (1.0 + norm), -np.expm1(-tau) / (1.0 - 2.0 * _e3(tau)), rtol=1e-3)
+    np.testing.assert_allclose(centre("sss1_front"),
+                               np.median(_values(part, "sss1_front")[middle], axis=0) * (1.0 - t0) * (1.0 + norm),
                                rtol=0.02)
     np.testing.assert_allclose(centre("sss_combined"), centre("sss1_front") + centre("sss1_back"), rtol=1e-5)
     through = np.exp(-SIGMA_T * THICKNESS)

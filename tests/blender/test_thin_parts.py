@@ -127,10 +127,15 @@ def test_auto_thin_parts_chooses_per_object(swiss_sss):
     module("api").configure(material, {"thin_parts": False})
     thick = results()
     for name, by_hand in ((plate.name, slab_shapes), (ball.name, thick)):
-        for component, values in auto[name].results.items():
-            assert np.array_equal(values, by_hand[name].results[component]), (name, component)
+        for component in auto[name].components:
+            assert np.array_equal(auto[name].results[component], by_hand[name].results[component]), (name, component)
     # the ball's option differs from the material's by hand (Thin Parts with Slab Shapes)
-    assert any(not np.array_equal(v, slab_shapes[ball.name].results[c]) for c, v in auto[ball.name].results.items())
+    assert any(not np.array_equal(auto[ball.name].results[c], slab_shapes[ball.name].results[c])
+               for c in auto[ball.name].components)
+    # the part attributes (Thin Parts on): the plate transmits, the ball (18 mean free paths in red) not at all
+    transmittance = module("prepass").PART_ATTRIBUTES[0]
+    assert np.all(auto[ball.name].results[transmittance] == 0.0)
+    assert np.median(auto[plate.name].results[transmittance][:, 0]) > 0.03
     module("api").configure(material, {"thin_parts": True, "thin_auto": True})
     module("api").bake_prepass(samples=4, write_cache_files=False)
     assert not state.results_not_current(bpy.context.scene)
