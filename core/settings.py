@@ -41,7 +41,7 @@ _LAYER_DEFAULTS = {
 DEFAULTS = {
     "enabled": True, "ior": 1.3, "illumination_source": "AUTO", "illumination_density": 4.0,
     "live_preview": False, "lut_tolerance": 1e-3, "auto_tolerance": 0.10, "near_source": True,
-    "thin_parts": True, "slab_shapes": True, "thin_auto": True, "oblique_light": True, "see_through": False,
+    "thin_parts": True, "slab_shapes": True, "thin_auto": True, "oblique_light": True, "see_through": True,
     "sss1": dict(_LAYER_DEFAULTS),
     "sss2": dict(_LAYER_DEFAULTS, enabled=False),
     "sss3": dict(_LAYER_DEFAULTS, enabled=False),

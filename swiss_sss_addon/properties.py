@@ -154,8 +154,7 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
         name="See-Through", default=plain_settings.DEFAULTS["see_through"], update=_changed,
         description="Let the light that crosses a thin part without scattering through it: what is behind an "
                     "optically thin ear or plate shows through it, dimmed by the densest layer's extinction along "
-                    "the ray (a transparent surface over an absorbing volume; needs closed meshes and a slower "
-                    "render; docs/material.md)")
+                    "the view; thick parts and open meshes stay opaque (docs/material.md)")
     sss1: PointerProperty(type=SWISS_SSS_PG_layer, name="Basic Layer")
     sss2: PointerProperty(type=SWISS_SSS_PG_layer, name="Second Layer")
     sss3: PointerProperty(type=SWISS_SSS_PG_layer, name="Back-Scatter Layer")

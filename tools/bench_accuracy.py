@@ -9,7 +9,7 @@ scattering at weight 1, the other layers, the diffuse and both speculars off. Th
 (--prepass-samples) and a render at the truth's size and samples, for each --models and each
 --thin-parts setting (the material's Thin Parts: off, on) and each --oblique-light setting (the
 material's Oblique Light, off, on; default on, as the material) and --see-through setting (the
-material's See-Through, off, on; default off, as the material). The meshes are first split until no
+material's See-Through, off, on; default on, as the material). The meshes are first split until no
 edge is longer than --edge mm (default 1; the same surfaces): the stored scenes are coarse meshes,
 and S(wi)SS's results live at the vertices (the head is remeshed at 1 mm already and kept as it is).
 The S(wi)SS side renders with --bounces diffuse bounces (default 16; the truth's settings have none,
@@ -107,7 +107,7 @@ def load_truth(path):
         return meta, mean, diff, data["alpha"], labels
 
 
-def swiss_settings(medium, model, thin_parts=False, oblique_light=True, see_through=False):
+def swiss_settings(medium, model, thin_parts=False, oblique_light=True, see_through=True):
     """The material of a truth medium; thin_parts False / True, "slab" (Thin Parts with Slab Shapes)
     or "auto" (Auto Thin Parts: per object the cheapest of the three within the tolerance)."""
     sigma_s, sigma_a, g = truth.MEDIA[medium]
@@ -287,7 +287,7 @@ def main(argv=None):
     parser.add_argument("--thin-parts", default="off,on",
                         help="the Thin Parts setting to measure with: off, on, slab (on, with Slab Shapes), auto "
                              "(Auto Thin Parts) or several (off,on,slab,auto)")
-    parser.add_argument("--see-through", default="off",
+    parser.add_argument("--see-through", default="on",
                         help="the See-Through setting to measure with: off, on or both (off,on)")
     parser.add_argument("--prepass-samples", type=int, default=16)
     parser.add_argument("--bounces", type=int, default=SWISS_BOUNCES,
@@ -443,10 +443,11 @@ def chart_points(rows):
     truth's noise, combined as the root mean square over the class's regions."""
     out = {}
     # one point per model and Thin Parts option, at the material's Oblique Light (on; rows made
-    # before the setting existed have none: they were without it)
+    # before the setting existed have none: they were without it) and See-Through
     oblique = {r.get("oblique_light", "off") for r in rows}
+    see = {r.get("see_through", "off") for r in rows}      # likewise See-Through (on; before it: off)
     rows = [r for r in rows if r.get("oblique_light", "off") == ("on" if "on" in oblique else "off")
-            and r.get("see_through", "off") == "off"]          # See-Through: the material's default, off
+            and r.get("see_through", "off") == ("on" if "on" in see else "off")]
     for medium in sorted({r["medium"] for r in rows}):
         mine = [r for r in rows if r["medium"] == medium]
         for key in sorted({(r["model"], r["thin_parts"]) for r in mine}):

@@ -10,7 +10,8 @@ the OpenEXR cache). Prints a table and one JSON line (the last line of the outpu
 (the ratios between options come from neighbouring runs of one machine) and prints the median per
 option and its ratio to the first; --render-samples SPP renders the frame after each prepass (Cycles
 F12 at that many samples per pixel, nothing written) so that the figure is the time per frame,
-prepass + render.
+prepass + render. --see-through off,on does the same with the material's See-Through (each with
+every --thin-parts option).
 
 --chart (or --docs) runs the speed/accuracy sweep instead: the prepass with Manual density (set so
 high that the sample budget decides) at several sample budgets (--budgets: 8000 / 32000 / 128000
@@ -31,7 +32,7 @@ docs/figures/prepass_speed_accuracy.png).
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
                                      [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts off,on,slab,auto]
                                      [--render-samples SPP]
-                                     [--oblique-light on|off]
+                                     [--oblique-light on|off] [--see-through off,on]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
 """
@@ -123,10 +124,18 @@ def _median(values):
     return values[middle] if len(values) % 2 else 0.5 * (values[middle - 1] + values[middle])
 
 
+def _label(thin, see):
+    """The row's option: the Thin Parts option (or "preset"), with " see-through on/off" when set."""
+    return (thin or "preset") + ("" if see is None else " see-through " + see)
+
+
 def single(args):
     bpy, enabled, api, prepass, transfer, profiles = _setup(args)
     rows = []
-    options_list = args.thin_parts.split(",") if args.thin_parts else [None]
+    thin_list = args.thin_parts.split(",") if args.thin_parts else [None]
+    see_list = args.see_through.split(",") if args.see_through else [None]
+    # each Thin Parts option with each See-Through setting: "auto", "auto see-through on", ...
+    options_list = [(t, v) for t in thin_list for v in see_list]
     try:
         scene, head = demo.build_scene(bpy, args.size, 4)
         material = api.setup_material(head, preset="skin")
@@ -142,16 +151,18 @@ def single(args):
         # The options one after the other within each repeat: the ratios between them come from runs
         # minutes apart on the same machine, not from runs at different times of a noisy one.
         for run in range(args.repeat):
-            for option in options_list:
+            for option, see in options_list:
                 if option is not None:      # a prepass setting: the profile tables stay as baked
                     # auto: Auto Thin Parts (per object, at most Slab Shapes); the others set by hand
                     api.configure(material, {"thin_parts": option != "off", "slab_shapes": option in ("slab", "auto"),
                                              "thin_auto": option == "auto"})
+                if see is not None:
+                    api.configure(material, {"see_through": see == "on"})
                 start = time.perf_counter()
                 report = prepass.bake_prepass(objects=[head], **options)
                 wall = time.perf_counter() - start
                 row = _row(run, wall, report, head)
-                row["thin_parts"] = option or "preset"
+                row["thin_parts"] = _label(option, see)
                 row["mean_result"] = {c: [float(v) for v in _mean_attribute(head, c)] for c in row["components"]}
                 if args.render_samples:
                     row["render_s"] = _render_seconds(bpy, scene, args.render_samples)
@@ -172,20 +183,21 @@ def single(args):
               (" {render_s:.2f} | {frame_s:.2f} |".format(**r) if render else ""))
     if len(options_list) > 1:
         key = "frame_s" if render else "wall_s"
-        base = options_list[0]
-        medians = {o: _median([r[key] for r in rows if r["thin_parts"] == o]) for o in options_list}
+        base = _label(*options_list[0])
+        labels = [_label(*o) for o in options_list]
+        medians = {o: _median([r[key] for r in rows if r["thin_parts"] == o]) for o in labels}
         print("\nmedian {} per option (ratio to {}): {}".format(
             "time per frame (prepass + render)" if render else "prepass time", base,
-            ", ".join("{} {:.2f} s ({:.2f}x)".format(o, medians[o], medians[o] / medians[base]) for o in options_list)))
+            ", ".join("{} {:.2f} s ({:.2f}x)".format(o, medians[o], medians[o] / medians[base]) for o in labels)))
     summary = {}
-    for option in options_list:
-        mine = [r for r in rows if r["thin_parts"] == (option or "preset")]
+    for option in (_label(*o) for o in options_list):
+        mine = [r for r in rows if r["thin_parts"] == option]
         best = dict(min(mine, key=lambda r: r["wall_s"]))
         best["prepass_median_s"] = _median([r["wall_s"] for r in mine])
         if render:
             best["render_median_s"] = _median([r["render_s"] for r in mine])
             best["frame_median_s"] = _median([r["frame_s"] for r in mine])
-        summary[option or "preset"] = best
+        summary[option] = best
     line = {"bench": "prepass", "blender": bpy.app.version_string, "bake_samples": args.samples,
             "method": args.method, "numba": bool(profiles.HAVE_NUMBA), "render_samples": args.render_samples}
     if len(summary) == 1:
@@ -376,6 +388,9 @@ def main(argv=None):
                     help="the material's Thin Parts setting, or several comma-separated, run one after the "
                          "other in each repeat: off, on, slab (on, with Slab Shapes), auto (Auto Thin Parts); "
                          "default: the preset's")
+    ap.add_argument("--see-through", default=None,
+                    help="See-Through settings to run in turn within every repeat (off, on, or off,on), "
+                         "with each --thin-parts option")
     ap.add_argument("--render-samples", type=int, default=None,
                     help="after each prepass, render the frame (F12, nothing written) at this many samples "
                          "per pixel and report the time per frame (prepass + render)")
@@ -391,6 +406,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.thin_parts and not set(args.thin_parts.split(",")) <= {"off", "on", "slab", "auto"}:
         ap.error("--thin-parts: a comma-separated list of off, on, slab, auto (got {!r})".format(args.thin_parts))
+    if args.see_through and not set(args.see_through.split(",")) <= {"off", "on"}:
+        ap.error("--see-through: off, on or off,on (got {!r})".format(args.see_through))
     if args.render_samples is not None and args.render_samples < 1:
         ap.error("--render-samples must be >= 1")
     if args.chart or args.docs:

@@ -31,10 +31,11 @@ def test_the_head_meets_the_targets_against_the_volumetric_truth(swiss_sss, medi
     head = scene.objects["Head"]
     head.data.materials.clear()
     settings = bench.swiss_settings(medium, "QD")
-    for default in ("thin_parts", "slab_shapes", "oblique_light"):       # the material's own defaults
+    defaults = ("thin_parts", "slab_shapes", "oblique_light", "see_through")
+    for default in defaults:                                              # the material's own defaults
         del settings[default]
     material = module("api").setup_material(head, settings=settings)
-    assert all(module("api").read_settings(material)[k] for k in ("thin_parts", "slab_shapes", "oblique_light"))
+    assert all(module("api").read_settings(material)[k] for k in defaults)
     module("api").bake_profiles(material)
     module("api").bake_prepass(samples=16, write_cache_files=False)
     image = truth.render_rgba(bpy, scene, seed=1)[..., :3].astype(np.float64)

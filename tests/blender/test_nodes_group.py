@@ -135,7 +135,7 @@ def test_switching_component_sets_leaves_no_stale_input_values(api, nodes, first
     material = api.setup_material(obj, preset=first)
     api.apply_preset(material, second)
     node = group_node(material)
-    components = core("settings").components(api.read_settings(material))
+    components = core("settings").group_structure(api.read_settings(material))
     assert node.node_tree.get(nodes.SIGNATURE_KEY) == " ".join(components)
     wanted = api.node_values(material, api.read_settings(material))
     defaults = {item.identifier: item.default_value for item in node.node_tree.interface.items_tree
