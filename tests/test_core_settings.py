@@ -87,13 +87,14 @@ def test_an_objects_prepass_hash_follows_its_materials_and_their_slots():
 def test_see_through_is_a_flag_of_the_group_and_the_prepass():
     """See-Through adds to the node group's structure (only with an SSS layer) and to the prepass's
     key (its results hold the transmittance), and refuses what is not a bool, naming the field."""
-    on = validation.merged(validation.DEFAULTS, {"see_through": True})
-    assert validation.validate(on) == []
+    on = validation.DEFAULTS                                       # on by default
+    off = validation.merged(validation.DEFAULTS, {"see_through": False})
+    assert on["see_through"] is True and validation.validate(on) == []
     assert validation.group_structure(on) == validation.components(on) + ("see_through",)
-    assert validation.group_structure(validation.DEFAULTS) == validation.components(validation.DEFAULTS)
+    assert validation.group_structure(off) == validation.components(off)
     no_sss = validation.merged(on, {"sss1": {"enabled": False}, "diffuse_weight": 0.5})
     assert "see_through" not in validation.group_structure(no_sss)
-    assert state.prepass_hash(on) != state.prepass_hash(validation.DEFAULTS)
+    assert state.prepass_hash(on) != state.prepass_hash(off)
     errors = validation.validate(validation.merged(validation.DEFAULTS, {"see_through": 1}))
     assert any("see_through must be True or False" in e for e in errors)
 
