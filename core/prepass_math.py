@@ -392,3 +392,11 @@ def thin_exit(sigma_t, thickness):
     thin = t0 >= TRANSMITTANCE_FLOOR
     norm = thin_exit_norm(np.where(thin, np.maximum(tau, 1e-6), 1.0))
     return np.where(thin, t0, 0.0), np.where(thin, 1.0 / norm - 1.0, 0.0)
+
+
+def uniform_exit(tau, mu):
+    """A thin part's exit shape (the node group's, thin_exit): (1 - exp(-tau/mu)) / N(tau), the radiance
+    of light emitted uniformly through a slab of optical thickness ``tau`` at view cosine ``mu``,
+    over its Lambertian equivalent (broadcast arrays)."""
+    tau, mu = np.broadcast_arrays(np.asarray(tau, np.float64), np.maximum(np.asarray(mu, np.float64), 1e-6))
+    return -np.expm1(-tau / mu) / thin_exit_norm(tau)

@@ -6,6 +6,7 @@ import pytest
 
 from core import prepass_math as pm
 from core import uv_route
+from reference import slab_exit_mc
 
 
 def _grid(n, size=1.0):
@@ -187,3 +188,27 @@ def test_thin_exit_shape_keeps_the_exitance_and_is_lambertian_where_thick():
     np.testing.assert_allclose((1.0 - t0[0, :2]) * (1.0 + norm[0, :2]),
                                -np.expm1(-np.array([0.4, 0.8])) / pm.thin_exit_norm(np.array([0.4, 0.8])))
     assert np.all(t0[1:] == 0.0) and np.all(norm[1:] == 0.0)   # 20 mean free paths and more, no far side
+
+
+def _bin_average(shape, tau, edges):
+    """A shape's radiance averaged over each bin of mu (weighted by mu dmu), as the Monte Carlo tallies it."""
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        mu = np.linspace(lo, hi, 2001)[1:]
+        out.append(np.trapezoid(shape(tau, mu) * mu, mu) / (0.5 * (mu[-1] ** 2 - lo ** 2)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("tau", [0.6, 1.0, 2.3])
+def test_the_thin_exit_against_a_slab_monte_carlo(tau):
+    """The light a thin slab's multiple scattering sends back leaves as uniform emission through its
+    depth does (the node group's thin exit, uniform_exit): against an independent Monte Carlo of the
+    exit angles (tests/reference/slab_exit_mc.py, albedo 0.99, 1 M photons, bins of 0.1 in mu), for
+    views from mu = 0.3 (70 degrees) to 1, within 4 % (the MC's own noise is under 1 %). (Where
+    thick the reflected light leaves as from a half-space, the layer's own exit shape, which the
+    node group multiplies it by; uniform emission's shape tends to 1 there.)"""
+    edges, reflected, _transmitted = slab_exit_mc.exit_radiance(0.99, tau, n_photons=1_000_000, seed=3)
+    views = edges[:-1] >= 0.3
+    np.testing.assert_allclose(_bin_average(pm.uniform_exit, tau, edges)[views], reflected[views], rtol=0.04)
+    mu = np.linspace(0.0, 1.0, 200001)[1:]
+    assert 2.0 * np.trapezoid(pm.uniform_exit(tau, mu) * mu, mu) == pytest.approx(1.0, abs=1e-4)

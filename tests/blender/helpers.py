@@ -71,6 +71,33 @@ def render_tiny(scene, samples=4, size=32):
     return pixels.reshape(size, size, 4)
 
 
+def render_layers(scene, path):
+    """Render the frame to a 32-bit multilayer EXR at ``path`` and read it back with OpenEXR:
+    {"ViewLayer.<pass>.<channel>": (H, W) array}. (OpenEXR is imported here, not at the top: the
+    modules that do not read passes must not need it.)"""
+    import OpenEXR
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):  # 5.x: the media type first (BLENDER_NOTES P3)
+        settings.media_type = 'MULTI_LAYER_IMAGE'
+    settings.file_format = 'OPEN_EXR_MULTILAYER'
+    settings.color_depth = '32'
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    with OpenEXR.File(path, separate_channels=True) as exr:
+        return {name: np.array(channel.pixels) for part in exr.parts for name, channel in part.channels.items()}
+
+
+def render_aov(scene, path, name="sss1_front"):
+    """One AOV of a one-sample render with a near-box pixel filter, (H, W, 3): what the attributes
+    give at each pixel's centre."""
+    aov = bpy.context.view_layer.aovs.add()
+    aov.name, aov.type = name, 'COLOR'
+    scene.cycles.samples = 1
+    scene.cycles.filter_width = 0.01
+    channels = render_layers(scene, path)
+    return np.stack([channels["ViewLayer.{}.{}".format(name, c)] for c in "RGB"], axis=-1)
+
+
 def group_node(material):
     return module("api").group_nodes(material)[0]
 

@@ -4,22 +4,10 @@ import os
 import bpy
 import numpy as np
 import pytest
-from .helpers import module
+from .helpers import module, render_layers
 
 
 OpenEXR = pytest.importorskip("OpenEXR")
-
-
-def _render_layers(scene, path):
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # 5.x: the media type first (BLENDER_NOTES P3)
-        settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(path, separate_channels=True) as exr:
-        return {name: np.array(channel.pixels) for part in exr.parts for name, channel in part.channels.items()}
 
 
 def test_aovs_inside_the_group_carry_the_weighted_components(swiss_sss, tmp_path):
@@ -45,7 +33,7 @@ def test_aovs_inside_the_group_carry_the_weighted_components(swiss_sss, tmp_path
     for name in nodes.AOV_NAMES:
         aov = bpy.context.view_layer.aovs.add()
         aov.name, aov.type = name, 'COLOR'
-    channels = _render_layers(scene, os.path.join(str(tmp_path), "aov.exr"))
+    channels = render_layers(scene, os.path.join(str(tmp_path), "aov.exr"))
 
     def centre(name):
         return np.array([channels["ViewLayer.{}.{}".format(name, c)][16, 16] for c in "RGB"])

@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import MFP, SUN, add_camera, add_sun, core, empty_scene, module, rd_total
+from .helpers import MFP, SUN, add_camera, add_sun, core, empty_scene, module, rd_total, render_aov
 
 OpenEXR = pytest.importorskip("OpenEXR")
 SIZE = 0.3
@@ -76,23 +76,6 @@ def corner_row(plane, name="sss1_front"):
     co = np.array([v.co[:] for v in mesh.vertices])[corner_vertex]
     row = np.abs(co[:, 1] - co[np.argmin(np.abs(co[:, 1])), 1]) < 1e-9
     return co[row, 0], slots[row], values.reshape(-1, 4)[row, :3]
-
-
-def render_aov(scene, path, name="sss1_front"):
-    aov = bpy.context.view_layer.aovs.add()
-    aov.name, aov.type = name, 'COLOR'
-    scene.cycles.samples = 1
-    scene.cycles.filter_width = 0.01
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(path, separate_channels=True) as exr:
-        channels = {n: np.array(c.pixels) for p in exr.parts for n, c in p.channels.items()}
-    return np.stack([channels["ViewLayer.{}.{}".format(name, c)] for c in "RGB"], axis=-1)
 
 
 def pixel_x(scene, size=32):

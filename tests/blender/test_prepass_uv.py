@@ -5,7 +5,7 @@ import os
 
 import bpy
 import numpy as np
-from .helpers import MFP, SUN, add_camera, add_sun, core, empty_scene, module, rd_total, swiss
+from .helpers import MFP, SUN, add_camera, add_sun, core, empty_scene, module, rd_total, render_aov, swiss
 
 
 OpenEXR = __import__("pytest").importorskip("OpenEXR")
@@ -34,23 +34,6 @@ def half_shadowed(cuts):
     material = swiss(plane, "DIPOLE", albedo=(0.8, 0.8, 0.8))
     module("api").configure(material, {"illumination_source": "MANUAL", "illumination_density": 2.0})
     return scene, plane, material
-
-
-def render_aov(scene, path, name="sss1_front"):
-    aov = bpy.context.view_layer.aovs.add()
-    aov.name, aov.type = name, 'COLOR'
-    scene.cycles.samples = 1
-    scene.cycles.filter_width = 0.01
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):
-        settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(path, separate_channels=True) as exr:
-        channels = {n: np.array(c.pixels) for p in exr.parts for n, c in p.channels.items()}
-    return np.stack([channels["ViewLayer.{}.{}".format(name, c)] for c in "RGB"], axis=-1)
 
 
 def test_a_coarse_quad_renders_the_shadow_edge_from_its_images(swiss_sss, tmp_path):

@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .helpers import add_camera, empty_scene, module, render_tiny
+from .helpers import add_camera, empty_scene, module, render_layers, render_tiny
 
 OpenEXR = pytest.importorskip("OpenEXR")
 
@@ -133,24 +133,12 @@ def _e3(x):
     return np.trapezoid(np.exp(-np.asarray(x)[None, :] / mu) * mu, mu[:, 0], axis=0)
 
 
-def _passes(scene, path):
-    settings = scene.render.image_settings
-    if hasattr(settings, "media_type"):  # 5.x: the media type first (BLENDER_NOTES P3)
-        settings.media_type = 'MULTI_LAYER_IMAGE'
-    settings.file_format = 'OPEN_EXR_MULTILAYER'
-    settings.color_depth = '32'
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    with OpenEXR.File(path, separate_channels=True) as exr:
-        return {name: np.array(channel.pixels) for part in exr.parts for name, channel in part.channels.items()}
-
-
 def test_the_part_s_passes_are_its_own_and_the_beauty_adds_up(swiss_sss, tmp_path):
     """The far side seen from inside writes no SSS AOV (the part's sss1 passes equal its
     attributes x weights, as without See-Through), and Combined = Emission there (no other light)."""
     scene, backdrop, part, material = _scene()
     module("api").setup_passes(scene)
-    channels = _passes(scene, os.path.join(str(tmp_path), "passes.exr"))
+    channels = render_layers(scene, os.path.join(str(tmp_path), "passes.exr"))
 
     def centre(name):
         return np.array([channels["ViewLayer.{}.{}".format(name, c)][8, 8] for c in "RGB"])
