@@ -24,7 +24,7 @@ def test_regenerating_twice_gives_one_group(api, nodes):
     obj = fresh_object()
     material = api.setup_material(obj, preset="skin")
     api.setup_material(obj, preset="skin")
-    components = core("settings").components(api.read_settings(material))
+    components = core("settings").group_structure(api.read_settings(material))
     assert nodes.ensure_group(components) is nodes.ensure_group(components)
     groups = _groups(nodes)
     assert len(groups) == 1, [g.name for g in groups]
