@@ -33,8 +33,10 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
             total = total - (np.array([NS.removed_total(float(a), eta, 1e-3, *at(a, eta))
                                        for a in np.ravel(alpha)]).reshape(np.shape(alpha)) if exact
                              else NS.removed_total_interpolated(alpha, eta, params=at))
-            if fit == "total":      # the fit's factor on the corrected multiple scattering, as baked
-                total = total * M.near_source_energy(np.ravel(alpha), eta, 0.0, fit).reshape(np.shape(alpha))
+            if fit == "total":      # the fit's factor and radial residual on the corrected multiple scattering, as baked
+                flat = np.ravel(alpha)
+                total = total * (M.near_source_energy(flat, eta, 0.0, fit) * M.residual_ratio(flat, eta, 0.0)).reshape(
+                    np.shape(alpha))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:

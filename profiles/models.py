@@ -187,34 +187,110 @@ def _near_source_terms(stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="sh
 def near_source_energy(alpha, eta, g=0.0, fit="shape", tolerance=1e-3):
     """(C,) the factor on each channel's corrected multiple scattering (near_source_fit.energy: 1 for
     the "shape" fit; for "total", diffusion's total brought to the Monte Carlo's where it is short),
-    never more than energy conservation allows (_energy_cap)."""
+    never more than energy conservation allows (_energy_cap); beyond the fit's last node (alpha' =
+    0.999) it goes, linearly in log10(1 - alpha') over three decades, to the factor with which the
+    whole reflectance is 1 (a medium without absorption sends back all the light entering it)."""
     alpha = np.ravel(alpha)
     if fit != "total":
         return np.ones(alpha.size)
     g = np.broadcast_to(V.g_array(g), alpha.shape)
     out = np.ones(alpha.size)
+    top = -math.log10(1.0 - NSF.ALBEDOS[-1])
     for c, (a, gc) in enumerate(zip(alpha, g)):
-        f = NSF.energy(a, eta, gc, fit)
-        out[c] = min(f, _energy_cap(float(a), float(eta), float(gc), float(tolerance))) if f > 1.0 else f
+        f, cap = NSF.energy(a, eta, gc, fit), _energy_cap(float(a), float(eta), float(gc), float(tolerance))
+        if a > NSF.ALBEDOS[-1]:     # beyond the last measured node, to alpha' = 1 (a medium sends back all the light)
+            x = -math.log10(1.0 - a) if a < 1.0 else math.inf
+            f += min((x - top) / _TO_CONSERVING, 1.0) * (cap - f)
+        out[c] = min(f, cap)
     return out
+
+
+_TO_CONSERVING = 3.0    # decades of 1 - alpha' beyond the fit's last node (0.999) over which the "total"
+                        # fit's factor goes to the energy-conserving one (1 - alpha' = 1e-6: the whole reflectance is 1)
 
 
 @functools.lru_cache(maxsize=4096)
 def _energy_cap(alpha, eta, g, tolerance):
-    """The largest factor on the corrected multiple scattering that keeps the medium's whole
-    reflectance (with single scattering) at most 1: a medium without absorption sends back all the
-    light entering it, and the factor, measured at alpha' <= 0.999, must not make more of it."""
-    multiple = float(qd_continuous_total(alpha, eta)) - NS.removed_total(alpha, eta, tolerance,
-                                                                        *NSF.params(alpha, eta, g, "total"))
+    """The largest factor on the corrected multiple scattering (its radial residual included) that
+    keeps the medium's whole reflectance (with single scattering) at most 1: a medium without
+    absorption sends back all the light entering it, and the fit, measured at alpha' <= 0.999, must
+    not make more of it."""
+    multiple = _residual_grid(alpha, eta, g, tolerance)[4]
     single = float(np.ravel(single_total(1.0 - alpha, alpha / (1.0 - g) if g < 1.0 else alpha, g, eta))[0])
     return (1.0 - single) / multiple if multiple > 0 else 1.0
+
+
+_RESIDUAL_STEP = 1.0 / 32.0     # decades: the grid on which the residual-weighted cumulative is summed
+
+
+@functools.lru_cache(maxsize=4096)
+def _residual_grid(alpha, eta, g, tolerance):
+    """The "total" fit's radial residual c (near_source_fit.RESIDUAL) for one channel, in optical
+    units (sigma_t' = 1; a profile's cumulative is the same at x = sigma_t' r): (u, corrected
+    cumulative at 10^u, the c-weighted cumulative there, log c at the knots, the c-weighted total).
+    The c-weighted cumulative is the midpoint sum of c over the corrected cumulative's increments on
+    a 1/32-decade grid between the first and last knot (c is constant outside them)."""
+    log_c = np.asarray(NSF.residual(alpha, eta, g, "total"))
+    knots = NSF.RESIDUAL_KNOTS
+    u = np.linspace(knots[0], knots[-1], int(round((knots[-1] - knots[0]) / _RESIDUAL_STEP)) + 1)
+    scale, weight = NSF.params(alpha, eta, g, "total")
+    stp, V_, W_ = _qd_setup(1.0 - alpha, alpha, eta, tolerance)
+    x = 10.0 ** u
+    corrected = np.maximum(qd_cumulative_table(x, stp, V_, W_)[:, 0]
+                           - NS.removed_cumulative(x, alpha, eta, tolerance, scale, weight), 0.0)
+    c_mid = NSF.residual_factor(10.0 ** (0.5 * (u[1:] + u[:-1])), log_c)
+    weighted = np.concatenate([[corrected[0] * math.exp(log_c[0])], np.diff(corrected) * c_mid])
+    weighted = np.cumsum(weighted)
+    total_corrected = max(float(W_.sum()) - NS.removed_total(alpha, eta, tolerance, scale, weight), 0.0)
+    total = weighted[-1] + math.exp(log_c[-1]) * max(total_corrected - corrected[-1], 0.0)
+    return u, corrected, weighted, log_c, float(total), total_corrected
+
+
+def residual_ratio(alpha, eta, g=0.0, tolerance=1e-3):
+    """(C,) the "total" fit's radial residual's factor on each channel's corrected total."""
+    alpha = np.ravel(alpha)
+    g = np.broadcast_to(V.g_array(g), alpha.shape)
+    out = np.ones(alpha.size)
+    for c, (a, gc) in enumerate(zip(alpha, g)):
+        grid = _residual_grid(float(a), float(eta), float(gc), float(tolerance))
+        out[c] = grid[4] / grid[5] if grid[5] > 0 else 1.0
+    return out
+
+
+def _residual_terms(stp, alpha, eta, R, corrected, cumulative, tolerance, g):
+    """The "total" fit's radial residual applied to the corrected multiple scattering ``corrected``
+    (N, C) at radii R: the profile times c(sigma_t' r), or the cumulative with c inside the integral."""
+    flat_r = np.asarray(R, dtype=np.float64).ravel()
+    out = np.array(corrected, dtype=np.float64, copy=True)
+    g = np.broadcast_to(V.g_array(g), np.shape(np.ravel(alpha)))
+    for c, (st, a, gc) in enumerate(zip(stp.ravel(), np.ravel(alpha), g)):
+        if st <= 0 or a <= 0:
+            continue
+        u_grid, corr_grid, weighted, log_c, _, _ = _residual_grid(float(a), float(eta), float(gc), float(tolerance))
+        x = flat_r * st
+        if not cumulative:
+            out[:, c] = corrected[:, c] * NSF.residual_factor(x, log_c)
+            continue
+        u = np.log10(np.maximum(x, 1e-300))
+        k = np.clip(np.searchsorted(u_grid, u, side="right") - 1, 0, u_grid.size - 1)
+        below, above = u < u_grid[0], u >= u_grid[-1]
+        c_mid = NSF.residual_factor(10.0 ** (0.5 * (u_grid[k] + np.clip(u, u_grid[0], u_grid[-1]))), log_c)
+        inner = weighted[k] + c_mid * (corrected[:, c] - corr_grid[k])
+        out[:, c] = np.where(below, math.exp(log_c[0]) * corrected[:, c],
+                             np.where(above, weighted[-1] + math.exp(log_c[-1]) * (corrected[:, c] - corr_grid[-1]),
+                                      inner))
+    return np.maximum(out, 0.0)
 
 
 def _qd_corrected(values, stp, alpha, eta, R, cumulative, tolerance, g=0.0, fit="shape"):
     energy = near_source_energy(alpha, eta, g, fit, tolerance)
     if cumulative:
-        return np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance, g, fit), 0.0) * energy
-    return values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance, g, fit)) * energy
+        out = np.maximum(values - _near_source_terms(stp, alpha, eta, R, True, tolerance, g, fit), 0.0)
+    else:
+        out = values * (1.0 - _near_source_terms(stp, alpha, eta, R, False, tolerance, g, fit))
+    if fit == "total":
+        out = _residual_terms(stp, alpha, eta, R, out, cumulative, tolerance, g)
+    return out * energy
 
 
 def qd_rd(r, sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0.0):
@@ -256,6 +332,8 @@ def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0
         total = total - np.array([NS.removed_total(float(a), eta, tolerance, *sw)
                                   for a, sw in zip(alpha, near_source_params(alpha, eta, g, fit))])
         total = np.maximum(total, 0.0) * near_source_energy(alpha, eta, g, fit, tolerance)
+        if fit == "total":
+            total = total * residual_ratio(alpha, eta, g, tolerance)
     return np.maximum(total, 0.0).reshape(stp.shape)
 
 

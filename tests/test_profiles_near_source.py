@@ -42,10 +42,14 @@ def _kappa_profile(x, alpha, eta, scale=1.0, weight=1.0):
 @pytest.mark.parametrize("g,fit", [(0.0, "shape"), (0.8, "shape"), (0.0, "total"), (0.8, "total")])
 def test_corrected_profile_is_the_kappa_integral(alpha, eta, g, fit):
     """The profile is the extended source times kappa with the (scale, weight) measured for the medium,
-    times the fit's energy factor (1 for "shape")."""
+    times the fit's energy factor (1 for "shape", capped by energy conservation) and, for "total",
+    its radial residual c(sigma_t' r)."""
     x = np.geomspace(0.05, 20, 25)
     scale, weight = NSF.params(alpha, eta, g, fit)
-    ref = NSF.energy(alpha, eta, g, fit) * np.array([_kappa_profile(v, alpha, eta, scale, weight) for v in x])
+    ref = float(profiles.models.near_source_energy([alpha], eta, g, fit)[0]) * \
+        np.array([_kappa_profile(v, alpha, eta, scale, weight) for v in x])
+    if fit == "total":
+        ref = ref * NSF.residual_factor(x, NSF.residual(alpha, eta, g, fit))
     got = profiles.rd("qd", x, 1 - alpha, alpha, eta, near_source=fit, g=g)
     weight = ref * x * x
     # QD itself is within its bin tolerance of the continuous source; the correction adds no error
@@ -53,14 +57,20 @@ def test_corrected_profile_is_the_kappa_integral(alpha, eta, g, fit):
 
 
 @pytest.mark.parametrize("alpha", [0.3, 0.9, 0.999])
-def test_total_and_cumulative_are_the_integral(alpha):
+@pytest.mark.parametrize("fit,g", [(True, 0.0), ("total", 0.0), ("total", 0.85)])
+def test_total_and_cumulative_are_the_integral(alpha, fit, g):
+    """The total and the cumulative are the profile's integral: the total fit's radial residual sits
+    inside the cumulative's integral (a midpoint sum on a 1/32-decade grid) and its total."""
     sa, ssp = 1 - alpha, alpha
-    f = lambda r: 2 * math.pi * r * float(profiles.rd("qd", np.array([r]), sa, ssp, 1.3, near_source=True)[0])
-    integral = sum(quad(f, a, b, limit=400)[0] for a, b in ((0, 0.01), (0.01, 1), (1, 30), (30, 3000)))
-    total = float(profiles.rd_total("qd", sa, ssp, 1.3, near_source=True))
+    f = lambda r: 2 * math.pi * r * float(profiles.rd("qd", np.array([r]), sa, ssp, 1.3, near_source=fit, g=g)[0])
+    pieces = [quad(f, a, b, limit=400)[0] for a, b in ((0, 0.01), (0.01, 0.1), (0.1, 1), (1, 30), (30, 3000))]
+    integral = sum(pieces)
+    total = float(profiles.rd_total("qd", sa, ssp, 1.3, near_source=fit, g=g))
     assert integral == pytest.approx(total, rel=1e-4)
-    assert float(profiles.rd_cumulative("qd", np.array([1e5]), sa, ssp, 1.3, near_source=True)[0]) == \
-        pytest.approx(total, rel=1e-4)
+    cumulative = profiles.rd_cumulative("qd", np.array([0.1, 1.0, 30.0, 1e5]), sa, ssp, 1.3, near_source=fit, g=g)
+    np.testing.assert_allclose(np.ravel(cumulative), np.cumsum(pieces)[1:], rtol=1e-4, atol=1e-4 * total)   # the LUT keeps 1e-3 of the total
+    if fit != True:     # noqa: E712 (True is the "shape" fit)
+        return
     plain = float(profiles.rd_total("qd", sa, ssp, 1.3))
     assert total <= plain                                              # kappa only removes energy
     if NSF.params(alpha, 1.3)[1] > 0:
@@ -141,6 +151,8 @@ def test_fit_table_is_what_the_monte_carlo_says():
         assert tables[fit][1] == NSF.WEIGHT[fit]
     assert tables["total"][2] == NSF.ENERGY
     assert all(e == 1.0 for g in tables["shape"][2] for row in g for e in row)
+    # the residual's least squares, rounded to 4 decimals: a last digit may differ with the BLAS
+    np.testing.assert_allclose(np.array(gen.residual_table(tables)), np.array(NSF.RESIDUAL), atol=2e-4, rtol=0)
 
 
 def _fit_errors(kinds):
@@ -156,9 +168,7 @@ def _fit_errors(kinds):
             qd, single, mc = gen.parts(c)
             ap = gen.reduced(c)[4]
             e = [gen.errors(c, qd, single, mc, 0.0), gen.errors(c, qd, single, mc, gen.removed(c, 1.0, 1.0))]
-            e += [gen.errors(c, qd, single, mc, gen.removed(c, *NSF.params(ap, c["eta"], c["g"], fit)),
-                             float(profiles.models.near_source_energy([ap], c["eta"], c["g"], fit)[0]))
-                  for fit in NSF.FITS]
+            e += [gen.model_errors(c, fit) for fit in NSF.FITS]       # as the profiles evaluate them
             rows.append((c, ap, np.array(e)))
     return rows
 
@@ -189,22 +199,23 @@ def test_shape_fit_beats_pbrt_kappa_on_cases_it_was_not_chosen_on():
 def test_total_fit_gets_the_total_right_without_losing_the_shape():
     """Physical input: the total fit's absolute error (the total included) is well below pbrt's kappa,
     in the median and the worst case, and its shape error no worse in the worst case; on the held-out
-    cases within the issue's 5 % worst channel where diffusion and the similarity relation hold
-    (alpha' >= 0.5, g <= 0.8: 4.3 %), 6.5 % everywhere (g = 0.85, alpha' = 0.4: 6.3 %)."""
+    cases within the issue's 5 % worst channel everywhere (g = 0.85, alpha' = 0.4: 3.7 %; 6.3 % before
+    the radial residual), and 3.5 % where diffusion and the similarity relation hold (alpha' >= 0.5,
+    g <= 0.8: 2.4 %; 4.3 % before)."""
     rows = _fit_errors(HELD_OUT)
     pbrt, fit = np.array([r[2][1] for r in rows]), np.array([r[2][3] for r in rows])
     assert np.median(fit[:, 1]) <= np.median(pbrt[:, 1]) - 2 * NOISE
     assert fit[:, 1].max() < pbrt[:, 1].max()
     assert fit[:, 0].max() <= pbrt[:, 0].max() + NOISE
     valid = np.array([r[1] >= 0.5 and r[0]["g"] <= 0.8 for r in rows])
-    assert fit[valid, 1].max() <= 0.05
-    assert fit[:, 1].max() <= 0.065
+    assert fit[valid, 1].max() <= 0.035
+    assert fit[:, 1].max() <= 0.05
 
 
 def test_energy_factor_gives_forward_scattering_media_their_total():
     """g > 0, physical input: the similarity relation leaves diffusion's multiple scattering short of
     the MC's (pbrt's kappa: absolute error 10.9 % in the median of the held-out cases); the total
-    fit's energy factor (near_source_fit.ENERGY) takes it to under 4 %, and never makes a medium
+    fit's energy factor (near_source_fit.ENERGY) and radial residual take it to under 4 % (1.3 %), and never makes a medium
     send back more light than enters it (a medium without absorption: all of it)."""
     rows = [r for r in _fit_errors(("holdout", "aniso")) if r[0]["g"] > 0]
     assert len(rows) >= 20

@@ -20,12 +20,15 @@ One scale per g (the one whose best weights give the smallest summed objective o
 nodes), one weight per node: s and w trade against each other (a weaker correction reaching
 further looks like a stronger one closer), and a free (s, w) per node let noise pick points along
 that valley that interpolate badly (hold-out worst shape error 7.3 % against 5.8 % with a scale per
-g, a development comparison on the same data). Prints the tables (LOG2_SCALE, WEIGHT, ENERGY) as the literals of profiles/near_source_fit.py;
+g, a development comparison on the same data). Then the total fit's radial residual per node
+(RESIDUAL, residual_node: log c on near_source_fit.RESIDUAL_KNOTS by a weighted, penalised least
+squares of log(MC / model) per annulus out to 200 mfp). Prints the tables (LOG2_SCALE, WEIGHT,
+ENERGY, RESIDUAL) as the literals of profiles/near_source_fit.py;
 tests/test_profiles_near_source.py checks that the committed tables are what this prints.
 
---report then lists every case's errors with QD alone, pbrt's kappa and both fits (interpolated
-from the tables exactly as the profiles use them), hold-out cases included, and the medians and
-worst cases per kind.
+--report then lists every case's errors with QD alone, pbrt's kappa and both fits (the fits through
+the profiles themselves, profiles.models.qd_cumulative), hold-out cases included, and the medians
+and worst cases per kind.
 
 Usage: tools/gen_near_source_fit.py [--report]
 """
@@ -136,6 +139,67 @@ def table(cases=None):
     return out
 
 
+RIDGE = 1e-3            # the residual's fit: pull towards c = 1 where the data say little
+SMOOTH = 1e-2           # ... and its second differences over the knots (curvature)
+NOISE_SCALE = 0.02      # an annulus whose MC relative error is 2 % counts half
+FIT_R_MAX = 200.0       # mfp: the residual is fitted out to the MC's last annulus (the compared range
+                        # ends at 30), so that the tail's light, and the total, are the MC's too
+
+
+def residual_node(case, scale, weight, energy):
+    """log c at near_source_fit.RESIDUAL_KNOTS for one fit node: the smooth radial factor that takes
+    the total fit's multiple scattering (QD minus the node's correction, times its energy factor) to
+    the Monte Carlo's (the MC's single scattering taken out, the model's is exact). A weighted least
+    squares of log(MC / model) per annulus of the compared range (weights: the annulus's share of
+    the light, lowered where the MC is noisy) on hat functions of log10(sigma_t' r), with a small
+    ridge and curvature penalty; knots beyond the data (more than one knot outside the annuli's
+    radii) are 0 (c = 1: diffusion's own tail, and its energy, where nothing was measured)."""
+    qd, single, mc = parts(case)
+    e = case["edges"]
+    inside = (e[:-1] >= MT.R_RANGE[0] * 0.999) & (e[1:] <= FIT_R_MAX * 1.001)
+    model = np.maximum(qd - removed(case, scale, weight), 0.0) * energy
+    se = np.hypot(case["se_single"], case["se_multiple"]) * np.pi * np.diff(e ** 2)
+    target = (mc - single)[inside]
+    m = model[inside]
+    ok = (target > 0) & (m > 0)
+    u = np.log10(np.sqrt(e[:-1] * e[1:])[inside][ok] * reduced(case)[3])
+    knots = np.array(FIT.RESIDUAL_KNOTS)
+    free = np.flatnonzero((knots >= u.min() - 0.2501) & (knots <= u.max() + 0.2501))
+    basis = np.zeros((u.size, knots.size))
+    i = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, knots.size - 2)
+    f = np.clip((u - knots[i]) / (knots[i + 1] - knots[i]), 0.0, 1.0)
+    basis[np.arange(u.size), i] = 1.0 - f
+    basis[np.arange(u.size), i + 1] = f
+    basis = basis[:, free]
+    w = m[ok] / m[ok].sum() / (1.0 + (se[inside][ok] / target[ok] / NOISE_SCALE) ** 2)
+    d2 = np.diff(np.eye(free.size), 2, axis=0)
+    a = np.linalg.solve(basis.T @ (basis * w[:, None]) + RIDGE * np.eye(free.size) + SMOOTH * d2.T @ d2,
+                        basis.T @ (w * np.log(target[ok] / m[ok])))
+    log_c = np.zeros(knots.size)                                 # c = 1 beyond the fitted knots
+    log_c[free] = a
+    return tuple(round(float(v), 4) for v in log_c)
+
+
+def residual_table(tables, cases=None):
+    """RESIDUAL[g][eta][alpha']: residual_node at every fit node with the total fit's (scale, weight,
+    energy) of ``tables`` (table())."""
+    by_key = {key(c): c for c in (cases or load_dataset()) if c["kind"] in FIT_KINDS}
+    log2_scale, weight, energy = tables["total"]
+    return tuple(tuple(tuple(residual_node(by_key[(a, eta, g)], 2.0 ** log2_scale[ig], weight[ig][ie][ia],
+                                           energy[ig][ie][ia])
+                             for ia, a in enumerate(FIT.ALBEDOS))
+                       for ie, eta in enumerate(FIT.ETAS))
+                 for ig, g in enumerate(FIT.GS))
+
+
+def model_errors(case, fit):
+    """(shape, absolute) error against the MC of the profile as the profiles evaluate it (QD with the
+    fit's correction, energy factor and, for "total", radial residual; exact single scattering)."""
+    energy = MT.model_annulus_energy(profiles, "qd", case, near_source=fit)
+    return MT.shape_error(energy, MT.mc_annulus_energy(case)[0], case["edges"]), \
+        MT.absolute_error(energy, MT.mc_annulus_energy(case)[0], case["edges"])
+
+
 def report(cases):
     print(f"{'case':34s} {'alpha_p':>7s} {'eta':>4s} {'g':>4s}   shape / absolute error, %: "
           "QD, pbrt kappa, fit 'shape', fit 'total'")
@@ -146,8 +210,7 @@ def report(cases):
         qd, single, mc = parts(c)
         ap = reduced(c)[4]
         e = [errors(c, qd, single, mc, 0.0), errors(c, qd, single, mc, removed(c, 1.0, 1.0))]
-        e += [errors(c, qd, single, mc, removed(c, *FIT.params(ap, c["eta"], c["g"], fit)),
-                     float(M.near_source_energy([ap], c["eta"], c["g"], fit)[0])) for fit in FIT.FITS]
+        e += [model_errors(c, fit) for fit in FIT.FITS]
         rows.append((c["kind"], c["g"] > 0, np.array(e)))
         print(f"{c['name']:34s} {ap:7.4f} {c['eta']:4.2f} {c['g']:4.2f}   "
               + "  ".join(f"{100 * a:4.1f}/{100 * b:4.1f}" for a, b in e))
@@ -184,6 +247,10 @@ def main(argv=None):
     print("ENERGY = (")
     for rows in tables["total"][2]:
         print("    (" + ",\n     ".join(repr(r) for r in rows) + "),")
+    print(")")
+    print("RESIDUAL = (")
+    for rows in residual_table(tables, cases):
+        print("    (" + ",\n     ".join("(" + ",\n      ".join(repr(r) for r in row) + ")" for row in rows) + "),")
     print(")")
     if args.report:
         report(cases)
