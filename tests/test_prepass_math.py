@@ -7,6 +7,7 @@ import pytest
 from core import prepass_math as pm
 from core import uv_route
 from reference import slab_exit_mc
+from reference.metrics import trapezoid
 
 
 def _grid(n, size=1.0):
@@ -180,7 +181,7 @@ def test_thin_exit_shape_keeps_the_exitance_and_is_lambertian_where_thick():
         assert pm.thin_exit_norm(tau) == pytest.approx(1.0 - 2.0 * e3, rel=1e-5)
         mu = np.linspace(0.0, 1.0, 400001)[1:]
         shape = -np.expm1(-tau / mu) / pm.thin_exit_norm(tau)
-        assert 2.0 * np.trapezoid(shape * mu, mu) == pytest.approx(1.0, abs=1e-5)
+        assert 2.0 * trapezoid(shape * mu, mu) == pytest.approx(1.0, abs=1e-5)
     assert pm.thin_exit_norm(1e-5) == pytest.approx(2e-5, rel=1e-4)
     t0, norm = pm.thin_exit((200.0, 400.0, 5000.0), np.array([2e-3, 0.1, np.inf]))
     np.testing.assert_allclose(t0[0, :2], np.exp(-np.array([0.4, 0.8])))
@@ -195,7 +196,7 @@ def _bin_average(shape, tau, edges):
     out = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         mu = np.linspace(lo, hi, 2001)[1:]
-        out.append(np.trapezoid(shape(tau, mu) * mu, mu) / (0.5 * (mu[-1] ** 2 - lo ** 2)))
+        out.append(trapezoid(shape(tau, mu) * mu, mu) / (0.5 * (mu[-1] ** 2 - lo ** 2)))
     return np.array(out)
 
 
@@ -211,4 +212,4 @@ def test_the_thin_exit_against_a_slab_monte_carlo(tau):
     views = edges[:-1] >= 0.3
     np.testing.assert_allclose(_bin_average(pm.uniform_exit, tau, edges)[views], reflected[views], rtol=0.04)
     mu = np.linspace(0.0, 1.0, 200001)[1:]
-    assert 2.0 * np.trapezoid(pm.uniform_exit(tau, mu) * mu, mu) == pytest.approx(1.0, abs=1e-4)
+    assert 2.0 * trapezoid(pm.uniform_exit(tau, mu) * mu, mu) == pytest.approx(1.0, abs=1e-4)

@@ -16,6 +16,8 @@ import bpy
 import numpy as np
 import pytest
 
+from tests.reference.metrics import trapezoid
+
 from .helpers import add_camera, empty_scene, module, render_layers, render_tiny
 
 OpenEXR = pytest.importorskip("OpenEXR")
@@ -130,7 +132,7 @@ def _e3(x):
     """The exponential integral E3 by its defining integral, E3(x) = int_0^1 exp(-x/mu) mu dmu
     (trapezoid on 200,001 points: an independent check of the Gauss-Legendre in prepass_math)."""
     mu = np.linspace(1e-9, 1.0, 200001)[:, None]
-    return np.trapezoid(np.exp(-np.asarray(x)[None, :] / mu) * mu, mu[:, 0], axis=0)
+    return trapezoid(np.exp(-np.asarray(x)[None, :] / mu) * mu, mu[:, 0], axis=0)
 
 
 def test_the_part_s_passes_are_its_own_and_the_beauty_adds_up(swiss_sss, tmp_path):

@@ -52,3 +52,9 @@ def misplaced(shape, reference, area):
     annuli's), each normalised to 1; 0 is the same shape, 1 disjoint."""
     a, b = np.asarray(shape) * area, np.asarray(reference) * area
     return 0.5 * float(np.abs(a / a.sum() - b / b.sum()).sum())
+
+
+def trapezoid(y, x, axis=-1):
+    """The trapezoid rule (numpy >= 2 names it trapezoid; the 1.26 of Blender 4.5's Python only has trapz)."""
+    rule = getattr(np, "trapezoid", None) or np.trapz
+    return rule(y, x, axis=axis)
