@@ -263,3 +263,20 @@ def test_bad_g_and_parameters_are_refused():
         NS.removed_total(0.9, 1.3, 1e-3, 1.0, 1.5)
     with pytest.raises(ValueError, match="near_source"):
         profiles.rd("qd", np.array([1.0]), 0.1, 0.9, 1.3, near_source="both")
+
+
+@pytest.mark.parametrize("channel", range(3))
+def test_physical_total_against_an_independent_slab_monte_carlo(channel):
+    """The skin medium of the truth scenes (accuracy.md §1; eta = 1, g = 0, physical input): the total
+    fit's whole reflectance (multiple + single scattering) is the semi-infinite medium's within 2 %,
+    checked against the finite-slab Monte Carlo at 300 mean free paths (tests/reference/slab_mc.py,
+    which none of the tables were made from). Measured 0.4 / 0.7 / 1.4 % in R / G / B; 1.9 / 3.5 /
+    4.1 % too bright before the radial residual (the energy factor cannot go below 1)."""
+    from reference.slab_mc import simulate_slab
+    sigma_s, sigma_a = (0.74, 0.88, 1.01)[channel], (0.032, 0.17, 0.48)[channel]
+    mc = simulate_slab(sigma_s / (sigma_s + sigma_a), 300.0, 0.0, 1.0, n_photons=200_000, seed=11 + channel)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", profiles.ValidityWarning)
+        model = float(profiles.rd_total("qd", sigma_a, sigma_s, 1.0, near_source="total")) + \
+            float(profiles.rd_single_total(sigma_a, sigma_s, 0.0, 1.0))
+    assert abs(model / mc["R"] - 1.0) <= 0.02 + 3 * mc["se_R"] / mc["R"]
