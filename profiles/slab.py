@@ -5,8 +5,10 @@ it entered. A part of thickness d (an ear, a nostril wing) reflects less and let
 This module gives the two totals of the **multipole** (Donner & Jensen 2005, "Light diffusion in
 multi-layered translucent materials") fed by the **extended source** of the light's first
 interactions (as quantized diffusion and photon beam diffusion do): a point source at depth z0 is
-mirrored in both extrapolated boundaries, z_b = 2 A D (D = 1 / (3 sigma_t'), A the classical
-dipole's boundary factor), real sources at z_r,i = 2 i (d + 2 z_b) + z0 and images at
+mirrored in both extrapolated boundaries, z_b = 2 A D (D = (2 sigma_a + sigma_s') / (3 sigma_t'^2),
+Grosjean's, the one the profiles' better dipole and quantized diffusion use; A the classical
+dipole's boundary factor; the classical D = 1 / (3 sigma_t') made sigma_tr too large at low albedo:
+a slab of albedo 0.68 and 8 mean free paths transmitted 0.6x the Monte Carlo's light, now 1.15x), real sources at z_r,i = 2 i (d + 2 z_b) + z0 and images at
 z_v,i = 2 i (d + 2 z_b) - z0 - 2 z_b, i = -n .. n. A point source at height z above a plane hands
 it 2 pi sgn(z) e^{-s |z|} / (4 pi) of flux (s = sigma_tr), so per unit power scattered at z0
 
@@ -75,8 +77,9 @@ def _optical(sigma_a, sigma_s_prime, eta):
     sa, ssp, stp, alpha = V.coefficients(np.atleast_1d(sigma_a), np.atleast_1d(sigma_s_prime))
     eta = V.eta_value(eta)
     stp_safe = np.where(stp > 0, stp, 1.0)
-    s = np.sqrt(3.0 * sa / stp_safe)                       # sigma_tr / sigma_t'
-    zb = np.full(stp.shape, 2.0 * jensen_A(eta) / 3.0)
+    D = (2.0 * sa / stp_safe + alpha) / 3.0                # Grosjean's, as the profiles' better dipole (optical units)
+    s = np.sqrt(sa / stp_safe / D)                         # sigma_tr / sigma_t'
+    zb = 2.0 * jensen_A(eta) * D
     return stp, alpha * (stp > 0), s, zb
 
 

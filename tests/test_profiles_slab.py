@@ -128,7 +128,7 @@ def test_the_radial_profiles_integrate_to_the_slab_totals(d):
 
 # Measured in the same comparison (tools/bench_accuracy.py --radial-shapes, docs/accuracy.md §6):
 # the lit face's shape with S_R puts <= 1.8 % of the light in the wrong annuli at tau >= 2,
-# the far face's multipole T(r) <= 7.4 %; the semi-infinite shape 3-68 %.
+# the far face's multipole T(r) <= 12.2 % (tau = 1), <= 5.5 % from tau = 4; the semi-infinite shape 3-68 %.
 @pytest.mark.parametrize("albedo, tau", [(0.99, 2.0), (0.99, 8.0), (0.9, 4.0)])
 def test_a_slabs_radial_shapes_match_the_monte_carlo(albedo, tau):
     """The light's radial distribution on each face of a slab against the finite-slab Monte Carlo
