@@ -22,7 +22,7 @@ from . import _validate as V
 from . import near_source as NS
 from . import near_source_fit as NSF
 from .fresnel import boundary_constants, jensen_A
-from .qd import _qd_setup, qd_continuous_total, qd_cumulative_table, qd_rd_table
+from .qd import _qd_setup, qd_cumulative_table, qd_rd_table
 from .single import single_total
 
 FOUR_PI = 4.0 * math.pi
