@@ -16,6 +16,12 @@ LUT_FORMAT_VERSION = 2
 # The near-source correction's definition: 1 = pbrt-v3's kappa on every channel; 2 = its scale and
 # weight measured per channel (profiles/near_source_fit.py). Tables baked with another are stale.
 NEAR_SOURCE_VERSION = 2
+# Physical input's "total" fit: 3 = with its radial residual (near_source_fit.RESIDUAL); tables of
+# physical layers baked before it are stale, artist layers' (the "shape" fit) are not.
+NEAR_SOURCE_TOTAL_VERSION = 3
+# Thin Parts' slab ratios: 2 = the multipole with Grosjean's diffusion coefficient (profiles/slab.py);
+# results made with the classical one are stale.
+THIN_PARTS_VERSION = 2
 
 BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
 
@@ -40,7 +46,7 @@ def layer_inputs(settings, layer_key):
     if inputs["model"] == "auto":
         inputs["auto_tolerance"] = _rounded([settings["auto_tolerance"]])[0]
     if near_source_allowed(settings, layer_key):
-        inputs["near_source"] = NEAR_SOURCE_VERSION
+        inputs["near_source"] = NEAR_SOURCE_VERSION if layer["input_mode"] == "ARTIST" else NEAR_SOURCE_TOTAL_VERSION
     return inputs
 
 
@@ -61,7 +67,7 @@ def prepass_hash(settings):
     # Thin Parts (light through the part, core.prepass_gather) is another gather: results made
     # without it (off, or before the setting existed) are stale where it is on.
     if settings.get("thin_parts"):
-        parts.append("thin_parts")
+        parts.append("thin_parts {}".format(THIN_PARTS_VERSION))
         parts.append("part_attributes")       # the thin exit's values (core.contract.PART_ATTRIBUTES)
         # Slab Shapes (the thin samples' light handed out with the slab's own radial shapes)
         if settings.get("slab_shapes"):
