@@ -34,9 +34,7 @@ def _total_of_alpha(model, alpha, eta, include_single, near_source=False, exact=
                                        for a in np.ravel(alpha)]).reshape(np.shape(alpha)) if exact
                              else NS.removed_total_interpolated(alpha, eta, params=at))
             if fit == "total":      # the fit's factor and radial residual on the corrected multiple scattering, as baked
-                flat = np.ravel(alpha)
-                total = total * (M.near_source_energy(flat, eta, 0.0, fit) * M.residual_ratio(flat, eta, 0.0)).reshape(
-                    np.shape(alpha))
+                total = total * M.total_factor(np.ravel(alpha), eta, 0.0, fit).reshape(np.shape(alpha))
     else:
         total = M.PROFILE[model][2](sa, ssp, eta)
     if include_single:

@@ -246,15 +246,19 @@ def _residual_grid(alpha, eta, g, tolerance):
     return u, corrected, weighted, log_c, float(total), total_corrected
 
 
-def residual_ratio(alpha, eta, g=0.0, tolerance=1e-3):
-    """(C,) the "total" fit's radial residual's factor on each channel's corrected total."""
+def total_factor(alpha, eta, g=0.0, fit="shape", tolerance=1e-3):
+    """(C,) the factor on each channel's corrected total (QD less the near-source correction): the
+    energy factor (near_source_energy) and, for "total", the radial residual's share (1 for "shape")."""
+    energy = near_source_energy(alpha, eta, g, fit, tolerance)
+    if fit != "total":
+        return energy
     alpha = np.ravel(alpha)
     g = np.broadcast_to(V.g_array(g), alpha.shape)
-    out = np.ones(alpha.size)
     for c, (a, gc) in enumerate(zip(alpha, g)):
         grid = _residual_grid(float(a), float(eta), float(gc), float(tolerance))
-        out[c] = grid[4] / grid[5] if grid[5] > 0 else 1.0
-    return out
+        if grid[5] > 0:
+            energy[c] *= grid[4] / grid[5]
+    return energy
 
 
 def _residual_terms(stp, alpha, eta, R, corrected, cumulative, tolerance, g):
@@ -331,9 +335,7 @@ def qd_total(sigma_a, sigma_s_prime, eta, tolerance=1e-3, near_source=False, g=0
         fit = V.near_source_flag("qd", near_source)
         total = total - np.array([NS.removed_total(float(a), eta, tolerance, *sw)
                                   for a, sw in zip(alpha, near_source_params(alpha, eta, g, fit))])
-        total = np.maximum(total, 0.0) * near_source_energy(alpha, eta, g, fit, tolerance)
-        if fit == "total":
-            total = total * residual_ratio(alpha, eta, g, tolerance)
+        total = np.maximum(total, 0.0) * total_factor(alpha, eta, g, fit, tolerance)
     return np.maximum(total, 0.0).reshape(stp.shape)
 
 

@@ -196,8 +196,8 @@ def model_errors(case, fit):
     """(shape, absolute) error against the MC of the profile as the profiles evaluate it (QD with the
     fit's correction, energy factor and, for "total", radial residual; exact single scattering)."""
     energy = MT.model_annulus_energy(profiles, "qd", case, near_source=fit)
-    return MT.shape_error(energy, MT.mc_annulus_energy(case)[0], case["edges"]), \
-        MT.absolute_error(energy, MT.mc_annulus_energy(case)[0], case["edges"])
+    mc = MT.mc_annulus_energy(case)[0]
+    return MT.shape_error(energy, mc, case["edges"]), MT.absolute_error(energy, mc, case["edges"])
 
 
 def report(cases):
