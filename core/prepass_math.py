@@ -336,25 +336,58 @@ def lattice_factor(lut, spacing, max_cells=300, gather=None):
     return np.where(np.isfinite(f) & (f > 0), f, 1.0)
 
 
-def incidence_shares(irradiance, incidence, groups):
+def mesh_edges(triangles):
+    """(E, 2) the distinct edges of a triangle list (vertex indices, each pair once, smaller first)."""
+    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+    pairs = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    pairs.sort(axis=1)
+    return np.unique(pairs, axis=0) if len(pairs) else pairs
+
+
+def smooth_over_mesh(values, edges, iterations):
+    """(N, C) ``values`` with each vertex averaged with its neighbours along ``edges`` (E, 2),
+    ``iterations`` times (each a one-ring mean, the vertex included): a low-pass over the surface,
+    which never mixes vertices that no chain of edges joins."""
+    v = np.asarray(values, np.float64)
+    edges = np.asarray(edges, np.int64).reshape(-1, 2)
+    if iterations <= 0 or not len(edges):
+        return v.copy()
+    n = len(v)
+    a, b = edges[:, 0], edges[:, 1]
+    count = 1.0 + np.bincount(a, minlength=n) + np.bincount(b, minlength=n)
+    flat = v.reshape(n, -1)
+    for _ in range(iterations):
+        flat = np.stack([(flat[:, c] + np.bincount(a, weights=flat[b, c], minlength=n) +
+                          np.bincount(b, weights=flat[a, c], minlength=n)) / count
+                         for c in range(flat.shape[1])], axis=1)
+    return flat.reshape(v.shape)
+
+
+def incidence_shares(irradiance, incidence, groups, smooth=None):
     """Oblique Light with light groups: [(share, cosine)] of the whole light, one pair per group
     (its bakes B_g, T_g from ``groups`` = [(B_g, T_g)]) and one for the light in no group (B - Σ B_g,
     T - Σ T_g), each share its part of the light (summing to 1): the whole light's factor is then the
-    groups' factors and the rest's, so its result is their results' sum (core.prepass_gather)."""
+    groups' factors and the rest's, so its result is their results' sum (core.prepass_gather).
+    ``smooth``: applied to each B and T before their cosine (``incidence_cosine``), not to the shares."""
     b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
     parts = [(np.asarray(bg, np.float64), np.asarray(tg, np.float64)) for bg, tg in groups]
     parts.append((np.maximum(b - sum(p[0] for p in parts), 0.0), np.maximum(t - sum(p[1] for p in parts), 0.0)))
     whole = sum(p[0] for p in parts)
     lit = whole > 0
-    return [(np.where(lit, bg / np.where(lit, whole, 1.0), 1.0 / len(parts)), incidence_cosine(bg, tg))
+    return [(np.where(lit, bg / np.where(lit, whole, 1.0), 1.0 / len(parts)), incidence_cosine(bg, tg, smooth))
             for bg, tg in parts]
 
 
-def incidence_cosine(irradiance, incidence):
+def incidence_cosine(irradiance, incidence, smooth=None):
     """(samples, 3) the mean incident cosine per sample and colour: B / 2T of the irradiance bake
     B and the incidence bake T (swiss_sss_addon.prepass_bake._bake_incidence); 1 (the normal beam,
-    no correction) where either bake saw no light."""
+    no correction) where either bake saw no light. ``smooth`` (a function of an (N, 3) array, e.g.
+    ``smooth_over_mesh`` over the sample mesh): B and T each averaged over a neighbourhood first, so
+    that the cosine is the ratio of the neighbourhood's sums (a few noisy bake paths per sample give
+    an unbiased T; their ratio alone would not be: the mean of 1/T is above 1/mean T)."""
     b, t = np.asarray(irradiance, np.float64), np.asarray(incidence, np.float64)
+    if smooth is not None:
+        b, t = smooth(b), smooth(t)
     lit = (b > 1e-12) & (t > 1e-12)
     return np.clip(np.where(lit, b / np.where(lit, 2.0 * t, 1.0), 1.0), 0.0, 1.0)
 

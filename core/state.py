@@ -22,6 +22,10 @@ NEAR_SOURCE_TOTAL_VERSION = 3
 # Thin Parts' slab ratios: 2 = the multipole with Grosjean's diffusion coefficient (profiles/slab.py);
 # results made with the classical one are stale.
 THIN_PARTS_VERSION = 2
+# Oblique Light's incident cosine: 2 = from an incidence bake of a sixteenth of the samples, B and T
+# averaged over the sample mesh's one-ring first (swiss_sss_addon/prepass_bake.py); 1 = a quarter, not
+# averaged. Results made with the first are stale.
+OBLIQUE_LIGHT_VERSION = 2
 
 BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
 
@@ -77,7 +81,7 @@ def prepass_hash(settings):
             parts.append("thin_auto {:.6g}".format(settings["auto_tolerance"]))
     # Oblique Light (each sample's light raised for its incidence, profiles.oblique): another gather.
     if settings.get("oblique_light"):
-        parts.append("oblique_light")
+        parts.append("oblique_light {}".format(OBLIQUE_LIGHT_VERSION))
     # See-Through: the prepass writes each vertex's transmittance (results without it are stale)
     if settings.get("see_through"):
         parts.append("see_through")

@@ -94,6 +94,7 @@ class _Item:
         self.shared_mesh = False
         self.thickness = self.thickness_rays = None      # Thin Parts (prepass_samples.measure_thickness)
         self.temp = None
+        self.sample_edges = None             # (E, 2) the sample mesh's edges (prepass_samples.sample)
         self.shared = self.fingerprint = self.queried = None
         self.cached = None
         self.info = {}
@@ -395,10 +396,11 @@ class PrepassJob:
                 # rest's (so the groups' results and the rest's sum to the whole)
                 cosines = {}
                 if item.incidence is not None:
+                    smooth = prepass_bake.incidence_smoothing(item)
                     cosines[None] = pm.incidence_shares(item.irradiance, item.incidence, [
-                        (item.group_irradiance[g], item.group_incidence[g]) for g in self.light_groups])
+                        (item.group_irradiance[g], item.group_incidence[g]) for g in self.light_groups], smooth)
                     for g in self.light_groups:
-                        cosines[g] = pm.incidence_cosine(item.group_irradiance[g], item.group_incidence[g])
+                        cosines[g] = pm.incidence_cosine(item.group_irradiance[g], item.group_incidence[g], smooth)
                 for part in item.parts:
                     # The part's areas count its own faces only: a sample of another material's faces
                     # carries none and is left out (light does not cross a material boundary).

@@ -26,9 +26,24 @@ MAP_ATTRIBUTE = "swiss_sss_prepass_map_{}"      # + layer key: the Scatter Map a
 
 
 BAKE_SEED = 0
-# The incidence bake (Oblique Light) takes a quarter of the irradiance bake's samples: its value
-# only sets the mean incident cosine, which the gather smooths over the profile (docs/accuracy.md §8).
-INCIDENCE_SAMPLES_DIVISOR = 4
+# The incidence bake (Oblique Light) takes a sixteenth of the irradiance bake's samples (at least
+# one): its value only sets the mean incident cosine, taken from B and T averaged over each sample's
+# mesh neighbourhood (INCIDENCE_SMOOTHING one-ring means), which the gather then averages over the
+# profile (docs/accuracy.md §8).
+INCIDENCE_SAMPLES_DIVISOR = 16
+INCIDENCE_SMOOTHING = 1
+
+
+def incidence_samples(samples):
+    """The incidence bake's Cycles samples for an irradiance bake of ``samples``."""
+    return max(1, int(samples) // INCIDENCE_SAMPLES_DIVISOR)
+
+
+def incidence_smoothing(item):
+    """The smoothing of B and T before their cosine (``prepass_math.incidence_cosine``): the
+    sample mesh's one-ring mean, INCIDENCE_SMOOTHING times."""
+    edges = item.sample_edges
+    return lambda values: pm.smooth_over_mesh(values, edges, INCIDENCE_SMOOTHING)
 
 
 def _bake_diffuse(context, scene, view_layer, temps, what):
@@ -123,7 +138,7 @@ def _bake_incidence(context, scene, view_layer, temps, items, samples, restore, 
         tree.links.new(toon.outputs[0], compat.socket(output.inputs, "Surface"))
         restore.append(lambda material=material, node_name=toon.name: _remove_node(material, node_name))
     kept = scene.cycles.samples
-    scene.cycles.samples = max(1, samples // INCIDENCE_SAMPLES_DIVISOR)
+    scene.cycles.samples = incidence_samples(samples)
     try:
         _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of the incident light" + what +
                       " (Oblique Light)")

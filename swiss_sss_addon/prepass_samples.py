@@ -118,6 +118,7 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
     co, normals, tris, material_index = mesh_arrays(mesh)
     item.positions = pm.transform_points(matrix, co)
     item.normals = pm.transform_normals(matrix, normals)
+    item.sample_edges = pm.mesh_edges(tris)          # the samples' neighbours (Oblique Light's smoothing)
     for part in item.parts:
         part.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, part.slots).astype(np.float64))
     item.sides = pm.classify_sides(item.positions, item.normals, camera)

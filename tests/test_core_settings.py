@@ -112,3 +112,19 @@ def test_densest_extinction_is_the_densest_layer_s_sigma_t():
     artist = validation.DEFAULTS
     _model, sigma_a, sigma_s_prime = medium.layer_medium(artist, "sss1")[:3]
     np.testing.assert_allclose(medium.densest_extinction(artist), sigma_a + sigma_s_prime)
+
+
+def test_a_prepass_made_with_another_methods_version_is_stale(monkeypatch):
+    """The prepass key carries the version of each gather option's method that is on: results made
+    by an earlier Oblique Light or Thin Parts method do not match a current prepass's key."""
+    on = validation.merged(validation.DEFAULTS, {"oblique_light": True, "thin_parts": True})
+    digest = state.prepass_hash(on)
+    off = validation.merged(on, {"oblique_light": False})
+    off_digest = state.prepass_hash(off)
+    monkeypatch.setattr(state, "OBLIQUE_LIGHT_VERSION", state.OBLIQUE_LIGHT_VERSION - 1)
+    assert state.prepass_hash(on) != digest
+    assert state.prepass_hash(off) == off_digest        # an option that is off: its method does not count
+    monkeypatch.undo()
+    assert state.prepass_hash(on) == digest
+    monkeypatch.setattr(state, "THIN_PARTS_VERSION", state.THIN_PARTS_VERSION - 1)
+    assert state.prepass_hash(on) != digest

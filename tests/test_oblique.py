@@ -104,6 +104,41 @@ def test_incidence_cosine_from_the_two_bakes():
     np.testing.assert_allclose(pm.incidence_cosine(b, t), [[0.5] * 3, [1.0] * 3, [1.0] * 3])
 
 
+def test_smoothing_over_the_mesh_is_a_one_ring_mean_that_keeps_components_apart():
+    """Two triangles sharing an edge and a lone triangle: one pass is each vertex's mean with its
+    edge neighbours; a constant stays constant; the lone triangle never takes the others' values."""
+    tris = np.array([[0, 1, 2], [1, 3, 2], [4, 5, 6]])
+    edges = pm.mesh_edges(tris)
+    assert sorted(map(tuple, edges)) == [(0, 1), (0, 2), (1, 2), (1, 3), (2, 3), (4, 5), (4, 6), (5, 6)]
+    v = np.array([[1.0], [2.0], [3.0], [4.0], [10.0], [20.0], [30.0]])
+    once = pm.smooth_over_mesh(v, edges, 1)
+    np.testing.assert_allclose(once[:, 0], [(1 + 2 + 3) / 3, (1 + 2 + 3 + 4) / 4, (1 + 2 + 3 + 4) / 4,
+                                            (2 + 3 + 4) / 3, 20, 20, 20])
+    np.testing.assert_allclose(pm.smooth_over_mesh(np.full((7, 3), 0.7), edges, 3), 0.7)
+    many = pm.smooth_over_mesh(v, edges, 200)
+    np.testing.assert_allclose(many[4:, 0], 20.0)
+    assert np.all((many[:4, 0] > 1.0) & (many[:4, 0] < 4.0))
+    np.testing.assert_array_equal(pm.smooth_over_mesh(v, edges, 0), v)
+
+
+def test_incidence_cosine_of_smoothed_bakes_is_the_ratio_of_neighbourhood_sums():
+    """Where a noisy T is smoothed with B, the cosine is the neighbourhood's B over 2 T, not the
+    mean of the samples' own ratios (whose 1/T would be biased high)."""
+    rng = np.random.default_rng(3)
+    n = 2000
+    tris = np.array([[i, i + 1, i + 2] for i in range(n - 2)])
+    edges = pm.mesh_edges(tris)
+    mu = 0.6
+    b = np.full((n, 3), mu)
+    t = 0.5 * rng.exponential(1.0, (n, 3))            # a few paths' unbiased estimate of 0.5
+    smooth = lambda x: pm.smooth_over_mesh(x, edges, 1)      # noqa: E731
+    smoothed = pm.incidence_cosine(b, t, smooth)
+    expected = np.clip(smooth(b) / (2 * smooth(t)), 0.0, 1.0)
+    np.testing.assert_allclose(smoothed, expected)
+    # the smoothed cosine is much nearer the true 0.6 than the per-sample ratio
+    assert abs(np.median(smoothed) - mu) < abs(np.median(pm.incidence_cosine(b, t)) - mu)
+
+
 def test_the_gather_raises_each_tables_light_by_its_factor():
     """A uniformly lit flat lattice at one incidence: each component is the gather without the
     correction times its table's factor (linear in the power; the energy cap is the geometry's)."""
