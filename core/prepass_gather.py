@@ -364,7 +364,7 @@ class ComponentGather:
 
     def _normals_key(self, factors, by_table):
         """(thin rows, their tables, the normal weights' cache key, its hit or None)."""
-        rows = np.unique(np.concatenate([f[0] for f in factors.values()]))
+        rows = pm.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
         # A function of the geometry and the tables only: the gathers of one object's light groups
         # share it, as they share the energy weights (the last one is kept).
@@ -478,7 +478,7 @@ class ComponentGather:
         keys = list(factors)
         if not keys:
             return {}
-        rows = np.unique(np.concatenate([factors[k][0] for k in keys]))
+        rows = pm.unique(np.concatenate([factors[k][0] for k in keys]))
         digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
                                        (self.positions, self.areas, self.normals, self.thickness[rows]))).hexdigest()
         cache_key = ("shapes", digest, tuple((k, id(self.luts[k])) for k in keys), SHAPE_CLASSES, self.method)
@@ -569,9 +569,9 @@ class ComponentGather:
             index = np.floor((p - low) / reach).astype(np.int64) + 1
             return (index[:, 0] * span[1] + index[:, 1]) * span[2] + index[:, 2]
 
-        occupied = np.unique(cell(points))
+        occupied = pm.unique(cell(points))
         offsets = np.array([(i * span[1] + j) * span[2] + k for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
-        near = np.unique((occupied[:, None] + offsets[None, :]).ravel())
+        near = pm.unique((occupied[:, None] + offsets[None, :]).ravel())
         return np.isin(cell(queries), near)
 
     def _split_shaped(self, key, factor, shapes, lattice, power, thick_power):

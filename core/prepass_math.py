@@ -336,12 +336,27 @@ def lattice_factor(lut, spacing, max_cells=300, gather=None):
     return np.where(np.isfinite(f) & (f > 0), f, 1.0)
 
 
+def unique(values):
+    """The sorted distinct values of an integer array (``np.unique`` by a sort: numpy 2's plain
+    ``np.unique`` takes a hash path that is about 100x slower on a million distinct integers)."""
+    v = np.sort(np.asarray(values).ravel())
+    if not len(v):
+        return v
+    keep = np.empty(len(v), bool)
+    keep[0] = True
+    np.not_equal(v[1:], v[:-1], out=keep[1:])
+    return v[keep]
+
+
 def mesh_edges(triangles):
     """(E, 2) the distinct edges of a triangle list (vertex indices, each pair once, smaller first)."""
     t = np.asarray(triangles, np.int64).reshape(-1, 3)
-    pairs = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    pairs.sort(axis=1)
-    return np.unique(pairs, axis=0) if len(pairs) else pairs
+    if not len(t):
+        return np.empty((0, 2), np.int64)
+    low = np.minimum(t, np.roll(t, -1, axis=1)).ravel()
+    high = np.maximum(t, np.roll(t, -1, axis=1)).ravel()
+    key = unique(low * (int(t.max()) + 1) + high)          # one integer per edge
+    return np.stack([key // (int(t.max()) + 1), key % (int(t.max()) + 1)], axis=1)
 
 
 def smooth_over_mesh(values, edges, iterations):

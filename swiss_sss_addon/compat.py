@@ -20,6 +20,11 @@ BLEND_RELATIVE_PATH = {'PATH_SUPPORTS_BLEND_RELATIVE'} if VERSION >= (4, 5, 0) e
 # line of its own, and poll() says False even on 4.5.
 COMPOSITOR_VECTOR_MATH = VERSION >= (4, 5, 0)
 
+# Vector Math's Power (per channel): in 4.5 and 5.x, not in 4.2 (read from the operation's RNA enum,
+# which creates nothing).
+VECTOR_POWER = 'POWER' in {item.identifier for item in
+                           bpy.types.ShaderNodeVectorMath.bl_rna.properties['operation'].enum_items}
+
 # Cycles' Random Walk subsurface reads its Radius input as 4π × mean free path up to Blender 5.2
 # (``bssrdf_setup_radius`` scaled it by 1/(4π)); Cycles commit e5f416414 ("Removing legacy scaling of
 # the subsurface radius to match MaterialX", June 2026) removed that scaling for RANDOM_WALK, and

@@ -42,7 +42,10 @@ Inside, per present component (DESIGN.md §2, §4):
   (1 − F)² T added under the specular layers (F Fresnel(IOR) at the view). A back face met having
   crossed a transparent surface (Light Path: Transparent Depth > 0) is the part's far side seen
   from inside: there the surface is only a white Transparent BSDF (no SSS; AOVs and factors 0).
-  Shadow rays see the part opaque, as without See-Through.
+  Shadow rays see the part opaque, as without See-Through: for them the group's shader is a Mix
+  Shader at factor 1 toward no closure, so that Cycles' SVM jumps over everything else (a
+  transparent closure in the graph makes every shadow ray that meets the object evaluate its
+  shader).
 
 Glossiness → roughness (V-Ray Phong glossiness, documented in docs/material.md): V-Ray turns
 glossiness g into a Phong exponent n = (1 − g)^−3.5 − 1; the Beckmann/GGX width matching a Phong
@@ -50,6 +53,7 @@ lobe is α = √(2 / (n + 2)) (Walter et al. 2007, eq. 33 inverse); Cycles' roug
 roughness = (2 / ((1 − g)^−3.5 + 1))^¼: g = 1 gives 0 (mirror), g = 0 gives 1.
 """
 import math
+import numbers
 
 import bpy
 
@@ -62,10 +66,10 @@ from ..core._physics import oblique
 
 EXIT_DEGREE = oblique.EXIT_DEGREE
 
-GROUP_VERSION = 8  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
+GROUP_VERSION = 9  # 4: specular 2 muted by a View Layer attribute (exact specular passes); 5: factor outputs;
 #                   6: SSS AOVs and factors × (1 - the Random Walk preview's share); 7: exit shapes (single
 #                   scattering's and each layer's multiple scattering's); 8: a thin part's exit shape
-#                   (the part attributes) and See-Through
+#                   (the part attributes) and See-Through; 9: See-Through's shadow rays skip the group
 GROUP_NAME = "S(wi)SS"
 SIGNATURE_KEY = "swiss_sss_signature"
 VERSION_KEY = "swiss_sss_version"
@@ -159,9 +163,10 @@ class _Builder:
     def link(self, from_socket, to_socket):
         self.tree.links.new(from_socket, to_socket)
 
-    def math(self, operation, a, b, column, clamp=False):
+    def math(self, operation, a, b, column, clamp=False, c=None):
+        """Math ``operation`` of a and b (and c: Multiply Add's addend)."""
         node = self.node("ShaderNodeMath", column, operation=operation, use_clamp=clamp)
-        for index, value in enumerate((a, b)):
+        for index, value in enumerate((a, b) if c is None else (a, b, c)):
             target = node.inputs[index]
             if isinstance(value, bpy.types.NodeSocket):
                 self.link(value, target)
@@ -201,6 +206,31 @@ class _Builder:
         for channel in range(3):
             positive = self.math('MAXIMUM', split.outputs[channel], 0.0, column + 1)
             self.link(self.math('POWER', positive, exponent, column + 2), join.inputs[channel])
+        return join.outputs[0]
+
+    def multiply_add(self, a, b, c, column):
+        """a × b + c per channel (Vector Math Multiply Add; a float socket or number reads as
+        (x, x, x))."""
+        node = self.node("ShaderNodeVectorMath", column, operation='MULTIPLY_ADD')
+        for index, value in enumerate((a, b, c)):
+            if isinstance(value, bpy.types.NodeSocket):
+                self.link(value, node.inputs[index])
+            else:
+                node.inputs[index].default_value = (value,) * 3 if isinstance(value, numbers.Real) else value
+        return compat.socket(node.outputs, "Vector")
+
+    def power_colors(self, color, exponent, column):
+        """color^exponent per channel: one Vector Math Power where Blender has it (4.5 on), else
+        three Math Powers between a Separate and a Combine XYZ (4.2)."""
+        if compat.VECTOR_POWER:
+            node = self.node("ShaderNodeVectorMath", column, operation='POWER')
+            self.link(color, node.inputs[0])
+            self.link(exponent, node.inputs[1])
+            return compat.socket(node.outputs, "Vector")
+        split, join = self.node("ShaderNodeSeparateXYZ", column), self.node("ShaderNodeCombineXYZ", column + 1)
+        self.link(color, split.inputs[0])
+        for k in range(3):
+            self.link(self.math('POWER', split.outputs[k], exponent, column), join.inputs[k])
         return join.outputs[0]
 
     def add_colors(self, a, b, column):
@@ -334,54 +364,55 @@ def _view_cosine(b, geometry):
 
 
 def _exit_shape(b, mu, source, name=EXIT_INPUT):
-    """sum_k c_k mu^k (Horner) of the inputs ``name``.format(k) at the view cosine ``mu``, floored at 0."""
+    """sum_k c_k mu^k (Horner, one Multiply Add per degree) of the inputs ``name``.format(k) at the
+    view cosine ``mu``, floored at 0."""
     value = source[name.format(EXIT_DEGREE)]
     for k in range(EXIT_DEGREE - 1, -1, -1):
-        value = b.add_colors(b.scale_color(value, mu, 2), source[name.format(k)], 2)
+        value = b.multiply_add(value, mu, source[name.format(k)], 2)
     floor = b.node("ShaderNodeVectorMath", 3, operation='MAXIMUM')
     b.link(value, floor.inputs[0])
     floor.inputs[1].default_value = (0.0, 0.0, 0.0)
     return compat.socket(floor.outputs, "Vector")
 
 
-def _thin_part(b, geometry, source):
+def _thin_part(b, geometry, source, view):
     """(T, thin exit) of the prepass's part attributes (core.contract.PART_ATTRIBUTES), per channel:
     T = T0^(1/cos θt), the light crossing the part along the view (T0 its transmittance at normal
-    incidence, cos θt = √(1 − (1 − μ²)/η²) the refracted view cosine), and the exit shape of a thin
-    part's light, (1 − T)(1 + E) (E = 1/N − 1: core.prepass_math.thin_exit), exactly 1 where the
-    attributes are missing or 0 (a thick part, no Thin Parts, no prepass)."""
+    incidence, cos² θt = 1 − (1 − μ²)/η² = μ²/η² + 1 − 1/η² the refracted view cosine, ``view`` μ),
+    and the exit shape of a thin part's light, (1 − T)(1 + E) (E = 1/N − 1:
+    core.prepass_math.thin_exit), exactly 1 where the attributes are missing or 0 (a thick part, no
+    Thin Parts, no prepass). The prepass writes T0 in [0, 1]. Every node here runs at every shading
+    point of the object (nothing in it is constant), so it is kept to a few."""
     t0 = b.node("ShaderNodeAttribute", 1, label=TRANSMITTANCE_ATTRIBUTE, attribute_type='GEOMETRY',
                 attribute_name=TRANSMITTANCE_ATTRIBUTE)
     norm = b.node("ShaderNodeAttribute", 1, label=THIN_EXIT_ATTRIBUTE, attribute_type='GEOMETRY',
                   attribute_name=THIN_EXIT_ATTRIBUTE)
-    view = _view_cosine(b, geometry)
-    ior = source["IOR"]
-    sine2 = b.math('DIVIDE', b.math('SUBTRACT', 1.0, b.math('MULTIPLY', view, view, 1), 1),
-                   b.math('MULTIPLY', ior, ior, 1), 1)          # sin² θt (IOR >= 1: at most 1)
-    cosine = b.math('MAXIMUM', b.math('SQRT', b.math('SUBTRACT', 1.0, sine2, 2, clamp=True), 0.0, 2), 1e-3, 2)
+    inverse = b.math('DIVIDE', 1.0, b.math('MULTIPLY', source["IOR"], source["IOR"], 1), 1)    # 1/η² (IOR >= 1)
+    cosine2 = b.math('MULTIPLY_ADD', b.math('MULTIPLY', view, view, 1), inverse, 2,
+                     c=b.math('SUBTRACT', 1.0, inverse, 1))
+    cosine = b.math('MAXIMUM', b.math('SQRT', cosine2, 0.0, 2), 1e-3, 2)
     exponent = b.math('DIVIDE', 1.0, cosine, 2)
-    t_split, e_split = b.node("ShaderNodeSeparateXYZ", 2), b.node("ShaderNodeSeparateXYZ", 2)
-    b.link(compat.socket(t0.outputs, "Color"), t_split.inputs[0])
-    b.link(compat.socket(norm.outputs, "Color"), e_split.inputs[0])
-    through, shape = b.node("ShaderNodeCombineXYZ", 3), b.node("ShaderNodeCombineXYZ", 3)
-    for k in range(3):
-        power = b.math('POWER', b.math('MAXIMUM', t_split.outputs[k], 0.0, 2), exponent, 3, clamp=True)
-        b.link(power, through.inputs[k])
-        b.link(b.math('MULTIPLY', b.math('SUBTRACT', 1.0, power, 3),
-                      b.math('ADD', b.math('MAXIMUM', e_split.outputs[k], 0.0, 2), 1.0, 3), 3), shape.inputs[k])
-    return through.outputs[0], shape.outputs[0]
+    through = b.power_colors(compat.socket(t0.outputs, "Color"), exponent, 3)
+    lost = b.node("ShaderNodeVectorMath", 3, operation='SUBTRACT')          # 1 − T
+    lost.inputs[0].default_value = (1.0, 1.0, 1.0)
+    b.link(through, lost.inputs[1])
+    extra = b.node("ShaderNodeVectorMath", 3, operation='MAXIMUM')         # max(E, 0)
+    b.link(compat.socket(norm.outputs, "Color"), extra.inputs[0])
+    extra.inputs[1].default_value = (0.0, 0.0, 0.0)
+    lost = compat.socket(lost.outputs, "Vector")
+    shape = b.multiply_add(compat.socket(extra.outputs, "Vector"), lost, lost, 4)    # (1 − T)(1 + E)
+    return through, shape
 
 
-def _see_through(b, through, light_path, source, inside):
+def _see_through(b, through, source, inside):
     """The Transparent BSDF of the light crossing the part: (1 − F)² T per channel (``through``:
-    _thin_part's T), F Fresnel at the IOR; 0 for shadow rays and on the far side seen from inside
-    (there the ray only leaves)."""
+    _thin_part's T), F Fresnel at the IOR; 0 on the far side seen from inside (there the ray only
+    leaves). Shadow rays never reach it (_build's last mix)."""
     fresnel = b.node("ShaderNodeFresnel", 5, label="See-Through Fresnel")
     b.link(source["IOR"], compat.socket(fresnel.inputs, "IOR"))
     crosses = b.math('SUBTRACT', 1.0, compat.socket(fresnel.outputs, "Fac"), 6, clamp=True)
     weight = b.math('MULTIPLY', crosses, crosses, 6)                # the two faces' (1 − F)
-    for off in (compat.socket(light_path.outputs, "Is Shadow Ray"), inside):
-        weight = b.math('MULTIPLY', weight, b.math('SUBTRACT', 1.0, off, 6, clamp=True), 7)
+    weight = b.math('MULTIPLY', weight, b.math('SUBTRACT', 1.0, inside, 6, clamp=True), 7)
     transparent = b.node("ShaderNodeBsdfTransparent", 8, label="See-Through")
     b.link(b.scale_color(through, weight, 7), compat.socket(transparent.inputs, "Color"))
     return transparent.outputs[0]
@@ -441,7 +472,8 @@ def _build(group, components):
     post_scatter, exit_shapes, view = {}, {}, None
     through = thin_shape = None
     if any(c in SSS_COMPONENTS for c in components):
-        through, thin_shape = _thin_part(b, geometry, source)
+        view = _view_cosine(b, geometry)        # one for every component and the thin part
+        through, thin_shape = _thin_part(b, geometry, source, view)
     for component in (c for c in components if c in SSS_COMPONENTS):
         attribute = b.node("ShaderNodeAttribute", 1, label=component, attribute_type='GEOMETRY',
                            attribute_name=component)
@@ -460,10 +492,10 @@ def _build(group, components):
             post_scatter[label] = b.multiply_colors(
                 source[label + " Tint"], b.map_factor(source[label + " Scatter Map"], source[label + " Map Reference"],
                                                       exponent, 1), 3)
-        factor = post_scatter[label]
+        # tint, exit map and weight first: with unlinked inputs Cycles folds them into one constant
+        factor = b.scale_color(post_scatter[label], source[COMPONENT_WEIGHT[component]], 3)
         # the exit radiance is not Lambertian: × the exit shape (single scattering's, or the layer's
         # multiple scattering's; one per layer, shared by its front and back components)
-        view = _view_cosine(b, geometry) if view is None else view       # one for every component
         if component == "sss1_single":
             factor = b.multiply_colors(factor, _exit_shape(b, view, source), 3)
         else:
@@ -471,10 +503,8 @@ def _build(group, components):
                 exit_shapes[label] = b.multiply_colors(
                     _exit_shape(b, view, source, LAYER_EXIT_INPUT.format(label, "{}")), thin_shape, 3)
             factor = b.multiply_colors(factor, exit_shapes[label], 3)
-        tinted = b.multiply_colors(mix.outputs[2], factor, 4)
-        weighted = b.scale_color(tinted, source[COMPONENT_WEIGHT[component]], 3)
-        b.link(shown(b.scale_color(factor, source[COMPONENT_WEIGHT[component]], 4), 4),
-               out(FACTOR_OUTPUT.format(component)))
+        weighted = b.multiply_colors(mix.outputs[2], factor, 4)
+        b.link(shown(factor, 4), out(FACTOR_OUTPUT.format(component)))
         aov_value = shown(weighted, 4)
         b.aov(component, aov_value, 4)
         b.link(aov_value, out(component))
@@ -527,7 +557,7 @@ def _build(group, components):
     base = b.add_shaders(sss, diffuse, 8)
     transparent = None
     if see_through:
-        base = b.add_shaders(base, _see_through(b, through, light_path, source, inside), 8)
+        base = b.add_shaders(base, _see_through(b, through, source, inside), 8)
         transparent = b.node("ShaderNodeBsdfTransparent", 8, label="far side from inside")
 
     for key, label in (("specular2", "Specular 2"), ("specular1", "Specular 1")):
@@ -561,6 +591,10 @@ def _build(group, components):
     if transparent is not None:
         # the far side seen from inside: the light goes on (the front applied the part's transmittance)
         base = b.mix_shaders(inside, base, transparent.outputs[0], 9)
+        # Shadow rays: no closure, so the part is opaque to them; at factor 1 Cycles' SVM jumps over
+        # the other side's nodes (the AOVs are camera rays' only), where a transparent closure in
+        # the graph would have every shadow ray that meets the object evaluate all of it.
+        base = b.mix_shaders(compat.socket(light_path.outputs, "Is Shadow Ray"), base, None, 9)
     if base is not None:
         b.link(base, out("Shader"))
     return group

@@ -206,7 +206,7 @@ def plan_queries(item, world, tris, material_index):
         return
     blocks, normals, first = [], [], 0
     for part in item.parts:
-        part.vertices = np.unique(tris[np.isin(material_index, part.slots)])
+        part.vertices = pm.unique(tris[np.isin(material_index, part.slots)])
         part.first, part.count = first, len(part.vertices)
         first += part.count
         blocks.append(world[part.vertices])

@@ -213,3 +213,10 @@ def test_the_thin_exit_against_a_slab_monte_carlo(tau):
     np.testing.assert_allclose(_bin_average(pm.uniform_exit, tau, edges)[views], reflected[views], rtol=0.04)
     mu = np.linspace(0.0, 1.0, 200001)[1:]
     assert 2.0 * trapezoid(pm.uniform_exit(tau, mu) * mu, mu) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_unique_by_a_sort_is_numpys_unique():
+    rng = np.random.default_rng(11)
+    for values in (rng.integers(0, 10 ** 12, 5000), rng.integers(0, 7, 300), np.array([], np.int64),
+                   np.array([5]), rng.integers(-50, 50, (40, 3))):
+        np.testing.assert_array_equal(pm.unique(values), np.unique(values))
