@@ -13,7 +13,7 @@ unregister() removes them again: bpy 4.5 hangs at exit while a Python handler is
 import bpy
 
 from . import ops, ui
-from .swiss_sss_addon import changes, load_api, look_dev, properties, render_guard
+from .swiss_sss_addon import changes, load_api, look_dev, prepass, properties, render_guard
 
 CLASSES = properties.CLASSES + ops.CLASSES + ui.CLASSES
 # After these the panel's stale state is computed again (changes, scene_state.panel_scene_digest).
@@ -53,6 +53,7 @@ def unregister():
         handlers = getattr(bpy.app.handlers, name)
         while changes.scene_changed in handlers:
             handlers.remove(changes.scene_changed)
+    prepass.clear_caches()
     del bpy.types.Scene.swiss_sss
     del bpy.types.Material.swiss_sss
     for cls in reversed(CLASSES):

@@ -37,6 +37,9 @@ def encode(lut):
     return pixels, properties
 
 
+PROPERTIES = ("model", "r_max", "total", "energy_left_out", "tolerance")     # what decode reads besides the pixels
+
+
 def decode(pixels, width, height, properties, default_model=""):
     """The profiles.LUT of an image's flat RGBA pixels (width × height × 4) and its properties."""
     if height != LUT_ROWS or width < 2:

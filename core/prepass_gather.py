@@ -136,6 +136,70 @@ def _grouped_classes(number):
     return lookup[np.searchsorted(classes, number)]
 
 
+def _freeze(value):
+    """The numpy arrays in ``value`` made read-only (a cached value is shared by later gathers)."""
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif isinstance(value, dict):
+        for v in value.values():
+            _freeze(v)
+    elif isinstance(value, (tuple, list)):
+        for v in value:
+            _freeze(v)
+
+
+def _nbytes(value):
+    """The bytes of the numpy arrays in ``value`` (nested tuples, lists and dicts)."""
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, dict):
+        return sum(_nbytes(v) for v in value.values())
+    if isinstance(value, (tuple, list)):
+        return sum(_nbytes(v) for v in value)
+    return 0
+
+
+class GatherCache:
+    """What ComponentGather computes from the geometry and the tables alone (the energy cap's and
+    Thin Parts' kernel weights, Slab Shapes' weights, the quadrature factors), by a key that holds a
+    digest of every input it depends on: an object's light groups reuse it within a prepass, and a
+    later prepass of the same geometry and tables (lights, camera or weights changed) reuses it too.
+    At most ``max_bytes`` of arrays are kept, the least recently used dropped first; an entry larger
+    than that is not kept. The arrays of a kept value are made read-only (later gathers share them)."""
+
+    def __init__(self, max_bytes):
+        self.max_bytes = int(max_bytes)
+        self._entries = {}           # key -> (value, bytes), oldest first (dicts keep insertion order)
+        self.bytes = 0
+
+    def get(self, key, default=None):
+        hit = self._entries.pop(key, None)
+        if hit is None:
+            return default
+        self._entries[key] = hit     # now the most recently used
+        return hit[0]
+
+    def __setitem__(self, key, value):
+        old = self._entries.pop(key, None)
+        if old is not None:
+            self.bytes -= old[1]
+        size = _nbytes(value)
+        if size > self.max_bytes:
+            return
+        _freeze(value)
+        while self._entries and self.bytes + size > self.max_bytes:
+            self.bytes -= self._entries.pop(next(iter(self._entries)))[1]
+        self._entries[key] = (value, size)
+        self.bytes += size
+
+    def __len__(self):
+        return len(self._entries)
+
+    def clear(self):
+        self._entries.clear()
+        self.bytes = 0
+
+
 class ComponentGather:
     """The gather of ``components`` for one object: ``steps()`` yields the fraction done; then
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
@@ -227,7 +291,16 @@ class ComponentGather:
         if hit is not None and hit[0] is lut:
             return hit[1]
         start = time.perf_counter()
-        factors = pm.lattice_factors(lut, spacings, gather=lambda *args: profile_gather.gather(*args, method="brute"))
+
+        def factor(h):               # each node's factor kept too: a deformed mesh asks mostly the same nodes
+            node = ("lattice node", id(lut), h)
+            hit = self.lattice_cache.get(node)
+            if hit is not None and hit[0] is lut:
+                return hit[1]
+            value = pm.lattice_factor(lut, h, gather=lambda *args: profile_gather.gather(*args, method="brute"))
+            self.lattice_cache[node] = (lut, value)
+            return value
+        factors = pm.lattice_factors(lut, spacings, factor=factor)
         self.lattice_cache[key] = (lut, factors)
         self.info["lattice_s"] = self.info.get("lattice_s", 0.0) + time.perf_counter() - start
         return factors
@@ -247,8 +320,7 @@ class ComponentGather:
             digest = hashlib.sha1(np.ascontiguousarray(self.positions, np.float64).tobytes() +
                                   np.ascontiguousarray(self.areas, np.float64).tobytes()).hexdigest()
             cache_key = ("energy", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
-            # Only the last one is kept (memory: one object's weights at a time).
-            hit = self.lattice_cache.get("energy")
+            hit = self.lattice_cache.get(cache_key)
             factors = self._slab_factors(by_table)
             toward = None
             if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
@@ -263,7 +335,7 @@ class ComponentGather:
                                                      np.zeros(len(self.positions), np.int8), self.positions,
                                                      {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
                                                      method=self.method)
-                self.lattice_cache["energy"] = (cache_key, [self.luts[k] for k in keys], weights)
+                self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], weights)
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
         else:
             factors, toward = {}, None
@@ -371,7 +443,7 @@ class ComponentGather:
         digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
                                        (self.positions, self.areas, self.normals, rows))).hexdigest()
         cache_key = ("normals", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
-        hit = self.lattice_cache.get("normals")
+        hit = self.lattice_cache.get(cache_key)
         if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
             return rows, keys, cache_key, hit[2]
         return rows, keys, cache_key, None
@@ -409,7 +481,7 @@ class ComponentGather:
         """part (len(rows), len(keys), 2, 3): the plain and the normal-weighted sums per table."""
         along = {k: np.ascontiguousarray(part[:, number, 1]) for number, k in enumerate(keys)}
         both = {k: np.ascontiguousarray(part[:, number, 0]) for number, k in enumerate(keys)}
-        self.lattice_cache["normals"] = (cache_key, [self.luts[k] for k in keys], (rows, along, both))
+        self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], (rows, along, both))
         return rows, along, both
 
     def _merged_weights(self, factors, by_table):
@@ -482,7 +554,7 @@ class ComponentGather:
         digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
                                        (self.positions, self.areas, self.normals, self.thickness[rows]))).hexdigest()
         cache_key = ("shapes", digest, tuple((k, id(self.luts[k])) for k in keys), SHAPE_CLASSES, self.method)
-        hit = self.lattice_cache.get("shapes")
+        hit = self.lattice_cache.get(cache_key)
         if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
             return hit[2]
         # the lowest class: under a quarter of the shortest mean free path of any table's medium
@@ -526,7 +598,7 @@ class ComponentGather:
                 out[key][k] = (here[take], own[share[take]] * ratio, far_weight[share[take]],
                                tables[key, k, "lit"], tables[key, k, "far"])
         self.info["shape_weight_queries"] = int(queried)
-        self.lattice_cache["shapes"] = (cache_key, [self.luts[k] for k in keys], out)
+        self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], out)
         return out
 
     def _representatives(self, rows, thickness):

@@ -236,17 +236,33 @@ def energy_scale(weights, total, lattice=None):
     return np.where(np.isfinite(scale), scale, 1.0)
 
 
-def lattice_factors(lut, spacings, nodes=24, gather=None):
-    """lattice_factor at every sample spacing (N,) -> (N, C), interpolated in log h over ``nodes``."""
+LATTICE_NODES_PER_OCTAVE = 8
+
+
+def lattice_grid(lo, hi):
+    """The spacings lattice_factors evaluates at for samples lo..hi apart: ``lo`` alone where they
+    are all one (a regular lattice: exact), else the powers 2^(k / LATTICE_NODES_PER_OCTAVE) that
+    bracket [lo, hi] — fixed nodes, so that a deformed mesh's next prepass asks mostly the same ones."""
+    if not hi > lo * 1.0001:
+        return np.array([float(lo)])
+    first = math.floor(math.log2(lo) * LATTICE_NODES_PER_OCTAVE)
+    last = math.ceil(math.log2(hi) * LATTICE_NODES_PER_OCTAVE)
+    return 2.0 ** (np.arange(first, last + 1) / LATTICE_NODES_PER_OCTAVE)
+
+
+def lattice_factors(lut, spacings, gather=None, factor=None):
+    """lattice_factor at every sample spacing (N,) -> (N, C), interpolated in log h between the
+    nodes of ``lattice_grid``. ``factor``: a callable h -> lattice_factor(lut, h, gather=gather)
+    (a memo of it); by default that call."""
     spacings = np.asarray(spacings, dtype=np.float64).ravel()
     channels = np.asarray(lut.total).shape[-1]
     out = np.ones((spacings.size, channels))
     positive = spacings > 0
     if not np.any(positive):
         return out
-    lo, hi = spacings[positive].min(), spacings[positive].max()
-    grid = np.geomspace(lo, hi, nodes) if hi > lo * 1.0001 else np.array([lo])
-    table = np.array([lattice_factor(lut, h, gather=gather) for h in grid])
+    grid = lattice_grid(spacings[positive].min(), spacings[positive].max())
+    factor = factor or (lambda h: lattice_factor(lut, h, gather=gather))
+    table = np.array([factor(float(h)) for h in grid])
     if grid.size == 1:
         out[positive] = table[0]
         return out

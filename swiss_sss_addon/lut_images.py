@@ -4,6 +4,8 @@ One image per table (``core.contract.TABLE_KEYS``), referenced by the material's
 (``lut_sss1`` ...), packed into the .blend so that a farm needs nothing else. The image carries
 the hash of the inputs it was baked from (``core.state.layer_hash``) as ``swiss_sss_hash``.
 """
+import hashlib
+
 import bpy
 import numpy as np
 
@@ -55,6 +57,13 @@ def write_table(material, table_key, lut, digest, model, warnings):
     return image
 
 
+# Tables read back, by their content: a table read again with the same pixels and properties is the
+# same profiles.LUT object, so that what the prepass computed from it (core.prepass_gather.GatherCache:
+# keyed by the table objects) serves the next prepass. A few tables per material; cleared when full.
+_READ = {}
+READ_TABLES_KEPT = 64
+
+
 def read_table(material, table_key):
     """The profiles.LUT of a table image, or None when the material has none."""
     image = table_image(material, table_key)
@@ -63,4 +72,13 @@ def read_table(material, table_key):
     width, height = image.size
     pixels = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    return lut_codec.decode(pixels, width, height, image, default_model=table_key)
+    properties = repr([(name, image.get(name) if isinstance(image.get(name), (str, int, float)) else
+                        list(image.get(name, ()))) for name in lut_codec.PROPERTIES])
+    key = hashlib.sha1(pixels.tobytes() + "{}|{}|{}|{}".format(width, height, table_key, properties).encode()).hexdigest()
+    lut = _READ.get(key)
+    if lut is None:
+        lut = lut_codec.decode(pixels, width, height, image, default_model=table_key)
+        if len(_READ) >= READ_TABLES_KEPT:
+            _READ.clear()
+        _READ[key] = lut
+    return lut

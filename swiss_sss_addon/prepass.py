@@ -41,7 +41,7 @@ from ..core.contract import (COMPONENT_SOURCE, DEFAULT_BAKE_SAMPLES, FINAL_QUALI
                              PART_ATTRIBUTES, RENDER_ENGINE, SINGLE_TABLE, SSS_COMPONENTS, light_group_name)
 from ..core.errors import ExrError, SwissSSSError
 from ..core.medium import layer_medium
-from ..core.prepass_gather import ComponentGather
+from ..core.prepass_gather import ComponentGather, GatherCache
 from .material import read_settings
 from .prepass_scene import (camera_info, check_objects, mesh_shared, nothing_to_compute, prepass_objects,
                             prepass_view_layers, renders, view_layer_of)
@@ -50,6 +50,16 @@ from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
 DEFAULT_SAMPLES = DEFAULT_BAKE_SAMPLES
+# The gather's geometry-and-table work kept between prepasses (the demo head at 540 px: about 40 MB);
+# a static object's next frame reuses it, a deforming one's computes it again.
+GATHER_CACHE_BYTES = 128 * 2 ** 20
+GATHER_CACHE = GatherCache(GATHER_CACHE_BYTES)
+
+
+def clear_caches():
+    """Drop what prepasses keep between runs (registration.unregister, and tests)."""
+    GATHER_CACHE.clear()
+    prepass_samples.THICKNESS_CACHE.clear()
 ALBEDO_MODES = ("material", "white")
 
 
@@ -201,7 +211,9 @@ class PrepassJob:
         self._restore = []             # callables, run in reverse by cleanup()
         self._temps = []
         self._uv_materials = {}        # material name -> the object taking the UV route with it
-        self._lattice_cache = {}       # ComponentGather's quadrature factors, shared by all objects
+        # ComponentGather's geometry-and-table work (kernel weights, quadrature factors), kept
+        # between prepasses by content (core.prepass_gather.GatherCache)
+        self._lattice_cache = GATHER_CACHE
         if not 1 <= self.samples <= MAX_BAKE_SAMPLES:
             raise SwissSSSError("samples: the bake takes 1 to {} samples (got {}; its time grows with them, "
                                 "16 is the default)".format(MAX_BAKE_SAMPLES, samples))

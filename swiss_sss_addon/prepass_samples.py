@@ -6,6 +6,7 @@ spacing chosen by ``core.prepass_math.choose_spacing`` is reached; its vertices 
 object's evaluated vertices (and, on the UV route, the texel centres of its UV map). Only the
 temporary copy is created and changed here; it is removed by the job's cleanup.
 """
+import hashlib
 import math
 import time
 
@@ -18,11 +19,14 @@ from . import prepass_transfer as transfer
 from ..core import medium, prepass_math as pm, settings as plain_settings, uv_route
 from ..core._physics import raycast, slab
 from ..core.contract import SINGLE_TABLE, datablock_name
-from ..core.prepass_gather import THIN_FRACTION
+from ..core.prepass_gather import THIN_FRACTION, GatherCache
 from ..core.errors import SwissSSSError
 from .prepass_scene import TEMP_PREFIX, mesh_arrays
 
 BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
+# Thin Parts' local thickness kept between prepasses, by a digest of its rays' inputs (8 bytes a
+# sample; the demo head's 126 k samples 1 MB)
+THICKNESS_CACHE = GatherCache(32 * 2 ** 20)
 
 
 def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin_parts=False):
@@ -224,7 +228,13 @@ def measure_thickness(item):
     start = time.perf_counter()
     tris, offset = item.thickness_rays
     reach = thin_reach(item.parts)
-    item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset)
+    # the same rays on the same mesh (a static object's next frame) give the same thickness
+    digest = hashlib.sha1(b"".join(np.ascontiguousarray(a).tobytes() for a in (item.positions, item.normals, tris)) +
+                          np.array([reach, offset], np.float64).tobytes()).hexdigest()
+    item.thickness = THICKNESS_CACHE.get(digest)
+    if item.thickness is None:
+        item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset)
+        THICKNESS_CACHE[digest] = item.thickness
     finite = np.isfinite(item.thickness)
     item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
                       "finite_thickness": float(np.mean(finite)) if len(finite) else 0.0})

@@ -506,3 +506,23 @@ def test_the_weights_benchmark_runs_as_written():
     figures = json.loads(result.stdout.strip().splitlines()[-1])
     assert figures["bench"] == "gather_weights" and figures["n"] == 4000
     assert figures["max_rel_diff"] < 1e-10 and figures["weighted_s"] > 0 and figures["coloured_fields_s"] > 0
+
+
+def test_the_gather_cache_keeps_the_most_recent_within_its_bytes_and_shares_read_only_arrays():
+    from core.prepass_gather import GatherCache
+    cache = GatherCache(max_bytes=3 * 800)
+    for name in "abc":
+        cache[name] = (name, np.zeros(100))          # 800 bytes each
+    assert len(cache) == 3 and cache.bytes == 2400
+    assert cache.get("a")[0] == "a"                   # now the most recent: "b" is the oldest
+    cache["d"] = {"x": np.zeros(100)}
+    assert cache.get("b") is None and cache.get("a") is not None and cache.get("d") is not None
+    assert cache.bytes == 2400
+    with pytest.raises(ValueError):                   # kept arrays are shared: read-only
+        cache.get("d")["x"][0] = 1.0
+    cache["huge"] = np.zeros(1000)                    # larger than the whole cache: not kept
+    assert cache.get("huge") is None and len(cache) == 3
+    cache["a"] = np.zeros(10)                         # replaced: its bytes counted once
+    assert cache.bytes == 800 + 800 + 80
+    cache.clear()
+    assert len(cache) == 0 and cache.bytes == 0

@@ -220,3 +220,15 @@ def test_unique_by_a_sort_is_numpys_unique():
     for values in (rng.integers(0, 10 ** 12, 5000), rng.integers(0, 7, 300), np.array([], np.int64),
                    np.array([5]), rng.integers(-50, 50, (40, 3))):
         np.testing.assert_array_equal(pm.unique(values), np.unique(values))
+
+
+def test_the_lattice_grid_is_fixed_nodes_bracketing_the_spacings():
+    """Mixed spacings: powers of 2^(1/8) around [lo, hi] (a slightly deformed mesh asks the same
+    nodes); one spacing: that spacing exactly (a regular lattice keeps its exact factor)."""
+    grid = pm.lattice_grid(0.3e-3, 1.7e-3)
+    steps = np.log2(grid) * pm.LATTICE_NODES_PER_OCTAVE
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-9)
+    np.testing.assert_allclose(np.diff(steps), 1.0, atol=1e-9)
+    assert grid[0] <= 0.3e-3 < grid[1] and grid[-2] < 1.7e-3 <= grid[-1]
+    np.testing.assert_array_equal(pm.lattice_grid(0.31e-3, 1.69e-3), grid)
+    np.testing.assert_array_equal(pm.lattice_grid(0.5e-3, 0.5e-3), [0.5e-3])

@@ -11,7 +11,10 @@ the OpenEXR cache). Prints a table and one JSON line (the last line of the outpu
 option and its ratio to the first; --render-samples SPP renders the frame after each prepass (Cycles
 F12 at that many samples per pixel, nothing written) so that the figure is the time per frame,
 prepass + render. --see-through off,on does the same with the material's See-Through (each with
-every --thin-parts option).
+every --thin-parts option). A prepass keeps what it computed from the geometry and the tables alone
+(core.prepass_gather.GatherCache), so a repeat of a static head reuses it, as a static object's next
+frame does; --deform swells the head by another amount before every prepass (a shape key), so that
+each computes everything again, as a deforming character's frames do.
 
 --chart (or --docs) runs the speed/accuracy sweep instead: the prepass with Manual density (set so
 high that the sample budget decides) at several sample budgets (--budgets: 8000 / 32000 / 128000
@@ -31,7 +34,7 @@ docs/figures/prepass_speed_accuracy.png).
 
 Usage: python tools/bench_prepass.py [--samples N] [--method auto|tree|brute] [--max-samples N]
                                      [--density SAMPLES_PER_MFP] [--repeat K] [--thin-parts off,on,slab,auto]
-                                     [--render-samples SPP]
+                                     [--render-samples SPP] [--deform]
                                      [--oblique-light on|off] [--see-through off,on]
        python tools/bench_prepass.py --chart|--docs [--budgets 8000,32000,128000]
                                      [--bake-samples 4,16] [--ref-budget 520000] [--ref-samples 16]
@@ -148,6 +151,9 @@ def single(args):
         if args.max_samples:
             options["max_samples"] = args.max_samples
         api.bake_profiles(material)
+        # --deform: each prepass sees the head swollen by another amount (a deforming character's
+        # frames: nothing computed from the geometry alone carries over from the previous prepass)
+        swell = demo.swell_key(head) if args.deform else None
         # The options one after the other within each repeat: the ratios between them come from runs
         # minutes apart on the same machine, not from runs at different times of a noisy one.
         for run in range(args.repeat):
@@ -158,6 +164,8 @@ def single(args):
                                              "thin_auto": option == "auto"})
                 if see is not None:
                     api.configure(material, {"see_through": see == "on"})
+                if swell is not None:
+                    swell.value = (len(rows) + 1) / (args.repeat * len(options_list) + 1)
                 start = time.perf_counter()
                 report = prepass.bake_prepass(objects=[head], **options)
                 wall = time.perf_counter() - start
@@ -391,6 +399,9 @@ def main(argv=None):
     ap.add_argument("--see-through", default=None,
                     help="See-Through settings to run in turn within every repeat (off, on, or off,on), "
                          "with each --thin-parts option")
+    ap.add_argument("--deform", action="store_true",
+                    help="a shape key swells the head by another amount before every prepass (a deforming "
+                         "object: the prepass keeps nothing of the previous one's geometry work)")
     ap.add_argument("--render-samples", type=int, default=None,
                     help="after each prepass, render the frame (F12, nothing written) at this many samples "
                          "per pixel and report the time per frame (prepass + render)")

@@ -47,7 +47,6 @@ import demo  # noqa: E402  (build_scene, enable_extension, aim)
 import demo_figures  # noqa: E402  (grid, exposure_for)
 
 SEQUENCES = ("static", "orbit", "deform")
-SWELL = 0.002          # m: the deform sequence's largest displacement along the normal
 
 
 def animate(bpy, scene, head, kind, frames):
@@ -55,11 +54,7 @@ def animate(bpy, scene, head, kind, frames):
     if kind == "orbit":
         demo.orbit_key(bpy, frames)
     elif kind == "deform":
-        head.shape_key_add(name="Basis")
-        swell = head.shape_key_add(name="Swell")
-        for vertex, point in zip(head.data.vertices, swell.data):
-            p = vertex.co
-            point.co = p + vertex.normal * SWELL * (0.5 + 0.5 * math.sin(40.0 * p.x + 25.0 * p.z))
+        swell = demo.swell_key(head)
         for frame in range(1, frames + 1):
             swell.value = 0.5 - 0.5 * math.cos(2.0 * math.pi * (frame - 1) / max(frames - 1, 1))
             swell.keyframe_insert("value", frame=frame)

@@ -118,6 +118,22 @@ def orbit_key(bpy, frames):
         key.keyframe_insert("rotation_euler", frame=frame)
 
 
+SWELL = 0.002          # m: swell_key's largest displacement along the normal
+
+
+def swell_key(head):
+    """A shape key "Swell" on the head (its Basis first) that moves the surface along its normals by
+    up to SWELL, varying over the head: a deforming object (tools/bench_temporal.py's deform sequence,
+    tools/bench_prepass.py --deform). Returns the key; its value sets how much."""
+    import math
+    head.shape_key_add(name="Basis")
+    swell = head.shape_key_add(name="Swell")
+    for vertex, point in zip(head.data.vertices, swell.data):
+        p = vertex.co
+        point.co = p + vertex.normal * SWELL * (0.5 + 0.5 * math.sin(40.0 * p.x + 25.0 * p.z))
+    return swell
+
+
 def build_scene(bpy, size, samples):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     for obj in list(bpy.data.objects):
