@@ -12,7 +12,7 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOCS = [os.path.join(ROOT, "README.md")] + glob.glob(os.path.join(ROOT, "docs", "**", "*.md"), recursive=True)
 HELP = ("bench_bake", "bench_fingerprint", "bench_gather", "bench_instances", "bench_production", "bench_specular", "bench_light_groups", "bench_preview", "gen_truth_scenes", "bench_accuracy", "compare_principled", "bench_prepass", "bench_temporal", "bench_profiles", "compare_cycles", "demo", "gen_parameter_docs",
-        "gen_reference_data", "gen_near_source_fit", "swiss_regrade", "swiss_render", "swiss_verify", "build_extension")
+        "gen_reference_data", "gen_near_source_fit", "bench_frame", "swiss_regrade", "swiss_render", "swiss_verify", "build_extension")
 
 
 def documented_scripts():
