@@ -35,6 +35,7 @@ SWELL = 0.002      # m: the largest displacement along the normal (as tools/demo
 
 
 def _swell(head):
+    """tools/demo.py's swell_key, repeated here: the checkout measured may be older than it."""
     head.shape_key_add(name="Basis")
     key = head.shape_key_add(name="Swell")
     for vertex, point in zip(head.data.vertices, key.data):
