@@ -161,8 +161,13 @@ def _failed(item):
 
 @pytest.fixture(autouse=True)
 def clean_scene(request):
-    """Start each test from the factory startup scene; keep the .blend of a failed test."""
+    """Start each test from the factory startup scene, with nothing kept from an earlier test's
+    prepasses (swiss_sss_addon.prepass.clear_caches: a test of a failing gather must reach it); keep
+    the .blend of a failed test."""
     bpy.ops.wm.read_homefile(use_factory_startup=True)
+    prepass = sys.modules.get(ADDON_MODULE + ".swiss_sss_addon.prepass")
+    if prepass is not None:
+        prepass.clear_caches()
     yield
     if _failed(request.node):
         os.makedirs(FAILED_BLEND_DIR, exist_ok=True)
