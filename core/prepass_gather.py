@@ -205,7 +205,7 @@ class ComponentGather:
     ``results`` holds {component: (Q, 3) float32} and ``info`` the timings and energy figures."""
 
     def __init__(self, positions, areas, irradiance, sides, queries, luts, components, conserve_energy=True,
-                 quadrature=True, method="auto", lattice_cache=None, entry_scale=None, normals=None,
+                 quadrature=True, method="auto", cache=None, entry_scale=None, normals=None,
                  query_normals=None, thickness=None, media=None, incidence=None, incidence_diffuse=(),
                  slab_shapes=False, exit_shape=None):
         # Only samples that carry area take part (degenerate faces and loose vertices carry none; a
@@ -273,7 +273,7 @@ class ComponentGather:
         # {(id(lut), digest of the sample spacings): (lut, factors)}, shared by the gathers of one
         # prepass: linked duplicates and instances made real have the same samples, the factors
         # (a deterministic function of the table and the spacings) are computed once for all.
-        self.lattice_cache = {} if lattice_cache is None else lattice_cache
+        self.cache = {} if cache is None else cache
 
     def _by_table(self):
         """{table key: [(component, side)]} in the order the components come."""
@@ -287,21 +287,21 @@ class ComponentGather:
         # The quadrature factor from the gather itself (exact sums): it follows its near-field rule.
         spacings = np.sqrt(self.areas)
         key = (id(lut), hashlib.sha1(np.ascontiguousarray(spacings, np.float64).tobytes()).hexdigest())
-        hit = self.lattice_cache.get(key)
+        hit = self.cache.get(key)
         if hit is not None and hit[0] is lut:
             return hit[1]
         start = time.perf_counter()
 
         def factor(h):               # each node's factor kept too: a deformed mesh asks mostly the same nodes
             node = ("lattice node", id(lut), h)
-            hit = self.lattice_cache.get(node)
+            hit = self.cache.get(node)
             if hit is not None and hit[0] is lut:
                 return hit[1]
             value = pm.lattice_factor(lut, h, gather=lambda *args: profile_gather.gather(*args, method="brute"))
-            self.lattice_cache[node] = (lut, value)
+            self.cache[node] = (lut, value)
             return value
         factors = pm.lattice_factors(lut, spacings, factor=factor)
-        self.lattice_cache[key] = (lut, factors)
+        self.cache[key] = (lut, factors)
         self.info["lattice_s"] = self.info.get("lattice_s", 0.0) + time.perf_counter() - start
         return factors
 
@@ -320,11 +320,11 @@ class ComponentGather:
             digest = hashlib.sha1(np.ascontiguousarray(self.positions, np.float64).tobytes() +
                                   np.ascontiguousarray(self.areas, np.float64).tobytes()).hexdigest()
             cache_key = ("energy", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
-            hit = self.lattice_cache.get(cache_key)
+            hit = self.cache.get(cache_key)
             factors = self._slab_factors(by_table)
             toward = None
-            if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
-                weights = hit[2]
+            if hit is not None and all(a is b for a, b in zip(hit[0], (self.luts[k] for k in keys))):
+                weights = hit[1]
             else:
                 weights_start = time.perf_counter()
                 merged = None if self.slab_shapes else self._merged_weights(factors, by_table)
@@ -335,7 +335,7 @@ class ComponentGather:
                                                      np.zeros(len(self.positions), np.int8), self.positions,
                                                      {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
                                                      method=self.method)
-                self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], weights)
+                self.cache[cache_key] = ([self.luts[k] for k in keys], weights)
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
         else:
             factors, toward = {}, None
@@ -439,13 +439,13 @@ class ComponentGather:
         rows = pm.unique(np.concatenate([f[0] for f in factors.values()]))
         keys = [k for k in by_table if k in factors]
         # A function of the geometry and the tables only: the gathers of one object's light groups
-        # share it, as they share the energy weights (the last one is kept).
+        # and later prepasses share it, as they share the energy weights (GatherCache).
         digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
                                        (self.positions, self.areas, self.normals, rows))).hexdigest()
         cache_key = ("normals", digest, tuple((k, id(self.luts[k])) for k in keys), self.method)
-        hit = self.lattice_cache.get(cache_key)
-        if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
-            return rows, keys, cache_key, hit[2]
+        hit = self.cache.get(cache_key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], (self.luts[k] for k in keys))):
+            return rows, keys, cache_key, hit[1]
         return rows, keys, cache_key, None
 
     def _normal_weights(self, factors, by_table):
@@ -481,7 +481,7 @@ class ComponentGather:
         """part (len(rows), len(keys), 2, 3): the plain and the normal-weighted sums per table."""
         along = {k: np.ascontiguousarray(part[:, number, 1]) for number, k in enumerate(keys)}
         both = {k: np.ascontiguousarray(part[:, number, 0]) for number, k in enumerate(keys)}
-        self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], (rows, along, both))
+        self.cache[cache_key] = ([self.luts[k] for k in keys], (rows, along, both))
         return rows, along, both
 
     def _merged_weights(self, factors, by_table):
@@ -554,9 +554,9 @@ class ComponentGather:
         digest = hashlib.sha1(b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in
                                        (self.positions, self.areas, self.normals, self.thickness[rows]))).hexdigest()
         cache_key = ("shapes", digest, tuple((k, id(self.luts[k])) for k in keys), SHAPE_CLASSES, self.method)
-        hit = self.lattice_cache.get(cache_key)
-        if hit is not None and hit[0] == cache_key and all(a is b for a, b in zip(hit[1], (self.luts[k] for k in keys))):
-            return hit[2]
+        hit = self.cache.get(cache_key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], (self.luts[k] for k in keys))):
+            return hit[1]
         # the lowest class: under a quarter of the shortest mean free path of any table's medium
         sigma_t = max(float(np.max(np.add(self.medium(k)[0], self.medium(k)[1]))) for k in keys)
         floor = 0.25 / max(sigma_t, 1e-300)
@@ -598,7 +598,7 @@ class ComponentGather:
                 out[key][k] = (here[take], own[share[take]] * ratio, far_weight[share[take]],
                                tables[key, k, "lit"], tables[key, k, "far"])
         self.info["shape_weight_queries"] = int(queried)
-        self.lattice_cache[cache_key] = (cache_key, [self.luts[k] for k in keys], out)
+        self.cache[cache_key] = ([self.luts[k] for k in keys], out)
         return out
 
     def _representatives(self, rows, thickness):

@@ -371,8 +371,9 @@ def mesh_edges(triangles):
         return np.empty((0, 2), np.int64)
     low = np.minimum(t, np.roll(t, -1, axis=1)).ravel()
     high = np.maximum(t, np.roll(t, -1, axis=1)).ravel()
-    key = unique(low * (int(t.max()) + 1) + high)          # one integer per edge
-    return np.stack([key // (int(t.max()) + 1), key % (int(t.max()) + 1)], axis=1)
+    base = int(t.max()) + 1
+    key = unique(low * base + high)          # one integer per edge
+    return np.stack([key // base, key % base], axis=1)
 
 
 def smooth_over_mesh(values, edges, iterations):

@@ -72,8 +72,8 @@ def read_table(material, table_key):
     width, height = image.size
     pixels = np.empty(width * height * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    properties = repr([(name, image.get(name) if isinstance(image.get(name), (str, int, float)) else
-                        list(image.get(name, ()))) for name in lut_codec.PROPERTIES])
+    values = [image.get(name) for name in lut_codec.PROPERTIES]
+    properties = repr([v if v is None or isinstance(v, (str, int, float)) else list(v) for v in values])
     key = hashlib.sha1(pixels.tobytes() + "{}|{}|{}|{}".format(width, height, table_key, properties).encode()).hexdigest()
     lut = _READ.get(key)
     if lut is None:

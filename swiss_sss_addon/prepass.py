@@ -50,7 +50,8 @@ from .scene_state import scene_digest, scene_fingerprint
 from .tables import material_luts
 
 DEFAULT_SAMPLES = DEFAULT_BAKE_SAMPLES
-# The gather's geometry-and-table work kept between prepasses (the demo head at 540 px: about 40 MB);
+ALBEDO_MODES = ("material", "white")
+# The gather's geometry-and-table work kept between prepasses (the demo head at 540 px: 38 MB);
 # a static object's next frame reuses it, a deforming one's computes it again.
 GATHER_CACHE_BYTES = 128 * 2 ** 20
 GATHER_CACHE = GatherCache(GATHER_CACHE_BYTES)
@@ -60,7 +61,6 @@ def clear_caches():
     """Drop what prepasses keep between runs (registration.unregister, and tests)."""
     GATHER_CACHE.clear()
     prepass_samples.THICKNESS_CACHE.clear()
-ALBEDO_MODES = ("material", "white")
 
 
 def log(message):
@@ -213,7 +213,7 @@ class PrepassJob:
         self._uv_materials = {}        # material name -> the object taking the UV route with it
         # ComponentGather's geometry-and-table work (kernel weights, quadrature factors), kept
         # between prepasses by content (core.prepass_gather.GatherCache)
-        self._lattice_cache = GATHER_CACHE
+        self._gather_cache = GATHER_CACHE
         if not 1 <= self.samples <= MAX_BAKE_SAMPLES:
             raise SwissSSSError("samples: the bake takes 1 to {} samples (got {}; its time grows with them, "
                                 "16 is the default)".format(MAX_BAKE_SAMPLES, samples))
@@ -425,7 +425,7 @@ class PrepassJob:
                                                  part.luts, part.components if group is None else components,
                                                  conserve_energy=self.conserve_energy,
                                                  quadrature=self.quadrature, method=self.method,
-                                                 lattice_cache=self._lattice_cache, entry_scale=entry_scale(part),
+                                                 cache=self._gather_cache, entry_scale=entry_scale(part),
                                                  normals=item.normals if thin else None,
                                                  query_normals=item.query_normals[rows] if thin else None,
                                                  thickness=item.thickness if thin else None,

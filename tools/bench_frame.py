@@ -7,8 +7,9 @@ The skin preset with the material's defaults, the prepass at 16 bake samples, th
 --render-samples per pixel and --size px. --deform swells the head by another amount (a shape key)
 before every prepass, as a deforming character's frames do; without it the head is static, and a
 checkout that keeps the prepass's geometry work between runs (core.prepass_gather.GatherCache)
-reuses it from the second run on. The first run of a process compiles or loads the numba kernels:
-the medians are of the later runs. Prints one line per run and a JSON line (the last).
+reuses it from the second run on (each run prints how much it keeps). The first run of a process
+compiles or loads the numba kernels: the medians are of the later runs. Prints one line per run
+and a JSON line (the last).
 
 Uses only what every checkout since the demo has (tools/demo.py's build_scene, enable_extension;
 the api's setup_material, bake_profiles; prepass.bake_prepass).
@@ -79,10 +80,13 @@ def main(argv=None):
             start = time.perf_counter()
             bpy.ops.render.render(write_still=False)
             render_s = time.perf_counter() - start
+            # what the prepass keeps for the next one (checkouts that keep nothing: 0)
+            kept = getattr(getattr(prepass, "GATHER_CACHE", None), "bytes", 0)
             rows.append({"prepass_s": prepass_s, "bake_s": info["bake_s"], "gather_s": info["gather_s"],
-                         "render_s": render_s, "frame_s": prepass_s + render_s, "samples": info["samples"]})
+                         "render_s": render_s, "frame_s": prepass_s + render_s, "samples": info["samples"],
+                         "kept_mb": kept / 2 ** 20})
             print("run {}: prepass {prepass_s:.2f} s (bake {bake_s:.2f}, gather {gather_s:.2f}), render {render_s:.2f} s, "
-                  "frame {frame_s:.2f} s".format(run, **rows[-1]), flush=True)
+                  "frame {frame_s:.2f} s; kept for the next prepass {kept_mb:.1f} MB".format(run, **rows[-1]), flush=True)
     finally:
         demo.disable_extension(bpy, enabled)
     later = rows[1:]
