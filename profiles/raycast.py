@@ -8,7 +8,12 @@ so the rays are cast in parallel numba against a bounding-volume hierarchy over 
   ``LEAF`` remain (an explicit stack, no recursion); each node keeps the box of its triangles;
 * traversal: per ray, a stack of nodes; a node whose box the ray misses, or meets beyond the best
   hit so far, is skipped; leaves test their triangles with Moller-Trumbore (both faces: any
-  surface ends the medium, whichever way it faces).
+  surface ends the medium, whichever way it faces);
+* refit (``Hierarchy.refit``): the same triangles moved (a deforming object's next frame) keep the
+  tree's split into nodes and get their boxes again, bottom-up (a tenth of a build); the first hit
+  is the same whatever the boxes, as long as each box holds its triangles, so only the cost of a
+  cast depends on it: when the boxes' summed surface area has grown by REFIT_GROWTH against the
+  root box's since the build, the tree is built again.
 
 Without numba the same answer comes from a vectorised brute force (every ray against every
 triangle, in blocks): exact, slow on large meshes.
@@ -22,6 +27,7 @@ STACK = 128
 NO_HIT = np.inf
 GRAZING = 1e-9         # |det| below this x |e1| |e2|: the ray runs in the triangle's plane (no hit)
 EDGE = 1e-9             # barycentric slack: a ray through a shared edge or vertex hits (symmetric meshes)
+REFIT_GROWTH = 1.5      # a refit tree whose boxes grew this much (relative to the root's) is built again
 
 
 @njit
@@ -182,38 +188,110 @@ def _cast_numpy(origins, directions, reach, t_min, vertices, tris, block=256, tr
     return out
 
 
-def first_hits(origins, directions, vertices, tris, reach, t_min=0.0):
+@njit
+def _refit(lo_tri, hi_tri, left, start, count, order):
+    """The boxes of a built tree (``left``, ``start``, ``count``, ``order`` of _build) around
+    triangles with the boxes lo_tri / hi_tri: children are numbered after their parent, so one pass
+    from the last node up gives every leaf its triangles' box and every inner node its children's."""
+    nodes = left.shape[0]
+    lo = np.empty((nodes, 3))
+    hi = np.empty((nodes, 3))
+    for node in range(nodes - 1, -1, -1):
+        for k in range(3):
+            lo[node, k] = np.inf
+            hi[node, k] = -np.inf
+        if left[node] < 0:
+            for i in range(start[node], start[node] + count[node]):
+                t = order[i]
+                for k in range(3):
+                    lo[node, k] = min(lo[node, k], lo_tri[t, k])
+                    hi[node, k] = max(hi[node, k], hi_tri[t, k])
+        else:
+            for child in (left[node], left[node] + 1):
+                for k in range(3):
+                    lo[node, k] = min(lo[node, k], lo[child, k])
+                    hi[node, k] = max(hi[node, k], hi[child, k])
+    return lo, hi
+
+
+def _box_areas(lo, hi):
+    """The summed surface area of the boxes over the root box's (a tree's looseness)."""
+    e = np.maximum(hi - lo, 0.0)
+    area = e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 0] * e[:, 2]
+    return float(area.sum() / max(area[0], 1e-300))
+
+
+class Hierarchy:
+    """The bounding-volume hierarchy of one triangle mesh (vertices (V, 3), tris (T, 3) int),
+    cast against by ``first_hits``. Built (numba), or with ``split`` (another Hierarchy's
+    ``split``, made for the same triangles at other vertex positions) refit: that tree's nodes
+    with new boxes, built anew instead where the refit boxes would be REFIT_GROWTH looser than the
+    tree was when it was built (``refitted`` says which). The arrays of ``split`` are only read, so
+    a kept split serves any number of later meshes."""
+
+    def __init__(self, vertices, tris, split=None):
+        self.vertices = np.ascontiguousarray(vertices, np.float64).reshape(-1, 3)
+        self.tris = np.ascontiguousarray(tris, np.int64).reshape(-1, 3)
+        self.tree, self.split, self.refitted = None, None, False
+        if not len(self.tris) or not HAVE_NUMBA:
+            return
+        corners = self.vertices[self.tris]                         # (T, 3, 3)
+        lo_tri, hi_tri = corners.min(axis=1), corners.max(axis=1)
+        lo = None
+        if split is not None:
+            left, start, count, order, built = split
+            if len(order) != len(self.tris):
+                raise ValueError("split: made for {} triangles, the mesh has {}".format(len(order), len(self.tris)))
+            lo, hi = _refit(lo_tri, hi_tri, left, start, count, order)
+            if _box_areas(lo, hi) > REFIT_GROWTH * built:
+                lo = None                                          # too loose: built again
+            else:
+                self.refitted, self.split = True, split
+        if lo is None:
+            lo, hi, left, start, count, order = _build(corners.mean(axis=1), lo_tri, hi_tri)
+            self.split = (left, start, count, order, _box_areas(lo, hi))
+        # the boxes grown by the barycentric slack, so that a ray the triangle test accepts is never
+        # culled by a box it touches (a ray through a pole vertex of a symmetric mesh)
+        pad = EDGE * (float(np.max(np.abs(self.vertices))) + float(np.max(hi - lo)) + 1e-300)
+        self.tree = (lo - pad, hi + pad, left, start, count, order)
+
+    def refit(self, vertices):
+        """This mesh's triangles at ``vertices``: Hierarchy(vertices, tris, split=self.split)."""
+        return Hierarchy(vertices, self.tris, split=self.split)
+
+    def first_hits(self, origins, directions, reach, t_min=0.0):
+        """As the module's ``first_hits`` on this mesh."""
+        origins = np.ascontiguousarray(origins, np.float64).reshape(-1, 3)
+        directions = np.ascontiguousarray(directions, np.float64).reshape(-1, 3)
+        if origins.shape != directions.shape:
+            raise ValueError("directions: expected one per origin")
+        reach = float(reach)
+        out = np.full(len(origins), np.inf)
+        if not len(origins) or not len(self.tris) or not reach > 0:
+            return out
+        if self.tree is None:
+            return _cast_numpy(origins, directions, reach, float(t_min), self.vertices, self.tris)
+        _cast_all(origins, directions, reach, float(t_min), self.vertices, self.tris, *self.tree, out)
+        return out
+
+
+def first_hits(origins, directions, vertices, tris, reach, t_min=0.0, hierarchy=None):
     """Distance along each ray (origins (R, 3), unit directions (R, 3)) to the first triangle of
     the mesh (vertices (V, 3), tris (T, 3) int) hit at t > t_min, np.inf where none is within
-    ``reach``. A ray through an edge or a vertex shared by triangles hits them (EDGE)."""
-    origins = np.ascontiguousarray(origins, np.float64).reshape(-1, 3)
-    directions = np.ascontiguousarray(directions, np.float64).reshape(-1, 3)
-    vertices = np.ascontiguousarray(vertices, np.float64).reshape(-1, 3)
-    tris = np.ascontiguousarray(tris, np.int64).reshape(-1, 3)
-    if origins.shape != directions.shape:
-        raise ValueError("directions: expected one per origin")
-    reach = float(reach)
-    out = np.full(len(origins), np.inf)
-    if not len(origins) or not len(tris) or not reach > 0:
-        return out
-    if not HAVE_NUMBA:
-        return _cast_numpy(origins, directions, reach, float(t_min), vertices, tris)
-    corners = vertices[tris]                                   # (T, 3, 3)
-    lo_bvh, hi_bvh, left, start, count, order = _build(corners.mean(axis=1), corners.min(axis=1),
-                                                       corners.max(axis=1))
-    # the boxes grown by the barycentric slack, so that a ray the triangle test accepts is never
-    # culled by a box it touches (a ray through a pole vertex of a symmetric mesh)
-    pad = EDGE * (float(np.max(np.abs(vertices))) + float(np.max(hi_bvh - lo_bvh)) + 1e-300)
-    lo_bvh, hi_bvh = lo_bvh - pad, hi_bvh + pad
-    _cast_all(origins, directions, reach, float(t_min), vertices, tris, lo_bvh, hi_bvh, left, start, count, order, out)
-    return out
+    ``reach``. A ray through an edge or a vertex shared by triangles hits them (EDGE).
+    ``hierarchy``: that mesh's Hierarchy, already built (else one is built for this call)."""
+    if hierarchy is None:
+        hierarchy = Hierarchy(vertices, tris)
+    return hierarchy.first_hits(origins, directions, reach, t_min)
 
 
-def inward_thickness(positions, normals, vertices, tris, reach, offset):
+def inward_thickness(positions, normals, vertices, tris, reach, offset, hierarchy=None):
     """Each surface point's distance to the first surface along -N (the local thickness of its
     part), np.inf where none is within ``reach``: the ray starts ``offset`` inside and a face met
-    within another ``offset`` is the point's own neighbourhood (a crease), not the far side."""
+    within another ``offset`` is the point's own neighbourhood (a crease), not the far side.
+    ``hierarchy``: the mesh's Hierarchy, already built."""
     positions = np.asarray(positions, np.float64).reshape(-1, 3)
     normals = np.asarray(normals, np.float64).reshape(-1, 3)
-    hits = first_hits(positions - offset * normals, -normals, vertices, tris, reach, t_min=offset)
+    hits = first_hits(positions - offset * normals, -normals, vertices, tris, reach, t_min=offset,
+                      hierarchy=hierarchy)
     return hits + offset

@@ -103,6 +103,7 @@ class _Item:
         self.slots = sorted(s for p in self.parts for s in p.slots)
         self.shared_mesh = False
         self.thickness = self.thickness_rays = None      # Thin Parts (prepass_samples.measure_thickness)
+        self.ray_hierarchy = None                         # their hierarchy (prepass_samples.hierarchy)
         self.temp = None
         self.sample_edges = None             # (E, 2) the sample mesh's edges (prepass_samples.sample)
         self.shared = self.fingerprint = self.queried = None

@@ -25,7 +25,9 @@ from .prepass_scene import TEMP_PREFIX, mesh_arrays
 
 BAKE_ATTRIBUTE = "swiss_sss_prepass_irradiance"
 # Thin Parts' local thickness kept between prepasses, by a digest of its rays' inputs (8 bytes a
-# sample; the demo head's 126 k samples 1 MB)
+# sample; the demo head's 126 k samples 1 MB), and the split of each sample mesh's ray hierarchy by
+# a digest of its triangles (a deforming object's next frame refits it: profiles.raycast.Hierarchy;
+# the demo head's 250 k triangles 6 MB)
 THICKNESS_CACHE = GatherCache(32 * 2 ** 20)
 
 
@@ -233,12 +235,28 @@ def measure_thickness(item):
                           np.array([reach, offset], np.float64).tobytes()).hexdigest()
     item.thickness = THICKNESS_CACHE.get(digest)
     if item.thickness is None:
-        item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset)
+        item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset,
+                                                  hierarchy=hierarchy(item))
         THICKNESS_CACHE[digest] = item.thickness
     finite = np.isfinite(item.thickness)
     item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
                       "finite_thickness": float(np.mean(finite)) if len(finite) else 0.0})
     return item.thickness
+
+
+def hierarchy(item):
+    """The ray hierarchy of the item's sample mesh (``item.thickness_rays``' triangles at its
+    samples), made once per prepass: refit from the split kept for the same triangles (a deforming
+    object's earlier frame, THICKNESS_CACHE), else built and its split kept."""
+    if item.ray_hierarchy is None:
+        tris = item.thickness_rays[0]
+        key = ("ray hierarchy", len(item.positions), hashlib.sha1(np.ascontiguousarray(tris, np.int64).tobytes()).hexdigest())
+        split = THICKNESS_CACHE.get(key)
+        item.ray_hierarchy = raycast.Hierarchy(item.positions, tris, split=split)
+        item.info["ray_hierarchy_refit"] = item.ray_hierarchy.refitted
+        if item.ray_hierarchy.split is not None and item.ray_hierarchy.split is not split:
+            THICKNESS_CACHE[key] = item.ray_hierarchy.split
+    return item.ray_hierarchy
 
 
 def part_values(item):
@@ -282,7 +300,7 @@ def query_thickness(item):
     if len(rays):
         tris, offset = item.thickness_rays
         out[rays] = raycast.inward_thickness(queries[rays], item.query_normals[rays], item.positions, tris,
-                                             thin_reach(item.parts), offset)
+                                             thin_reach(item.parts), offset, hierarchy=hierarchy(item))
     return out
 
 

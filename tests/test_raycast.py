@@ -84,3 +84,46 @@ def test_bad_rays_are_refused():
     v, tris = box((1.0, 1.0, 1.0))
     with pytest.raises(ValueError, match="directions"):
         raycast.first_hits(np.zeros((2, 3)), np.zeros((3, 3)), v, tris, 1.0)
+
+
+def _blobs(seed, count=300):
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(-1, 1, (count, 3))
+    v = (centres[:, None, :] + rng.normal(0, 0.15, (count, 3, 3))).reshape(-1, 3)
+    return rng, v, np.arange(len(v)).reshape(-1, 3)
+
+
+@pytest.mark.skipif(not raycast.HAVE_NUMBA, reason="the hierarchy is numba's (without it every cast is the brute force)")
+def test_a_refit_hierarchy_finds_what_a_new_one_finds():
+    # a deforming mesh's next frame: the same triangles moved; the refit tree's first hits are the
+    # exact ones (the brute force's), and a move that loosens the boxes too much builds anew
+    rng, v, tris = _blobs(5)
+    built = raycast.Hierarchy(v, tris)
+    assert not built.refitted and built.split is not None
+    moved = v + 0.05 * np.sin(3.0 * v[:, [1, 2, 0]])                # a smooth deformation
+    refit = built.refit(moved)
+    assert refit.refitted and refit.split is built.split
+    origins = rng.uniform(-1.2, 1.2, (500, 3))
+    directions = rng.normal(size=(500, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    fast = refit.first_hits(origins, directions, 3.0)
+    slow = raycast._cast_numpy(origins, directions, 3.0, 0.0, moved, tris)
+    assert np.array_equal(np.isinf(fast), np.isinf(slow))
+    hit = np.isfinite(fast)
+    assert hit.sum() > 100 and np.allclose(fast[hit], slow[hit], rtol=1e-12, atol=1e-12)
+    assert np.array_equal(fast, raycast.Hierarchy(moved, tris).first_hits(origins, directions, 3.0))
+    # every triangle swapped with a far one: the old split's boxes would span the mesh
+    shuffled = moved.reshape(-1, 3, 3)[rng.permutation(len(tris))].reshape(-1, 3)
+    again = built.refit(shuffled)
+    assert not again.refitted and again.split is not built.split
+    slow = raycast._cast_numpy(origins, directions, 3.0, 0.0, shuffled, tris)
+    fast = again.first_hits(origins, directions, 3.0)
+    assert np.array_equal(np.isinf(fast), np.isinf(slow)) and np.allclose(fast[np.isfinite(fast)], slow[np.isfinite(slow)])
+
+
+@pytest.mark.skipif(not raycast.HAVE_NUMBA, reason="the hierarchy is numba's (without it every cast is the brute force)")
+def test_a_refit_needs_the_same_triangles():
+    _rng, v, tris = _blobs(6, 20)
+    built = raycast.Hierarchy(v, tris)
+    with pytest.raises(ValueError, match="split: made for 20 triangles, the mesh has 19"):
+        raycast.Hierarchy(v[:-3], tris[:-1], split=built.split)

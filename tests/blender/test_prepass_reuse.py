@@ -2,7 +2,8 @@
 Shapes' kernel weights, the quadrature factors, Thin Parts' thickness) is kept for the next
 prepass (core.prepass_gather.GatherCache), by a digest of its inputs: a static object's next
 frame gives the same bits without that work; a changed table or a deformed mesh computes it
-again and gives what a prepass without anything kept gives.
+again and gives what a prepass without anything kept gives (a deformed mesh's thickness rays cast
+against the kept hierarchy refit, profiles.raycast.Hierarchy).
 """
 import bpy
 import numpy as np
@@ -63,5 +64,8 @@ def test_a_changed_table_or_a_deformed_mesh_computes_again_and_matches_a_fresh_p
     plate.data.update()
     deformed, info = _run()
     assert "energy_weights_s" in info
+    assert info["ray_hierarchy_refit"] is True       # Thin Parts' rays: the kept hierarchy refit
     prepass.clear_caches()
-    _assert_same(deformed, _run()[0])
+    fresh, info = _run()
+    assert info["ray_hierarchy_refit"] is False
+    _assert_same(deformed, fresh)
