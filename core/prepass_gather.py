@@ -68,6 +68,13 @@ SHAPE_CLASSES = 2
 # 3.4 % at the default bound, 0.9 % at 0.05, exact at 0 (tests/test_gather_thin.py); the tighter
 # bounds cost the traversal several times over.
 SHAPE_ERROR_BOUND = 0.2
+# The energy cap's kernel sums (every sample's own, over the surface) with a looser bound than the
+# gathers' ERROR_BOUND: they set a factor min(total / sum, 1 / lattice) per sample, not the light
+# itself. On the deforming demo head (a development run, the same bake for both) 0.3 moves the
+# results by 0.14 / 0.02 / 0.08 / 0.01 % RMS (sss1_front, single, sss2_front, sss3_back), a quarter
+# of the bake's own noise there (0.59 / 1.71 / 0.33 / 0.37 %), and takes a third less time
+# (0.4: 0.31 % and half the time). None: the gathers' bound.
+ENERGY_ERROR_BOUND = 0.3
 # Slab Shapes' weights are read at one representative sample per cell of SHAPE_CELL x the lower edge
 # of its thickness class (and per facing: the normal's dominant axis and sign; per bin of
 # SHAPE_NORMAL_BIN in each normal component and of 1/SHAPE_THICKNESS_BINS octave of thickness, so
@@ -334,7 +341,7 @@ class ComponentGather:
                     weights = profile_gather.gather(self.positions, self.areas, np.ones((len(self.positions), 3)),
                                                      np.zeros(len(self.positions), np.int8), self.positions,
                                                      {k: self.luts[k] for k in keys}, [(k, "all") for k in keys],
-                                                     method=self.method)
+                                                     **self._energy_method())
                 self.cache[cache_key] = ([self.luts[k] for k in keys], weights)
                 self.info["energy_weights_s"] = time.perf_counter() - weights_start
         else:
@@ -530,6 +537,12 @@ class ComponentGather:
         """(len(rows), 3) the points one thickness along -N from samples ``rows``: where the light a
         thin sample transmits comes out (the far table is read from there)."""
         return self.positions[rows] - self.thickness[rows, None] * self.normals[rows]
+
+    def _energy_method(self):
+        """The energy weights' gather: the tree with ENERGY_ERROR_BOUND (numba), else the caller's method."""
+        if self.method in ("auto", "tree") and profile_gather.HAVE_NUMBA and ENERGY_ERROR_BOUND is not None:
+            return {"method": self.method, "error_bound": ENERGY_ERROR_BOUND}
+        return {"method": self.method}
 
     def _shape_method(self):
         """The slab shapes' gathers: the tree with SHAPE_ERROR_BOUND (numba), else the caller's method."""
