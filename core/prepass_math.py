@@ -376,6 +376,9 @@ def mesh_edges(triangles):
     return np.stack([key // base, key % base], axis=1)
 
 
+PROLONG_ITERATIONS = 4
+
+
 def smooth_over_mesh(values, edges, iterations):
     """(N, C) ``values`` with each vertex averaged with its neighbours along ``edges`` (E, 2),
     ``iterations`` times (each a one-ring mean, the vertex included): a low-pass over the surface,
@@ -393,6 +396,41 @@ def smooth_over_mesh(values, edges, iterations):
                           np.bincount(b, weights=flat[a, c], minlength=n)) / count
                          for c in range(flat.shape[1])], axis=1)
     return flat.reshape(v.shape)
+
+
+def prolong(values, count, edges, iterations=PROLONG_ITERATIONS):
+    """(count, C) ``values`` (K, C), given at the first K vertices of a mesh of ``count`` vertices
+    joined by ``edges`` (E, 2), carried to the others: outward first (each vertex not yet reached
+    takes the mean of its reached neighbours: the nearest given values), then ``iterations`` passes in
+    which each vertex not given takes the mean of all its neighbours (on a refinement of the K-vertex
+    mesh, nearer the linear interpolation inside it; not exact at a border, where a vertex's
+    neighbourhood is one-sided: tests/test_oblique.py). 0 where no chain of edges reaches a given vertex."""
+    given = np.asarray(values, np.float64)
+    k = len(given)
+    flat = np.zeros((count, given[0].size if k else 1))
+    flat[:k] = given.reshape(k, -1)
+    edges = np.asarray(edges, np.int64).reshape(-1, 2)
+    a, b = edges[:, 0], edges[:, 1]
+
+    def neighbour_sums(weights):
+        sums = np.stack([np.bincount(a, weights=flat[b, c] * weights[b], minlength=count) +
+                         np.bincount(b, weights=flat[a, c] * weights[a], minlength=count)
+                         for c in range(flat.shape[1])], axis=1)
+        return sums, np.bincount(a, weights=weights[b], minlength=count) + np.bincount(b, weights=weights[a], minlength=count)
+
+    reached = np.arange(count) < k
+    while not reached.all():
+        sums, counts = neighbour_sums(reached.astype(np.float64))
+        new = ~reached & (counts > 0)
+        if not new.any():
+            break
+        flat[new] = sums[new] / counts[new, None]
+        reached |= new
+    free = np.flatnonzero((np.arange(count) >= k) & reached)
+    for _ in range(iterations if len(free) else 0):
+        sums, counts = neighbour_sums(reached.astype(np.float64))
+        flat[free] = sums[free] / counts[free, None]
+    return flat.reshape((count,) + given.shape[1:]) if k else flat[:, :0]
 
 
 def incidence_shares(irradiance, incidence, groups, smooth=None):

@@ -22,10 +22,14 @@ NEAR_SOURCE_TOTAL_VERSION = 3
 # Thin Parts' slab ratios: 2 = the multipole with Grosjean's diffusion coefficient (profiles/slab.py);
 # results made with the classical one are stale.
 THIN_PARTS_VERSION = 2
-# Oblique Light's incident cosine: 2 = from an incidence bake of a sixteenth of the samples, B and T
-# averaged over the sample mesh's one-ring first (swiss_sss_addon/prepass_bake.py); 1 = a quarter, not
-# averaged. Results made with the first are stale.
-OBLIQUE_LIGHT_VERSION = 2
+# Oblique Light's incident cosine: 3 = a refined object's incidence bake made on its unrefined
+# evaluated mesh at a quarter of the samples, carried to the samples (swiss_sss_addon/prepass_bake.py);
+# 2 = on the samples at a sixteenth, B and T averaged over the sample mesh's one-ring first; 1 = a
+# quarter, not averaged. Results made with the earlier ones are stale.
+OBLIQUE_LIGHT_VERSION = 3
+# The gather itself (core.prepass_gather): 2 = the energy cap's kernel sums at their own error bound
+# (ENERGY_ERROR_BOUND); 1 = at the gathers' bound. Every prepass made before is stale.
+GATHER_VERSION = 2
 
 BAKED, STALE, MISSING, OFF = "BAKED", "STALE", "MISSING", "OFF"
 
@@ -64,6 +68,7 @@ def prepass_hash(settings):
     prepass made with other tables, or without a component now switched on (a weight raised from
     0), or with another Pre-Scatter share, is stale. Weights that stay non-zero do not change it."""
     parts = [layer_hash(settings, key) for key in LAYERS if layer_needed(settings, key)]
+    parts.append("gather {}".format(GATHER_VERSION))
     parts.append(" ".join(c for c in components(settings) if c in SSS_COMPONENTS))
     # How much of a layer's scatter-colour map acts before the gather (docs/material.md): it changes
     # what is gathered where a map is linked.

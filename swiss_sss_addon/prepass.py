@@ -114,6 +114,7 @@ class _Item:
         self.group_irradiance = {}           # {light group: (samples, 3)} its bake
         self.incidence = None                # Oblique Light: (samples, 3) the incidence bake (T)
         self.group_incidence = {}            # {light group: (samples, 3)} its incidence bake
+        self.incidence_temp = None           # the unrefined copy that bake reads (prepass_samples.sample)
 
     @property
     def material(self):

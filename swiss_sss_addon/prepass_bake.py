@@ -29,14 +29,20 @@ BAKE_SEED = 0
 # The incidence bake (Oblique Light) takes a sixteenth of the irradiance bake's samples (at least
 # one): its value only sets the mean incident cosine, taken from B and T averaged over each sample's
 # mesh neighbourhood (INCIDENCE_SMOOTHING one-ring means), which the gather then averages over the
-# profile (docs/accuracy.md §8).
+# profile (docs/accuracy.md §8). An object whose samples refine its evaluated mesh has that mesh
+# baked instead (``item.incidence_temp``, a sixteenth of the vertices after two refinements), at a
+# quarter of the irradiance bake's samples (INCIDENCE_COARSE_SAMPLES_DIVISOR), and its T carried to
+# the samples (prepass_math.prolong): the incident light's cosine changes over the mesh's own scale,
+# and a Cycles bake's cost is its vertices' corners (the demo head: 0.8 -> 0.13 s).
 INCIDENCE_SAMPLES_DIVISOR = 16
+INCIDENCE_COARSE_SAMPLES_DIVISOR = 4
 INCIDENCE_SMOOTHING = 1
 
 
-def incidence_samples(samples):
-    """The incidence bake's Cycles samples for an irradiance bake of ``samples``."""
-    return max(1, int(samples) // INCIDENCE_SAMPLES_DIVISOR)
+def incidence_samples(samples, coarse=False):
+    """The incidence bake's Cycles samples for an irradiance bake of ``samples`` (``coarse``: of
+    the unrefined evaluated mesh)."""
+    return max(1, int(int(samples) // (INCIDENCE_COARSE_SAMPLES_DIVISOR if coarse else INCIDENCE_SAMPLES_DIVISOR)))
 
 
 def incidence_smoothing(item):
@@ -62,6 +68,9 @@ def bake_irradiance(context, items, all_items, samples, albedo, restore, light_g
     scene, view_layer = context.scene, context.view_layer
     for item in items:
         scene.collection.objects.link(item.temp)
+        if incidence and item.incidence_temp is not None:     # seen only by its own bake
+            item.incidence_temp.hide_render = True
+            scene.collection.objects.link(item.incidence_temp)
     swap_materials(scene, all_items, albedo, restore)
     originals = [item.obj for item in all_items]
     hidden = [(obj, obj.hide_render) for obj in originals]
@@ -122,7 +131,9 @@ def _bake_incidence(context, scene, view_layer, temps, items, samples, restore, 
     smooth 0 (Cycles evaluates it as a constant over the hemisphere, without the cosine): T =
     ∫ L dω / 2π against the irradiance bake's B = ∫ L cos dω / π, so B / 2T is the mean incident
     cosine (the harmonic mean over the light; exact for one direction), ``prepass_math.incidence_cosine``.
-    Returns {item: (samples, 3) T}."""
+    An item with an ``incidence_temp`` (its unrefined evaluated mesh) has that baked, with its refined
+    copy hidden meanwhile (the two are one surface), and the values carried to the samples
+    (``prepass_math.prolong``); the others their samples' mesh. Returns {item: (samples, 3) T}."""
     for material in scene_materials(scene):
         tree = material.node_tree
         lambert = tree.nodes.get(LAMBERT_NODE)
@@ -138,13 +149,35 @@ def _bake_incidence(context, scene, view_layer, temps, items, samples, restore, 
         tree.links.new(toon.outputs[0], compat.socket(output.inputs, "Surface"))
         restore.append(lambda material=material, node_name=toon.name: _remove_node(material, node_name))
     kept = scene.cycles.samples
-    scene.cycles.samples = incidence_samples(samples)
+    out = {}
     try:
-        _bake_diffuse(context, scene, view_layer, temps, "the Cycles bake of the incident light" + what +
-                      " (Oblique Light)")
+        for coarse in (True, False):
+            chosen = [item for item in items if (item.incidence_temp is not None) == coarse]
+            if not chosen:
+                continue
+            targets = [item.incidence_temp if coarse else item.temp for item in chosen]
+            for item in items:            # the refined copy or the unrefined one: one surface at a time
+                if item.incidence_temp is not None:
+                    item.incidence_temp.hide_render = not coarse
+                    item.temp.hide_render = coarse
+            for obj in temps + [item.incidence_temp for item in items if item.incidence_temp is not None]:
+                obj.select_set(obj in targets, view_layer=view_layer)
+            view_layer.objects.active = targets[0]
+            scene.cycles.samples = incidence_samples(samples, coarse)
+            _bake_diffuse(context, scene, view_layer, targets, "the Cycles bake of the incident light" + what +
+                          " (Oblique Light)")
+            for item, target in zip(chosen, targets):
+                values = _read(target.data, item.bake_attribute)
+                item.info["incidence_bake"] = "evaluated mesh" if coarse else "samples"
+                out[item] = pm.prolong(values, len(item.positions), item.sample_edges) if coarse else values
     finally:
         scene.cycles.samples = kept
-    out = {item: _read(item.temp.data, item.bake_attribute) for item in items}
+        for item in items:
+            if item.incidence_temp is not None:
+                item.incidence_temp.hide_render, item.temp.hide_render = True, False
+        for obj in temps:
+            obj.select_set(True, view_layer=view_layer)
+        view_layer.objects.active = temps[0]
     _lamberts_back(scene, TOON_NODE)
     return out
 

@@ -109,6 +109,15 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
         warn("object {!r}: its mesh is coarser than the SSS needs ({:.3g} vs {:.3g}) and it has several S(wi)SS "
              "materials, which take no UV images: the SSS is interpolated between its vertices (a Subdivision "
              "modifier gives it the detail)".format(obj.name, edge, spacing))
+    item.incidence_temp = None
+    if steps and any(part.settings["oblique_light"] for part in item.parts):
+        # Oblique Light's incidence bake reads the evaluated mesh itself, before the refinement
+        # (prepass_bake._bake_incidence): its samples carried to the refined ones (prepass_math.prolong)
+        coarse = mesh.copy()
+        coarse.name = datablock_name(TEMP_PREFIX + "incidence " + obj.name)
+        item.incidence_temp = bpy.data.objects.new(coarse.name, coarse)
+        temps.append(item.incidence_temp)
+        item.incidence_temp.matrix_world = evaluated.matrix_world
     if steps:
         bm = bmesh.new()
         bm.from_mesh(mesh)
@@ -125,6 +134,8 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
     item.positions = pm.transform_points(matrix, co)
     item.normals = pm.transform_normals(matrix, normals)
     item.sample_edges = pm.mesh_edges(tris)          # the samples' neighbours (Oblique Light's smoothing)
+    if item.incidence_temp is not None and not np.allclose(item.positions[:len(world)], world, rtol=0.0, atol=1e-9):
+        item.incidence_temp = None      # the refinement did not keep the evaluated vertices first: baked as refined
     for part in item.parts:
         part.areas = pm.vertex_areas(item.positions, tris, np.isin(material_index, part.slots).astype(np.float64))
     item.sides = pm.classify_sides(item.positions, item.normals, camera)
@@ -141,9 +152,14 @@ def sample(item, depsgraph, camera, max_samples, temps, warn, uv_materials, thin
     attribute = mesh.color_attributes.new(BAKE_ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
     item.bake_attribute = attribute.name
     mesh.color_attributes.active_color = attribute
+    meshes = [mesh] if item.incidence_temp is None else [mesh, item.incidence_temp.data]
     for index, slot in enumerate(obj.material_slots):
-        if index < len(mesh.materials):
-            mesh.materials[index] = slot.material
+        for temp_mesh in meshes:
+            if index < len(temp_mesh.materials):
+                temp_mesh.materials[index] = slot.material
+    if item.incidence_temp is not None:
+        coarse = item.incidence_temp.data
+        coarse.color_attributes.active_color = coarse.color_attributes.new(attribute.name, 'FLOAT_COLOR', 'POINT')
 
 
 def plan_uv_route(item, part, mesh, world, tris, own, spacing, edge, warn, uv_materials, max_texels):

@@ -115,8 +115,9 @@ def test_densest_extinction_is_the_densest_layer_s_sigma_t():
 
 
 def test_a_prepass_made_with_another_methods_version_is_stale(monkeypatch):
-    """The prepass key carries the version of each gather option's method that is on: results made
-    by an earlier Oblique Light or Thin Parts method do not match a current prepass's key."""
+    """The prepass key carries the version of each gather option's method that is on, and the
+    gather's own: results made by an earlier Oblique Light, Thin Parts or gather method do not
+    match a current prepass's key."""
     on = validation.merged(validation.DEFAULTS, {"oblique_light": True, "thin_parts": True})
     digest = state.prepass_hash(on)
     off = validation.merged(on, {"oblique_light": False})
@@ -128,3 +129,6 @@ def test_a_prepass_made_with_another_methods_version_is_stale(monkeypatch):
     assert state.prepass_hash(on) == digest
     monkeypatch.setattr(state, "THIN_PARTS_VERSION", state.THIN_PARTS_VERSION - 1)
     assert state.prepass_hash(on) != digest
+    monkeypatch.undo()
+    monkeypatch.setattr(state, "GATHER_VERSION", state.GATHER_VERSION - 1)     # the gather's own: always counts
+    assert state.prepass_hash(on) != digest and state.prepass_hash(off) != off_digest

@@ -332,3 +332,37 @@ def test_the_multiple_scattering_exit_polynomial_keeps_the_exitance(eta):
     _assert_the_polynomial_keeps_the_exitance_and_follows(
         coefficients, lambda mu: O.multiple_exit_shape(mu, alpha, eta), 0.02)
     assert np.allclose(coefficients[:, 2], [1.0, 0.0, 0.0, 0.0, 0.0], atol=1e-12)
+
+
+def _refined_grid(m, levels):
+    """A square grid of m x m cells refined ``levels`` times by edge halving, its coarse vertices
+    first (as bmesh's subdivision keeps them): (positions (N, 2), triangle edges, coarse count)."""
+    n = m * 2 ** levels
+    ij = np.array([(i, j) for i in range(n + 1) for j in range(n + 1)])
+    coarse = np.all(ij % 2 ** levels == 0, axis=1)
+    order = np.concatenate([np.flatnonzero(coarse), np.flatnonzero(~coarse)])
+    index = np.empty(len(ij), np.int64)
+    index[order] = np.arange(len(ij))
+    at = lambda i, j: index[i * (n + 1) + j]        # noqa: E731
+    tris = [t for i in range(n) for j in range(n)
+            for t in ((at(i, j), at(i + 1, j), at(i + 1, j + 1)), (at(i, j), at(i + 1, j + 1), at(i, j + 1)))]
+    return ij[order] / float(n), pm.mesh_edges(np.array(tris)), int(coarse.sum())
+
+
+def test_prolong_carries_the_unrefined_meshs_values_to_the_refined_vertices():
+    """Oblique Light's incidence bake of the unrefined mesh, carried to the samples that refine it
+    twice: the given vertices unchanged, a constant exactly, a linear field no worse than the
+    nearest given vertex's value would be (half a coarse spacing times the gradient) and inside the
+    grid a quarter of that (mean-of-neighbours passes: not exact at the border, where the
+    neighbourhood is one-sided); a vertex no edge reaches gets 0."""
+    xy, edges, k = _refined_grid(8, 2)
+    h, gradient = 1.0 / 8, np.hypot(1.0, 2.0)
+    linear = (xy[:, 0] + 2 * xy[:, 1])[:, None] * np.array([1.0, -1.0, 0.5])
+    out = pm.prolong(linear[:k], len(xy), edges)
+    np.testing.assert_array_equal(out[:k], linear[:k])
+    error = np.abs(out - linear) / np.array([1.0, 1.0, 0.5])
+    inside = np.all((xy > 1e-9) & (xy < 1 - 1e-9), axis=1)
+    assert np.max(error) < 0.5 * h * gradient and np.max(error[inside]) < 0.25 * h * gradient
+    np.testing.assert_allclose(pm.prolong(np.full((k, 3), 0.3), len(xy), edges), 0.3, rtol=1e-14)
+    lone = pm.prolong(np.ones((1, 3)), 3, np.array([[0, 1]]))
+    np.testing.assert_array_equal(lone, [[1.0] * 3, [1.0] * 3, [0.0] * 3])

@@ -4,36 +4,43 @@ through a real render: single scattering leaves with its exit shape."""
 import math
 
 import bpy
+import pytest
 import numpy as np
 
 from .helpers import (add_camera, add_slab, add_sun, attribute, core, empty_scene, module, positions, render_tiny,
                       swiss, write_sss_attributes)
 
 
-def lit_slab(degrees, oblique):
+def lit_slab(degrees, oblique, refined=False):
     empty_scene()
     add_camera((0.0, 0.0, 1.0), ortho=True)
     add_sun(rotation=(math.radians(degrees), 0.0, 0.0))
     slab = add_slab(0.3, 24)
     material = swiss(slab, "QD", single_weight=1.0)
     module("api").configure(material, {"oblique_light": oblique})
+    if refined:        # samples finer than the mesh: its edges halved (prepass_samples.sample)
+        module("api").configure(material, {"illumination_source": "MANUAL", "illumination_density": 2.0})
     report = module("prepass").bake_prepass(objects=[slab], samples=4, write_cache_files=False)
     centre = np.linalg.norm(positions(slab)[:, :2], axis=1) < 0.05        # away from the edges
     return slab, material, report["objects"]["Slab"], centre
 
 
-def test_the_incidence_bake_measures_the_suns_cosine_and_raises_single_scattering(swiss_sss):
+@pytest.mark.parametrize("refined", [False, True])
+def test_the_incidence_bake_measures_the_suns_cosine_and_raises_single_scattering(swiss_sss, refined):
     """A sun 60 degrees from the normal: B / 2T of the two bakes is cos 60 = 0.5 (Cycles' Toon
     diffuse of size 1 weighs the hemisphere without the cosine, on every Blender version); the
     single-scattering and the diffusion components are the normal-incidence gather times their
-    tables' factors at 0.5 (the layer is artist input: divided by their averages over directions)."""
+    tables' factors at 0.5 (the layer is artist input: divided by their averages over directions).
+    Samples that refine the mesh: the incidence bake reads the mesh itself, carried to them."""
     oblique = core("_physics").oblique
     results = {}
     for on in (False, True):
-        slab, material, info, centre = lit_slab(60.0, on)
+        slab, material, info, centre = lit_slab(60.0, on, refined)
         results[on] = {c: attribute(slab, c)[centre].mean(axis=0) for c in ("sss1_front", "sss1_single")}
         if on:
             np.testing.assert_allclose(info["incidence_mean"], 0.5, atol=0.01)
+            assert (info["refinements"] > 0) == refined
+            assert info["incidence_bake"] == ("evaluated mesh" if refined else "samples")
             assert set(info["oblique_factor"]) == {"sss1", "sss1_single"}
         else:
             assert "incidence_mean" not in info
