@@ -144,7 +144,7 @@ class SWISS_SSS_PG_settings(bpy.types.PropertyGroup):
                     "two boxes set; the choice is in the prepass's report (docs/accuracy.md)")
     oblique_light: BoolProperty(
         name="Oblique Light", default=plain_settings.DEFAULTS["oblique_light"], update=_changed,
-        description="Bake the incident light's mean angle too (a second bake at a sixteenth of the samples) and raise each "
+        description="Bake the incident light's mean angle too (a second, cheaper bake: a sixteenth of the samples, or a quarter on the unrefined mesh of a refined object) and raise each "
                     "sample's light by what a medium reflects more under oblique than under normal "
                     "incidence (single scattering most: up to 1.5x at 60 degrees), as measured against Monte "
                     "Carlo; and let each component leave with its own angular shape (single scattering brighter "
