@@ -630,8 +630,7 @@ class ComponentGather:
                                 np.floor(np.log2(np.maximum(self.thickness[rows], 1e-30)) *
                                          SHAPE_THICKNESS_BINS).astype(np.int64),
                                 np.where(coarse, np.arange(len(rows)), -1)])
-        _cells, group = np.unique(keys, axis=0, return_inverse=True)
-        group = group.reshape(-1)
+        group = pm.row_groups(keys)
         count = np.bincount(group)
         centre = np.stack([np.bincount(group, positions[:, a]) for a in range(3)], axis=1) / count[:, None]
         distance = np.einsum("ra,ra->r", positions - centre[group], positions - centre[group])

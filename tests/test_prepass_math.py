@@ -222,6 +222,15 @@ def test_unique_by_a_sort_is_numpys_unique():
         np.testing.assert_array_equal(pm.unique(values), np.unique(values))
 
 
+def test_row_groups_are_numpys_unique_rows_inverse():
+    """The same numbering as np.unique(axis=0)'s inverse: Slab Shapes' cells keep their representatives."""
+    rng = np.random.default_rng(12)
+    for keys in (rng.integers(-3, 3, (5000, 7)), rng.integers(-10 ** 12, 10 ** 12, (300, 2)),
+                 np.repeat(rng.integers(0, 4, (50, 3)), 4, axis=0), np.zeros((1, 5), np.int64), np.zeros((0, 4), np.int64)):
+        expected = np.unique(keys, axis=0, return_inverse=True)[1].reshape(-1)
+        np.testing.assert_array_equal(pm.row_groups(keys), expected)
+
+
 def test_the_lattice_grid_is_fixed_nodes_bracketing_the_spacings():
     """Mixed spacings: powers of 2^(1/8) around [lo, hi] (a slightly deformed mesh asks the same
     nodes); one spacing: that spacing exactly (a regular lattice keeps its exact factor)."""
