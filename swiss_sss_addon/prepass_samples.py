@@ -254,6 +254,9 @@ def measure_thickness(item):
         item.thickness = raycast.inward_thickness(item.positions, item.normals, item.positions, tris, reach, offset,
                                                   hierarchy=hierarchy(item))
         THICKNESS_CACHE[digest] = item.thickness
+        # not kept through the bake and the gather (every object's at once: 15-20 MB a demo head);
+        # the queries that cast their own rays (UV texels, query_thickness) refit it from the kept split
+        item.ray_hierarchy = None
     finite = np.isfinite(item.thickness)
     item.info.update({"thickness_s": time.perf_counter() - start, "thickness_reach": float(reach),
                       "finite_thickness": float(np.mean(finite)) if len(finite) else 0.0})
@@ -262,14 +265,15 @@ def measure_thickness(item):
 
 def hierarchy(item):
     """The ray hierarchy of the item's sample mesh (``item.thickness_rays``' triangles at its
-    samples), made once per prepass: refit from the split kept for the same triangles (a deforming
-    object's earlier frame, THICKNESS_CACHE), else built and its split kept."""
+    samples): refit from the split kept for the same triangles (a deforming object's earlier frame,
+    THICKNESS_CACHE), else built and its split kept; released after the samples' rays
+    (measure_thickness) and refit again for queries that cast their own (query_thickness)."""
     if item.ray_hierarchy is None:
         tris = item.thickness_rays[0]
         key = ("ray hierarchy", len(item.positions), hashlib.sha1(np.ascontiguousarray(tris, np.int64).tobytes()).hexdigest())
         split = THICKNESS_CACHE.get(key)
         item.ray_hierarchy = raycast.Hierarchy(item.positions, tris, split=split)
-        item.info["ray_hierarchy_refit"] = item.ray_hierarchy.refitted
+        item.info.setdefault("ray_hierarchy_refit", item.ray_hierarchy.refitted)     # the prepass's first
         if item.ray_hierarchy.split is not None and item.ray_hierarchy.split is not split:
             THICKNESS_CACHE[key] = item.ray_hierarchy.split
     return item.ray_hierarchy
