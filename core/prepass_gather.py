@@ -538,17 +538,20 @@ class ComponentGather:
         thin sample transmits comes out (the far table is read from there)."""
         return self.positions[rows] - self.thickness[rows, None] * self.normals[rows]
 
-    def _energy_method(self):
-        """The energy weights' gather: the tree with ENERGY_ERROR_BOUND (numba), else the caller's method."""
-        if self.method in ("auto", "tree") and profile_gather.HAVE_NUMBA and ENERGY_ERROR_BOUND is not None:
-            return {"method": self.method, "error_bound": ENERGY_ERROR_BOUND}
+    def _bounded(self, bound, method=None):
+        """A gather's method at its own error bound: the tree (``method``, else the caller's) with
+        ``bound`` where the caller's method is the tree and numba is there, else the caller's method."""
+        if self.method in ("auto", "tree") and profile_gather.HAVE_NUMBA and bound is not None:
+            return {"method": method or self.method, "error_bound": bound}
         return {"method": self.method}
 
+    def _energy_method(self):
+        """The energy weights' gather: ENERGY_ERROR_BOUND."""
+        return self._bounded(ENERGY_ERROR_BOUND)
+
     def _shape_method(self):
-        """The slab shapes' gathers: the tree with SHAPE_ERROR_BOUND (numba), else the caller's method."""
-        if self.method in ("auto", "tree") and profile_gather.HAVE_NUMBA:
-            return {"method": "tree", "error_bound": SHAPE_ERROR_BOUND}
-        return {"method": self.method}
+        """The slab shapes' gathers: the tree with SHAPE_ERROR_BOUND."""
+        return self._bounded(SHAPE_ERROR_BOUND, "tree")
 
     def _shape_weights(self, factors, plain):
         """{table key: {class: (rows, own weight, far weight, lit table, far table)}}: the kernel's

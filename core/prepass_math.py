@@ -406,14 +406,20 @@ def smooth_over_mesh(values, edges, iterations):
     if iterations <= 0 or not len(edges):
         return v.copy()
     n = len(v)
-    a, b = edges[:, 0], edges[:, 1]
-    count = 1.0 + np.bincount(a, minlength=n) + np.bincount(b, minlength=n)
+    count = 1.0 + np.bincount(edges[:, 0], minlength=n) + np.bincount(edges[:, 1], minlength=n)
     flat = v.reshape(n, -1)
     for _ in range(iterations):
-        flat = np.stack([(flat[:, c] + np.bincount(a, weights=flat[b, c], minlength=n) +
-                          np.bincount(b, weights=flat[a, c], minlength=n)) / count
-                         for c in range(flat.shape[1])], axis=1)
+        flat = _neighbour_sums(flat, edges, start=flat) / count[:, None]
     return flat.reshape(v.shape)
+
+
+def _neighbour_sums(flat, edges, weights=None, start=None):
+    """(N, C) each vertex's sum of ``flat`` (N, C) over its neighbours along ``edges`` (E, 2),
+    each neighbour times its ``weights`` (N,) if given, added to ``start`` (N, C) if given."""
+    n, a, b = len(flat), edges[:, 0], edges[:, 1]
+    w = flat if weights is None else flat * weights[:, None]
+    return np.stack([(np.zeros(n) if start is None else start[:, c]) + np.bincount(a, weights=w[b, c], minlength=n) +
+                     np.bincount(b, weights=w[a, c], minlength=n) for c in range(flat.shape[1])], axis=1)
 
 
 def prolong(values, count, edges, iterations=PROLONG_ITERATIONS):
@@ -428,13 +434,9 @@ def prolong(values, count, edges, iterations=PROLONG_ITERATIONS):
     flat = np.zeros((count, given[0].size if k else 1))
     flat[:k] = given.reshape(k, -1)
     edges = np.asarray(edges, np.int64).reshape(-1, 2)
-    a, b = edges[:, 0], edges[:, 1]
 
     def neighbour_sums(weights):
-        sums = np.stack([np.bincount(a, weights=flat[b, c] * weights[b], minlength=count) +
-                         np.bincount(b, weights=flat[a, c] * weights[a], minlength=count)
-                         for c in range(flat.shape[1])], axis=1)
-        return sums, np.bincount(a, weights=weights[b], minlength=count) + np.bincount(b, weights=weights[a], minlength=count)
+        return _neighbour_sums(flat, edges, weights), _neighbour_sums(weights[:, None], edges)[:, 0]
 
     reached = np.arange(count) < k
     while not reached.all():

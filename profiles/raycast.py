@@ -9,7 +9,7 @@ so the rays are cast in parallel numba against a bounding-volume hierarchy over 
 * traversal: per ray, a stack of nodes; a node whose box the ray misses, or meets beyond the best
   hit so far, is skipped; leaves test their triangles with Moller-Trumbore (both faces: any
   surface ends the medium, whichever way it faces);
-* refit (``Hierarchy.refit``): the same triangles moved (a deforming object's next frame) keep the
+* refit (``Hierarchy(vertices, tris, split=)``): the same triangles moved (a deforming object's next frame) keep the
   tree's split into nodes and get their boxes again, bottom-up (a tenth of a build); the first hit
   is the same whatever the boxes, as long as each box holds its triangles, so only the cost of a
   cast depends on it: when the boxes' summed surface area has grown by REFIT_GROWTH against the
@@ -254,10 +254,6 @@ class Hierarchy:
         # culled by a box it touches (a ray through a pole vertex of a symmetric mesh)
         pad = EDGE * (float(np.max(np.abs(self.vertices))) + float(np.max(hi - lo)) + 1e-300)
         self.tree = (lo - pad, hi + pad, left, start, count, order)
-
-    def refit(self, vertices):
-        """This mesh's triangles at ``vertices``: Hierarchy(vertices, tris, split=self.split)."""
-        return Hierarchy(vertices, self.tris, split=self.split)
 
     def first_hits(self, origins, directions, reach, t_min=0.0):
         """As the module's ``first_hits`` on this mesh."""

@@ -42,7 +42,7 @@ INCIDENCE_SMOOTHING = 1
 def incidence_samples(samples, coarse=False):
     """The incidence bake's Cycles samples for an irradiance bake of ``samples`` (``coarse``: of
     the unrefined evaluated mesh)."""
-    return max(1, int(int(samples) // (INCIDENCE_COARSE_SAMPLES_DIVISOR if coarse else INCIDENCE_SAMPLES_DIVISOR)))
+    return max(1, int(samples) // (INCIDENCE_COARSE_SAMPLES_DIVISOR if coarse else INCIDENCE_SAMPLES_DIVISOR))
 
 
 def incidence_smoothing(item):

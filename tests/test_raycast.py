@@ -101,7 +101,7 @@ def test_a_refit_hierarchy_finds_what_a_new_one_finds():
     built = raycast.Hierarchy(v, tris)
     assert not built.refitted and built.split is not None
     moved = v + 0.05 * np.sin(3.0 * v[:, [1, 2, 0]])                # a smooth deformation
-    refit = built.refit(moved)
+    refit = raycast.Hierarchy(moved, tris, split=built.split)
     assert refit.refitted and refit.split is built.split
     origins = rng.uniform(-1.2, 1.2, (500, 3))
     directions = rng.normal(size=(500, 3))
@@ -114,7 +114,7 @@ def test_a_refit_hierarchy_finds_what_a_new_one_finds():
     assert np.array_equal(fast, raycast.Hierarchy(moved, tris).first_hits(origins, directions, 3.0))
     # every triangle swapped with a far one: the old split's boxes would span the mesh
     shuffled = moved.reshape(-1, 3, 3)[rng.permutation(len(tris))].reshape(-1, 3)
-    again = built.refit(shuffled)
+    again = raycast.Hierarchy(shuffled, tris, split=built.split)
     assert not again.refitted and again.split is not built.split
     slow = raycast._cast_numpy(origins, directions, 3.0, 0.0, shuffled, tris)
     fast = again.first_hits(origins, directions, 3.0)

@@ -9,7 +9,8 @@ before every prepass, as a deforming character's frames do; without it the head 
 checkout that keeps the prepass's geometry work between runs (core.prepass_gather.GatherCache)
 reuses it from the second run on (each run prints how much it keeps). The first run of a process
 compiles or loads the numba kernels: the medians are of the later runs. Prints one line per run
-and a JSON line (the last).
+(with the parts of the prepass a checkout reports: the thickness rays, the energy cap's and Slab
+Shapes' kernel weights, the thin samples' gathers) and a JSON line (the last).
 
 Uses only what every checkout since the demo has (tools/demo.py's build_scene, enable_extension;
 the api's setup_material, bake_profiles; prepass.bake_prepass).
@@ -33,6 +34,8 @@ if __name__ == "__main__":  # started as written (tools/bench_frame.py): the pro
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SWELL = 0.002      # m: the largest displacement along the normal (as tools/demo.py swell_key)
+# the prepass's parts printed where the checkout reports them (seconds, its report's object info)
+PARTS = ("thickness_s", "energy_s", "energy_weights_s", "shape_weights_s", "thin_gather_s")
 
 
 def _swell(head):
@@ -82,11 +85,13 @@ def main(argv=None):
             render_s = time.perf_counter() - start
             # what the prepass keeps for the next one (checkouts that keep nothing: 0)
             kept = getattr(getattr(prepass, "GATHER_CACHE", None), "bytes", 0)
+            parts = {key: info[key] for key in PARTS if key in info}
             rows.append({"prepass_s": prepass_s, "bake_s": info["bake_s"], "gather_s": info["gather_s"],
                          "render_s": render_s, "frame_s": prepass_s + render_s, "samples": info["samples"],
-                         "kept_mb": kept / 2 ** 20})
+                         "kept_mb": kept / 2 ** 20, "parts": parts})
             print("run {}: prepass {prepass_s:.2f} s (bake {bake_s:.2f}, gather {gather_s:.2f}), render {render_s:.2f} s, "
-                  "frame {frame_s:.2f} s; kept for the next prepass {kept_mb:.1f} MB".format(run, **rows[-1]), flush=True)
+                  "frame {frame_s:.2f} s; kept for the next prepass {kept_mb:.1f} MB".format(run, **rows[-1]) +
+                  "".join("; {} {:.2f}".format(key, value) for key, value in parts.items()), flush=True)
     finally:
         demo.disable_extension(bpy, enabled)
     later = rows[1:]

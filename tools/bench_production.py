@@ -9,7 +9,7 @@ Pre-Scatter 0.5, and --teeth small S(wi)SS objects (enamel) as collection instan
 The prepass runs with the defaults (Auto density, 16 bake samples); per phase its wall time (the
 objects' sample/thickness/bake/gather seconds summed, the gather's parts in it: energy cap, normal
 weights, quadrature factors, thin gathers; and the job's own step times, step_*_s), the samples, and
-the process's peak resident memory. Prints a table, one line per object (samples, bake and gather
+the process's peak resident memory, overall and per step (rss_*_mb: sampled every 0.2 s, Linux). Prints a table, one line per object (samples, bake and gather
 seconds, Auto Thin Parts' choice per material) and one JSON line; writes out/bench/production.csv.
 
 --render WIDTH also renders the character (16 samples, that wide) to production.png; --docs copies it
@@ -29,6 +29,7 @@ import resource
 import shutil
 import sys
 import tempfile
+import threading
 import time
 
 if __name__ == "__main__":  # started as written (tools/bench_production.py): the project's Python, tools/_env.py
@@ -54,6 +55,45 @@ PHASES = ("sample_s", "thickness_s", "bake_s", "gather_s", "energy_s", "energy_w
 
 def peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class RssSampler:
+    """The process's resident memory every ``interval`` seconds in a thread (Linux: /proc/self/statm),
+    so that the peak can be told per step of the prepass (``per_step``)."""
+
+    def __init__(self, interval=0.2):
+        self.interval, self.samples = interval, []
+        self._stop = threading.Event()
+        self._page_mb = os.sysconf("SC_PAGE_SIZE") / 2.0 ** 20 if hasattr(os, "sysconf") else 0.0
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.is_set():
+            try:
+                with open("/proc/self/statm") as f:
+                    self.samples.append((time.perf_counter(), int(f.read().split()[1]) * self._page_mb))
+            except (OSError, ValueError, IndexError):
+                return                                     # not Linux: no per-step figures
+            self._stop.wait(self.interval)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+    def per_step(self, start, steps):
+        """{step: the largest resident MB sampled in it}: the steps ({name: seconds}, in the order
+        they ran) laid end to end from ``start``."""
+        out, begin = {}, start
+        for name, spent in steps.items():
+            inside = [mb for t, mb in self.samples if begin <= t <= begin + spent + self.interval]
+            if inside:
+                out[name] = round(max(inside))
+            begin += spent
+        return out
 
 
 def _material(bpy, api, name, preset, colour=None, options=None):
@@ -179,7 +219,8 @@ def main(argv=None):
         scene, faces, make_real = build(bpy, api, args.heads, args.teeth, width, height, options)
         before = peak_rss_mb()
         start = time.perf_counter()
-        report = api.bake_prepass(samples=args.samples, write_cache_files=False)
+        with RssSampler() as rss:
+            report = api.bake_prepass(samples=args.samples, write_cache_files=False)
         wall = time.perf_counter() - start
         objects = report["objects"]
         row = {"heads": args.heads, "teeth": args.teeth, "faces": faces, "objects": len(objects),
@@ -189,7 +230,8 @@ def main(argv=None):
                **{key: round(sum(info.get(key, 0.0) for info in objects.values()), 2) for key in PHASES},
                "commit_s": round(report.get("commit_s", 0.0), 2),
                **{"step_{}_s".format(step): round(spent, 2) for step, spent in report.get("steps_s", {}).items()},
-               "peak_rss_mb_before": round(before), "peak_rss_mb": round(peak_rss_mb())}
+               "peak_rss_mb_before": round(before), "peak_rss_mb": round(peak_rss_mb()),
+               **{"rss_{}_mb".format(step): mb for step, mb in rss.per_step(start, report.get("steps_s", {})).items()}}
         # Auto Thin Parts: how many object-material pairs got each option
         chosen = [c["option"] for info in objects.values() for c in info.get("thin_option", {}).values()]
         if chosen:
